@@ -1,0 +1,86 @@
+# Build, test and demo entry points of the wheeled snake suite.
+# Only python3.11 is needed up front: every target that needs the venv creates .venv first.
+
+SHELL := /bin/bash
+.SHELLFLAGS := -eu -o pipefail -c
+.DEFAULT_GOAL := test
+
+PYTHON ?= python3.11
+VENV := .venv
+PY := $(VENV)/bin/python
+PIP := $(PY) -m pip --disable-pip-version-check
+PKGS := snake_model snake_sim snake_controller snake_msgs_py
+
+# Stamps: requirements installed; the four packages installed from the current src/ tree.
+REQ_STAMP := $(VENV)/.requirements-installed
+INSTALL_STAMP := $(VENV)/.snake-installed
+
+# Every source file and folder under src/ (a folder's time changes when a file is added or
+# removed), without build artefacts that the install itself writes there.
+SRC_DEPS := $(shell find src \( -path 'src/*/build' -o -name '*.egg-info' -o -name __pycache__ \
+	-o -name '*.pyc' \) -prune -o -print 2>/dev/null)
+
+# Environment for anything that runs ROS code from the venv: our prefix, loopback only.
+ROS_ENV := AMENT_PREFIX_PATH=$(CURDIR)/$(VENV) ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
+
+LINT_PATHS := $(wildcard src test bench)
+DEMO_CMD ?= $(VENV)/bin/snake-maps --out runs/maps
+
+.PHONY: venv test lint demo bench clean distclean
+
+venv: $(INSTALL_STAMP)
+
+$(PY):
+	$(PYTHON) -m venv $(VENV)
+
+$(REQ_STAMP): requirements.txt | $(PY)
+	$(PIP) install --upgrade pip
+	$(PIP) install -r requirements.txt
+	touch $(VENV)/COLCON_IGNORE
+	touch $@
+
+# Non-editable installs (pip install -e installs no data files, so the ament index would not
+# see the packages). Uninstall first and drop the install folders and in-tree build/ copies so
+# that removed modules and stale caches (numba's, bytecode) do not survive a reinstall.
+$(INSTALL_STAMP): $(REQ_STAMP) $(SRC_DEPS) scripts/link-ros-executables.sh
+	$(PIP) uninstall --yes $(PKGS) >/dev/null 2>&1 || true
+	site=$$($(PY) -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])'); \
+	for p in $(PKGS); do rm -rf "$$site/$$p" "$(VENV)/lib/$$p" "$(VENV)/share/$$p"; done
+	rm -rf $(foreach p,$(PKGS),src/$(p)/build src/$(p)/$(p).egg-info)
+	$(PIP) install --no-deps --no-build-isolation --no-index $(addprefix ./src/,$(PKGS))
+	rm -rf $(foreach p,$(PKGS),src/$(p)/build src/$(p)/$(p).egg-info)
+	bash scripts/link-ros-executables.sh $(VENV) $(PKGS)
+	touch $@
+
+lint: $(INSTALL_STAMP)
+	$(VENV)/bin/ruff check $(LINT_PATHS)
+
+# ruff, then pytest even when ruff found something (both reports are shown); fails if either did.
+test: $(INSTALL_STAMP)
+	@rc=0; \
+	echo "+ ruff check $(LINT_PATHS)"; \
+	$(VENV)/bin/ruff check $(LINT_PATHS) || rc=1; \
+	echo "+ $(ROS_ENV) $(PY) -m pytest"; \
+	$(ROS_ENV) $(PY) -m pytest || rc=1; \
+	if [[ $$rc -ne 0 ]]; then echo "make test: FAILED (see ruff and pytest output above)" >&2; fi; \
+	exit $$rc
+
+demo: $(INSTALL_STAMP)
+	$(ROS_ENV) $(DEMO_CMD)
+
+bench: $(INSTALL_STAMP)
+	@shopt -s nullglob; \
+	files=(bench/bench_*.py); \
+	if [[ $${#files[@]} -eq 0 ]]; then echo "no bench/bench_*.py to run"; fi; \
+	for f in "$${files[@]}"; do \
+		echo "+ $(PY) $$f"; \
+		$(ROS_ENV) $(PY) "$$f"; \
+	done
+
+clean:
+	rm -rf build install log .pytest_cache .ruff_cache $(foreach p,$(PKGS),src/$(p)/build)
+	find . -path ./$(VENV) -prune -o -path ./.git -prune -o \
+		\( -name '*.egg-info' -o -name __pycache__ \) -type d -print0 | xargs -0 rm -rf
+
+distclean: clean
+	rm -rf $(VENV)

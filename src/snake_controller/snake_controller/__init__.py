@@ -1,0 +1,1 @@
+"""snake_controller package of the wheeled snake suite."""

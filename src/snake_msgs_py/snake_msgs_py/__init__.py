@@ -1,0 +1,1 @@
+"""snake_msgs_py package of the wheeled snake suite."""

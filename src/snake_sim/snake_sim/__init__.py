@@ -1,0 +1,1 @@
+"""snake_sim package of the wheeled snake suite."""
