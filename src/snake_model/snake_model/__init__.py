@@ -39,6 +39,7 @@ from .kinematics import (
 from .manipulability import MEASURES, Manipulability, manipulability, manipulability_ellipse
 from .params import SnakeParams, load_params, params_from_mapping
 from .serpenoid import serpenoid_angles, serpenoid_theta
+from .state import pack_state, state_derivative, state_size, unpack_state
 
 __version__ = "0.1.0"
 
@@ -66,6 +67,7 @@ __all__ = [
     "load_params",
     "manipulability",
     "manipulability_ellipse",
+    "pack_state",
     "params_from_mapping",
     "phi_from_theta",
     "reduced_dynamics",
@@ -73,7 +75,10 @@ __all__ = [
     "serpenoid_theta",
     "side_force_terms",
     "side_forces",
+    "state_derivative",
+    "state_size",
     "theta_from_phi",
+    "unpack_state",
     "wheel_positions",
     "wheel_velocities",
 ]

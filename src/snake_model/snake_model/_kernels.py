@@ -504,3 +504,23 @@ def inverse_dynamics_kernel(theta, rdx, rdy, ax, ay, m, l, J, D_xy, D_theta, D_p
             y1 += q * vx
     tau = Kt[:, 0] * y0 + Kt[:, 1] * y1
     return tau, rank
+
+
+@njit(cache=True)
+def state_derivative_kernel(x, tau, m, l, J, D_xy, D_theta, D_phi):
+    """x_dot for the state layout x = [theta (n), r (2), r_dot (2)] (see state.py)."""
+    n = x.shape[0] - 4
+    theta = x[:n]
+    rdx = x[n + 2]
+    rdy = x[n + 3]
+    lt = link_terms(theta, rdx, rdy, l)
+    M, h, b = reduced_terms(lt, tau, m, J, D_xy, D_theta, D_phi)
+    rdd = solve2(M, b - h)
+    xd = np.empty(n + 4)
+    for i in range(n):
+        xd[i] = lt[i, C_THD]
+    xd[n] = rdx
+    xd[n + 1] = rdy
+    xd[n + 2] = rdd[0]
+    xd[n + 3] = rdd[1]
+    return xd

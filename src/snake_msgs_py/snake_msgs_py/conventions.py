@@ -1,0 +1,132 @@
+"""Topic names, frames and QoS profiles of the suite: the one place they are defined.
+
+Every node, the recorder, the replay tool and the tests import these, so a
+publisher and its subscriber cannot drift apart. Names are relative, so
+``--ros-args -r __ns:=/snake1`` and remaps work; only ``/clock`` is absolute.
+Frames follow REP 105 (``odom`` is the fixed world frame), units REP 103 (SI).
+
+The topic contract (types, content, units) is tabled in ``docs/topics.md``.
+"""
+
+from __future__ import annotations
+
+from rclpy.qos import (
+    DurabilityPolicy,
+    HistoryPolicy,
+    QoSProfile,
+    ReliabilityPolicy,
+)
+
+__all__ = [
+    "FRAME_ODOM",
+    "TOPIC_JOINT_STATES",
+    "TOPIC_HEAD_POSE",
+    "TOPIC_HEAD_TWIST",
+    "TOPIC_SIDE_FORCES",
+    "TOPIC_CLOCK",
+    "TOPIC_MARKERS",
+    "TOPIC_MANIPULABILITY",
+    "TOPIC_MANIPULABILITY_DETAIL",
+    "TOPIC_ALPHA_M",
+    "TOPIC_GOAL_PATH",
+    "TOPIC_JOINT_COMMANDS",
+    "TOPIC_DIAGNOSTICS",
+    "SERVICE_RESET",
+    "SERVICE_PAUSE",
+    "MANIPULABILITY_DETAIL_LABELS",
+    "QOS_STATE",
+    "QOS_COMMAND",
+    "QOS_LATCHED",
+    "QOS_CLOCK",
+    "QOS_MARKERS",
+    "SUITE_TOPICS",
+    "joint_names",
+]
+
+FRAME_ODOM = "odom"
+
+TOPIC_JOINT_STATES = "joint_states"
+TOPIC_HEAD_POSE = "head_pose"
+TOPIC_HEAD_TWIST = "head_twist"
+TOPIC_SIDE_FORCES = "side_forces"
+TOPIC_CLOCK = "/clock"
+TOPIC_MARKERS = "markers"
+TOPIC_MANIPULABILITY = "manipulability"
+TOPIC_MANIPULABILITY_DETAIL = "manipulability_detail"
+TOPIC_ALPHA_M = "alpha_m"
+TOPIC_GOAL_PATH = "goal_path"
+TOPIC_JOINT_COMMANDS = "joint_commands"
+TOPIC_DIAGNOSTICS = "/diagnostics"
+
+SERVICE_RESET = "reset"
+SERVICE_PAUSE = "pause"
+
+#: Entries of ``manipulability_detail`` (std_msgs/Float64MultiArray, in this order).
+MANIPULABILITY_DETAIL_LABELS = (
+    "sigma1_proposed",
+    "sigma2_proposed",
+    "sigma1_ordinary",
+    "sigma2_ordinary",
+    "alpha_m_x",
+    "alpha_m_y",
+    "n_clamped",
+    "near_x_rank_loss",
+)
+
+#: State topics: every message matters in lockstep, so reliable; a short queue.
+QOS_STATE = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=10,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
+#: Commands: reliable, only the newest matters.
+QOS_COMMAND = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=10,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
+#: Goals: latched, so a controller that starts after the goal was sent still gets it.
+QOS_LATCHED = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=1,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
+#: /clock as rclpy's time source subscribes to it (best effort, depth 1) accepts a
+#: reliable publisher; the recorder subscribes reliable to lose no tick.
+QOS_CLOCK = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=10,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
+#: Markers: visualisation only.
+QOS_MARKERS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=5,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
+
+#: Every suite topic with its type name and QoS (used by the recorder and replay).
+SUITE_TOPICS: dict[str, tuple[str, QoSProfile]] = {
+    TOPIC_CLOCK: ("rosgraph_msgs/msg/Clock", QOS_CLOCK),
+    TOPIC_JOINT_STATES: ("sensor_msgs/msg/JointState", QOS_STATE),
+    TOPIC_HEAD_POSE: ("geometry_msgs/msg/PoseStamped", QOS_STATE),
+    TOPIC_HEAD_TWIST: ("geometry_msgs/msg/TwistStamped", QOS_STATE),
+    TOPIC_SIDE_FORCES: ("std_msgs/msg/Float64MultiArray", QOS_STATE),
+    TOPIC_MARKERS: ("visualization_msgs/msg/MarkerArray", QOS_MARKERS),
+    TOPIC_MANIPULABILITY: ("std_msgs/msg/Float64", QOS_STATE),
+    TOPIC_MANIPULABILITY_DETAIL: ("std_msgs/msg/Float64MultiArray", QOS_STATE),
+    TOPIC_ALPHA_M: ("geometry_msgs/msg/Vector3Stamped", QOS_STATE),
+    TOPIC_GOAL_PATH: ("nav_msgs/msg/Path", QOS_LATCHED),
+    TOPIC_JOINT_COMMANDS: ("sensor_msgs/msg/JointState", QOS_COMMAND),
+    TOPIC_DIAGNOSTICS: ("diagnostic_msgs/msg/DiagnosticArray", QOS_STATE),
+}
+
+
+def joint_names(n_links: int) -> list[str]:
+    """``joint_1`` .. ``joint_{n-1}``: joint j joins links j and j+1."""
+    return [f"joint_{j}" for j in range(1, n_links)]

@@ -1,0 +1,207 @@
+"""Conversions between suite messages and numpy arrays, with validation.
+
+Functions that read a message raise :class:`MessageError` with a one-line
+reason when the message is unusable (wrong length or names, NaN/inf, wrong
+frame); nodes catch it, count the rejection, log it throttled and carry on.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+from builtin_interfaces.msg import Time
+from geometry_msgs.msg import PoseStamped, TwistStamped, Vector3Stamped
+from nav_msgs.msg import Path
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+
+from .conventions import FRAME_ODOM
+
+__all__ = [
+    "MessageError",
+    "time_msg",
+    "time_ns",
+    "joint_state_msg",
+    "command_msg",
+    "command_torques",
+    "pose_msg",
+    "twist_msg",
+    "vector_msg",
+    "labelled_array_msg",
+    "labelled_array_values",
+    "path_msg",
+    "path_points",
+    "yaw_from_quaternion",
+    "state_from_messages",
+]
+
+
+class MessageError(ValueError):
+    """A received message cannot be used; the text says why."""
+
+
+def time_msg(t_ns: int) -> Time:
+    """builtin_interfaces/Time from integer nanoseconds."""
+    t_ns = int(t_ns)
+    return Time(sec=t_ns // 1_000_000_000, nanosec=t_ns % 1_000_000_000)
+
+
+def time_ns(stamp: Time) -> int:
+    """Integer nanoseconds of a builtin_interfaces/Time."""
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
+def joint_state_msg(t_ns: int, names: Sequence[str], position, velocity, effort) -> JointState:
+    """sensor_msgs/JointState with the joint angles phi [rad], rates [rad/s] and torques [N m]."""
+    msg = JointState()
+    msg.header.stamp = time_msg(t_ns)
+    msg.name = list(names)
+    msg.position = [float(v) for v in position]
+    msg.velocity = [float(v) for v in velocity]
+    msg.effort = [float(v) for v in effort]
+    return msg
+
+
+def command_msg(state_stamp_ns: int, names: Sequence[str], tau_Nm) -> JointState:
+    """Joint torque command: names + effort; stamp = stamp of the state it was computed from."""
+    msg = JointState()
+    msg.header.stamp = time_msg(state_stamp_ns)
+    msg.name = list(names)
+    msg.effort = [float(v) for v in tau_Nm]
+    return msg
+
+
+def command_torques(msg: JointState, names: Sequence[str]) -> np.ndarray:
+    """Torques (n-1,) [N m] of a joint command, in the order of ``names``.
+
+    The command must name every joint exactly once (any order) and carry one
+    finite effort per name.
+    """
+    n = len(names)
+    if len(msg.effort) != len(msg.name):
+        raise MessageError(
+            f"command has {len(msg.name)} names but {len(msg.effort)} efforts"
+        )
+    if len(msg.name) != n:
+        raise MessageError(f"command has {len(msg.name)} joints, expected {n}")
+    index = {name: i for i, name in enumerate(msg.name)}
+    if len(index) != n or set(index) != set(names):
+        unknown = sorted(set(msg.name) - set(names))
+        raise MessageError(f"command joint names do not match: unknown {unknown[:5]}")
+    tau = np.array([msg.effort[index[name]] for name in names], dtype=np.float64)
+    if not np.isfinite(tau).all():
+        raise MessageError("command effort holds NaN or inf")
+    return tau
+
+
+def pose_msg(t_ns: int, x_m: float, y_m: float, yaw_rad: float) -> PoseStamped:
+    """geometry_msgs/PoseStamped in frame odom: head point and heading theta_1."""
+    msg = PoseStamped()
+    msg.header.stamp = time_msg(t_ns)
+    msg.header.frame_id = FRAME_ODOM
+    msg.pose.position.x = float(x_m)
+    msg.pose.position.y = float(y_m)
+    msg.pose.orientation.z = math.sin(0.5 * yaw_rad)
+    msg.pose.orientation.w = math.cos(0.5 * yaw_rad)
+    return msg
+
+
+def yaw_from_quaternion(q) -> float:
+    """Yaw [rad] of a quaternion (rotation about z), in (-pi, pi]."""
+    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+
+
+def twist_msg(t_ns: int, vx_mps: float, vy_mps: float, yaw_rate_radps: float) -> TwistStamped:
+    """geometry_msgs/TwistStamped in frame odom: head velocity r_dot and theta_1_dot."""
+    msg = TwistStamped()
+    msg.header.stamp = time_msg(t_ns)
+    msg.header.frame_id = FRAME_ODOM
+    msg.twist.linear.x = float(vx_mps)
+    msg.twist.linear.y = float(vy_mps)
+    msg.twist.angular.z = float(yaw_rate_radps)
+    return msg
+
+
+def vector_msg(t_ns: int, x: float, y: float, z: float = 0.0) -> Vector3Stamped:
+    """geometry_msgs/Vector3Stamped in frame odom."""
+    msg = Vector3Stamped()
+    msg.header.stamp = time_msg(t_ns)
+    msg.header.frame_id = FRAME_ODOM
+    msg.vector.x = float(x)
+    msg.vector.y = float(y)
+    msg.vector.z = float(z)
+    return msg
+
+
+def labelled_array_msg(values, label: str) -> Float64MultiArray:
+    """std_msgs/Float64MultiArray with one labelled dimension (size = stride = len)."""
+    data = [float(v) for v in values]
+    msg = Float64MultiArray()
+    msg.layout.dim = [MultiArrayDimension(label=label, size=len(data), stride=len(data))]
+    msg.layout.data_offset = 0
+    msg.data = data
+    return msg
+
+
+def labelled_array_values(msg: Float64MultiArray) -> np.ndarray:
+    """The data of a one-dimensional Float64MultiArray as an array."""
+    return np.asarray(msg.data, dtype=np.float64)
+
+
+def path_msg(t_ns: int, points_xy_m) -> Path:
+    """nav_msgs/Path in frame odom through the given (k, 2) points [m]."""
+    pts = np.asarray(points_xy_m, dtype=np.float64)
+    msg = Path()
+    msg.header.stamp = time_msg(t_ns)
+    msg.header.frame_id = FRAME_ODOM
+    for x, y in pts:
+        pose = PoseStamped()
+        pose.header = msg.header
+        pose.pose.position.x = float(x)
+        pose.pose.position.y = float(y)
+        pose.pose.orientation.w = 1.0
+        msg.poses.append(pose)
+    return msg
+
+
+def path_points(msg: Path) -> np.ndarray:
+    """(k, 2) points [m] of a goal path, k >= 2, in frame odom, finite, not all equal."""
+    frame = msg.header.frame_id
+    if frame != FRAME_ODOM:
+        raise MessageError(f"goal path frame is {frame!r}, expected {FRAME_ODOM!r}")
+    if len(msg.poses) < 2:
+        raise MessageError(f"goal path has {len(msg.poses)} poses, needs at least 2")
+    for pose in msg.poses:
+        if pose.header.frame_id not in ("", FRAME_ODOM):
+            raise MessageError(
+                f"goal path pose frame is {pose.header.frame_id!r}, expected {FRAME_ODOM!r}"
+            )
+    pts = np.array([[p.pose.position.x, p.pose.position.y] for p in msg.poses], dtype=float)
+    if not np.isfinite(pts).all():
+        raise MessageError("goal path holds NaN or inf coordinates")
+    if np.max(np.linalg.norm(pts - pts[0], axis=1)) <= 1e-9:
+        raise MessageError("goal path points are all the same")
+    return pts
+
+
+def state_from_messages(
+    joints: JointState, pose: PoseStamped, twist: TwistStamped, n_links: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Robot state (theta (n,), r (2,), r_dot (2,)) from the three sim state messages.
+
+    theta_1 is the yaw of the head pose, theta_{j+1} = theta_j + phi_j.
+    """
+    if len(joints.position) != n_links - 1:
+        raise MessageError(
+            f"joint_states has {len(joints.position)} positions, expected {n_links - 1}"
+        )
+    phi = np.asarray(joints.position, dtype=np.float64)
+    yaw = yaw_from_quaternion(pose.pose.orientation)
+    r = np.array([pose.pose.position.x, pose.pose.position.y])
+    r_dot = np.array([twist.twist.linear.x, twist.twist.linear.y])
+    theta = yaw + np.concatenate(([0.0], np.cumsum(phi)))
+    if not (np.isfinite(theta).all() and np.isfinite(r).all() and np.isfinite(r_dot).all()):
+        raise MessageError("state messages hold NaN or inf")
+    return theta, r, r_dot
