@@ -32,7 +32,11 @@ setup(
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
-            # "exe-name = module.path:function",
+            "controller = snake_controller.node:main",
+            "manipulability = snake_controller.manipulability_node:main",
+            "snake-goal = snake_controller.goal_cli:main",
+            "snake-bringup = snake_controller.bringup:main",
+            "snake-experiment = snake_controller.experiment:main",
         ],
     },
 )

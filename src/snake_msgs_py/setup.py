@@ -23,7 +23,7 @@ setup(
     version="0.1.0",
     packages=find_packages(exclude=["test"]),
     data_files=data_files,
-    install_requires=[],
+    install_requires=["mcap>=1.2", "PyYAML"],  # zstandard and lz4 come with mcap
     python_requires=">=3.10",
     zip_safe=False,
     maintainer="Snake suite maintainers",
@@ -33,6 +33,7 @@ setup(
     entry_points={
         "console_scripts": [
             # "exe-name = module.path:function",
+            "snake-bag = snake_msgs_py.bag_cli:main",
         ],
     },
 )

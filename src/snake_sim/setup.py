@@ -32,7 +32,7 @@ setup(
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
-            # "exe-name = module.path:function",
+            "simulator = snake_sim.node:main",
         ],
     },
 )

@@ -81,9 +81,7 @@ def command_torques(msg: JointState, names: Sequence[str]) -> np.ndarray:
     """
     n = len(names)
     if len(msg.effort) != len(msg.name):
-        raise MessageError(
-            f"command has {len(msg.name)} names but {len(msg.effort)} efforts"
-        )
+        raise MessageError(f"command has {len(msg.name)} names but {len(msg.effort)} efforts")
     if len(msg.name) != n:
         raise MessageError(f"command has {len(msg.name)} joints, expected {n}")
     index = {name: i for i, name in enumerate(msg.name)}

@@ -1,0 +1,272 @@
+"""``snake-bringup``: start the whole suite, one process per node, and stop it cleanly.
+
+    snake-bringup [--config FILE] [--duration SIM_SECONDS] [--record DIR | --no-record]
+                  [--no-goal] [--mode lockstep|free_running] [--log-dir DIR]
+
+Starts ``simulator``, ``manipulability`` and ``controller`` (and the recorder
+unless ``--no-record``) as child processes of this Python, with the ROS
+parameter file ``--config`` (default: the shipped ``config/snake.yaml``) and
+``use_sim_time`` for every node but the simulator; sends the default goal (the
+x axis toward +x, latched) unless ``--no-goal``; runs until the sim time
+reaches ``--duration`` or Ctrl-C; then stops every node with SIGINT (SIGKILL
+after a grace period) and exits 0. If a node dies, or the simulator's clock
+does not start, it stops the rest and exits 1 naming the node. Each node's
+output goes to ``LOG_DIR/<node>.log``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime as _dt
+import os
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+__all__ = ["main", "default_config_path", "NodeProcess"]
+
+STARTUP_TIMEOUT_S = 60.0
+STOP_GRACE_S = 10.0
+
+
+def default_config_path() -> Path:
+    """The shipped ``config/snake.yaml``: installed share dir first, then the source tree."""
+    try:
+        from ament_index_python.packages import get_package_share_directory
+
+        p = Path(get_package_share_directory("snake_controller")) / "config" / "snake.yaml"
+        if p.is_file():
+            return p
+    except Exception:  # noqa: BLE001 - package index absent: fall back to the source tree
+        pass
+    return Path(__file__).resolve().parents[3] / "config" / "snake.yaml"
+
+
+@dataclass
+class NodeProcess:
+    """One child process running a node."""
+
+    name: str
+    argv: list[str]
+    log_path: Path
+    proc: subprocess.Popen | None = None
+
+    def start(self, env: dict[str, str]) -> None:
+        self.log_path.parent.mkdir(parents=True, exist_ok=True)
+        log = open(self.log_path, "wb")  # noqa: SIM115 - kept open for the child's lifetime
+        self.proc = subprocess.Popen(
+            self.argv, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, env=env,
+            start_new_session=True,
+        )
+        log.close()
+
+    def poll(self) -> int | None:
+        return None if self.proc is None else self.proc.poll()
+
+    def interrupt(self) -> None:
+        if self.proc is not None and self.proc.poll() is None:
+            try:
+                os.killpg(self.proc.pid, signal.SIGINT)
+            except ProcessLookupError:
+                pass
+
+    def kill(self) -> None:
+        if self.proc is not None and self.proc.poll() is None:
+            try:
+                os.killpg(self.proc.pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+
+    def tail(self, lines: int = 15) -> str:
+        try:
+            text = self.log_path.read_text(errors="replace").splitlines()
+        except OSError:
+            return ""
+        return "\n".join(text[-lines:])
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="snake-bringup", description=__doc__.split("\n\n")[0])
+    p.add_argument("--config", type=Path, default=None,
+                   help="ROS 2 parameter file (default: the shipped config/snake.yaml)")
+    p.add_argument("--duration", type=float, default=None, metavar="SIM_SECONDS",
+                   help="stop when the sim time reaches this [s] (default: run until Ctrl-C)")
+    rec = p.add_mutually_exclusive_group()
+    rec.add_argument("--record", type=Path, default=None, metavar="DIR",
+                     help="record every suite topic into the bag folder DIR")
+    rec.add_argument("--no-record", action="store_true", help="do not record")
+    p.add_argument("--no-goal", action="store_true", help="do not send the default goal")
+    p.add_argument("--mode", choices=("lockstep", "free_running"), default=None,
+                   help="override the simulator's mode parameter")
+    p.add_argument("--log-dir", type=Path, default=None,
+                   help="folder for the nodes' logs (default: next to the bag, or runs/)")
+    return p
+
+
+def _node_argv(module: str, config: Path, *, sim_time: bool, extra: list[str]) -> list[str]:
+    argv = [sys.executable, "-m", module, "--ros-args", "--params-file", str(config)]
+    if sim_time:
+        argv += ["-p", "use_sim_time:=true"]
+    return argv + extra
+
+
+def recorder_available() -> bool:
+    try:
+        import snake_msgs_py.recorder  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    config = args.config or default_config_path()
+    if not config.is_file():
+        print(f"snake-bringup: parameter file {str(config)!r} not found", file=sys.stderr)
+        return 2
+    if args.duration is not None and not args.duration > 0.0:
+        print(f"snake-bringup: --duration must be > 0, got {args.duration}", file=sys.stderr)
+        return 2
+    stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
+    record_dir: Path | None = None
+    if not args.no_record:
+        if args.record is not None:
+            record_dir = args.record
+        elif recorder_available():
+            record_dir = Path("runs") / f"run-{stamp}"
+        if record_dir is not None and not recorder_available():
+            print("snake-bringup: the recorder (snake_msgs_py.recorder) is not installed",
+                  file=sys.stderr)
+            return 2
+        if record_dir is not None and record_dir.exists():
+            print(f"snake-bringup: {str(record_dir)!r} exists already", file=sys.stderr)
+            return 2
+    if args.log_dir is not None:
+        log_dir = args.log_dir
+    elif record_dir is not None:
+        log_dir = record_dir.parent / f"{record_dir.name}-logs"
+    else:
+        log_dir = Path("runs") / f"logs-{stamp}"
+
+    sim_extra = [] if args.mode is None else ["-p", f"mode:={args.mode}"]
+    nodes = [
+        NodeProcess("simulator", _node_argv("snake_sim.node", config, sim_time=False,
+                                            extra=sim_extra), log_dir / "simulator.log"),
+        NodeProcess("manipulability", _node_argv("snake_controller.manipulability_node", config,
+                                                 sim_time=True, extra=[]),
+                    log_dir / "manipulability.log"),
+        NodeProcess("controller", _node_argv("snake_controller.node", config, sim_time=True,
+                                             extra=[]), log_dir / "controller.log"),
+    ]
+    if record_dir is not None:
+        nodes.insert(0, NodeProcess(
+            "recorder",
+            _node_argv("snake_msgs_py.recorder", config, sim_time=True,
+                       extra=["-p", f"output:={record_dir}"]),
+            log_dir / "recorder.log",
+        ))
+
+    env = dict(os.environ)
+    env.setdefault("PYTHONUNBUFFERED", "1")
+
+    import rclpy
+    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+    from rclpy.signals import SignalHandlerOptions
+
+    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+    node = None
+    stop_reason = "done"
+    failed: list[str] = []
+    interrupted = False
+    previous = signal.getsignal(signal.SIGINT)
+
+    def on_signal(signum, frame):  # noqa: ARG001 - signal handler signature
+        nonlocal interrupted
+        interrupted = True
+
+    signal.signal(signal.SIGINT, on_signal)
+    signal.signal(signal.SIGTERM, on_signal)
+    try:
+        from nav_msgs.msg import Path as PathMsg
+        from rosgraph_msgs.msg import Clock
+
+        from snake_msgs_py import conventions as cv
+        from snake_msgs_py.conversions import path_msg, time_ns
+
+        node = rclpy.create_node("snake_bringup")
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        sim_time = {"ns": -1}
+
+        def on_clock(msg):
+            sim_time["ns"] = time_ns(msg.clock)
+
+        node.create_subscription(Clock, cv.TOPIC_CLOCK, on_clock, cv.QOS_CLOCK)
+        if not args.no_goal:
+            goal_pub = node.create_publisher(PathMsg, cv.TOPIC_GOAL_PATH, cv.QOS_LATCHED)
+            goal_pub.publish(path_msg(0, [[0.0, 0.0], [1.0, 0.0]]))
+
+        for n in nodes:
+            n.start(env)
+        print(f"snake-bringup: started {', '.join(n.name for n in nodes)}; logs in {log_dir}")
+        if record_dir is not None:
+            print(f"snake-bringup: recording into {record_dir}")
+        t0 = time.monotonic()
+        last_report = -10.0
+        while True:
+            executor.spin_once(timeout_sec=0.05)
+            if interrupted:
+                stop_reason = "interrupted"
+                break
+            dead = [n for n in nodes if n.poll() is not None]
+            if dead:
+                failed = [f"{n.name} (exit code {n.poll()})" for n in dead]
+                stop_reason = "failure"
+                break
+            t_sim = sim_time["ns"] * 1e-9
+            if sim_time["ns"] < 0 and time.monotonic() - t0 > STARTUP_TIMEOUT_S:
+                failed = [f"simulator (no /clock within {STARTUP_TIMEOUT_S:g} s)"]
+                stop_reason = "failure"
+                break
+            if args.duration is not None and t_sim >= args.duration:
+                break
+            if t_sim - last_report >= 5.0:
+                last_report = t_sim
+                wall = time.monotonic() - t0
+                print(f"snake-bringup: sim time {t_sim:6.1f} s, wall {wall:6.1f} s", flush=True)
+    except ExternalShutdownException:
+        stop_reason = "interrupted"
+    finally:
+        for n in reversed(nodes):  # controller first, recorder last
+            n.interrupt()
+        deadline = time.monotonic() + STOP_GRACE_S
+        for n in reversed(nodes):
+            while n.poll() is None and time.monotonic() < deadline:
+                time.sleep(0.02)
+            if n.poll() is None:
+                n.kill()
+                failed.append(f"{n.name} (did not stop within {STOP_GRACE_S:g} s)")
+        for n in nodes:
+            if n.proc is not None:
+                n.proc.wait()
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+        signal.signal(signal.SIGINT, previous)
+    if failed:
+        for n in nodes:
+            if any(f.startswith(n.name) for f in failed):
+                print(f"--- last lines of {n.log_path}:\n{n.tail()}", file=sys.stderr)
+        print(f"snake-bringup: FAILED: {'; '.join(failed)}", file=sys.stderr)
+        return 1
+    print(f"snake-bringup: stopped ({stop_reason}); logs in {log_dir}")
+    if record_dir is not None:
+        print(f"snake-bringup: bag: {record_dir}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

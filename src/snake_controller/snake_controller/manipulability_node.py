@@ -1,0 +1,185 @@
+"""ROS 2 manipulability node: sigma2 and alpha_m of the robot's current state.
+
+For every complete state (``joint_states`` + ``head_pose`` + ``head_twist``
+with one stamp) it publishes
+
+* ``manipulability`` (std_msgs/Float64): sigma2 of the configured ``measure``;
+* ``manipulability_detail`` (std_msgs/Float64MultiArray): sigma1, sigma2 of both
+  measures, alpha_m, the number of clamped side-force margins and the X
+  rank-loss flag (labels in ``snake_msgs_py.conventions.MANIPULABILITY_DETAIL_LABELS``);
+* ``alpha_m`` (geometry_msgs/Vector3Stamped, frame odom): the constant-norm head
+  acceleration that improves ``measure``, found by the controller core's
+  search. The search holds the head acceleration at w_t alpha_t + w_m alpha_m;
+  alpha_t comes from the latched ``goal_path`` when there is one, else it is 0;
+* ``markers``: the ellipse of ``measure`` and the alpha_m arrow at the head,
+  every ``marker_period_s`` of sim time.
+
+It is the suite's monitor of locomotability; the controller node runs the same
+search itself (so that its command needs no extra hop).
+"""
+
+from __future__ import annotations
+
+import sys
+
+import numpy as np
+import rclpy
+from geometry_msgs.msg import PoseStamped, TwistStamped, Vector3Stamped
+from nav_msgs.msg import Path
+from rclpy.exceptions import ParameterException
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64, Float64MultiArray
+from visualization_msgs.msg import MarkerArray
+
+import snake_model as sm
+from snake_msgs_py import conventions as cv
+from snake_msgs_py import conversions as cx
+from snake_msgs_py.markers import manipulability_markers
+from snake_msgs_py.params import ParamSpec, declare, robot_params, robot_schema
+from snake_msgs_py.sync import StateAssembler
+
+from .core import FAST_PATH_TOL, ControllerConfig
+from .node import goal_to_path
+from .search import control_step_kernel
+
+__all__ = ["ManipulabilityNode", "manipulability_schema", "main"]
+
+
+def manipulability_schema() -> list[ParamSpec]:
+    """Every parameter of the manipulability node."""
+    c = ControllerConfig()
+    return robot_schema() + [
+        ParamSpec("measure", "proposed", "Measure of sigma2 and of the alpha_m search.",
+                  choices=("proposed", "ordinary")),
+        ParamSpec("k_per_s", c.k_per_s, "Velocity gain k of eq. (22) for alpha_t [1/s].", 0.0,
+                  None, low_exclusive=True),
+        ParamSpec("v_mps", c.v_mps, "Desired head speed v [m/s].", 0.0, None,
+                  low_exclusive=True),
+        ParamSpec("w_t", c.w_t, "Weight of alpha_t in eq. (23) [-].", 0.0, None),
+        ParamSpec("c_wm", c.c_wm, "c in w_m = c |r_dot| / v [-].", 0.0, None),
+        ParamSpec("n_directions", c.n_directions, "Candidate directions of alpha_m [-].",
+                  1, 360),
+        ParamSpec("horizon_s", c.horizon_s, "Rollout horizon [s].", 0.0, 60.0,
+                  low_exclusive=True),
+        ParamSpec("rollout_steps", c.rollout_steps, "RK4 steps over the horizon [-].", 1, 10000),
+        ParamSpec("alpha_m_norm_mps2", c.alpha_m_norm_mps2, "|alpha_m| [m/s^2].", 0.0, None),
+        ParamSpec("lookahead_m", c.lookahead_m, "Look-ahead distance of the guidance [m].",
+                  0.0, None, low_exclusive=True),
+        ParamSpec("pinv_rcond", c.pinv_rcond, "Cut-off of X^+ in eq. (19) [-].", 0.0, 1.0),
+        ParamSpec("marker_period_s", 0.1, "Markers every this much sim time [s]; 0 = none.",
+                  0.0, 3600.0),
+        ParamSpec("ellipse_scale_m", 0.5, "Drawn length of the ellipse's major semi-axis [m].",
+                  0.0, None, low_exclusive=True),
+    ]
+
+
+class ManipulabilityNode(Node):
+    """The manipulability monitor as a ROS 2 node. ``kwargs`` go to ``Node``."""
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__("manipulability", **kwargs)
+        v = declare(self, manipulability_schema())
+        self._params = robot_params(v)
+        self._v = v
+        self._path = None
+        self._assembler = StateAssembler()
+        self._next_marker_ns = 0
+        self._marker_period_ns = int(round(v["marker_period_s"] * 1e9))
+        self.counters = dict(states=0, rejected_states=0, rejected_goals=0)
+        self._sig = np.empty(v["n_directions"])
+        self._pub_s2 = self.create_publisher(Float64, cv.TOPIC_MANIPULABILITY, cv.QOS_STATE)
+        self._pub_detail = self.create_publisher(
+            Float64MultiArray, cv.TOPIC_MANIPULABILITY_DETAIL, cv.QOS_STATE
+        )
+        self._pub_am = self.create_publisher(Vector3Stamped, cv.TOPIC_ALPHA_M, cv.QOS_STATE)
+        self._pub_markers = self.create_publisher(MarkerArray, cv.TOPIC_MARKERS, cv.QOS_MARKERS)
+        self.create_subscription(JointState, cv.TOPIC_JOINT_STATES,
+                                 lambda m: self._on_part("joints", m), cv.QOS_STATE)
+        self.create_subscription(PoseStamped, cv.TOPIC_HEAD_POSE,
+                                 lambda m: self._on_part("pose", m), cv.QOS_STATE)
+        self.create_subscription(TwistStamped, cv.TOPIC_HEAD_TWIST,
+                                 lambda m: self._on_part("twist", m), cv.QOS_STATE)
+        self.create_subscription(Path, cv.TOPIC_GOAL_PATH, self._on_goal, cv.QOS_LATCHED)
+
+    def _on_goal(self, msg: Path) -> None:
+        try:
+            self._path = goal_to_path(msg)
+        except cx.MessageError as exc:
+            self.counters["rejected_goals"] += 1
+            self.get_logger().warn(f"rejected goal_path: {exc}", throttle_duration_sec=1.0)
+
+    def _alpha_t(self, r: np.ndarray, r_dot: np.ndarray) -> np.ndarray:
+        if self._path is None:
+            return np.zeros(2)
+        v_t = self._v["v_mps"] * self._path.guidance(r, self._v["lookahead_m"])
+        return self._v["k_per_s"] * (v_t - r_dot)
+
+    def _on_part(self, key: str, msg) -> None:
+        done = self._assembler.add(key, msg)
+        if done is None:
+            return
+        stamp, joints, pose, twist = done
+        p = self._params
+        try:
+            theta, r, r_dot = cx.state_from_messages(joints, pose, twist, p.n_links)
+        except cx.MessageError as exc:
+            self.counters["rejected_states"] += 1
+            self.get_logger().warn(f"rejected state: {exc}", throttle_duration_sec=1.0)
+            return
+        v = self._v
+        measure = v["measure"]
+        alpha_t = self._alpha_t(r, r_dot)
+        w_m = v["c_wm"] * float(np.hypot(*r_dot)) / v["v_mps"]
+        code = 2 if measure == "proposed" else 1
+        _, amx, amy, _, _, _, _, _ = control_step_kernel(
+            theta, r_dot[0], r_dot[1], alpha_t[0], alpha_t[1], v["w_t"], w_m,
+            v["alpha_m_norm_mps2"], v["n_directions"], v["horizon_s"], v["rollout_steps"],
+            p.m, p.l, p.J, p.D_xy, p.D_theta, p.D_phi, p.f_max, 1e-10, v["pinv_rcond"],
+            FAST_PATH_TOL, code, 0.0, self._sig,
+        )
+        ells = {
+            name: sm.manipulability_ellipse(p, theta, r_dot, name, rcond=v["pinv_rcond"])
+            for name in ("proposed", "ordinary")
+        }
+        ell = ells[measure]
+        detail = [
+            ells["proposed"].sigma1, ells["proposed"].sigma2,
+            ells["ordinary"].sigma1, ells["ordinary"].sigma2,
+            amx, amy, ells["proposed"].n_clamped, float(ells["proposed"].near_x_rank_loss),
+        ]
+        detail = [x if np.isfinite(x) else 0.0 for x in detail]
+        self._pub_s2.publish(Float64(data=float(detail[1] if measure == "proposed" else detail[3])))
+        self._pub_detail.publish(cx.labelled_array_msg(detail, "manipulability"))
+        self._pub_am.publish(cx.vector_msg(stamp, amx, amy))
+        self.counters["states"] += 1
+        if self._marker_period_ns > 0 and stamp >= self._next_marker_ns:
+            self._next_marker_ns = stamp + self._marker_period_ns
+            self._pub_markers.publish(manipulability_markers(
+                stamp, r, ell.sigma1, ell.sigma2, ell.major_axis, (amx, amy),
+                ellipse_scale_m=v["ellipse_scale_m"],
+            ))
+
+
+def main(args=None) -> int:
+    """Entry point of ``ros2 run snake_controller manipulability``."""
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = ManipulabilityNode()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except (ValueError, sm.SnakeModelError, ParameterException) as exc:
+        print(f"manipulability: {exc}", file=sys.stderr)
+        return 2
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

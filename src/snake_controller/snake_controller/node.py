@@ -1,0 +1,242 @@
+"""ROS 2 controller node: a thin shell around :mod:`snake_controller.core`.
+
+Subscribes ``joint_states``, ``head_pose`` and ``head_twist`` (one state, three
+messages with the same stamp) and the latched ``goal_path``; for every
+complete state it computes the joint torques of the configured controller and
+publishes them on ``joint_commands`` stamped with the state's stamp, which is
+what the simulator's lockstep mode waits for. The computation runs in the
+callback that completes the state (not in a timer) so that the answer leaves
+as soon as the state is in: about 0.1-0.2 ms of compute at n = 10.
+
+* Without a goal the head-tracking controllers send nothing (the simulator
+  then waits, or times out to zero torque) and warn, throttled; the serpenoid
+  baseline needs no goal.
+* A goal with < 2 poses, a frame other than ``odom`` or NaN is rejected and
+  counted; the previous goal stays in force.
+* A malformed state (wrong number of joints, NaN) is rejected and counted; no
+  command is sent for it.
+* A state older than the last one answered (the simulator restarted) is taken
+  as a new start.
+
+Counters are published on ``/diagnostics`` once per second of wall time.
+"""
+
+from __future__ import annotations
+
+import sys
+
+import numpy as np
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import PoseStamped, TwistStamped
+from nav_msgs.msg import Path
+from rclpy.exceptions import ParameterException
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+
+import snake_model as sm
+from snake_msgs_py import conventions as cv
+from snake_msgs_py import conversions as cx
+from snake_msgs_py.params import ParamSpec, declare, robot_params, robot_schema
+from snake_msgs_py.sync import StateAssembler
+
+from .core import (
+    CONTROLLER_KINDS,
+    ControllerConfig,
+    ControllerError,
+    LinePath,
+    PolylinePath,
+    SerpenoidConfig,
+    make_controller,
+)
+
+__all__ = ["ControllerNode", "controller_schema", "goal_to_path", "main"]
+
+
+def controller_schema() -> list[ParamSpec]:
+    """Every parameter of the controller node (defaults = ControllerConfig's)."""
+    c = ControllerConfig()
+    s = SerpenoidConfig()
+    return robot_schema() + [
+        ParamSpec("kind", "proposed", "Controller: head tracking with the proposed or ordinary "
+                  "manipulability term, none (tracking only), or the serpenoid baseline.",
+                  choices=CONTROLLER_KINDS),
+        ParamSpec("k_per_s", c.k_per_s, "Velocity gain k of eq. (22) [1/s].", 0.0, None,
+                  low_exclusive=True),
+        ParamSpec("v_mps", c.v_mps, "Desired head speed v [m/s].", 0.0, None,
+                  low_exclusive=True),
+        ParamSpec("w_t", c.w_t, "Weight of alpha_t in eq. (23) [-].", 0.0, None),
+        ParamSpec("c_wm", c.c_wm, "c in w_m = c |r_dot| / v, eq. (23) [-].", 0.0, None),
+        ParamSpec("n_directions", c.n_directions, "Candidate directions of alpha_m [-].",
+                  1, 360),
+        ParamSpec("horizon_s", c.horizon_s, "Rollout horizon of the alpha_m search [s].",
+                  0.0, 60.0, low_exclusive=True),
+        ParamSpec("rollout_steps", c.rollout_steps, "RK4 steps over the horizon [-].", 1, 10000),
+        ParamSpec("alpha_m_norm_mps2", c.alpha_m_norm_mps2, "|alpha_m| [m/s^2].", 0.0, None),
+        ParamSpec("lookahead_m", c.lookahead_m, "Look-ahead distance of the guidance [m].",
+                  0.0, None, low_exclusive=True),
+        ParamSpec("tau_max_Nm", 0.0, "Per-joint torque limit [N m]; 0 = no limit.", 0.0, None),
+        ParamSpec("rcond", c.rcond, "Eigenvalue cut-off of (F^T E)^+ in eq. (24) [-].",
+                  0.0, 1.0),
+        ParamSpec("pinv_rcond", c.pinv_rcond, "Cut-off of X^+ in eq. (19) [-].", 0.0, 1.0),
+        ParamSpec("serpenoid.a_rad", s.a_rad, "Serpenoid joint amplitude a [rad].", 0.0, 3.14159),
+        ParamSpec("serpenoid.T_waves", s.T_waves, "Serpenoid body waves T [-].", 0.0, None,
+                  low_exclusive=True),
+        ParamSpec("serpenoid.omega_radps", s.omega_radps,
+                  "Serpenoid frequency omega [rad/s]; < 0 moves head first.", -100.0, 100.0),
+        ParamSpec("serpenoid.kp_Nm_per_rad", s.kp_Nm_per_rad, "Joint PD gain Kp [N m/rad].",
+                  0.0, None),
+        ParamSpec("serpenoid.kd_Nms_per_rad", s.kd_Nms_per_rad, "Joint PD gain Kd [N m s/rad].",
+                  0.0, None),
+        ParamSpec("serpenoid.phase0_rad", s.phase0_rad, "Serpenoid phase at t = 0 [rad].",
+                  -100.0, 100.0),
+        ParamSpec("diagnostics_period_s", 1.0, "Diagnostics every this much wall time [s].",
+                  0.0, 3600.0, low_exclusive=True),
+    ]
+
+
+def config_from_values(values: dict) -> ControllerConfig:
+    """ControllerConfig from declared parameter values."""
+    serp = SerpenoidConfig(**{
+        k.split(".", 1)[1]: v for k, v in values.items() if k.startswith("serpenoid.")
+    })
+    tau_max = values["tau_max_Nm"]
+    return ControllerConfig(
+        k_per_s=values["k_per_s"], v_mps=values["v_mps"], w_t=values["w_t"],
+        c_wm=values["c_wm"], n_directions=values["n_directions"], horizon_s=values["horizon_s"],
+        rollout_steps=values["rollout_steps"], alpha_m_norm_mps2=values["alpha_m_norm_mps2"],
+        lookahead_m=values["lookahead_m"], tau_max_Nm=None if tau_max == 0.0 else tau_max,
+        rcond=values["rcond"], pinv_rcond=values["pinv_rcond"], serpenoid=serp,
+        measure=values["kind"] if values["kind"] != "serpenoid" else ControllerConfig().measure,
+    )
+
+
+def goal_to_path(msg: Path):
+    """The desired path of a goal message: 2 poses = a line, more = a polyline.
+
+    Raises :class:`snake_msgs_py.conversions.MessageError` for an unusable goal.
+    """
+    pts = cx.path_points(msg)
+    try:
+        if len(pts) == 2:
+            return LinePath(tuple(pts[0]), tuple(pts[1] - pts[0]))
+        return PolylinePath([tuple(p) for p in pts])
+    except ControllerError as exc:
+        raise cx.MessageError(f"goal path: {exc}") from exc
+
+
+class ControllerNode(Node):
+    """The controller as a ROS 2 node. ``kwargs`` go to ``Node``."""
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__("controller", **kwargs)
+        values = declare(self, controller_schema())
+        self._params = robot_params(values)
+        self._kind = values["kind"]
+        self._config = config_from_values(values)
+        self._names = cv.joint_names(self._params.n_links)
+        self._controller = None
+        if self._kind == "serpenoid":
+            self._controller = make_controller(self._kind, self._params, self._config)
+        self._assembler = StateAssembler()
+        self._last_stamp = -1
+        self.counters = dict(commands=0, rejected_states=0, rejected_goals=0, goals=0,
+                             no_goal=0, restarts=0, saturated=0, singular=0)
+        self._last_status = "waiting for goal_path"
+        self._pub_cmd = self.create_publisher(JointState, cv.TOPIC_JOINT_COMMANDS, cv.QOS_COMMAND)
+        self._pub_diag = self.create_publisher(DiagnosticArray, cv.TOPIC_DIAGNOSTICS, cv.QOS_STATE)
+        self.create_subscription(JointState, cv.TOPIC_JOINT_STATES,
+                                 lambda m: self._on_part("joints", m), cv.QOS_STATE)
+        self.create_subscription(PoseStamped, cv.TOPIC_HEAD_POSE,
+                                 lambda m: self._on_part("pose", m), cv.QOS_STATE)
+        self.create_subscription(TwistStamped, cv.TOPIC_HEAD_TWIST,
+                                 lambda m: self._on_part("twist", m), cv.QOS_STATE)
+        self.create_subscription(Path, cv.TOPIC_GOAL_PATH, self._on_goal, cv.QOS_LATCHED)
+        self.create_timer(values["diagnostics_period_s"], self._publish_diagnostics)
+        self.get_logger().info(f"controller: {self._kind}, {self._params.n_links} links")
+
+    def _on_goal(self, msg: Path) -> None:
+        try:
+            path = goal_to_path(msg)
+        except cx.MessageError as exc:
+            self.counters["rejected_goals"] += 1
+            self.get_logger().warn(f"rejected goal_path: {exc}", throttle_duration_sec=1.0)
+            return
+        self.counters["goals"] += 1
+        if self._kind != "serpenoid":
+            self._controller = make_controller(self._kind, self._params, self._config, path)
+        self.get_logger().info(f"new goal: {type(path).__name__} of {len(msg.poses)} poses")
+
+    def _on_part(self, key: str, msg) -> None:
+        done = self._assembler.add(key, msg)
+        if done is None:
+            return
+        stamp, joints, pose, twist = done
+        if stamp < self._last_stamp:
+            self.counters["restarts"] += 1
+            self.get_logger().warn("state time went back: the simulator restarted")
+        elif stamp == self._last_stamp:
+            return  # a re-published state already answered
+        try:
+            theta, r, r_dot = cx.state_from_messages(joints, pose, twist, self._params.n_links)
+        except cx.MessageError as exc:
+            self.counters["rejected_states"] += 1
+            self.get_logger().warn(f"rejected state: {exc}", throttle_duration_sec=1.0)
+            return
+        if self._controller is None:
+            self.counters["no_goal"] += 1
+            self.get_logger().warn("no goal_path yet: sending no command",
+                                   throttle_duration_sec=2.0)
+            return
+        try:
+            out = self._controller.compute(stamp * 1e-9, theta, r, r_dot)
+        except sm.StateError as exc:
+            self.counters["rejected_states"] += 1
+            self.get_logger().warn(f"rejected state: {exc}", throttle_duration_sec=1.0)
+            return
+        self._last_stamp = stamp
+        if out.n_saturated:
+            self.counters["saturated"] += 1
+        if out.rank == 1:
+            self.counters["singular"] += 1
+        self._last_status = out.status
+        tau = out.tau_Nm if np.isfinite(out.tau_Nm).all() else np.zeros(self._params.n_joints)
+        self._pub_cmd.publish(cx.command_msg(stamp, self._names, tau))
+        self.counters["commands"] += 1
+
+    def _publish_diagnostics(self) -> None:
+        msg = DiagnosticArray()
+        msg.header.stamp = self.get_clock().now().to_msg()
+        st = DiagnosticStatus()
+        st.name = f"{self.get_name()}: controller"
+        st.hardware_id = "snake_controller"
+        bad = self.counters["rejected_states"] + self.counters["rejected_goals"]
+        st.level = DiagnosticStatus.WARN if bad or self._controller is None else DiagnosticStatus.OK
+        st.message = f"{self._kind}: {self._last_status}"
+        st.values = [KeyValue(key=k, value=str(v)) for k, v in self.counters.items()]
+        msg.status = [st]
+        self._pub_diag.publish(msg)
+
+
+def main(args=None) -> int:
+    """Entry point of ``ros2 run snake_controller controller``."""
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = ControllerNode()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except (ValueError, sm.SnakeModelError, ParameterException) as exc:
+        print(f"controller: {exc}", file=sys.stderr)
+        return 2
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

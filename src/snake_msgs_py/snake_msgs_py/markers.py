@@ -1,0 +1,95 @@
+"""RViz / Foxglove markers of the robot and its manipulability, in frame ``odom``.
+
+Namespaces: ``links`` (a line strip through head, joints and tail tip),
+``wheels`` (spheres at the wheels), ``trail`` (the head's recent path),
+``ellipse`` (the manipulability ellipse at the head, scaled to
+``ellipse_scale_m`` for its major semi-axis) and ``alpha_m`` (an arrow of the
+manipulability acceleration, ``arrow_scale_m_per_mps2`` metres per m/s^2).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from geometry_msgs.msg import Point
+from std_msgs.msg import ColorRGBA
+from visualization_msgs.msg import Marker, MarkerArray
+
+from snake_model import SnakeParams, joint_positions, wheel_positions
+
+from .conventions import FRAME_ODOM
+from .conversions import time_msg
+
+__all__ = ["robot_markers", "manipulability_markers"]
+
+
+def _marker(t_ns: int, ns: str, mid: int, kind: int, rgba) -> Marker:
+    m = Marker()
+    m.header.stamp = time_msg(t_ns)
+    m.header.frame_id = FRAME_ODOM
+    m.ns = ns
+    m.id = mid
+    m.type = kind
+    m.action = Marker.ADD
+    m.pose.orientation.w = 1.0
+    m.color = ColorRGBA(r=float(rgba[0]), g=float(rgba[1]), b=float(rgba[2]), a=float(rgba[3]))
+    return m
+
+
+def _points(xy) -> list[Point]:
+    return [Point(x=float(x), y=float(y), z=0.0) for x, y in xy]
+
+
+def robot_markers(params: SnakeParams, theta, r, t_ns: int, trail_xy=()) -> MarkerArray:
+    """Links, wheels and head trail of the robot at (theta, r)."""
+    links = _marker(t_ns, "links", 0, Marker.LINE_STRIP, (0.2, 0.4, 0.9, 1.0))
+    links.scale.x = 0.1 * params.l
+    links.points = _points(joint_positions(params, theta, r))
+    wheels = _marker(t_ns, "wheels", 0, Marker.SPHERE_LIST, (0.1, 0.1, 0.1, 1.0))
+    wheels.scale.x = wheels.scale.y = wheels.scale.z = 0.25 * params.l
+    wheels.points = _points(wheel_positions(params, theta, r))
+    out = MarkerArray()
+    out.markers = [links, wheels]
+    if len(trail_xy) >= 2:
+        trail = _marker(t_ns, "trail", 0, Marker.LINE_STRIP, (0.9, 0.5, 0.1, 0.8))
+        trail.scale.x = 0.04 * params.l
+        trail.points = _points(trail_xy)
+        out.markers.append(trail)
+    return out
+
+
+def manipulability_markers(
+    t_ns: int,
+    head_xy,
+    sigma1: float,
+    sigma2: float,
+    major_axis,
+    alpha_m_xy,
+    *,
+    ellipse_scale_m: float = 0.5,
+    arrow_scale_m_per_mps2: float = 0.5,
+    segments: int = 48,
+) -> MarkerArray:
+    """The manipulability ellipse (shape sigma1 : sigma2 along major_axis) and alpha_m arrow."""
+    hx, hy = float(head_xy[0]), float(head_xy[1])
+    ell = _marker(t_ns, "ellipse", 0, Marker.LINE_STRIP, (0.1, 0.7, 0.2, 1.0))
+    ell.scale.x = 0.02
+    a = ellipse_scale_m
+    b = ellipse_scale_m * (sigma2 / sigma1) if sigma1 > 0.0 and math.isfinite(sigma1) else 0.0
+    ux, uy = float(major_axis[0]), float(major_axis[1])
+    t = np.linspace(0.0, 2.0 * math.pi, segments + 1)
+    xs = hx + a * np.cos(t) * ux - b * np.sin(t) * uy
+    ys = hy + a * np.cos(t) * uy + b * np.sin(t) * ux
+    ell.points = _points(zip(xs, ys, strict=True))
+    arrow = _marker(t_ns, "alpha_m", 0, Marker.ARROW, (0.9, 0.1, 0.1, 1.0))
+    arrow.scale.x = 0.03  # shaft diameter
+    arrow.scale.y = 0.06  # head diameter
+    arrow.scale.z = 0.08  # head length
+    ax, ay = float(alpha_m_xy[0]), float(alpha_m_xy[1])
+    arrow.points = _points(
+        [(hx, hy), (hx + arrow_scale_m_per_mps2 * ax, hy + arrow_scale_m_per_mps2 * ay)]
+    )
+    out = MarkerArray()
+    out.markers = [ell, arrow]
+    return out
