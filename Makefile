@@ -24,7 +24,7 @@ SRC_DEPS := $(shell find src \( -path 'src/*/build' -o -name '*.egg-info' -o -na
 ROS_ENV := AMENT_PREFIX_PATH=$(CURDIR)/$(VENV) ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
 
 LINT_PATHS := $(wildcard src test bench)
-DEMO_CMD ?= $(VENV)/bin/snake-maps --out runs/maps
+DEMO_CMD ?= bash scripts/demo.sh
 
 .PHONY: venv test lint demo bench clean distclean
 
@@ -42,7 +42,7 @@ $(REQ_STAMP): requirements.txt | $(PY)
 # Non-editable installs (pip install -e installs no data files, so the ament index would not
 # see the packages). Uninstall first and drop the install folders and in-tree build/ copies so
 # that removed modules and stale caches (numba's, bytecode) do not survive a reinstall.
-$(INSTALL_STAMP): $(REQ_STAMP) $(SRC_DEPS) scripts/link-ros-executables.sh
+$(INSTALL_STAMP): $(REQ_STAMP) $(SRC_DEPS) scripts/link-ros-executables.sh scripts/warm_kernels.py
 	$(PIP) uninstall --yes $(PKGS) >/dev/null 2>&1 || true
 	site=$$($(PY) -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])'); \
 	for p in $(PKGS); do rm -rf "$$site/$$p" "$(VENV)/lib/$$p" "$(VENV)/share/$$p"; done
@@ -50,6 +50,7 @@ $(INSTALL_STAMP): $(REQ_STAMP) $(SRC_DEPS) scripts/link-ros-executables.sh
 	$(PIP) install --no-deps --no-build-isolation --no-index $(addprefix ./src/,$(PKGS))
 	rm -rf $(foreach p,$(PKGS),src/$(p)/build src/$(p)/$(p).egg-info)
 	bash scripts/link-ros-executables.sh $(VENV) $(PKGS)
+	$(ROS_ENV) $(PY) scripts/warm_kernels.py
 	touch $@
 
 lint: $(INSTALL_STAMP)

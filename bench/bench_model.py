@@ -29,11 +29,20 @@ random joint torques, from a seeded generator. Every path is warmed up first
 measured once, in a fresh interpreter, and reported separately). The three
 paths are timed in alternating blocks within the same loop (the block order
 rotates every round) so that machine noise hits all of them; a fast block is
-many calls averaged with ``time.perf_counter_ns``, a dense block is one call.
-The garbage collector is off while timing (as in ``timeit``). Reported are the
-median and the 90th percentile over the rounds. The dense results of the timed
+many calls averaged with ``time.perf_counter_ns``, a dense block is one call,
+and when the dense call is slow a round holds several fast and kernel blocks
+(at least 60 of each per cell). The garbage collector is off while timing (as
+in ``timeit``). Reported are the median and the 90th percentile over the
+blocks: steady-state times with warm caches (a call right after a large dense
+call, or after an idle period, is slower). The dense results of the timed
 calls are kept and compared with the fast results of the same states: the run
 stops with exit code 1 if they disagree.
+
+Noise indicators, per cell: "on-CPU" is the timing thread's CPU time over the
+wall time of the fast and of the dense blocks (about 1.00 on a quiet machine,
+lower when the core was taken away); "dense process/thread CPU" is the whole
+process's CPU time over the timing thread's in the dense blocks (1.00 without
+BLAS worker threads; about 2 when an OpenBLAS worker runs, or spins, beside it).
 
 Run (from the repository root)::
 
@@ -49,6 +58,7 @@ from __future__ import annotations
 
 import argparse
 import ctypes
+import dataclasses
 import datetime as _dt
 import gc
 import json
@@ -372,7 +382,8 @@ class OpResult:
             "validation_us": fast["median"] - kern["median"],
             "ratio_dense_fast": dns["median"] / fast["median"],
             "ratio_dense_kernel": dns["median"] / kern["median"],
-            "rounds": len(self.fast_us),
+            "rounds": len(self.dense_us),
+            "fast_blocks": len(self.fast_us),
             "calls_per_fast_block": self.k_fast,
             "calls_per_kernel_block": self.k_kernel,
             "max_rel_err": self.errors,
@@ -410,6 +421,7 @@ class TimingPlan:
     max_rounds: int = 300
     block_target_s: float = 2e-4
     max_block_calls: int = 400
+    min_fast_blocks: int = 60
 
 
 def measure_op(
@@ -418,9 +430,11 @@ def measure_op(
     """Time ``op`` fast / kernel / dense in alternating blocks; check agreement.
 
     The number of rounds fits ``plan.cell_budget_s`` from a warm-up estimate,
-    within ``[min_rounds, max_rounds]``. Round r times one block of each path,
-    in an order rotated by r; the dense block is one call on state r mod S and
-    its result is kept for :func:`agreement_errors`.
+    within ``[min_rounds, max_rounds]``. A round times one dense block and as
+    many fast and kernel blocks as needed to reach ``plan.min_fast_blocks``
+    samples in all (one each when there are enough rounds), in an order
+    rotated every round; the dense block is one call on state r mod S and its
+    result is kept for :func:`agreement_errors`.
     """
     fast_fn, fast_calls = _prepare(op.fast_call, params, states)
     kern_fn, kern_calls = _prepare(op.kernel_call, params, states)
@@ -441,6 +455,10 @@ def measure_op(
     round_s = k_fast * t_fast + k_kern * t_kern + t_dense
     rounds = int(min(plan.max_rounds, max(plan.min_rounds, plan.cell_budget_s / round_s)))
 
+    # when the dense call is slow (few rounds), time several fast and kernel
+    # blocks per round so that their medians still rest on enough samples
+    sub = max(1, -(-plan.min_fast_blocks // rounds))
+    schedule = [0, 1] * sub + [2]
     res = OpResult(n=params.n_links, op=op.name, k_fast=k_fast, k_kernel=k_kern,
                    loadavg_1min=os.getloadavg()[0])
     dense_results: dict[int, object] = {}
@@ -450,15 +468,18 @@ def measure_op(
     gc.disable()
     try:
         for r in range(rounds):
-            for which in ((r + j) % 3 for j in range(3)):
+            # rotate the block order every round
+            shift = r % len(schedule)
+            for which in schedule[shift:] + schedule[:shift]:
                 if which == 0:
                     c0 = thread_ns()
-                    us = _block_us(fast_fn, fast_calls, r * k_fast, k_fast)
+                    us = _block_us(fast_fn, fast_calls, len(res.fast_us) * k_fast, k_fast)
                     res.thread_fast_s += (thread_ns() - c0) * 1e-9
                     res.wall_fast_s += us * k_fast * 1e-6
                     res.fast_us.append(us)
                 elif which == 1:
-                    res.kernel_us.append(_block_us(kern_fn, kern_calls, r * k_kern, k_kern))
+                    res.kernel_us.append(_block_us(kern_fn, kern_calls,
+                                                   len(res.kernel_us) * k_kern, k_kern))
                 else:
                     i = r % S
                     p0, c0 = process_ns(), thread_ns()
@@ -530,13 +551,17 @@ def environment_info() -> dict:
         threadpoolctl = pools
     except ImportError:
         threadpoolctl = "not installed"
+    command = " ".join(shlex.quote(a) for a in [sys.executable, *sys.argv])
+    if "OPENBLAS_NUM_THREADS" in os.environ:
+        blas_env = shlex.quote(os.environ["OPENBLAS_NUM_THREADS"])
+        command = f"OPENBLAS_NUM_THREADS={blas_env} {command}"
     try:
         n_affinity = len(os.sched_getaffinity(0))
     except AttributeError:
         n_affinity = None
     return {
         "date_utc": _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%d %H:%M UTC"),
-        "command": " ".join(shlex.quote(a) for a in [sys.executable, *sys.argv]),
+        "command": command,
         "cpu_model": _cpu_model(),
         "cpu_count": os.cpu_count(),
         "cpus_usable": n_affinity,
@@ -706,7 +731,7 @@ def target_lines(targets: list[dict]) -> list[str]:
 
 
 _HEADER = ("n", "operation", "fast us (p90)", "kernel us (p90)", "dense us (p90)",
-           "dense/fast", "dense/kernel", "rounds", "on-CPU fast, dense",
+           "dense/fast", "dense/kernel", "blocks fast, dense", "on-CPU fast, dense",
            "dense process/thread CPU")
 
 
@@ -719,7 +744,7 @@ def _row(s: dict) -> tuple[str, ...]:
         f"{_fmt_us(s['dense_us']['median'])} ({_fmt_us(s['dense_us']['p90'])})",
         _fmt_ratio(s["ratio_dense_fast"]),
         _fmt_ratio(s["ratio_dense_kernel"]),
-        str(s["rounds"]),
+        f"{s['fast_blocks']}, {s['rounds']}",
         f"{s['on_cpu_share']['fast']:.2f}, {s['on_cpu_share']['dense']:.2f}",
         f"{s['dense_process_over_thread_cpu']:.2f}",
     )
@@ -769,6 +794,33 @@ def _jit_line(jit: dict) -> list[str]:
     return lines
 
 
+def note_lines(report: dict) -> list[str]:
+    """JIT, dense anatomy, dense vs the issue's reference, fallbacks, agreement."""
+    lines = _jit_line(report["jit"])
+    if report.get("dense_anatomy"):
+        lines.append(_anatomy_line(report["dense_anatomy"]))
+    ref = []
+    for n, ops in ISSUE_REFERENCE_US.items():
+        for op, ref_us in ops.items():
+            s = _find(report["results"], n, op)
+            if s is not None:
+                ref.append(f"{op} n={n}: {s['dense_us']['median'] / ref_us:.1f}x")
+    if ref:
+        lines.append("snake_model.dense here / the issue's dense reference timings: "
+                     + ", ".join(ref))
+    fb = report["fast_path_pinv_fallbacks"]
+    lines.append(f"fast proposed measure used its pinv fallback (near rank loss of X) on "
+                 f"{sum(fb.values())} of {report['states_per_n'] * len(fb)} states")
+    worst = report["worst_rel_err"]
+    dense_errs = ", ".join(f"{k.replace(' dense/', ' ')} {v:.1e}" for k, v in worst.items()
+                           if " dense/" in k)
+    kern = max((v for k, v in worst.items() if " kernel/" in k), default=0.0)
+    lines.append(f"agreement on the timed states, largest relative difference fast vs dense "
+                 f"(tolerance {report['rtol']:g}, {report['rtol_proposed_sigma1']:g} for the "
+                 f"proposed sigma1): {dense_errs}; kernel vs fast: {kern:.1e}")
+    return lines
+
+
 def markdown(report: dict) -> str:
     env = report["environment"]
     out = [f"Measured {env['date_utc']}: `{env['command']}`", "",
@@ -778,10 +830,7 @@ def markdown(report: dict) -> str:
     for s in report["results"]:
         out.append("| " + " | ".join(_row(s)) + " |")
     out.append("")
-    out.extend(f"- {line}" for line in target_lines(report["targets"]))
-    out.extend(f"- {line}" for line in _jit_line(report["jit"]))
-    if report.get("dense_anatomy"):
-        out.append(f"- {_anatomy_line(report['dense_anatomy'])}")
+    out.extend(f"- {line}" for line in target_lines(report["targets"]) + note_lines(report))
     return "\n".join(out) + "\n"
 
 
@@ -831,7 +880,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     quick = args.quick
     n_states = args.states or (3 if quick else 16)
     plan = TimingPlan(cell_budget_s=args.budget or (0.02 if quick else 2.0),
-                      min_rounds=3 if quick else 5, max_rounds=10 if quick else 300)
+                      min_rounds=3 if quick else 5, max_rounds=10 if quick else 300,
+                      min_fast_blocks=3 if quick else 60)
     env = environment_info()
     print("snake_model speed benchmark: fast (validated API) vs kernel (numba, no validation) "
           "vs dense (snake_model.dense)")
@@ -877,52 +927,33 @@ def main(argv: Sequence[str] | None = None) -> int:
         "targets": evaluate_targets(summaries),
         "fast_path_pinv_fallbacks": {str(n): c for n, c in fallbacks.items()},
         "states_per_n": n_states,
-        "timing_plan": plan.__dict__,
+        "timing_plan": dataclasses.asdict(plan),
         "rtol": RTOL,
         "rtol_proposed_sigma1": RTOL_PROPOSED_SIGMA1,
         "dense_anatomy": anatomy,
         "elapsed_s": time.perf_counter() - t_start,
     }
 
-    print()
-    print(f"Machine: {_env_line(env)}")
-    print(text_table(summaries))
-    print()
-    for line in target_lines(report["targets"]):
-        print(line)
-    if anatomy:
-        print(_anatomy_line(anatomy))
-    ref_lines = []
-    for n, ref in ISSUE_REFERENCE_US.items():
-        for op, ref_us in ref.items():
-            s = _find(summaries, n, op)
-            if s is not None:
-                ref_lines.append(f"{op} n={n}: {s['dense_us']['median'] / ref_us:.1f}x")
-    if ref_lines:
-        print("snake_model.dense here vs the issue's dense reference timings: "
-              + ", ".join(ref_lines))
-    n_fb = sum(fallbacks.values())
-    print(f"fast proposed measure used the pinv fallback (near rank loss of X) on {n_fb} of "
-          f"{n_states * len(sizes)} states")
-    disagree = [s for s in summaries if not s["agree"]]
     worst: dict[str, float] = {}
     for s in summaries:
         for key, e in s["max_rel_err"].items():
             label = f"{s['op']} {key}"
             worst[label] = max(worst.get(label, 0.0), e)
     report["worst_rel_err"] = worst
-    print("agreement over the timed states, largest relative difference (tolerance "
-          f"{RTOL:g}, {RTOL_PROPOSED_SIGMA1:g} for the proposed sigma1):")
-    print("  " + ", ".join(f"{k.replace(' dense/', ' ')} {v:.1e}" for k, v in worst.items()
-                           if " dense/" in k))
-    kern = max((v for k, v in worst.items() if " kernel/" in k), default=0.0)
-    print(f"  kernel vs fast (same kernel, same inputs): {kern:.1e}")
+
+    print()
+    print(f"Machine: {_env_line(env)}")
+    print(text_table(summaries))
+    print()
+    for line in target_lines(report["targets"]) + note_lines(report):
+        print(line)
     print(f"timing took {report['elapsed_s']:.0f} s")
 
     if args.json:
         args.json.write_text(json.dumps(report, indent=1) + "\n")
     if args.markdown:
         args.markdown.write_text(markdown(report))
+    disagree = [s for s in summaries if not s["agree"]]
     if disagree:
         for s in disagree:
             print(f"ERROR: fast and dense disagree at n={s['n']} {s['op']}: {s['max_rel_err']}",

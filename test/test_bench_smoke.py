@@ -108,7 +108,7 @@ def test_quick_run_writes_json_and_markdown(bench, tmp_path, capsys):
     for r in report["results"]:
         assert r["agree"], r
         assert r["dense_states_checked"] >= 1
-        assert r["rounds"] >= 3
+        assert r["rounds"] >= 3 and r["fast_blocks"] >= r["rounds"]
         for path in ("fast_us", "kernel_us", "dense_us"):
             assert 0.0 < r[path]["median"] <= r[path]["p90"]
         assert r["ratio_dense_fast"] == pytest.approx(
