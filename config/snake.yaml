@@ -1,6 +1,6 @@
 # ROS 2 parameters of the wheeled-snake node suite (use with --ros-args --params-file).
 # Every value here is the node's declared default; the descriptions, units and ranges are
-# declared in the nodes (ros2 param describe <node> <name>) and tabled in docs/parameters.md.
+# declared in the nodes (ros2 param describe <node> <name>) and tabled in docs/ros.md.
 # test/test_config_schema.py checks this file against the declared schemas.
 
 /**:
@@ -32,6 +32,9 @@ simulator:
       head_xy_m: [0.0, 0.0]     # head position [m]
       head_velocity_mps: [0.05, 0.0]  # head velocity [m/s]
     diagnostics_period_s: 1.0   # [s, wall]
+    max_catchup_periods: 5      # free_running: most periods stepped at once to catch up [-]
+    latency_window: 2000        # state-to-command latencies kept for /diagnostics [-]
+    executor: events            # events | single_threaded
 
 controller:
   ros__parameters:
@@ -56,6 +59,7 @@ controller:
       kd_Nms_per_rad: 0.5       # [N m s/rad]
       phase0_rad: 0.0           # [rad]
     diagnostics_period_s: 1.0   # [s, wall]
+    executor: events            # events | single_threaded
 
 manipulability:
   ros__parameters:
@@ -72,3 +76,26 @@ manipulability:
     pinv_rcond: 1.0e-10         # [-]
     marker_period_s: 0.1        # [s, sim]
     ellipse_scale_m: 0.5        # [m]
+    diagnostics_period_s: 1.0   # [s, wall]
+    executor: events            # events | single_threaded
+
+recorder:                       # output (the bag folder) is per run: --output DIR / -p output:=DIR
+  ros__parameters:
+    topics:                     # every suite topic (snake_msgs_py.conventions.SUITE_TOPICS)
+      - /clock
+      - joint_states
+      - head_pose
+      - head_twist
+      - side_forces
+      - markers
+      - manipulability
+      - manipulability_detail
+      - alpha_m
+      - goal_path
+      - joint_commands
+      - /diagnostics
+    compression: zstd           # zstd | lz4 | none (MCAP chunks)
+    flush_period_s: 0.2         # a SIGKILL loses at most about this much [s, wall]
+    split_size_mb: 0.0          # new file before this size [MiB]; 0 = no split
+    split_duration_s: 0.0       # new file after this much log time [s]; 0 = no split
+    discovery_period_s: 0.5     # look for late publishers this often [s, wall]

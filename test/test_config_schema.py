@@ -12,6 +12,7 @@ from snake_controller.core import ControllerConfig, load_controller_config
 from snake_controller.manipulability_node import manipulability_schema
 from snake_controller.node import config_from_values, controller_schema
 from snake_msgs_py.params import ParameterValueError, schema_defaults
+from snake_msgs_py.recorder import recorder_config_schema
 from snake_sim.core import load_sim_config
 from snake_sim.node import simulator_schema
 
@@ -21,6 +22,7 @@ SCHEMAS = {
     "simulator": simulator_schema,
     "controller": controller_schema,
     "manipulability": manipulability_schema,
+    "recorder": recorder_config_schema,
 }
 
 

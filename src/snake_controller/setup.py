@@ -37,6 +37,7 @@ setup(
             "snake-goal = snake_controller.goal_cli:main",
             "snake-bringup = snake_controller.bringup:main",
             "snake-experiment = snake_controller.experiment:main",
+            "snake-report = snake_controller.report:main",
         ],
     },
 )

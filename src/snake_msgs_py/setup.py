@@ -34,6 +34,8 @@ setup(
         "console_scripts": [
             # "exe-name = module.path:function",
             "snake-bag = snake_msgs_py.bag_cli:main",
+            "snake-record = snake_msgs_py.recorder:main",
+            "snake-replay = snake_msgs_py.replay:main",
         ],
     },
 )

@@ -151,7 +151,8 @@ def main(argv: list[str] | None = None) -> int:
     else:
         log_dir = Path("runs") / f"logs-{stamp}"
 
-    sim_extra = [] if args.mode is None else ["-p", f"mode:={args.mode}"]
+    # node-qualified: a plain "-p mode:=..." loses against the file's "simulator:" entry
+    sim_extra = [] if args.mode is None else ["-p", f"simulator:mode:={args.mode}"]
     nodes = [
         NodeProcess("simulator", _node_argv("snake_sim.node", config, sim_time=False,
                                             extra=sim_extra), log_dir / "simulator.log"),
@@ -211,7 +212,8 @@ def main(argv: list[str] | None = None) -> int:
 
         for n in nodes:
             n.start(env)
-        print(f"snake-bringup: started {', '.join(n.name for n in nodes)}; logs in {log_dir}")
+        started = ", ".join(f"{n.name} (pid {n.proc.pid})" for n in nodes)
+        print(f"snake-bringup: started {started}; logs in {log_dir}", flush=True)
         if record_dir is not None:
             print(f"snake-bringup: recording into {record_dir}")
         t0 = time.monotonic()

@@ -14,20 +14,20 @@ with one stamp) it publishes
 * ``markers``: the ellipse of ``measure`` and the alpha_m arrow at the head,
   every ``marker_period_s`` of sim time.
 
-It is the suite's monitor of locomotability; the controller node runs the same
-search itself (so that its command needs no extra hop).
+Counters (states, rejected states and goals, goals, simulator restarts) are
+published on ``/diagnostics``. It is the suite's monitor of locomotability;
+the controller node runs the same search itself (so that its command needs no
+extra hop).
 """
 
 from __future__ import annotations
 
-import sys
+import os
 
 import numpy as np
-import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped, TwistStamped, Vector3Stamped
 from nav_msgs.msg import Path
-from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, Float64MultiArray
@@ -38,6 +38,7 @@ from snake_msgs_py import conventions as cv
 from snake_msgs_py import conversions as cx
 from snake_msgs_py.markers import manipulability_markers
 from snake_msgs_py.params import ParamSpec, declare, robot_params, robot_schema
+from snake_msgs_py.runner import executor_spec, run_node
 from snake_msgs_py.sync import StateAssembler
 
 from .core import FAST_PATH_TOL, ControllerConfig
@@ -72,6 +73,9 @@ def manipulability_schema() -> list[ParamSpec]:
                   0.0, 3600.0),
         ParamSpec("ellipse_scale_m", 0.5, "Drawn length of the ellipse's major semi-axis [m].",
                   0.0, None, low_exclusive=True),
+        ParamSpec("diagnostics_period_s", 1.0, "Diagnostics every this much wall time [s].",
+                  0.0, 3600.0, low_exclusive=True),
+        executor_spec(),
     ]
 
 
@@ -87,7 +91,8 @@ class ManipulabilityNode(Node):
         self._assembler = StateAssembler()
         self._next_marker_ns = 0
         self._marker_period_ns = int(round(v["marker_period_s"] * 1e9))
-        self.counters = dict(states=0, rejected_states=0, rejected_goals=0)
+        self._last_stamp = -1
+        self.counters = dict(states=0, rejected_states=0, rejected_goals=0, goals=0, restarts=0)
         self._sig = np.empty(v["n_directions"])
         self._pub_s2 = self.create_publisher(Float64, cv.TOPIC_MANIPULABILITY, cv.QOS_STATE)
         self._pub_detail = self.create_publisher(
@@ -95,6 +100,8 @@ class ManipulabilityNode(Node):
         )
         self._pub_am = self.create_publisher(Vector3Stamped, cv.TOPIC_ALPHA_M, cv.QOS_STATE)
         self._pub_markers = self.create_publisher(MarkerArray, cv.TOPIC_MARKERS, cv.QOS_MARKERS)
+        self._pub_diag = self.create_publisher(DiagnosticArray, cv.TOPIC_DIAGNOSTICS, cv.QOS_STATE)
+        self.create_timer(v["diagnostics_period_s"], self._publish_diagnostics)
         self.create_subscription(JointState, cv.TOPIC_JOINT_STATES,
                                  lambda m: self._on_part("joints", m), cv.QOS_STATE)
         self.create_subscription(PoseStamped, cv.TOPIC_HEAD_POSE,
@@ -109,6 +116,8 @@ class ManipulabilityNode(Node):
         except cx.MessageError as exc:
             self.counters["rejected_goals"] += 1
             self.get_logger().warn(f"rejected goal_path: {exc}", throttle_duration_sec=1.0)
+            return
+        self.counters["goals"] += 1
 
     def _alpha_t(self, r: np.ndarray, r_dot: np.ndarray) -> np.ndarray:
         if self._path is None:
@@ -121,6 +130,10 @@ class ManipulabilityNode(Node):
         if done is None:
             return
         stamp, joints, pose, twist = done
+        if stamp < self._last_stamp:  # the simulator restarted: its time went back
+            self.counters["restarts"] += 1
+            self._next_marker_ns = 0
+        self._last_stamp = stamp
         p = self._params
         try:
             theta, r, r_dot = cx.state_from_messages(joints, pose, twist, p.n_links)
@@ -162,23 +175,24 @@ class ManipulabilityNode(Node):
             ))
 
 
+    def _publish_diagnostics(self) -> None:
+        msg = DiagnosticArray()
+        msg.header.stamp = self.get_clock().now().to_msg()
+        st = DiagnosticStatus()
+        st.name = f"{self.get_name()}: manipulability"
+        st.hardware_id = "snake_controller"
+        bad = self.counters["rejected_states"] + self.counters["rejected_goals"]
+        st.level = DiagnosticStatus.WARN if bad else DiagnosticStatus.OK
+        st.message = f"{self._v['measure']}, {self.counters['states']} states"
+        st.values = [KeyValue(key=k, value=str(v))
+                     for k, v in (self.counters | {"pid": os.getpid()}).items()]
+        msg.status = [st]
+        self._pub_diag.publish(msg)
+
+
 def main(args=None) -> int:
     """Entry point of ``ros2 run snake_controller manipulability``."""
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = ManipulabilityNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except (ValueError, sm.SnakeModelError, ParameterException) as exc:
-        print(f"manipulability: {exc}", file=sys.stderr)
-        return 2
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return run_node(ManipulabilityNode, "manipulability", args)
 
 
 if __name__ == "__main__":

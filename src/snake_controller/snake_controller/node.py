@@ -23,15 +23,12 @@ Counters are published on ``/diagnostics`` once per second of wall time.
 
 from __future__ import annotations
 
-import sys
+import os
 
 import numpy as np
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped, TwistStamped
 from nav_msgs.msg import Path
-from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
@@ -39,6 +36,7 @@ import snake_model as sm
 from snake_msgs_py import conventions as cv
 from snake_msgs_py import conversions as cx
 from snake_msgs_py.params import ParamSpec, declare, robot_params, robot_schema
+from snake_msgs_py.runner import executor_spec, run_node
 from snake_msgs_py.sync import StateAssembler
 
 from .core import (
@@ -93,6 +91,7 @@ def controller_schema() -> list[ParamSpec]:
                   -100.0, 100.0),
         ParamSpec("diagnostics_period_s", 1.0, "Diagnostics every this much wall time [s].",
                   0.0, 3600.0, low_exclusive=True),
+        executor_spec(),
     ]
 
 
@@ -214,28 +213,15 @@ class ControllerNode(Node):
         bad = self.counters["rejected_states"] + self.counters["rejected_goals"]
         st.level = DiagnosticStatus.WARN if bad or self._controller is None else DiagnosticStatus.OK
         st.message = f"{self._kind}: {self._last_status}"
-        st.values = [KeyValue(key=k, value=str(v)) for k, v in self.counters.items()]
+        st.values = [KeyValue(key=k, value=str(v))
+                     for k, v in (self.counters | {"pid": os.getpid()}).items()]
         msg.status = [st]
         self._pub_diag.publish(msg)
 
 
 def main(args=None) -> int:
     """Entry point of ``ros2 run snake_controller controller``."""
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = ControllerNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except (ValueError, sm.SnakeModelError, ParameterException) as exc:
-        print(f"controller: {exc}", file=sys.stderr)
-        return 2
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return run_node(ControllerNode, "controller", args)
 
 
 if __name__ == "__main__":

@@ -27,21 +27,39 @@ are published on ``/diagnostics``.
 Services: ``reset`` (std_srvs/Trigger) puts the robot back to its initial
 condition (sim time keeps running forward, so clocks never jump back);
 ``pause`` (std_srvs/SetBool) stops and restarts stepping.
+
+Free-running stepping is anchored to wall time: at each tick of a wall timer
+the simulator performs the periods due by then, round((wall - anchor) x
+real_time_factor / control_period), at most ``max_catchup_periods`` at once;
+a larger lag is dropped (counted as ``late_periods``), so an overloaded
+machine shows up as an achieved real-time factor below the requested one
+(``rtf`` on ``/diagnostics``) instead of a growing backlog.
+
+Latency instrumentation: the wall time (``time.perf_counter``) from publishing
+a state to receiving the first command stamped with it is kept for the last
+``latency_window`` answered states; its median, p99 and maximum are on
+``/diagnostics`` (``latency_median_ms``, ``latency_p99_ms``, ...) and
+:meth:`SimulatorNode.latency_stats` returns them in-process.
+
+A control period whose integration becomes non-finite (absurd but finite
+torques) is repeated with zero torque and counted (``unstable``): the node
+never publishes NaN.
 """
 
 from __future__ import annotations
 
+import math
+import os
 import time
-from collections import deque
+from collections import OrderedDict, deque
 
 import numpy as np
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException
+from geometry_msgs.msg import PoseStamped, TwistStamped
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool, Trigger
 from visualization_msgs.msg import MarkerArray
 
@@ -50,6 +68,7 @@ from snake_msgs_py import conventions as cv
 from snake_msgs_py import conversions as cx
 from snake_msgs_py.markers import robot_markers
 from snake_msgs_py.params import ParamSpec, declare, robot_params, robot_schema
+from snake_msgs_py.runner import executor_spec, run_node
 
 from .core import InitialCondition, SimConfig, Simulator
 
@@ -90,11 +109,37 @@ def simulator_schema() -> list[ParamSpec]:
                   "Initial head velocity (x, y) [m/s].", kind=list),
         ParamSpec("diagnostics_period_s", 1.0, "Diagnostics every this much wall time [s].",
                   0.0, 3600.0, low_exclusive=True),
+        ParamSpec("max_catchup_periods", 5,
+                  "free_running: most control periods stepped at one timer tick to catch up "
+                  "with wall time; a larger lag is dropped and counted [-].", 1, 100000),
+        ParamSpec("latency_window", 2000,
+                  "State-to-command latencies kept for the statistics on /diagnostics [-].",
+                  10, 1000000),
+        executor_spec(),
     ]
 
 
+#: Published states remembered for matching their commands (latency, any mode).
+_PUBLISHED_KEEP = 256
+#: Smallest wall timer period of free-running stepping [s] (faster rates catch up per tick).
+_MIN_TICK_S = 1e-3
+
+
 class SimulatorNode(Node):
-    """The simulator as a ROS 2 node. ``kwargs`` go to ``Node`` (tests pass ``context=``)."""
+    """The simulator as a ROS 2 node. ``kwargs`` go to ``Node`` (tests pass ``context=``).
+
+    Attributes:
+        counters: event counts (also on ``/diagnostics``): ``steps`` control periods
+            advanced; ``commands`` usable-or-not commands answering a state;
+            ``rejected`` malformed commands (wrong length or names, NaN/inf);
+            ``future`` commands stamped after the latest state; ``stale``
+            (lockstep) commands for an older state; ``timeouts`` periods stepped
+            with zero torque because no (fresh) command came; ``late_periods``
+            (free_running) periods dropped to stay anchored to wall time;
+            ``unstable`` periods repeated with zero torque after a non-finite
+            integration; ``slip_steps`` physics steps with |f_i| > f_max;
+            ``zero_torque_steps`` periods stepped with tau = 0.
+    """
 
     def __init__(self, **kwargs) -> None:
         super().__init__("simulator", **kwargs)
@@ -129,12 +174,11 @@ class SimulatorNode(Node):
         self._marker_period_s = values["marker_period_s"]
         self._names = cv.joint_names(n)
         self._period_ns = int(round(self._config.control_period_s * 1e9))
+        self._zero_tau = np.zeros(n - 1)
+        self._zero_tau.flags.writeable = False
 
         self._pub_clock = self.create_publisher(Clock, cv.TOPIC_CLOCK, cv.QOS_CLOCK)
         self._pub_js = self.create_publisher(JointState, cv.TOPIC_JOINT_STATES, cv.QOS_STATE)
-        from geometry_msgs.msg import PoseStamped, TwistStamped
-        from std_msgs.msg import Float64MultiArray
-
         self._pub_pose = self.create_publisher(PoseStamped, cv.TOPIC_HEAD_POSE, cv.QOS_STATE)
         self._pub_twist = self.create_publisher(TwistStamped, cv.TOPIC_HEAD_TWIST, cv.QOS_STATE)
         self._pub_f = self.create_publisher(Float64MultiArray, cv.TOPIC_SIDE_FORCES, cv.QOS_STATE)
@@ -147,42 +191,75 @@ class SimulatorNode(Node):
         self.create_service(SetBool, cv.SERVICE_PAUSE, self._on_pause)
 
         self.counters = dict(
-            steps=0, commands=0, rejected=0, future=0, stale=0, timeouts=0, slip_steps=0,
-            zero_torque_steps=0,
+            steps=0, commands=0, rejected=0, future=0, stale=0, timeouts=0, late_periods=0,
+            unstable=0, slip_steps=0, zero_torque_steps=0,
         )
         self._paused = False
         self._started = False  # lockstep: first command seen
+        self._pending: np.ndarray | None = None  # lockstep: answer that arrived while paused
         self._trail: deque = deque(maxlen=max(1, values["trail_length"]))
         self._next_marker_s = 0.0
-        self._latest_tau = np.zeros(n - 1)
+        self._latest_tau = self._zero_tau
         self._latest_tau_stamp_ns = -1
+        # latency: publish wall time of recent states by stamp; samples [s]
+        self._published: OrderedDict[int, float] = OrderedDict()
+        self._latency_s: deque = deque(maxlen=values["latency_window"])
         self._report = self._sim.reset()
         # stamps are integer multiples of the control period, so they compare exactly
         self._state_ns = 0
         self._last_publish_wall = 0.0
+        self._wall_start = time.monotonic()
+        self._diag_mark = (self._wall_start, 0)  # (wall, state_ns) at the last diagnostics
+        self._rtf_achieved = float("nan")
         self._publish_state()
 
         if self._mode == "lockstep":
             self.create_timer(0.02, self._lockstep_watchdog)
         else:
-            self.create_timer(self._config.control_period_s / self._rtf, self._free_tick)
+            tick_s = max(self._config.control_period_s / self._rtf, _MIN_TICK_S)
+            per_tick = math.ceil(tick_s * self._rtf / self._config.control_period_s)
+            self._max_catchup = per_tick + values["max_catchup_periods"]
+            self._anchor_wall = time.monotonic()
+            self._anchor_periods = 0  # periods stepped since the anchor
+            self.create_timer(tick_s, self._free_tick)
         self.create_timer(values["diagnostics_period_s"], self._publish_diagnostics)
         self.get_logger().info(
             f"simulator: {n} links, dt {self._config.dt_s * 1e3:g} ms, control period "
             f"{self._config.control_period_s * 1e3:g} ms, mode {self._mode}"
+            + (f" x{self._rtf:g}" if self._mode == "free_running" else "")
+            + f", executor {values['executor']}"
         )
 
-    # ------------------------------------------------------------------ helpers
+    # ------------------------------------------------------------------ access
     @property
     def sim(self) -> Simulator:
         return self._sim
 
+    @property
+    def state_stamp_ns(self) -> int:
+        """Stamp [ns] of the latest published state (= its sim time)."""
+        return self._state_ns
+
+    def latency_stats(self) -> dict[str, float]:
+        """Wall time from publishing a state to receiving its command, over the window.
+
+        Returns ``samples`` (count) and ``median_ms``, ``p99_ms``, ``max_ms`` (NaN
+        without samples).
+        """
+        a = np.asarray(self._latency_s, dtype=np.float64) * 1e3
+        if a.size == 0:
+            nan = float("nan")
+            return dict(samples=0, median_ms=nan, p99_ms=nan, max_ms=nan)
+        return dict(samples=int(a.size), median_ms=float(np.median(a)),
+                    p99_ms=float(np.percentile(a, 99.0)), max_ms=float(a.max()))
+
+    # ------------------------------------------------------------------ helpers
     def _publish_state(self) -> None:
         rep = self._report
         t_ns = self._state_ns
-        clock = Clock()
-        clock.clock = cx.time_msg(t_ns)
-        self._pub_clock.publish(clock)
+        self._published[t_ns] = time.perf_counter()  # latency is timed from here
+        while len(self._published) > _PUBLISHED_KEEP:
+            self._published.popitem(last=False)
         self._pub_js.publish(
             cx.joint_state_msg(t_ns, self._names, rep.phi, rep.phi_dot, rep.tau_Nm)
         )
@@ -190,6 +267,10 @@ class SimulatorNode(Node):
         self._pub_twist.publish(
             cx.twist_msg(t_ns, rep.r_dot[0], rep.r_dot[1], rep.yaw_rate_radps)
         )
+        # /clock after the state: the controller's answer does not wait for its time source
+        clock = Clock()
+        clock.clock = cx.time_msg(t_ns)
+        self._pub_clock.publish(clock)
         self._pub_f.publish(cx.labelled_array_msg(rep.side_force_N, "wheel"))
         self._trail.append((float(rep.r[0]), float(rep.r[1])))
         if self._marker_period_s > 0.0 and rep.t_s + 1e-12 >= self._next_marker_s:
@@ -200,9 +281,17 @@ class SimulatorNode(Node):
         self._last_publish_wall = time.monotonic()
 
     def _advance(self, tau: np.ndarray) -> None:
+        try:
+            self._report = self._sim.step(tau)
+        except sm.StateError as exc:
+            # the core restored the state; repeat the period with zero torque
+            self.counters["unstable"] += 1
+            self.get_logger().error(f"{exc}: repeating the period with zero torque",
+                                    throttle_duration_sec=1.0)
+            tau = self._zero_tau
+            self._report = self._sim.step(tau)
         if not np.any(tau):
             self.counters["zero_torque_steps"] += 1
-        self._report = self._sim.step(tau)
         self._state_ns += self._period_ns
         self.counters["steps"] += 1
         self.counters["slip_steps"] += int(self._report.slip_steps_in_period)
@@ -215,39 +304,43 @@ class SimulatorNode(Node):
 
     # ---------------------------------------------------------------- callbacks
     def _on_command(self, msg: JointState) -> None:
+        wall = time.perf_counter()
         stamp = cx.time_ns(msg.header.stamp)
+        sent = self._published.pop(stamp, None)
+        if sent is not None:
+            self._latency_s.append(wall - sent)
+        if stamp > self._state_ns:
+            self.counters["future"] += 1
+            self.get_logger().warn(
+                f"rejected joint command stamped {stamp * 1e-9:.6f} s, after the latest state "
+                f"{self._state_ns * 1e-9:.6f} s", throttle_duration_sec=1.0,
+            )
+            if self._mode != "lockstep":
+                self._latest_tau = self._zero_tau  # unusable: zero torque, as for a bad one
+                self._latest_tau_stamp_ns = self._state_ns
+            return
+        if self._mode == "lockstep" and stamp != self._state_ns:
+            self.counters["stale"] += 1
+            return
         try:
             tau = cx.command_torques(msg, self._names)
         except cx.MessageError as exc:
             self.counters["rejected"] += 1
-            self.get_logger().warn(f"rejected joint command: {exc}", throttle_duration_sec=1.0)
-            tau = None
-        if stamp > self._state_ns:
-            self.counters["future"] += 1
-            self.get_logger().warn(
-                f"rejected joint command stamped {stamp} ns, after the latest state "
-                f"{self._state_ns} ns", throttle_duration_sec=1.0,
-            )
-            return
+            self.get_logger().warn(f"rejected joint command: {exc}; applying zero torque",
+                                   throttle_duration_sec=1.0)
+            tau = self._zero_tau
+        self.counters["commands"] += 1
         if self._mode == "lockstep":
-            if stamp != self._state_ns:
-                self.counters["stale"] += 1
-                return
-            self.counters["commands"] += 1
             self._started = True
             if self._paused:
-                self._pending = tau if tau is not None else np.zeros(self._params.n_joints)
+                self._pending = tau
                 return
-            self._advance(tau if tau is not None else np.zeros(self._params.n_joints))
-        else:
-            self.counters["commands"] += 1
-            if tau is None:
-                self._latest_tau = np.zeros(self._params.n_joints)
-            else:
-                self._latest_tau = tau
+            self._advance(tau)
+        elif stamp >= self._latest_tau_stamp_ns:
+            self._latest_tau = tau
             self._latest_tau_stamp_ns = stamp
-
-    _pending = None
+        else:
+            self.counters["stale"] += 1
 
     def _lockstep_watchdog(self) -> None:
         if self._paused:
@@ -268,11 +361,26 @@ class SimulatorNode(Node):
                 f"{self._lockstep_timeout_s:g} s: stepping with zero torque",
                 throttle_duration_sec=1.0,
             )
-            self._advance(np.zeros(self._params.n_joints))
+            self._advance(self._zero_tau)
 
     def _free_tick(self) -> None:
         if self._paused:
             return
+        period_wall = self._config.control_period_s / self._rtf
+        due = round((time.monotonic() - self._anchor_wall) / period_wall) - self._anchor_periods
+        if due <= 0:
+            return
+        if due > self._max_catchup:
+            # too far behind wall time: drop the lag (the achieved RTF shows it)
+            dropped = due - self._max_catchup
+            self.counters["late_periods"] += dropped
+            self._anchor_wall += dropped * period_wall
+            due = self._max_catchup
+        for _ in range(due):
+            self._free_step()
+            self._anchor_periods += 1
+
+    def _free_step(self) -> None:
         age = self._state_ns - self._latest_tau_stamp_ns
         if self._latest_tau_stamp_ns < 0 or age > self._command_timeout_ns:
             if self._latest_tau_stamp_ns >= 0:
@@ -281,7 +389,7 @@ class SimulatorNode(Node):
                     f"joint command is {age * 1e-9:.3f} s old (> command_timeout_s): zero torque",
                     throttle_duration_sec=1.0,
                 )
-            tau = np.zeros(self._params.n_joints)
+            tau = self._zero_tau
         else:
             tau = self._latest_tau
         self._advance(tau)
@@ -292,8 +400,9 @@ class SimulatorNode(Node):
         # sim time keeps running forward: the reset state is stamped one period later
         self._state_ns = t_keep + self._period_ns
         self._trail.clear()
-        self._latest_tau = np.zeros(self._params.n_joints)
+        self._latest_tau = self._zero_tau
         self._latest_tau_stamp_ns = -1
+        self._pending = None
         self._publish_state()
         response.success = True
         response.message = (
@@ -302,47 +411,46 @@ class SimulatorNode(Node):
         return response
 
     def _on_pause(self, request, response):
-        self._paused = bool(request.data)
+        pause = bool(request.data)
+        if self._paused and not pause and self._mode == "free_running":
+            self._anchor_wall = time.monotonic()  # resume from now, no catch-up burst
+            self._anchor_periods = 0
+        self._paused = pause
         response.success = True
         response.message = "paused" if self._paused else "running"
         return response
 
     def _publish_diagnostics(self) -> None:
+        now = time.monotonic()
+        wall0, ns0 = self._diag_mark
+        if now > wall0:
+            self._rtf_achieved = (self._state_ns - ns0) * 1e-9 / (now - wall0)
+        self._diag_mark = (now, self._state_ns)
         msg = DiagnosticArray()
         msg.header.stamp = cx.time_msg(self._state_ns)
         st = DiagnosticStatus()
         st.name = f"{self.get_name()}: simulator"
         st.hardware_id = "snake_sim"
-        bad = self.counters["rejected"] + self.counters["future"] + self.counters["timeouts"]
-        warn = bad or self.counters["slip_steps"]
+        c = self.counters
+        warn = c["rejected"] + c["future"] + c["timeouts"] + c["unstable"] + c["slip_steps"]
         st.level = DiagnosticStatus.WARN if warn else DiagnosticStatus.OK
         t_s = self._state_ns * 1e-9
         st.message = "paused" if self._paused else f"{self._mode}, t = {t_s:.2f} s"
-        st.values = [KeyValue(key=k, value=str(v)) for k, v in self.counters.items()]
+        lat = self.latency_stats()
+        extra = dict(
+            pid=os.getpid(), mode=self._mode, paused=self._paused, sim_time_s=f"{t_s:.6f}",
+            rtf=f"{self._rtf_achieved:.4f}", wall_s=f"{now - self._wall_start:.3f}",
+            latency_samples=lat["samples"], latency_median_ms=f"{lat['median_ms']:.4f}",
+            latency_p99_ms=f"{lat['p99_ms']:.4f}", latency_max_ms=f"{lat['max_ms']:.4f}",
+        )
+        st.values = [KeyValue(key=k, value=str(v)) for k, v in (c | extra).items()]
         msg.status = [st]
         self._pub_diag.publish(msg)
 
 
 def main(args=None) -> int:
     """Entry point of ``ros2 run snake_sim simulator``."""
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = SimulatorNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except (ValueError, sm.SnakeModelError, ParameterException) as exc:
-        # a bad parameter: say which, exit non-zero, no traceback
-        import sys
-
-        print(f"simulator: {exc}", file=sys.stderr)
-        return 2
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return run_node(SimulatorNode, "simulator", args)
 
 
 if __name__ == "__main__":

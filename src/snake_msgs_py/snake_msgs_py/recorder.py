@@ -1,0 +1,532 @@
+"""``snake-record``: record the suite's topics into a rosbag2 (Jazzy) MCAP bag.
+
+    snake-record [--output DIR] [--topics T ...] [--compression zstd|lz4|none]
+                 [--split-size-mb MB] [--split-duration-s S] [--ros-args ...]
+
+also ``python -m snake_msgs_py.recorder`` and ``ros2 run snake_msgs_py snake-record``. A ROS node
+named ``recorder`` (parameters: :func:`recorder_schema`; the command-line options override them)
+that writes what it receives, byte for byte, with :class:`snake_msgs_py.bag.BagWriter`:
+
+* **Topics.** Every topic of :data:`snake_msgs_py.conventions.SUITE_TOPICS` (default) or the
+  given list. Names are resolved like any subscription (namespace, remaps). Suite topics have
+  their type and QoS known in advance and are subscribed at start-up, so the first messages are
+  not missed; other names are subscribed as soon as the ROS graph shows a publisher and its type
+  (polled every ``discovery_period_s`` of wall time), so topics that appear late are recorded.
+  Each change of the number of publishers a subscription has matched is logged (INFO
+  ``/topic: N publisher(s) matched``): messages sent before that are not recorded.
+* **QoS.** The subscription takes the suite's reliability and durability (``goal_path`` is
+  transient local: a latched goal published before the recorder started is recorded), history
+  keep-last :data:`SUBSCRIPTION_DEPTH`. If a publisher offers less (best effort, or volatile on a
+  transient-local topic), the subscription is recreated with what every publisher can match,
+  as ``ros2 bag record`` adapts. The publishers' offered QoS profiles are stored per topic
+  (channel metadata ``offered_qos_profiles``, for replay) when the topic is first seen with a
+  publisher.
+* **Bytes and times.** Raw subscriptions: the CDR bytes stored are exactly those received.
+  ``log_time`` = the node clock's ``now()`` when the callback runs (sim time with
+  ``use_sim_time:=true``, 0 before the first ``/clock``, as rosbag2 does); ``publish_time`` =
+  the DDS source timestamp of the sample (the publisher's wall clock).
+* **Crash safety.** The bag's flush thread closes the open chunk every ``flush_period_s``
+  (default 0.2 s): after a SIGKILL everything but the last flush period is on disk, and
+  :func:`snake_msgs_py.bag.read_bag` / ``snake-bag recover`` read or repair it.
+* **Stopping.** SIGINT and SIGTERM (handlers of our own: ``rclpy.init`` without rclpy's
+  signal handlers) stop spinning, take what DDS has already delivered (up to 1 s, until the
+  queues are empty), destroy the subscriptions, then close the bag (summary section and
+  ``metadata.yaml``). Exit code 0; 2 for a bad parameter or an unusable output
+  folder (one line on stderr).
+* **Cost.** A subscription callback reads the clock and appends the bytes to the open chunk
+  (the lock-protected writer compresses a chunk per flush), about 10-20 us per message; a
+  single-threaded Python subscriber itself tops out at a few thousand messages per second
+  (bench/bench_record.py measures both).
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import signal
+import sys
+import threading
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import rclpy
+from rcl_interfaces.msg import ParameterDescriptor, ParameterType
+from rclpy.clock import Clock, ClockType
+from rclpy.exceptions import ParameterException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
+
+from . import conventions as cv
+from .bag import DEFAULT_COMPRESSION, DEFAULT_FLUSH_PERIOD_S, BagError, BagWriter
+from .msgdefs import MsgDefinitionError, full_definition, normalize_type_name
+from .params import ParameterValueError, ParamSpec, declare, robot_schema
+
+__all__ = [
+    "RecorderNode",
+    "RecorderError",
+    "StringListSpec",
+    "SUBSCRIPTION_DEPTH",
+    "default_output",
+    "message_class",
+    "recorder_config_schema",
+    "recorder_schema",
+    "subscription_qos",
+    "main",
+]
+
+#: History depth of the recorder's subscriptions: room for bursts while a callback waits.
+SUBSCRIPTION_DEPTH = 1000
+COMPRESSIONS = ("zstd", "lz4", "none")
+
+
+class RecorderError(ValueError):
+    """The recorder cannot start as configured; the message names the setting."""
+
+
+@dataclass(frozen=True)
+class StringListSpec(ParamSpec):
+    """A string-array parameter (``ParamSpec`` itself knows double arrays only)."""
+
+    def descriptor(self) -> ParameterDescriptor:
+        return ParameterDescriptor(
+            name=self.name,
+            type=ParameterType.PARAMETER_STRING_ARRAY,
+            description=self.description,
+            read_only=self.read_only,
+        )
+
+    def check(self, value: Any) -> list[str]:
+        if isinstance(value, str) or not isinstance(value, Sequence):
+            raise ParameterValueError(
+                f"parameter {self.name!r} must be a list of strings, got {value!r}"
+            )
+        items = list(value)
+        bad = [v for v in items if not isinstance(v, str) or not v.strip()]
+        if bad:
+            raise ParameterValueError(
+                f"parameter {self.name!r} must hold non-empty strings, got {bad!r}"
+            )
+        if not items:
+            raise ParameterValueError(f"parameter {self.name!r} must name at least one topic")
+        return items
+
+
+def recorder_schema() -> list[ParamSpec]:
+    """Every parameter of the recorder node (config/snake.yaml ``recorder:`` and ``/**``).
+
+    The ``robot.*`` parameters (shared by every node through ``/**``) are declared too and
+    stored in the bag's ``custom_data`` (``robot.m: "0.68"``, ...), so that a report made from
+    the bag alone knows the robot.
+    """
+    return robot_schema() + [
+        ParamSpec("output", "", "Bag folder to create; '' = runs/bag-<YYYYmmdd-HHMMSS> "
+                  "(relative to the working directory). Must not exist or be empty."),
+        StringListSpec("topics", list(cv.SUITE_TOPICS),
+                       "Topics to record (resolved against the node's namespace and remaps); "
+                       "default: every suite topic.", kind=list),
+        ParamSpec("compression", DEFAULT_COMPRESSION, "MCAP chunk compression.",
+                  choices=COMPRESSIONS),
+        ParamSpec("flush_period_s", DEFAULT_FLUSH_PERIOD_S,
+                  "Close the open chunk and hand it to the OS this often (wall) [s]; a SIGKILL "
+                  "loses at most about this much. 0 = only on close.", 0.0, 60.0),
+        ParamSpec("split_size_mb", 0.0,
+                  "Start a new file NAME_<k>.mcap before it would exceed this size [MiB]; "
+                  "0 = no split by size.", 0.0, 1.0e6),
+        ParamSpec("split_duration_s", 0.0,
+                  "Start a new file when its messages span more than this (log time) [s]; "
+                  "0 = no split by duration.", 0.0, 1.0e7),
+        ParamSpec("discovery_period_s", 0.5,
+                  "Look for publishers of wanted topics this often (wall) [s].",
+                  0.0, 60.0, low_exclusive=True),
+    ]
+
+
+def recorder_config_schema() -> list[ParamSpec]:
+    """The parameters a shared parameter file (config/snake.yaml ``recorder:``) may set.
+
+    All of :func:`recorder_schema` but ``output``, which names one run's bag and belongs on the
+    command line (``--output DIR`` or ``-p output:=DIR``, as snake-bringup passes it): rcl
+    gives a node-specific value of a ``--params-file`` precedence over ``-p``, so an
+    ``output`` in the file would silently win over the one given for the run.
+    """
+    return [s for s in recorder_schema() if s.name != "output"]
+
+
+def default_output(now: _dt.datetime | None = None) -> Path:
+    """``runs/bag-<YYYYmmdd-HHMMSS>`` for ``now`` (default: the local time now)."""
+    stamp = (now or _dt.datetime.now()).strftime("%Y%m%d-%H%M%S")
+    return Path("runs") / f"bag-{stamp}"
+
+
+def message_class(type_name: str) -> type:
+    """The Python class of a ROS message type (``pkg/msg/Type`` or ``pkg/Type``).
+
+    Raises:
+        RecorderError: malformed name, or the message package is not installed.
+    """
+    import importlib
+
+    try:
+        pkg, _, name = normalize_type_name(type_name).split("/")
+    except MsgDefinitionError as err:
+        raise RecorderError(str(err)) from None
+    try:
+        module = importlib.import_module(f"{pkg}.msg")
+        return getattr(module, name)
+    except (ImportError, AttributeError):
+        raise RecorderError(
+            f"message type {type_name!r}: Python package {pkg!r} with message {name!r} is not "
+            "installed"
+        ) from None
+
+
+def _is_reliable(qos: Any) -> bool:
+    return qos.reliability == ReliabilityPolicy.RELIABLE
+
+
+def _is_transient(qos: Any) -> bool:
+    return qos.durability == DurabilityPolicy.TRANSIENT_LOCAL
+
+
+def subscription_qos(wanted: QoSProfile | None, offered: Sequence[Any]) -> QoSProfile:
+    """The subscription profile that matches every offered publisher profile.
+
+    Start from ``wanted`` (the suite profile; None: reliable, transient local, the most a
+    subscriber can ask), then lower reliability to best effort if some publisher is best effort
+    and durability to volatile if some publisher is volatile (a subscriber asking more than a
+    publisher offers does not match it). History keep-last :data:`SUBSCRIPTION_DEPTH`.
+    """
+    reliable = True if wanted is None else _is_reliable(wanted)
+    transient = True if wanted is None else _is_transient(wanted)
+    if offered:
+        reliable = reliable and all(_is_reliable(q) for q in offered)
+        transient = transient and all(_is_transient(q) for q in offered)
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST,
+        depth=SUBSCRIPTION_DEPTH,
+        reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if transient else DurabilityPolicy.VOLATILE,
+    )
+
+
+@dataclass
+class _Wanted:
+    """A topic to record: resolved name, type (None until known) and the suite QoS."""
+
+    name: str
+    type: str | None
+    suite_qos: QoSProfile | None
+    subscription: Any = None
+    qos: QoSProfile | None = None  # of the current subscription
+    added: bool = False  # declared to the bag writer
+    count: int = 0
+    matched: int = 0  # publishers matched by the subscription at the last discovery
+
+
+class RecorderNode(Node):
+    """The recorder as a ROS 2 node; ``kwargs`` go to ``Node`` (tests pass ``context=``).
+
+    ``output`` and ``topics`` override the parameters of the same names when given.
+    Call :meth:`close` (or :meth:`stop`) to finish the bag; the node itself can be destroyed
+    afterwards.
+
+    Raises:
+        RecorderError: unusable parameters or output folder (the message names them).
+    """
+
+    def __init__(self, *, output: str | Path | None = None,
+                 topics: Sequence[str] | None = None, **kwargs) -> None:
+        overrides = list(kwargs.pop("parameter_overrides", None) or [])
+        if output is not None:
+            overrides.append(Parameter("output", Parameter.Type.STRING, str(output)))
+        if topics is not None:
+            overrides.append(Parameter("topics", Parameter.Type.STRING_ARRAY, list(topics)))
+        super().__init__("recorder", parameter_overrides=overrides, **kwargs)
+        try:
+            values = declare(self, recorder_schema())
+        except ParameterValueError as err:
+            raise RecorderError(str(err)) from None
+        self._values = values
+        folder = Path(values["output"]) if values["output"] else default_output()
+        split_mb = values["split_size_mb"]
+        split_s = values["split_duration_s"]
+        use_sim_time = bool(self.get_parameter("use_sim_time").value)
+        self._wanted: dict[str, _Wanted] = {}
+        for topic in values["topics"]:
+            name = self.resolve_topic_name(topic)
+            if name in self._wanted:
+                continue
+            suite = self._suite_entry(name)
+            type_name = suite[0] if suite else None
+            if type_name is not None:
+                try:
+                    full_definition(type_name)  # fail now, not at the first message
+                    message_class(type_name)
+                except (MsgDefinitionError, RecorderError) as err:
+                    raise RecorderError(f"topic {name}: {err}") from None
+            self._wanted[name] = _Wanted(name, type_name, suite[1] if suite else None)
+        try:
+            self._writer = BagWriter(
+                folder,
+                compression=values["compression"],
+                flush_period_s=values["flush_period_s"] or None,
+                split_size_bytes=int(split_mb * 1024 * 1024) if split_mb > 0 else None,
+                split_duration_s=split_s if split_s > 0 else None,
+                custom_data={
+                    "recorded_by": "snake_msgs_py.recorder",
+                    "use_sim_time": "true" if use_sim_time else "false",
+                    **{k: repr(v) for k, v in values.items() if k.startswith("robot.")},
+                },
+            )
+        except BagError as err:
+            raise RecorderError(f"parameter 'output' = {str(folder)!r}: {err}") from None
+        self._lock = threading.Lock()
+        self._closed = False
+        self._clock = self.get_clock()
+        for wanted in self._wanted.values():
+            if wanted.type is not None:
+                self._subscribe(wanted, subscription_qos(wanted.suite_qos, []))
+        # Wall-clock (steady) timer: with use_sim_time a ROS timer would wait for /clock.
+        self._discovery_timer = self.create_timer(
+            values["discovery_period_s"], self.discover,
+            clock=Clock(clock_type=ClockType.STEADY_TIME),
+        )
+        self.discover()
+        self.get_logger().info(
+            f"recording {len(self._wanted)} topics into {folder} "
+            f"({values['compression']}, flush every {values['flush_period_s']:g} s"
+            f"{', sim time' if use_sim_time else ''})"
+        )
+
+    # ------------------------------------------------------------------ properties
+    @property
+    def path(self) -> Path:
+        """The bag folder."""
+        return self._writer.path
+
+    @property
+    def writer(self) -> BagWriter:
+        return self._writer
+
+    @property
+    def counts(self) -> dict[str, int]:
+        """Messages recorded so far, per resolved topic name."""
+        return {w.name: w.count for w in self._wanted.values()}
+
+    @property
+    def subscribed(self) -> dict[str, str]:
+        """Topics subscribed so far and their types."""
+        return {w.name: w.type for w in self._wanted.values() if w.subscription is not None}
+
+    # ------------------------------------------------------------------ internals
+    def _suite_entry(self, name: str) -> tuple[str, QoSProfile] | None:
+        for topic, entry in cv.SUITE_TOPICS.items():
+            if self.resolve_topic_name(topic) == name:
+                return entry
+        return None
+
+    def _callback(self, wanted: _Wanted) -> Callable[[bytes, dict], None]:
+        writer = self._writer
+        clock = self._clock
+        name = wanted.name
+
+        def on_message(data: bytes, info: dict) -> None:
+            now_ns = clock.now().nanoseconds
+            if not wanted.added:
+                self._add_topic(wanted)
+            source_ns = info.get("source_timestamp") or now_ns
+            try:
+                writer.write(name, data, now_ns, source_ns)
+            except BagError as err:
+                if writer.closed:
+                    return  # a callback racing with close(): the message is dropped
+                raise RecorderError(f"cannot record a message of {name}: {err}") from err
+            wanted.count += 1
+
+        return on_message
+
+    def _subscribe(self, wanted: _Wanted, qos: QoSProfile) -> None:
+        if wanted.subscription is not None:
+            self.destroy_subscription(wanted.subscription)
+        wanted.subscription = self.create_subscription(
+            message_class(wanted.type), wanted.name, self._callback(wanted), qos, raw=True
+        )
+        wanted.qos = qos
+
+    def _add_topic(self, wanted: _Wanted) -> None:
+        """Declare the topic to the writer with the QoS its publishers offer now."""
+        offered = [i.qos_profile for i in self.get_publishers_info_by_topic(wanted.name)]
+        if not offered:  # not in the graph cache yet: what the suite (or we) use
+            offered = [wanted.suite_qos or wanted.qos]
+        self._writer.add_topic(wanted.name, wanted.type, offered)
+        wanted.added = True
+
+    def discover(self) -> None:
+        """Subscribe wanted topics that now have a publisher; adapt QoS to new publishers."""
+        if self._closed:
+            return
+        for wanted in self._wanted.values():
+            if wanted.subscription is not None:
+                matched = wanted.subscription.get_publisher_count()
+                if matched != wanted.matched:
+                    wanted.matched = matched
+                    self.get_logger().info(f"{wanted.name}: {matched} publisher(s) matched")
+            infos = self.get_publishers_info_by_topic(wanted.name)
+            if not infos:
+                continue
+            if wanted.type is None:
+                types = sorted({i.topic_type for i in infos})
+                if len(types) != 1:
+                    self.get_logger().warn(
+                        f"topic {wanted.name} is published with several types {types}; "
+                        "not recorded", throttle_duration_sec=10.0,
+                    )
+                    continue
+                try:
+                    message_class(types[0])
+                    full_definition(types[0])
+                except (RecorderError, MsgDefinitionError) as err:
+                    self.get_logger().warn(
+                        f"topic {wanted.name}: {err}; not recorded", throttle_duration_sec=10.0
+                    )
+                    continue
+                wanted.type = normalize_type_name(types[0])
+                self._subscribe(wanted, subscription_qos(None, [i.qos_profile for i in infos]))
+                self.get_logger().info(f"subscribed late topic {wanted.name} ({wanted.type})")
+            else:
+                need = subscription_qos(wanted.suite_qos, [i.qos_profile for i in infos])
+                current = wanted.qos
+                if current is not None and (
+                    need.reliability != current.reliability or need.durability != current.durability
+                ):
+                    self.get_logger().info(
+                        f"topic {wanted.name}: resubscribing with {need.reliability.name.lower()}"
+                        f", {need.durability.name.lower()} to match its publishers"
+                    )
+                    self._subscribe(wanted, need)
+            if not wanted.added:
+                self._add_topic(wanted)
+
+    def drain(self, executor, max_s: float = 1.0) -> int:
+        """Spin ``executor`` until no message arrives for a few turns (at most ``max_s``).
+
+        Called before :meth:`close` on a stop request, so that messages DDS has already
+        delivered (and acknowledged to reliable publishers) are written, not dropped with the
+        subscriptions. Returns the number of messages written meanwhile.
+        """
+        start = total = sum(self.counts.values())
+        idle = 0
+        deadline = time.monotonic() + max_s
+        while idle < 3 and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.01)
+            now = sum(self.counts.values())
+            idle = idle + 1 if now == total else 0
+            total = now
+        return total - start
+
+    def close(self) -> Path:
+        """Destroy the subscriptions, then finish the bag (summary, metadata.yaml). Idempotent."""
+        with self._lock:
+            if self._closed:
+                return self._writer.path
+            self._closed = True
+        self.destroy_timer(self._discovery_timer)
+        for wanted in self._wanted.values():
+            if wanted.subscription is not None:
+                self.destroy_subscription(wanted.subscription)
+                wanted.subscription = None
+        self._writer.close()
+        return self._writer.path
+
+    stop = close
+
+    def destroy_node(self) -> None:
+        self.close()
+        super().destroy_node()
+
+
+# ------------------------------------------------------------------------------ CLI
+
+
+def _parser():
+    import argparse
+
+    p = argparse.ArgumentParser(
+        prog="snake-record",
+        description="Record the snake suite's topics into a rosbag2 (Jazzy) MCAP bag folder. "
+                    "Options override the node's parameters (--ros-args -p NAME:=VALUE).",
+    )
+    p.add_argument("-o", "--output", default=None, metavar="DIR",
+                   help="bag folder to create (default: runs/bag-<timestamp>)")
+    p.add_argument("--topics", nargs="+", default=None, metavar="TOPIC",
+                   help="topics to record (default: every suite topic)")
+    p.add_argument("--compression", choices=COMPRESSIONS, default=None,
+                   help=f"chunk compression (default {DEFAULT_COMPRESSION})")
+    p.add_argument("--split-size-mb", type=float, default=None, metavar="MB",
+                   help="start a new file before this size [MiB] (default: no split)")
+    p.add_argument("--split-duration-s", type=float, default=None, metavar="S",
+                   help="start a new file after this much log time [s] (default: no split)")
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the recorder until SIGINT/SIGTERM; returns the exit code."""
+    from rclpy.utilities import remove_ros_args
+
+    argv = list(sys.argv if argv is None else argv)
+    args = _parser().parse_args(remove_ros_args(argv)[1:])
+    overrides = []
+    if args.compression is not None:
+        overrides.append(Parameter("compression", Parameter.Type.STRING, args.compression))
+    if args.split_size_mb is not None:
+        overrides.append(Parameter("split_size_mb", Parameter.Type.DOUBLE, args.split_size_mb))
+    if args.split_duration_s is not None:
+        overrides.append(
+            Parameter("split_duration_s", Parameter.Type.DOUBLE, args.split_duration_s)
+        )
+
+    stop = threading.Event()
+
+    def on_signal(signum, frame):  # noqa: ARG001 - signal handler signature
+        stop.set()
+
+    signal.signal(signal.SIGINT, on_signal)
+    signal.signal(signal.SIGTERM, on_signal)
+    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    node = None
+    code = 0
+    try:
+        node = RecorderNode(output=args.output, topics=args.topics,
+                            parameter_overrides=overrides)
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        while not stop.is_set():
+            executor.spin_once(timeout_sec=0.1)
+        node.drain(executor)
+    except (RecorderError, ParameterException) as err:
+        print(f"snake-record: error: {' '.join(str(err).split())}", file=sys.stderr)
+        code = 2
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            t0 = time.monotonic()
+            path = node.close()
+            counts = node.counts
+            node.get_logger().info(
+                f"closed {path}: {sum(counts.values())} messages "
+                f"({', '.join(f'{k} {v}' for k, v in counts.items() if v) or 'none'}) "
+                f"in {time.monotonic() - t0:.2f} s"
+            )
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+if __name__ == "__main__":
+    sys.exit(main())

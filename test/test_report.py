@@ -1,0 +1,199 @@
+"""Tests of snake-report (snake_controller.report): the experiment's metrics from a bag.
+
+The bag here is written without DDS from a closed-loop run of snake-experiment's own code
+(run_experiment), with the messages the nodes publish for it (conversions of
+snake_msgs_py, sim-time log times, the recorder's custom_data). The report made from that
+bag alone must give the experiment's summary metrics (to rounding: theta is rebuilt from the
+head yaw and the joint angles) and its figures. test_replay.py runs the report on a bag
+recorded from real processes.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("rclpy")
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue  # noqa: E402
+from rclpy.serialization import serialize_message  # noqa: E402
+from rosgraph_msgs.msg import Clock  # noqa: E402
+from test_recorder import ros_env  # noqa: E402
+
+import snake_model as sm  # noqa: E402
+from snake_controller.experiment import run_experiment  # noqa: E402
+from snake_controller.figures import RUN_FIGURES  # noqa: E402
+from snake_controller.report import ReportError, load_run, main  # noqa: E402
+from snake_msgs_py import conventions as cv  # noqa: E402
+from snake_msgs_py import conversions as cx  # noqa: E402
+from snake_msgs_py.bag import BagWriter  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+WALL0 = 1_800_000_000_000_000_000  # [ns]
+
+
+@pytest.fixture(scope="module")
+def experiment():
+    return run_experiment("proposed", duration_s=1.0)
+
+
+def _diag(hardware_id: str, message: str, **values) -> DiagnosticArray:
+    st = DiagnosticStatus(name=hardware_id, hardware_id=hardware_id, message=message)
+    st.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]
+    return DiagnosticArray(status=[st])
+
+
+def write_suite_bag(folder: Path, res, *, chunk_size: int = 1 << 20) -> Path:
+    """The topics the simulator, controller and manipulability nodes publish for ``res``."""
+    p = res.setup.params
+    n = p.n_links
+    names = cv.joint_names(n)
+    types = {name: entry[0] for name, entry in cv.SUITE_TOPICS.items()}
+    custom = {"recorded_by": "test", "use_sim_time": "true",
+              **{f"robot.{k}": repr(v) for k, v in p.as_dict().items()}}
+    with BagWriter(folder, flush_period_s=None, chunk_size=chunk_size,
+                   custom_data=custom) as w:
+        for name, type_name in types.items():
+            w.add_topic("/" + name.lstrip("/"), type_name)
+
+        def put(topic: str, msg, t_ns: int) -> None:
+            w.write("/" + topic.lstrip("/"), serialize_message(msg), t_ns,
+                    WALL0 + t_ns // 2)  # the publisher's wall clock: twice real time
+
+        put(cv.TOPIC_GOAL_PATH, cx.path_msg(0, [[0.0, 0.0], [1.0, 0.0]]), 0)
+        applied = np.zeros(n - 1)
+        for k, t_s in enumerate(res.t):
+            t_ns = int(round(t_s * 1e9))
+            clock = Clock()
+            clock.clock = cx.time_msg(t_ns)
+            put(cv.TOPIC_CLOCK, clock, t_ns)
+            phi = np.diff(res.theta[k])
+            put(cv.TOPIC_JOINT_STATES, cx.joint_state_msg(t_ns, names, phi, phi * 0, applied),
+                t_ns)
+            put(cv.TOPIC_HEAD_POSE, cx.pose_msg(t_ns, *res.r[k], res.theta[k, 0]), t_ns)
+            put(cv.TOPIC_HEAD_TWIST, cx.twist_msg(t_ns, *res.r_dot[k], 0.0), t_ns)
+            f_sim = sm.side_forces(p, res.theta[k], res.r_dot[k], applied)  # previous torque
+            put(cv.TOPIC_SIDE_FORCES, cx.labelled_array_msg(f_sim, "wheel"), t_ns)
+            put(cv.TOPIC_JOINT_COMMANDS, cx.command_msg(t_ns, names, res.tau[k]), t_ns)
+            detail = [0.0, res.sigma2[k], 0.0, res.sigma2_ordinary[k], 0.0, 0.0, 0.0, 0.0]
+            put(cv.TOPIC_MANIPULABILITY_DETAIL, cx.labelled_array_msg(detail, "m"), t_ns)
+            put(cv.TOPIC_ALPHA_M, cx.vector_msg(t_ns, 0.0, 0.0), t_ns)
+            applied = res.tau[k]
+            if k % 50 == 0:
+                put(cv.TOPIC_DIAGNOSTICS, _diag("snake_controller", "proposed: tracking"), t_ns)
+                put(cv.TOPIC_DIAGNOSTICS, _diag("snake_sim", "lockstep", slip_steps=k // 50),
+                    t_ns)
+    return folder
+
+
+def test_bag_arrays_equal_the_experiment_run(tmp_path, experiment):
+    res = experiment
+    run = load_run(write_suite_bag(tmp_path / "bag", res))
+    assert run.kind == "proposed" and run.params == res.setup.params
+    assert run.info["tau_source"] == "joint_commands"
+    assert run.info["sigma2_source"] == "manipulability_detail"
+    assert run.info["path_source"] == "goal_path"
+    np.testing.assert_allclose(run.t, res.t, rtol=0, atol=1e-15)  # integer-ns stamps
+    np.testing.assert_array_equal(run.r, res.r)
+    np.testing.assert_array_equal(run.r_dot, res.r_dot)
+    np.testing.assert_array_equal(run.tau, res.tau)
+    np.testing.assert_allclose(run.theta, res.theta, rtol=0, atol=1e-13)
+    np.testing.assert_allclose(run.f, res.f, rtol=1e-9, atol=1e-9)
+    np.testing.assert_array_equal(run.sigma2, res.sigma2)
+    assert run.info["side_force_check_max_abs_N"] < 1e-9  # the parameters are the simulator's
+    assert run.slip_steps == 2 and run.wall_s == pytest.approx(0.5)
+    assert not run.problems
+
+
+def test_summary_has_the_experiment_keys_and_values(tmp_path, experiment):
+    res = experiment
+    bag = write_suite_bag(tmp_path / "bag", res)
+    out = tmp_path / "report"
+    assert main([str(bag), "--out", str(out)]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    expected = res.summary()
+    assert set(expected) <= set(summary)
+    skip = {"wall_s", "real_time_factor", "slip_steps", "parameters", "conventions",
+            "max_abs_side_force_physics_N", "joint_work_J", "dissipated_J",
+            "controller_status_counts"}
+    for key, value in expected.items():
+        if key in skip:
+            continue
+        if isinstance(value, float):
+            assert summary[key] == pytest.approx(value, rel=1e-9, abs=1e-12), key
+        else:
+            assert summary[key] == value, key
+    assert summary["real_time_factor"] == pytest.approx(2.0)
+    assert sorted(p.name for p in out.glob("*.png")) == sorted(RUN_FIGURES)
+    header = (out / "timeseries.csv").read_text().splitlines()[0]
+    assert header.split(",")[:5] == ["t", "x", "y", "vx", "vy"]
+    data = np.loadtxt(out / "timeseries.csv", delimiter=",", skiprows=1)
+    assert data.shape[0] == len(res.t)
+
+
+def test_wrong_parameters_are_reported(tmp_path, experiment):
+    bag = write_suite_bag(tmp_path / "bag", experiment)
+    config = tmp_path / "robot.yaml"
+    config.write_text("robot:\n  n_links: 10\n  m: 1.5\n")
+    run = load_run(bag, config=config)
+    assert run.params.m == 1.5 and run.params_source.startswith("--config")
+    assert any("not the simulator's" in p for p in run.problems)
+    config.write_text("robot:\n  n_links: 6\n")
+    with pytest.raises(ReportError, match="9 joints but .* n_links = 6"):
+        load_run(bag, config=config)
+
+
+def test_without_commands_or_manipulability_the_torque_and_sigma2_come_from_elsewhere(
+        tmp_path, experiment):
+    res = experiment
+    src = write_suite_bag(tmp_path / "full", res)
+    from snake_msgs_py.bag import read_bag
+
+    with BagWriter(tmp_path / "states", flush_period_s=None) as w:
+        for m in read_bag(src):
+            if m.topic in ("/joint_commands", "/manipulability_detail", "/alpha_m"):
+                continue
+            w.add_topic(m.topic, m.type)
+            w.write(m.topic, m.data, m.log_time_ns, m.publish_time_ns)
+    run = load_run(tmp_path / "states")
+    assert run.info["tau_source"].startswith("joint_states.effort")
+    assert run.info["sigma2_source"] == "model"
+    assert len(run.t) == len(res.t) - 1  # the last state has no next one
+    np.testing.assert_array_equal(run.tau, res.tau[:-1])  # the torque held over each period
+    np.testing.assert_allclose(run.sigma2, res.sigma2[:-1], rtol=1e-9)
+
+
+def test_garbage_missing_and_truncated_input(tmp_path, experiment, capsys):
+    garbage = tmp_path / "garbage.mcap"
+    garbage.write_bytes(np.random.default_rng(5).bytes(4000))
+    res = subprocess.run([sys.executable, "-m", "snake_controller.report", str(garbage)],
+                         capture_output=True, text=True, timeout=60, cwd=str(tmp_path),
+                         env=ros_env(134))
+    assert res.returncode == 2 and res.stdout == ""
+    assert res.stderr.count("\n") == 1 and "not an MCAP file" in res.stderr, res.stderr
+    assert main([str(tmp_path / "nothing")]) == 2
+    assert "no such bag" in capsys.readouterr().err
+    clock_only = tmp_path / "clock"
+    with BagWriter(clock_only, flush_period_s=None) as w:
+        w.add_topic("/clock", "rosgraph_msgs/msg/Clock")
+        w.write("/clock", serialize_message(Clock()), 1)
+    assert main([str(clock_only)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "no joint_states, head_pose, head_twist" in err
+    # A recording cut off (writer killed): what is readable is reported, with a warning.
+    bag = write_suite_bag(tmp_path / "cut", experiment, chunk_size=4000)
+    data = (bag / "cut_0.mcap").read_bytes()
+    (bag / "metadata.yaml").unlink()
+    (bag / "cut_0.mcap").write_bytes(data[: len(data) // 2])
+    out = tmp_path / "cut-report"
+    assert main([str(bag), "--out", str(out), "--no-figures"]) == 0
+    captured = capsys.readouterr()
+    assert "warning" in captured.err and "cut_0.mcap" in captured.err
+    summary = json.loads((out / "summary.json").read_text())
+    assert 10 < summary["n_samples"] < len(experiment.t)
+    assert summary["bag"]["damaged"] is True

@@ -1,0 +1,494 @@
+"""In-process tests of the ROS nodes: each test has a private rclpy Context on a leased domain.
+
+The nodes run in the test's own executor (no DDS discovery between processes: in-process
+matching is immediate); a test-side node sends commands, states and goals and records what
+the nodes publish. Waits are bounded ``spin_until`` loops, never sleeps.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import time
+
+import numpy as np
+import pytest
+
+rclpy = pytest.importorskip("rclpy", reason="rclpy (ROS 2 Jazzy wheels) is not installed")
+
+from geometry_msgs.msg import PoseStamped, TwistStamped, Vector3Stamped  # noqa: E402
+from nav_msgs.msg import Path  # noqa: E402
+from rclpy.context import Context  # noqa: E402
+from rclpy.exceptions import ParameterException  # noqa: E402
+from rclpy.executors import SingleThreadedExecutor  # noqa: E402
+from rclpy.parameter import Parameter  # noqa: E402
+from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
+from rclpy.signals import SignalHandlerOptions  # noqa: E402
+from rosgraph_msgs.msg import Clock  # noqa: E402
+from rosproc import DomainLease  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
+from std_msgs.msg import Float64, Float64MultiArray  # noqa: E402
+from std_srvs.srv import SetBool, Trigger  # noqa: E402
+
+import snake_model as sm  # noqa: E402
+from snake_controller.manipulability_node import ManipulabilityNode  # noqa: E402
+from snake_controller.node import ControllerNode  # noqa: E402
+from snake_msgs_py import conventions as cv  # noqa: E402
+from snake_msgs_py import conversions as cx  # noqa: E402
+from snake_msgs_py.params import ParameterValueError  # noqa: E402
+from snake_msgs_py.runner import EXECUTORS, make_executor  # noqa: E402
+from snake_sim.core import Simulator  # noqa: E402
+from snake_sim.node import SimulatorNode  # noqa: E402
+
+N = 10
+NAMES = cv.joint_names(N)
+PERIOD_NS = 10_000_000
+
+
+@pytest.fixture(scope="module")
+def domain_id():
+    with DomainLease(__name__) as lease:
+        old = {k: os.environ.get(k) for k in ("ROS_AUTOMATIC_DISCOVERY_RANGE",
+                                              "FASTDDS_BUILTIN_TRANSPORTS")}
+        os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+        os.environ["FASTDDS_BUILTIN_TRANSPORTS"] = "UDPv4"
+        yield lease.domain_id
+        for k, v in old.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+
+
+class Harness:
+    """A private Context, one executor, the nodes under test and a probe node."""
+
+    def __init__(self, domain_id: int, executor: str = "single_threaded") -> None:
+        self.context = Context()
+        rclpy.init(args=[], context=self.context, domain_id=domain_id,
+                   signal_handler_options=SignalHandlerOptions.NO)
+        if executor == "single_threaded":
+            self.executor = SingleThreadedExecutor(context=self.context)
+        else:
+            self.executor = make_executor(executor, self.context)
+        self.nodes = []
+        self.probe = self.add(rclpy.create_node("probe", context=self.context))
+        self.received: dict[str, list] = {}
+
+    def add(self, node):
+        self.nodes.append(node)
+        self.executor.add_node(node)
+        return node
+
+    def sim(self, **params) -> SimulatorNode:
+        return self.add(SimulatorNode(context=self.context, parameter_overrides=overrides(params)))
+
+    def controller(self, **params) -> ControllerNode:
+        return self.add(ControllerNode(context=self.context, parameter_overrides=overrides(params)))
+
+    def record(self, msg_type, topic: str) -> list:
+        msgs = self.received.setdefault(topic, [])
+        qos = QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE)
+        self.probe.create_subscription(msg_type, topic, msgs.append, qos)
+        return msgs
+
+    def publisher(self, msg_type, topic: str, qos=cv.QOS_STATE):
+        return self.probe.create_publisher(msg_type, topic, qos)
+
+    def spin_until(self, predicate, timeout_s: float = 5.0, what: str = "condition"):
+        deadline = time.monotonic() + timeout_s
+        while not predicate():
+            if time.monotonic() > deadline:
+                raise AssertionError(f"timed out after {timeout_s:g} s waiting for {what}")
+            self.executor.spin_once(timeout_sec=0.01)
+        return True
+
+    def spin_for(self, seconds: float) -> None:
+        """Spin for a fixed time: only where a test checks that nothing happens."""
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            self.executor.spin_once(timeout_sec=0.01)
+
+    def close(self) -> None:
+        for node in reversed(self.nodes):
+            self.executor.remove_node(node)
+            node.destroy_node()
+        self.executor.shutdown(timeout_sec=1.0)
+        rclpy.try_shutdown(context=self.context)
+
+
+def overrides(params: dict) -> list[Parameter]:
+    return [Parameter(k, value=v) for k, v in params.items()]
+
+
+@pytest.fixture
+def h(domain_id):
+    harness = Harness(domain_id)
+    yield harness
+    harness.close()
+
+
+def stamps(msgs) -> list[int]:
+    return [cx.time_ns(m.header.stamp) for m in msgs]
+
+
+def finite_state_msgs(msgs) -> bool:
+    return all(np.isfinite(list(m.position) + list(m.velocity) + list(m.effort)).all()
+               for m in msgs)
+
+
+def command(stamp_ns: int, tau, names=NAMES) -> JointState:
+    msg = JointState()
+    msg.header.stamp = cx.time_msg(stamp_ns)
+    msg.name = list(names)
+    msg.effort = [float(t) for t in tau]
+    return msg
+
+
+def new_states(js: list, after_ns: int) -> list:
+    return [m for m in js if cx.time_ns(m.header.stamp) > after_ns]
+
+
+# ------------------------------------------------------------------------ simulator
+
+
+def test_topic_names_are_relative_so_namespaces_apply(h):
+    h.add(SimulatorNode(context=h.context, namespace="/snake1"))
+    names = {t for t, _ in h.nodes[-1].get_topic_names_and_types()}
+    for topic in (cv.TOPIC_JOINT_STATES, cv.TOPIC_HEAD_POSE, cv.TOPIC_HEAD_TWIST,
+                  cv.TOPIC_SIDE_FORCES, cv.TOPIC_MARKERS, cv.TOPIC_JOINT_COMMANDS):
+        assert not topic.startswith("/")
+        assert f"/snake1/{topic}" in names, names
+    assert "/clock" in names and "/diagnostics" in names
+    services = {s for s, _ in h.nodes[-1].get_service_names_and_types()}
+    assert {"/snake1/reset", "/snake1/pause"} <= services
+
+
+def test_lockstep_waits_for_the_answer_then_steps_with_its_torque(h):
+    js = h.record(JointState, cv.TOPIC_JOINT_STATES)
+    clock = h.record(Clock, cv.TOPIC_CLOCK)
+    sim = h.sim(republish_period_s=0.05)
+    cmd = h.publisher(JointState, cv.TOPIC_JOINT_COMMANDS, cv.QOS_COMMAND)
+    h.spin_until(lambda: len(js) >= 3, what="re-published state 0")
+    assert set(stamps(js)) == {0}, "the simulator stepped before any command"
+    tau = np.linspace(-0.5, 0.5, N - 1)
+    cmd.publish(command(0, tau))
+    h.spin_until(lambda: PERIOD_NS in stamps(js), what="the state after the answer")
+    after = next(m for m in js if cx.time_ns(m.header.stamp) == PERIOD_NS)
+    np.testing.assert_allclose(after.effort, tau)  # the torque held over the period
+    assert sim.counters["steps"] == 1 and sim.counters["commands"] == 1
+    h.spin_until(lambda: clock and cx.time_ns(clock[-1].clock) == PERIOD_NS, what="/clock")
+    lat = sim.latency_stats()
+    assert lat["samples"] == 1 and 0.0 < lat["median_ms"] < 1e4
+
+
+def _bad_commands():
+    ok = np.zeros(N - 1)
+    return {
+        "wrong length": command(0, ok[:-1], NAMES[:-1]),
+        "efforts != names": command(0, ok[:-1], NAMES),
+        "wrong names": command(0, ok, [f"j{i}" for i in range(N - 1)]),
+        "duplicate names": command(0, ok, [NAMES[0]] * (N - 1)),
+        "NaN": command(0, np.where(np.arange(N - 1) == 3, np.nan, 1.0)),
+        "inf": command(0, np.where(np.arange(N - 1) == 0, np.inf, 1.0)),
+    }
+
+
+@pytest.mark.parametrize("case", sorted(_bad_commands()))
+def test_malformed_command_gives_zero_torque_and_is_counted(h, case):
+    js = h.record(JointState, cv.TOPIC_JOINT_STATES)
+    sim = h.sim()
+    cmd = h.publisher(JointState, cv.TOPIC_JOINT_COMMANDS, cv.QOS_COMMAND)
+    h.spin_until(lambda: js, what="state 0")
+    cmd.publish(_bad_commands()[case])
+    h.spin_until(lambda: sim.counters["steps"] == 1, what="the step after the bad command")
+    h.spin_until(lambda: PERIOD_NS in stamps(js), what="the state after the bad command")
+    after = next(m for m in js if cx.time_ns(m.header.stamp) == PERIOD_NS)
+    assert list(after.effort) == [0.0] * (N - 1)
+    assert sim.counters["rejected"] == 1 and sim.counters["zero_torque_steps"] == 1
+    assert finite_state_msgs(js)
+    # the loop goes on with a good command
+    cmd.publish(command(PERIOD_NS, np.full(N - 1, 0.2)))
+    h.spin_until(lambda: 2 * PERIOD_NS in stamps(js), what="the next state")
+    assert sim.counters["rejected"] == 1
+
+
+def test_future_and_stale_stamps_are_rejected_in_lockstep(h):
+    js = h.record(JointState, cv.TOPIC_JOINT_STATES)
+    sim = h.sim(lockstep_timeout_s=30.0)
+    cmd = h.publisher(JointState, cv.TOPIC_JOINT_COMMANDS, cv.QOS_COMMAND)
+    h.spin_until(lambda: js, what="state 0")
+    cmd.publish(command(5 * PERIOD_NS, np.ones(N - 1)))  # from the future
+    h.spin_until(lambda: sim.counters["future"] == 1, what="the future command")
+    assert sim.counters["steps"] == 0
+    cmd.publish(command(0, np.full(N - 1, 0.1)))
+    h.spin_until(lambda: sim.counters["steps"] == 1, what="the step")
+    cmd.publish(command(0, np.full(N - 1, 0.1)))  # again: answers a state already stepped
+    h.spin_until(lambda: sim.counters["stale"] == 1, what="the stale command")
+    assert sim.counters["steps"] == 1 and sim.counters["rejected"] == 0
+
+
+def test_lockstep_timeout_steps_with_zero_torque_and_counts(h):
+    js = h.record(JointState, cv.TOPIC_JOINT_STATES)
+    sim = h.sim(lockstep_timeout_s=0.05)
+    cmd = h.publisher(JointState, cv.TOPIC_JOINT_COMMANDS, cv.QOS_COMMAND)
+    h.spin_until(lambda: js, what="state 0")
+    cmd.publish(command(0, np.full(N - 1, 0.3)))
+    h.spin_until(lambda: sim.counters["timeouts"] >= 3, what="three timeouts")
+    assert sim.counters["steps"] >= 4
+    h.spin_until(lambda: len(set(stamps(js))) >= 5, what="the states")
+    later = new_states(js, PERIOD_NS)
+    assert later and all(list(m.effort) == [0.0] * (N - 1) for m in later)
+    assert finite_state_msgs(js)
+
+
+def test_absurd_torque_never_gives_nan(h):
+    js = h.record(JointState, cv.TOPIC_JOINT_STATES)
+    pose = h.record(PoseStamped, cv.TOPIC_HEAD_POSE)
+    sim = h.sim()
+    cmd = h.publisher(JointState, cv.TOPIC_JOINT_COMMANDS, cv.QOS_COMMAND)
+    h.spin_until(lambda: js, what="state 0")
+    cmd.publish(command(0, np.full(N - 1, 1e12)))  # finite, but the integration blows up
+    h.spin_until(lambda: PERIOD_NS in stamps(js), what="the state after the period")
+    assert sim.counters["unstable"] == 1
+    assert finite_state_msgs(js)
+    assert all(math.isfinite(m.pose.position.x) and math.isfinite(m.pose.position.y)
+               for m in pose)
+
+
+def test_free_running_holds_the_latest_command_until_it_is_too_old(h):
+    js = h.record(JointState, cv.TOPIC_JOINT_STATES)
+    timeout_ns = 30_000_000
+    sim = h.sim(mode="free_running", command_timeout_s=timeout_ns * 1e-9)
+    cmd = h.publisher(JointState, cv.TOPIC_JOINT_COMMANDS, cv.QOS_COMMAND)
+    h.spin_until(lambda: len(js) >= 3, what="free-running states")
+    assert sim.counters["steps"] >= 2  # no command needed to advance
+    t_cmd = cx.time_ns(js[-1].header.stamp)
+    tau = np.full(N - 1, 0.25)
+    cmd.publish(command(t_cmd, tau))
+    h.spin_until(lambda: sim.counters["timeouts"] >= 2, what="the command to go stale")
+    after = new_states(js, t_cmd)
+    held = [m for m in after if list(m.effort) == list(tau)]
+    assert held, "the command was never applied"
+    for m in after:
+        # the state at T carries the torque applied from T - period, age T - period - t_cmd
+        age = cx.time_ns(m.header.stamp) - PERIOD_NS - t_cmd
+        if age > timeout_ns:
+            assert list(m.effort) == [0.0] * (N - 1), f"stale command applied at age {age}"
+        else:
+            assert list(m.effort) in ([0.0] * (N - 1), list(tau))
+    # a future-stamped command is unusable: zero torque from then on
+    t_now = sim.state_stamp_ns
+    cmd.publish(command(t_now + 100 * PERIOD_NS, tau))
+    h.spin_until(lambda: sim.counters["future"] == 1, what="the future command")
+
+
+def test_pause_stops_and_resumes_and_reset_returns_to_the_start(h):
+    js = h.record(JointState, cv.TOPIC_JOINT_STATES)
+    pose = h.record(PoseStamped, cv.TOPIC_HEAD_POSE)
+    sim = h.sim(mode="free_running", real_time_factor=2.0,
+                **{"initial.head_xy_m": [0.5, -0.25]})
+    h.spin_until(lambda: len(js) >= 5, what="free-running states")
+
+    def call(srv_type, name, request):
+        client = h.probe.create_client(srv_type, name)
+        h.spin_until(client.service_is_ready, what=f"service {name}")
+        future = client.call_async(request)
+        h.spin_until(future.done, what=f"{name} response")
+        h.probe.destroy_client(client)
+        return future.result()
+
+    res = call(SetBool, cv.SERVICE_PAUSE, SetBool.Request(data=True))
+    assert res.success and res.message == "paused"
+    steps = sim.counters["steps"]
+    h.spin_for(0.3)  # 60 periods would have passed at rtf 2
+    assert sim.counters["steps"] == steps
+    res = call(SetBool, cv.SERVICE_PAUSE, SetBool.Request(data=False))
+    assert res.success and res.message == "running"
+    h.spin_until(lambda: sim.counters["steps"] >= steps + 3, what="stepping to resume")
+    assert sim.counters["late_periods"] == 0  # no catch-up burst after the pause
+    before = sim.state_stamp_ns
+    res = call(Trigger, cv.SERVICE_RESET, Trigger.Request())
+    assert res.success
+    h.spin_until(lambda: any(cx.time_ns(m.header.stamp) > before for m in pose),
+                 what="the reset state")
+    reset = next(m for m in pose if cx.time_ns(m.header.stamp) > before)
+    assert (reset.pose.position.x, reset.pose.position.y) == (0.5, -0.25)
+    st = stamps(js)
+    assert st == sorted(st), "sim time went back on reset"
+
+
+def test_diagnostics_carry_counters_latency_and_rtf(h):
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    diag = h.record(DiagnosticArray, cv.TOPIC_DIAGNOSTICS)
+    js = h.record(JointState, cv.TOPIC_JOINT_STATES)
+    h.sim(diagnostics_period_s=0.05, mode="free_running")
+    cmd = h.publisher(JointState, cv.TOPIC_JOINT_COMMANDS, cv.QOS_COMMAND)
+
+    def answer(msg):
+        cmd.publish(command(cx.time_ns(msg.header.stamp), np.zeros(N - 1)))
+
+    h.probe.create_subscription(JointState, cv.TOPIC_JOINT_STATES, answer, cv.QOS_STATE)
+    h.spin_until(lambda: len(js) >= 20, what="20 states")
+    first = len(diag)
+    h.spin_until(lambda: len(diag) >= first + 2, what="diagnostics")
+    values = {kv.key: kv.value for kv in diag[-1].status[0].values}
+    for key in ("steps", "commands", "rejected", "future", "timeouts", "latency_median_ms",
+                "latency_p99_ms", "latency_samples", "rtf", "sim_time_s"):
+        assert key in values, key
+    assert int(values["latency_samples"]) > 0
+    assert float(values["latency_p99_ms"]) >= float(values["latency_median_ms"]) > 0.0
+    assert float(values["rtf"]) > 0.0
+
+
+@pytest.mark.parametrize(
+    "name, value, rule",
+    [
+        ("dt_s", -1.0, "dt_s"),
+        ("dt_s", 0.0, "must be > 0"),
+        ("mode", "fast", "must be one of"),
+        ("control_period_s", 0.0015, "integer multiple"),
+        ("initial.phi_rad", [0.1, 0.2], "initial.phi_rad"),
+        ("initial.head_xy_m", [1.0], "initial.head_xy_m"),
+        ("executor", "multi", "must be one of"),
+    ],
+)
+def test_simulator_rejects_bad_parameters_naming_them(h, name, value, rule):
+    with pytest.raises((ParameterException, ValueError), match=rule) as info:
+        SimulatorNode(context=h.context, parameter_overrides=overrides({name: value}))
+    assert name in str(info.value)
+
+
+@pytest.mark.parametrize("name, value", [("kind", "pid"), ("v_mps", 0.0),
+                                         ("n_directions", 0), ("executor", "")])
+def test_controller_rejects_bad_parameters_naming_them(h, name, value):
+    with pytest.raises((ParameterException, ParameterValueError)) as info:
+        ControllerNode(context=h.context, parameter_overrides=overrides({name: value}))
+    assert name in str(info.value)
+
+
+# ------------------------------------------------------------------------ controller
+
+
+class StateFeeder:
+    """Publishes simulator-core states as the simulator node would."""
+
+    def __init__(self, h: Harness) -> None:
+        self.js = h.publisher(JointState, cv.TOPIC_JOINT_STATES)
+        self.pose = h.publisher(PoseStamped, cv.TOPIC_HEAD_POSE)
+        self.twist = h.publisher(TwistStamped, cv.TOPIC_HEAD_TWIST)
+        self.sim = Simulator(sm.SnakeParams())
+        self.rep = self.sim.reset()
+
+    def publish(self, t_ns: int, *, phi=None) -> None:
+        rep = self.rep
+        phi = rep.phi if phi is None else phi
+        self.js.publish(cx.joint_state_msg(t_ns, NAMES, phi, rep.phi_dot, rep.tau_Nm))
+        self.pose.publish(cx.pose_msg(t_ns, rep.r[0], rep.r[1], rep.yaw_rad))
+        self.twist.publish(cx.twist_msg(t_ns, rep.r_dot[0], rep.r_dot[1], rep.yaw_rate_radps))
+
+
+def goal(points, frame="odom") -> Path:
+    msg = cx.path_msg(0, points) if len(points) else Path()
+    msg.header.frame_id = frame
+    return msg
+
+
+def test_controller_answers_each_state_with_its_stamp_and_rejects_bad_goals(h):
+    cmds = h.record(JointState, cv.TOPIC_JOINT_COMMANDS)
+    ctl = h.controller()
+    feed = StateFeeder(h)
+    goals = h.publisher(Path, cv.TOPIC_GOAL_PATH, cv.QOS_LATCHED)
+
+    feed.publish(0)  # no goal yet: no command
+    h.spin_until(lambda: ctl.counters["no_goal"] == 1, what="the state without a goal")
+    assert cmds == []
+
+    goals.publish(goal([[0.0, 0.0], [1.0, 0.0]]))
+    h.spin_until(lambda: ctl.counters["goals"] == 1, what="the goal")
+    path = ctl._controller.path
+    bad_goals = (goal([[1.0, 1.0]]), goal([]), goal([[0.0, 0.0], [1.0, 0.0]], frame="map"),
+                 goal([[0.0, 0.0], [math.nan, 1.0]]), goal([[2.0, 2.0], [2.0, 2.0]]))
+    for i, bad in enumerate(bad_goals, 1):  # one at a time: the goal queue is 1 deep (latched)
+        goals.publish(bad)
+        h.spin_until(lambda i=i: ctl.counters["rejected_goals"] == i, what=f"rejection {i}")
+    assert ctl.counters["goals"] == 1
+    assert ctl._controller.path is path  # the previous goal stays in force
+
+    feed.publish(PERIOD_NS)
+    h.spin_until(lambda: len(cmds) == 1, what="the command")
+    c = cmds[0]
+    assert cx.time_ns(c.header.stamp) == PERIOD_NS
+    assert list(c.name) == NAMES and len(c.effort) == N - 1
+    assert np.isfinite(c.effort).all() and np.any(c.effort)
+    expected = ctl._controller.compute(0.0, feed.rep.theta, feed.rep.r, feed.rep.r_dot)
+    np.testing.assert_allclose(c.effort, expected.tau_Nm, rtol=1e-9, atol=1e-12)
+
+    feed.publish(PERIOD_NS)  # a re-published state already answered: no second command
+    feed.publish(2 * PERIOD_NS)
+    h.spin_until(lambda: len(cmds) == 2, what="the next command")
+    assert stamps(cmds) == [PERIOD_NS, 2 * PERIOD_NS]
+
+
+def test_controller_rejects_malformed_states_and_survives_a_sim_restart(h):
+    cmds = h.record(JointState, cv.TOPIC_JOINT_COMMANDS)
+    ctl = h.controller()
+    feed = StateFeeder(h)
+    goals = h.publisher(Path, cv.TOPIC_GOAL_PATH, cv.QOS_LATCHED)
+    goals.publish(goal([[0.0, 0.0], [1.0, 0.0]]))
+    h.spin_until(lambda: ctl.counters["goals"] == 1, what="the goal")
+
+    feed.publish(50 * PERIOD_NS, phi=np.full(N - 2, 0.1))  # one joint short
+    bad = feed.rep.phi.copy()
+    bad[2] = math.nan
+    feed.publish(51 * PERIOD_NS, phi=bad)
+    h.spin_until(lambda: ctl.counters["rejected_states"] == 2, what="two rejected states")
+    assert cmds == []
+    feed.publish(52 * PERIOD_NS)
+    h.spin_until(lambda: len(cmds) == 1, what="a command")
+    # the simulator restarts: its time goes back to 0
+    feed.publish(0)
+    h.spin_until(lambda: len(cmds) == 2, what="the answer after the restart")
+    assert ctl.counters["restarts"] == 1
+    assert stamps(cmds) == [52 * PERIOD_NS, 0]
+    assert all(np.isfinite(m.effort).all() for m in cmds)
+
+
+def test_manipulability_node_publishes_finite_measures(h):
+    s2 = h.record(Float64, cv.TOPIC_MANIPULABILITY)
+    detail = h.record(Float64MultiArray, cv.TOPIC_MANIPULABILITY_DETAIL)
+    am = h.record(Vector3Stamped, cv.TOPIC_ALPHA_M)
+    node = h.add(ManipulabilityNode(context=h.context))
+    feed = StateFeeder(h)
+    feed.publish(0)
+    h.spin_until(lambda: s2 and detail and am, what="the manipulability outputs")
+    p = sm.SnakeParams()
+    expected = sm.manipulability(p, feed.rep.theta, feed.rep.r_dot, "proposed")[1]
+    assert s2[0].data == pytest.approx(expected, rel=1e-9)
+    assert len(detail[0].data) == len(cv.MANIPULABILITY_DETAIL_LABELS)
+    assert np.isfinite(detail[0].data).all()
+    assert math.hypot(am[0].vector.x, am[0].vector.y) == pytest.approx(1.0)  # |alpha_m|
+    assert am[0].header.frame_id == cv.FRAME_ODOM
+    feed.publish(PERIOD_NS, phi=np.full(N - 1, math.nan))
+    h.spin_until(lambda: node.counters["rejected_states"] == 1, what="the rejected state")
+    assert len(s2) == 1
+
+
+# ------------------------------------------------------------------------ executors
+
+
+@pytest.mark.parametrize("kind", EXECUTORS)
+def test_lockstep_loop_runs_on_each_executor(domain_id, kind):
+    """Simulator + controller in one executor of each kind: the loop advances."""
+    h = Harness(domain_id, executor=kind)
+    try:
+        sim = h.sim()
+        h.controller()
+        goals = h.publisher(Path, cv.TOPIC_GOAL_PATH, cv.QOS_LATCHED)
+        goals.publish(goal([[0.0, 0.0], [1.0, 0.0]]))
+        h.spin_until(lambda: sim.counters["steps"] >= 20, what="20 lockstep steps")
+        assert sim.counters["timeouts"] == 0 and sim.counters["rejected"] == 0
+        assert sim.counters["commands"] == sim.counters["steps"]
+    finally:
+        h.close()
