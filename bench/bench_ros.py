@@ -9,7 +9,7 @@ load to the loop):
 
 * ``rtf``: sim time advanced / wall time, between two diagnostics snapshots taken after a
   warm-up (the simulator's own monotonic clock), in free-running mode with real_time_factor 1.
-  The simulator is anchored to wall time and drops lag beyond max_catchup_periods
+  The simulator is anchored to wall time and drops lag beyond max_lag_s (0.05 s)
   (``late`` periods), so a machine that cannot keep up shows rtf < 1.
 * ``latency``: wall time from the simulator publishing a state to it receiving the command
   stamped with that state (median, p99 over the measurement window: latency_window is set to
@@ -183,6 +183,26 @@ def run_world(*, n: int = 10, control_hz: float = 100.0, mode: str = "free_runni
             print(f"bench_ros: killed leftover processes {left}", file=sys.stderr)
 
 
+def run_safely(**kwargs) -> Result:
+    """run_world, or a failed Result naming the error (an overloaded run may stop reporting)."""
+    t0 = time.monotonic()
+    try:
+        r = run_world(**kwargs)
+    except (AssertionError, RuntimeError) as exc:
+        nan = float("nan")
+        hz = kwargs.get("control_hz", 100.0)
+        r = Result(label=kwargs.get("label", ""), mode=kwargs.get("mode", "free_running"),
+                   n=kwargs.get("n", 10), control_hz=hz, dt_ms=physics_dt_s(1.0 / hz) * 1e3,
+                   executor=kwargs.get("executor", "events"), window_s=nan, rtf=nan,
+                   latency_median_ms=nan, latency_p99_ms=nan, latency_samples=0, answered=nan,
+                   stale=-1, late=-1, steps=0, cpu_sim=nan, cpu_controller=nan,
+                   cpu_manipulability=nan, machine_busy=nan, holds=False,
+                   note=str(exc).splitlines()[0])
+    print(f"bench_ros: {r.label}: {time.monotonic() - t0:.0f} s"
+          + (f" FAILED: {r.note}" if r.note else ""), file=sys.stderr, flush=True)
+    return r
+
+
 def table(results: list[Result], title: str) -> str:
     head = ("| n | control | dt | executor | mode | RTF | latency median / p99 [ms] | answered "
             "| stale / late | CPU sim / ctl / manip | machine busy | holds RT |")
@@ -194,6 +214,8 @@ def table(results: list[Result], title: str) -> str:
                f"{'-' if math.isnan(r.cpu_manipulability) else f'{100 * r.cpu_manipulability:.0f}'}"
                " %")
         holds = "-" if r.mode == "lockstep" else ("yes" if r.holds else "**no**")
+        if r.note:
+            holds = f"**no** ({r.note})"
         lines.append(
             f"| {r.n} | {r.control_hz:g} Hz | {r.dt_ms:.3g} ms | {r.executor} | {r.mode} "
             f"| {r.rtf:.3f} | {lat} | {100 * r.answered:.1f} % | {r.stale} / {r.late} "
@@ -235,21 +257,21 @@ def main(argv: list[str] | None = None) -> int:
 
     if "executors" in args.only:
         report("executors", "n = 10, 100 Hz control, 1 kHz physics, free running, all nodes",
-               [run_world(executor=ex, window_s=main_w, warmup_s=warm, label=f"exec-{ex}")
+               [run_safely(executor=ex, window_s=main_w, warmup_s=warm, label=f"exec-{ex}")
                 for ex in ("events", "single_threaded")])
     if "rates" in args.only:
         report("rates", "Control rate sweep, n = 10, events executor, all nodes",
-               [run_world(control_hz=hz, window_s=sweep_w, warmup_s=warm, label=f"rate-{hz:g}")
+               [run_safely(control_hz=hz, window_s=sweep_w, warmup_s=warm, label=f"rate-{hz:g}")
                 for hz in args.rates])
     if "sizes" in args.only:
         report("sizes", "Robot size, 100 Hz control, 1 kHz physics, events executor, all nodes",
-               [run_world(n=n, window_s=sweep_w, warmup_s=warm, label=f"n-{n}")
+               [run_safely(n=n, window_s=sweep_w, warmup_s=warm, label=f"n-{n}")
                 for n in args.sizes])
     if "ratemap" in args.only:
         res = []
         for n in args.sizes:
             for hz in sorted(args.rates):
-                r = run_world(n=n, control_hz=hz, window_s=sweep_w, warmup_s=warm,
+                r = run_safely(n=n, control_hz=hz, window_s=sweep_w, warmup_s=warm,
                               label=f"map-{n}-{hz:g}")
                 res.append(r)
                 if not r.holds:
@@ -261,7 +283,7 @@ def main(argv: list[str] | None = None) -> int:
                   + (f"{max(ok):g} Hz" if ok else "none of those tried"))
         print()
     if "lockstep" in args.only:
-        res = [run_world(mode="lockstep", executor=ex, window_s=sweep_w, warmup_s=warm,
+        res = [run_safely(mode="lockstep", executor=ex, window_s=sweep_w, warmup_s=warm,
                          label=f"lockstep-{ex}") for ex in ("events", "single_threaded")]
         report("lockstep", "Lockstep throughput, n = 10, 100 Hz control (RTF = sim s per wall s)",
                res)

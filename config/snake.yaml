@@ -32,7 +32,7 @@ simulator:
       head_xy_m: [0.0, 0.0]     # head position [m]
       head_velocity_mps: [0.05, 0.0]  # head velocity [m/s]
     diagnostics_period_s: 1.0   # [s, wall]
-    max_catchup_periods: 5      # free_running: most periods stepped at once to catch up [-]
+    max_lag_s: 0.05             # free_running: lag caught up, more is dropped [s, wall]
     latency_window: 2000        # state-to-command latencies kept for /diagnostics [-]
     executor: events            # events | single_threaded
 

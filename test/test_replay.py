@@ -254,7 +254,10 @@ def lockstep_bag(tmp_path_factory):
         params = ["--ros-args", "--params-file", str(CONFIG)]
         rec = start_recorder(started, 129, tmp / "live", *params, "-p", "use_sim_time:=true",
                              "-p", "discovery_period_s:=0.05")
-        sim = Proc("snake_sim.node", params, 129, tmp / "sim.log")
+        # a generous lockstep timeout: under load a stalled controller must not be replaced by
+        # zero torque, or the run would differ from the offline experiment
+        sim = Proc("snake_sim.node", [*params, "-p", "simulator:lockstep_timeout_s:=30.0"], 129,
+                   tmp / "sim.log")
         ctl = Proc("snake_controller.node", [*params, "-p", "use_sim_time:=true"], 129,
                    tmp / "controller.log")
         man = Proc("snake_controller.manipulability_node", [*params, "-p", "use_sim_time:=true"],

@@ -256,6 +256,30 @@ def test_absurd_torque_never_gives_nan(h):
                for m in pose)
 
 
+def test_state_that_diverges_even_without_torque_resets_the_robot(h):
+    pose = h.record(PoseStamped, cv.TOPIC_HEAD_POSE)
+    sim = h.sim(**{"initial.head_xy_m": [2.0, 3.0]})
+    cmd = h.publisher(JointState, cv.TOPIC_JOINT_COMMANDS, cv.QOS_COMMAND)
+    h.spin_until(lambda: pose, what="state 0")
+    cmd.publish(command(0, np.zeros(N - 1)))
+    h.spin_until(lambda: sim.counters["steps"] == 1, what="a normal step")
+    real_step = sim.sim.step
+
+    def diverging(tau):
+        raise sm.StateError("state became non-finite (test)")
+
+    sim.sim.step = diverging  # every period blows up, whatever the torque
+    cmd.publish(command(PERIOD_NS, np.full(N - 1, 0.5)))
+    h.spin_until(lambda: sim.counters["diverged"] == 1, what="the divergence")
+    assert sim.counters["unstable"] == 1
+    h.spin_until(lambda: 2 * PERIOD_NS in stamps(pose), what="the state after it")
+    after = next(m for m in pose if cx.time_ns(m.header.stamp) == 2 * PERIOD_NS)
+    assert (after.pose.position.x, after.pose.position.y) == (2.0, 3.0)  # started over
+    sim.sim.step = real_step
+    cmd.publish(command(2 * PERIOD_NS, np.zeros(N - 1)))
+    h.spin_until(lambda: sim.counters["steps"] == 3, what="stepping to go on")
+
+
 def test_free_running_holds_the_latest_command_until_it_is_too_old(h):
     js = h.record(JointState, cv.TOPIC_JOINT_STATES)
     timeout_ns = 30_000_000

@@ -38,7 +38,7 @@ from snake_msgs_py import conventions as cv
 from snake_msgs_py import conversions as cx
 from snake_msgs_py.markers import manipulability_markers
 from snake_msgs_py.params import ParamSpec, declare, robot_params, robot_schema
-from snake_msgs_py.runner import executor_spec, run_node
+from snake_msgs_py.runner import executor_spec, run_node, steady_clock
 from snake_msgs_py.sync import StateAssembler
 
 from .core import FAST_PATH_TOL, ControllerConfig
@@ -101,7 +101,8 @@ class ManipulabilityNode(Node):
         self._pub_am = self.create_publisher(Vector3Stamped, cv.TOPIC_ALPHA_M, cv.QOS_STATE)
         self._pub_markers = self.create_publisher(MarkerArray, cv.TOPIC_MARKERS, cv.QOS_MARKERS)
         self._pub_diag = self.create_publisher(DiagnosticArray, cv.TOPIC_DIAGNOSTICS, cv.QOS_STATE)
-        self.create_timer(v["diagnostics_period_s"], self._publish_diagnostics)
+        self.create_timer(v["diagnostics_period_s"], self._publish_diagnostics,
+                          clock=steady_clock())
         self.create_subscription(JointState, cv.TOPIC_JOINT_STATES,
                                  lambda m: self._on_part("joints", m), cv.QOS_STATE)
         self.create_subscription(PoseStamped, cv.TOPIC_HEAD_POSE,

@@ -36,7 +36,7 @@ import snake_model as sm
 from snake_msgs_py import conventions as cv
 from snake_msgs_py import conversions as cx
 from snake_msgs_py.params import ParamSpec, declare, robot_params, robot_schema
-from snake_msgs_py.runner import executor_spec, run_node
+from snake_msgs_py.runner import executor_spec, run_node, steady_clock
 from snake_msgs_py.sync import StateAssembler
 
 from .core import (
@@ -152,7 +152,8 @@ class ControllerNode(Node):
         self.create_subscription(TwistStamped, cv.TOPIC_HEAD_TWIST,
                                  lambda m: self._on_part("twist", m), cv.QOS_STATE)
         self.create_subscription(Path, cv.TOPIC_GOAL_PATH, self._on_goal, cv.QOS_LATCHED)
-        self.create_timer(values["diagnostics_period_s"], self._publish_diagnostics)
+        self.create_timer(values["diagnostics_period_s"], self._publish_diagnostics,
+                          clock=steady_clock())
         self.get_logger().info(f"controller: {self._kind}, {self._params.n_links} links")
 
     def _on_goal(self, msg: Path) -> None:

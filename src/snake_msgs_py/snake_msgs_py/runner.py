@@ -31,7 +31,8 @@ from collections.abc import Callable
 
 from .params import ParamSpec
 
-__all__ = ["EXECUTORS", "DEFAULT_EXECUTOR", "executor_spec", "make_executor", "run_node"]
+__all__ = ["EXECUTORS", "DEFAULT_EXECUTOR", "executor_spec", "make_executor", "run_node",
+           "steady_clock"]
 
 #: Executor kinds of the ``executor`` parameter.
 EXECUTORS = ("events", "single_threaded")
@@ -49,6 +50,18 @@ def executor_spec() -> ParamSpec:
         "latency), single_threaded = rclpy.executors.SingleThreadedExecutor.",
         choices=EXECUTORS,
     )
+
+
+def steady_clock():
+    """A steady (monotonic wall) clock for timers that must not follow sim time.
+
+    Diagnostics, watchdogs and free-running stepping are wall-time matters; a timer on the
+    ROS clock of a ``use_sim_time`` node follows /clock instead (with the EventsExecutor of
+    this rclpy such a timer fired in a burst at start-up and then never again).
+    """
+    from rclpy.clock import Clock, ClockType
+
+    return Clock(clock_type=ClockType.STEADY_TIME)
 
 
 def make_executor(kind: str, context=None):

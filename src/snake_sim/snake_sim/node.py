@@ -30,10 +30,11 @@ condition (sim time keeps running forward, so clocks never jump back);
 
 Free-running stepping is anchored to wall time: at each tick of a wall timer
 the simulator performs the periods due by then, round((wall - anchor) x
-real_time_factor / control_period), at most ``max_catchup_periods`` at once;
-a larger lag is dropped (counted as ``late_periods``), so an overloaded
-machine shows up as an achieved real-time factor below the requested one
-(``rtf`` on ``/diagnostics``) instead of a growing backlog.
+real_time_factor / control_period), so a short stall is caught up by stepping
+several periods at once. A lag of more than ``max_lag_s`` (wall) is dropped
+and counted (``late_periods``): an overloaded machine shows up as an achieved
+real-time factor below the requested one (``rtf`` on ``/diagnostics``)
+instead of a growing backlog.
 
 Latency instrumentation: the wall time (``time.perf_counter``) from publishing
 a state to receiving the first command stamped with it is kept for the last
@@ -42,8 +43,10 @@ a state to receiving the first command stamped with it is kept for the last
 :meth:`SimulatorNode.latency_stats` returns them in-process.
 
 A control period whose integration becomes non-finite (absurd but finite
-torques) is repeated with zero torque and counted (``unstable``): the node
-never publishes NaN.
+torques) is repeated with zero torque and counted (``unstable``); if even that
+diverges, the robot is reset to its initial condition, sim time going on
+(``diverged``, diagnostics level ERROR). The node never publishes NaN and
+never dies of it.
 """
 
 from __future__ import annotations
@@ -68,7 +71,7 @@ from snake_msgs_py import conventions as cv
 from snake_msgs_py import conversions as cx
 from snake_msgs_py.markers import robot_markers
 from snake_msgs_py.params import ParamSpec, declare, robot_params, robot_schema
-from snake_msgs_py.runner import executor_spec, run_node
+from snake_msgs_py.runner import executor_spec, run_node, steady_clock
 
 from .core import InitialCondition, SimConfig, Simulator
 
@@ -109,9 +112,10 @@ def simulator_schema() -> list[ParamSpec]:
                   "Initial head velocity (x, y) [m/s].", kind=list),
         ParamSpec("diagnostics_period_s", 1.0, "Diagnostics every this much wall time [s].",
                   0.0, 3600.0, low_exclusive=True),
-        ParamSpec("max_catchup_periods", 5,
-                  "free_running: most control periods stepped at one timer tick to catch up "
-                  "with wall time; a larger lag is dropped and counted [-].", 1, 100000),
+        ParamSpec("max_lag_s", 0.05,
+                  "free_running: most lag behind wall time that is caught up by stepping "
+                  "several periods at once; a larger lag is dropped and counted [s].",
+                  0.0, 10.0),
         ParamSpec("latency_window", 2000,
                   "State-to-command latencies kept for the statistics on /diagnostics [-].",
                   10, 1000000),
@@ -137,7 +141,9 @@ class SimulatorNode(Node):
             with zero torque because no (fresh) command came; ``late_periods``
             (free_running) periods dropped to stay anchored to wall time;
             ``unstable`` periods repeated with zero torque after a non-finite
-            integration; ``slip_steps`` physics steps with |f_i| > f_max;
+            integration; ``diverged`` periods in which even zero torque gave a
+            non-finite state (the robot was then reset to its initial condition,
+            sim time going on); ``slip_steps`` physics steps with |f_i| > f_max;
             ``zero_torque_steps`` periods stepped with tau = 0.
     """
 
@@ -192,7 +198,7 @@ class SimulatorNode(Node):
 
         self.counters = dict(
             steps=0, commands=0, rejected=0, future=0, stale=0, timeouts=0, late_periods=0,
-            unstable=0, slip_steps=0, zero_torque_steps=0,
+            unstable=0, diverged=0, slip_steps=0, zero_torque_steps=0,
         )
         self._paused = False
         self._started = False  # lockstep: first command seen
@@ -214,15 +220,17 @@ class SimulatorNode(Node):
         self._publish_state()
 
         if self._mode == "lockstep":
-            self.create_timer(0.02, self._lockstep_watchdog)
+            self.create_timer(0.02, self._lockstep_watchdog, clock=steady_clock())
         else:
             tick_s = max(self._config.control_period_s / self._rtf, _MIN_TICK_S)
             per_tick = math.ceil(tick_s * self._rtf / self._config.control_period_s)
-            self._max_catchup = per_tick + values["max_catchup_periods"]
+            lag = math.ceil(values["max_lag_s"] * self._rtf / self._config.control_period_s)
+            self._max_catchup = per_tick + lag
             self._anchor_wall = time.monotonic()
             self._anchor_periods = 0  # periods stepped since the anchor
-            self.create_timer(tick_s, self._free_tick)
-        self.create_timer(values["diagnostics_period_s"], self._publish_diagnostics)
+            self.create_timer(tick_s, self._free_tick, clock=steady_clock())
+        self.create_timer(values["diagnostics_period_s"], self._publish_diagnostics,
+                          clock=steady_clock())
         self.get_logger().info(
             f"simulator: {n} links, dt {self._config.dt_s * 1e3:g} ms, control period "
             f"{self._config.control_period_s * 1e3:g} ms, mode {self._mode}"
@@ -289,7 +297,16 @@ class SimulatorNode(Node):
             self.get_logger().error(f"{exc}: repeating the period with zero torque",
                                     throttle_duration_sec=1.0)
             tau = self._zero_tau
-            self._report = self._sim.step(tau)
+            try:
+                self._report = self._sim.step(tau)
+            except sm.StateError:
+                # the state itself cannot be integrated any more: start the robot over
+                self.counters["diverged"] += 1
+                self.get_logger().error(
+                    "the state diverges even with zero torque: the robot is reset to its "
+                    "initial condition (sim time goes on)", throttle_duration_sec=1.0)
+                self._report = self._sim.reset()
+                self._trail.clear()
         if not np.any(tau):
             self.counters["zero_torque_steps"] += 1
         self._state_ns += self._period_ns
@@ -433,7 +450,8 @@ class SimulatorNode(Node):
         st.hardware_id = "snake_sim"
         c = self.counters
         warn = c["rejected"] + c["future"] + c["timeouts"] + c["unstable"] + c["slip_steps"]
-        st.level = DiagnosticStatus.WARN if warn else DiagnosticStatus.OK
+        st.level = DiagnosticStatus.ERROR if c["diverged"] else (
+            DiagnosticStatus.WARN if warn else DiagnosticStatus.OK)
         t_s = self._state_ns * 1e-9
         st.message = "paused" if self._paused else f"{self._mode}, t = {t_s:.2f} s"
         lat = self.latency_stats()
