@@ -24,7 +24,7 @@ load to the loop):
 Sections (``--only``): ``executors`` (n = 10, 100 Hz, both executor kinds), ``rates``
 (100-1000 Hz control, physics dt = the largest step <= 1 ms dividing the period), ``sizes``
 (n = 4, 10, 30, 100 at 100 Hz), ``ratemap`` (for each n, the rates of ``--rates`` in
-increasing order until one fails to hold real time: the highest rate per n), ``lockstep`` (sim
+increasing order until one fails to hold real time twice in a row: the highest rate per n), ``lockstep`` (sim
 seconds per wall second, n = 10).
 
     PYTHONPATH=src/snake_model:src/snake_sim:src/snake_controller:src/snake_msgs_py:test \\
@@ -214,8 +214,10 @@ def table(results: list[Result], title: str) -> str:
                f"{'-' if math.isnan(r.cpu_manipulability) else f'{100 * r.cpu_manipulability:.0f}'}"
                " %")
         holds = "-" if r.mode == "lockstep" else ("yes" if r.holds else "**no**")
-        if r.note:
+        if r.note and r.note != "retry":
             holds = f"**no** ({r.note})"
+        elif r.note == "retry":
+            holds += " (retry)"
         lines.append(
             f"| {r.n} | {r.control_hz:g} Hz | {r.dt_ms:.3g} ms | {r.executor} | {r.mode} "
             f"| {r.rtf:.3f} | {lat} | {100 * r.answered:.1f} % | {r.stale} / {r.late} "
@@ -272,8 +274,13 @@ def main(argv: list[str] | None = None) -> int:
         for n in args.sizes:
             for hz in sorted(args.rates):
                 r = run_safely(n=n, control_hz=hz, window_s=sweep_w, warmup_s=warm,
-                              label=f"map-{n}-{hz:g}")
+                               label=f"map-{n}-{hz:g}")
                 res.append(r)
+                if not r.holds:  # one retry: a single foreign stall > max_lag_s fails a run
+                    r = run_safely(n=n, control_hz=hz, window_s=sweep_w, warmup_s=warm,
+                                   label=f"map-{n}-{hz:g}-retry")
+                    r.note = r.note or "retry"
+                    res.append(r)
                 if not r.holds:
                     break
         report("ratemap", "Highest control rate per n (rates tried upward until one fails)", res)

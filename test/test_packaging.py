@@ -88,7 +88,8 @@ def test_package_xml_installed(pkg: str) -> None:
 def test_snake_model_has_no_ros_dependency() -> None:
     root = ET.parse(PREFIX / "share" / "snake_model" / "package.xml").getroot()
     deps = {e.text for e in root.iter() if e.tag.endswith("depend") and e.tag != "test_depend"}
-    assert deps == {"python3-numpy", "python3-scipy", "python3-yaml"}
+    # the physics imports no ROS package: only Python libraries (matplotlib for the maps' plots)
+    assert deps == {"python3-numpy", "python3-scipy", "python3-yaml", "python3-matplotlib"}
 
 
 def test_snake_model_declares_snake_maps() -> None:

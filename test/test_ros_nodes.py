@@ -449,10 +449,14 @@ def test_controller_answers_each_state_with_its_stamp_and_rejects_bad_goals(h):
     expected = ctl._controller.compute(0.0, feed.rep.theta, feed.rep.r, feed.rep.r_dot)
     np.testing.assert_allclose(c.effort, expected.tau_Nm, rtol=1e-9, atol=1e-12)
 
-    feed.publish(PERIOD_NS)  # a re-published state already answered: no second command
+    # a re-published state (its answer may have been lost): the same answer, not recomputed
+    feed.publish(PERIOD_NS)
+    h.spin_until(lambda: len(cmds) == 2, what="the repeated answer")
+    assert ctl.counters["resent"] == 1
+    assert list(cmds[1].effort) == list(cmds[0].effort)
     feed.publish(2 * PERIOD_NS)
-    h.spin_until(lambda: len(cmds) == 2, what="the next command")
-    assert stamps(cmds) == [PERIOD_NS, 2 * PERIOD_NS]
+    h.spin_until(lambda: len(cmds) == 3, what="the next command")
+    assert stamps(cmds) == [PERIOD_NS, PERIOD_NS, 2 * PERIOD_NS]
 
 
 def test_controller_rejects_malformed_states_and_survives_a_sim_restart(h):

@@ -140,8 +140,9 @@ class ControllerNode(Node):
             self._controller = make_controller(self._kind, self._params, self._config)
         self._assembler = StateAssembler()
         self._last_stamp = -1
+        self._last_command = None
         self.counters = dict(commands=0, rejected_states=0, rejected_goals=0, goals=0,
-                             no_goal=0, restarts=0, saturated=0, singular=0)
+                             no_goal=0, restarts=0, saturated=0, singular=0, resent=0)
         self._last_status = "waiting for goal_path"
         self._pub_cmd = self.create_publisher(JointState, cv.TOPIC_JOINT_COMMANDS, cv.QOS_COMMAND)
         self._pub_diag = self.create_publisher(DiagnosticArray, cv.TOPIC_DIAGNOSTICS, cv.QOS_STATE)
@@ -177,7 +178,12 @@ class ControllerNode(Node):
             self.counters["restarts"] += 1
             self.get_logger().warn("state time went back: the simulator restarted")
         elif stamp == self._last_stamp:
-            return  # a re-published state already answered
+            # the simulator re-publishes a state whose answer it did not get (e.g. sent before
+            # its subscription had matched us): send the same answer again
+            if self._last_command is not None:
+                self._pub_cmd.publish(self._last_command)
+                self.counters["resent"] += 1
+            return
         try:
             theta, r, r_dot = cx.state_from_messages(joints, pose, twist, self._params.n_links)
         except cx.MessageError as exc:
@@ -202,7 +208,8 @@ class ControllerNode(Node):
             self.counters["singular"] += 1
         self._last_status = out.status
         tau = out.tau_Nm if np.isfinite(out.tau_Nm).all() else np.zeros(self._params.n_joints)
-        self._pub_cmd.publish(cx.command_msg(stamp, self._names, tau))
+        self._last_command = cx.command_msg(stamp, self._names, tau)
+        self._pub_cmd.publish(self._last_command)
         self.counters["commands"] += 1
 
     def _publish_diagnostics(self) -> None:

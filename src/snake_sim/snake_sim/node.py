@@ -11,9 +11,11 @@ Modes (parameter ``mode``):
   command answering its latest state (``header.stamp`` equal to the state's
   stamp) has arrived. Results are then independent of CPU load. Before the
   first command the simulator waits indefinitely, re-publishing its state every
-  ``republish_period_s`` (wall) so that late subscribers get it; afterwards, if
-  no answer comes within ``lockstep_timeout_s`` (wall), it advances with zero
-  torque and counts a timeout.
+  ``republish_period_s`` (wall) so that late subscribers get it; afterwards it
+  re-publishes a state that is not answered within ``republish_period_s`` (an
+  answer can be lost while DDS discovery completes; the controller then sends
+  the same answer again), and if no answer comes within ``lockstep_timeout_s``
+  (wall), it advances with zero torque and counts a timeout.
 * ``free_running``: a wall timer advances the simulation at
   ``real_time_factor`` times wall time, holding the latest command; a command
   older than ``command_timeout_s`` (sim time) gives zero torque with a
@@ -198,7 +200,7 @@ class SimulatorNode(Node):
 
         self.counters = dict(
             steps=0, commands=0, rejected=0, future=0, stale=0, timeouts=0, late_periods=0,
-            unstable=0, diverged=0, slip_steps=0, zero_torque_steps=0,
+            unstable=0, diverged=0, slip_steps=0, zero_torque_steps=0, republished=0,
         )
         self._paused = False
         self._started = False  # lockstep: first command seen
@@ -214,6 +216,7 @@ class SimulatorNode(Node):
         # stamps are integer multiples of the control period, so they compare exactly
         self._state_ns = 0
         self._last_publish_wall = 0.0
+        self._state_wall = 0.0
         self._wall_start = time.monotonic()
         self._diag_mark = (self._wall_start, 0)  # (wall, state_ns) at the last diagnostics
         self._rtf_achieved = float("nan")
@@ -262,7 +265,8 @@ class SimulatorNode(Node):
                     p99_ms=float(np.percentile(a, 99.0)), max_ms=float(a.max()))
 
     # ------------------------------------------------------------------ helpers
-    def _publish_state(self) -> None:
+    def _publish_state(self, again: bool = False) -> None:
+        """Publish the current state; ``again`` = a re-publication of the same stamp."""
         rep = self._report
         t_ns = self._state_ns
         self._published[t_ns] = time.perf_counter()  # latency is timed from here
@@ -280,13 +284,17 @@ class SimulatorNode(Node):
         clock.clock = cx.time_msg(t_ns)
         self._pub_clock.publish(clock)
         self._pub_f.publish(cx.labelled_array_msg(rep.side_force_N, "wheel"))
+        now = time.monotonic()
+        self._last_publish_wall = now
+        if again:
+            return
+        self._state_wall = now
         self._trail.append((float(rep.r[0]), float(rep.r[1])))
         if self._marker_period_s > 0.0 and rep.t_s + 1e-12 >= self._next_marker_s:
             self._next_marker_s = rep.t_s + self._marker_period_s
             self._pub_markers.publish(
                 robot_markers(self._params, rep.theta, rep.r, t_ns, list(self._trail))
             )
-        self._last_publish_wall = time.monotonic()
 
     def _advance(self, tau: np.ndarray) -> None:
         try:
@@ -366,10 +374,18 @@ class SimulatorNode(Node):
             tau, self._pending = self._pending, None
             self._advance(tau)
             return
-        waited = time.monotonic() - self._last_publish_wall
+        now = time.monotonic()
+        since_publish = now - self._last_publish_wall
+        waited = now - self._state_wall
         if not self._started:
-            if waited >= self._republish_s:
-                self._publish_state()
+            if since_publish >= self._republish_s:
+                self._publish_state(again=True)
+            return
+        if waited < self._lockstep_timeout_s:
+            # a command lost before discovery completed both ways: ask again
+            if since_publish >= self._republish_s:
+                self.counters["republished"] += 1
+                self._publish_state(again=True)
             return
         if waited >= self._lockstep_timeout_s:
             self.counters["timeouts"] += 1
