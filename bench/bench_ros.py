@@ -19,13 +19,14 @@ load to the loop):
 * ``cpu``: CPU time of each process over the window / wall time (100 % = one core), and the
   machine's total busy share over the window from /proc/stat (includes foreign load).
 
-"holds real time" = rtf >= 0.99, no late periods, stale < 1 % of the periods.
+"holds real time" = rtf >= 0.99, no late periods, answered >= 99 % and stale < 1 % of the
+periods.
 
 Sections (``--only``): ``executors`` (n = 10, 100 Hz, both executor kinds), ``rates``
 (100-1000 Hz control, physics dt = the largest step <= 1 ms dividing the period), ``sizes``
 (n = 4, 10, 30, 100 at 100 Hz), ``ratemap`` (for each n, the rates of ``--rates`` in
-increasing order until one fails to hold real time twice in a row: the highest rate per n), ``lockstep`` (sim
-seconds per wall second, n = 10).
+increasing order until one fails to hold real time twice in a row: the highest rate per n),
+``lockstep`` (sim seconds per wall second, n = 10).
 
     PYTHONPATH=src/snake_model:src/snake_sim:src/snake_controller:src/snake_msgs_py:test \\
         AMENT_PREFIX_PATH=$PWD/.venv .venv/bin/python bench/bench_ros.py     # ~5 min
@@ -164,15 +165,16 @@ def run_world(*, n: int = 10, control_hz: float = 100.0, mode: str = "free_runni
         span = w1 - w0
         cpu = {k: (c1[k] - c0[k]) / span for k in procs}
         rtf = sim / wall if wall > 0 else float("nan")
-        holds = (rtf >= 0.99 and late == 0 and stale < 0.01 * max(steps, 1)) \
-            if mode == "free_running" else False
+        answered = commands / steps if steps else float("nan")
+        holds = (rtf >= 0.99 and late == 0 and answered >= 0.99
+                 and stale < 0.01 * max(steps, 1)) if mode == "free_running" else False
         return Result(
             label=label, mode=mode, n=n, control_hz=control_hz, dt_ms=dt_s * 1e3,
             executor=executor, window_s=round(wall, 2), rtf=rtf,
             latency_median_ms=float(d1["latency_median_ms"]),
             latency_p99_ms=float(d1["latency_p99_ms"]),
             latency_samples=int(d1["latency_samples"]),
-            answered=commands / steps if steps else float("nan"), stale=stale, late=late,
+            answered=answered, stale=stale, late=late,
             steps=steps, cpu_sim=cpu["sim"], cpu_controller=cpu["controller"],
             cpu_manipulability=cpu.get("manipulability", float("nan")),
             machine_busy=(m1[0] - m0[0]) / max(1, m1[1] - m0[1]), holds=holds,
@@ -283,7 +285,8 @@ def main(argv: list[str] | None = None) -> int:
                     res.append(r)
                 if not r.holds:
                     break
-        report("ratemap", "Highest control rate per n (rates tried upward until one fails)", res)
+        report("ratemap", "Highest control rate per n (rates tried upward; a failed rate is "
+               "retried once)", res)
         for n in args.sizes:
             ok = [r.control_hz for r in res if r.n == n and r.holds]
             print(f"n = {n}: highest control rate holding real time "

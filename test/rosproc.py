@@ -10,6 +10,9 @@
   token, so :func:`processes_with_token` can find every process a run started (orphan checks).
 * :class:`RosProcess` starts one executable in its own session with its output in a file, and
   stops it with SIGINT, then SIGKILL after a grace period.
+* :class:`Suite` bundles one isolated world for a test module: a leased domain, the processes
+  started in it (logs in one folder) and an :class:`Observer`; ``close()`` stops everything and
+  returns the pids of anything that was left running (asserted empty by the tests).
 * :class:`Observer` is an rclpy node in a private ``Context`` on the leased domain, spun by a
   background thread: it records what the suite publishes (receive wall time + message), and
   sends goals and commands. Waits are bounded polls on a deadline (:meth:`Observer.wait_until`),
@@ -412,6 +415,10 @@ def diagnostic_values(msg, name_contains: str) -> dict[str, str] | None:
     return None
 
 
+_OBSERVER_ENV = {"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
+                 "FASTDDS_BUILTIN_TRANSPORTS": "UDPv4"}
+
+
 class Observer:
     """A test-side rclpy node in a private Context on ``domain_id``, spun in a background thread.
 
@@ -420,15 +427,14 @@ class Observer:
     """
 
     def __init__(self, domain_id: int, name: str = "observer", namespace: str = "") -> None:
-        os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-        os.environ["FASTDDS_BUILTIN_TRANSPORTS"] = "UDPv4"
+        # the participant reads these when rclpy.init creates it; restored by close()
+        self._saved_env = {k: os.environ.get(k) for k in _OBSERVER_ENV}
+        os.environ.update(_OBSERVER_ENV)
         import rclpy
         from rclpy.context import Context
         from rclpy.executors import SingleThreadedExecutor
         from rclpy.signals import SignalHandlerOptions
 
-        if os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE") != "LOCALHOST":
-            raise RosUnavailable("ROS_AUTOMATIC_DISCOVERY_RANGE must be LOCALHOST for tests")
         self._rclpy = rclpy
         self.context = Context()
         rclpy.init(args=[], context=self.context, domain_id=domain_id,
@@ -537,3 +543,8 @@ class Observer:
         self.executor.shutdown(timeout_sec=1.0)
         self.node.destroy_node()
         self._rclpy.try_shutdown(context=self.context)
+        for k, v in self._saved_env.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
