@@ -23,7 +23,7 @@ simulator:
     real_time_factor: 1.0       # free_running: sim time per wall time [-]
     command_timeout_s: 0.05     # free_running: older commands give zero torque [s, sim]
     lockstep_timeout_s: 1.0     # lockstep: wait this long for an answer, then zero torque [s, wall]
-    republish_period_s: 0.5     # lockstep: re-publish the state while waiting to start [s, wall]
+    republish_period_s: 0.5     # lockstep: re-publish an unanswered state this often [s, wall]
     marker_period_s: 0.1        # markers every this much sim time [s]
     trail_length: 300           # head trail points in the markers [-]
     initial:

@@ -269,7 +269,8 @@ def lockstep_bag(tmp_path_factory):
         wait_log(rec, "/joint_states: 1 publisher(s) matched")
         wait_log(rec, "/manipulability_detail: 1 publisher(s) matched")
         goal.publish(goal_msg())
-        side.spin_until(lambda: clock_ns[0] >= 500 * MS, what="0.5 s of sim time")
+        # generous: on a loaded 2-core machine the node processes may take long to start
+        side.spin_until(lambda: clock_ns[0] >= 500 * MS, 120, "0.5 s of sim time")
         for p in (sim, ctl, man, rec):
             assert p.stop() == 0, p.text()
     finally:

@@ -99,8 +99,9 @@ def simulator_schema() -> list[ParamSpec]:
                   "lockstep: wall time to wait for the answer to a state before stepping with "
                   "zero torque [s].", 0.0, 3600.0, low_exclusive=True),
         ParamSpec("republish_period_s", 0.5,
-                  "lockstep: while waiting for the first command, re-publish the state this "
-                  "often (wall) [s].", 0.0, 60.0, low_exclusive=True),
+                  "lockstep: re-publish a state not answered yet this often (wall): before "
+                  "the first command, and while waiting for an answer that may have been lost "
+                  "[s].", 0.0, 60.0, low_exclusive=True),
         ParamSpec("marker_period_s", 0.1, "Markers every this much sim time [s]; 0 = none.",
                   0.0, 3600.0),
         ParamSpec("trail_length", 300, "Head trail points kept for the markers [-].", 0, 100000),
