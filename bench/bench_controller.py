@@ -39,7 +39,8 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
 import numba  # noqa: E402
 import numpy as np  # noqa: E402
 
-from snake_controller.core import ControllerConfig, make_controller  # noqa: E402
+from snake_controller.core import ControllerConfig  # noqa: E402
+from snake_controller.factory import make_controller  # noqa: E402
 from snake_controller.reference import DenseReferenceController  # noqa: E402
 from snake_controller.search import FAST_PATH_TOL, control_step_kernel  # noqa: E402
 from snake_model import SnakeParams, serpenoid_theta  # noqa: E402

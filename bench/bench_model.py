@@ -78,8 +78,8 @@ import numba
 import numpy as np
 
 import snake_model as sm
-from snake_model import _kernels as K
 from snake_model import dense
+from snake_model import kernels as K
 from snake_model.manipulability import DEFAULT_PINV_RCOND, FAST_PATH_TOL
 
 __all__ = [
@@ -583,7 +583,7 @@ import json, time
 t0 = time.perf_counter()
 import numpy as np
 import snake_model as sm
-from snake_model import _kernels as K
+from snake_model import kernels as K
 t_import = time.perf_counter() - t0
 p = sm.SnakeParams(n_links=10)
 th = sm.serpenoid_theta(10, 0.5, 1.0, 0.3)

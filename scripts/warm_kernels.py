@@ -36,7 +36,7 @@ def main() -> None:
     sim.reset()
     sim.step(tau)
 
-    from snake_controller.core import make_controller
+    from snake_controller.factory import make_controller
 
     for kind in ("proposed", "ordinary", "none", "serpenoid"):
         make_controller(kind, p).compute(0.0, theta, np.zeros(2), r_dot)

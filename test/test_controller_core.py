@@ -25,8 +25,8 @@ from snake_controller.core import (
     SerpenoidConfig,
     config_from_mapping,
     load_controller_config,
-    make_controller,
 )
+from snake_controller.factory import make_controller
 from snake_controller.reference import DenseReferenceController, dense_rollout
 from snake_controller.search import candidate_angles, rollout_kernel, search_kernel
 from snake_model import (

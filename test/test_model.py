@@ -14,7 +14,7 @@ import pytest
 from conftest import random_state
 
 import snake_model as sm
-from snake_model import _kernels, dense
+from snake_model import dense, kernels
 
 SIZES = (3, 4, 10, 25)
 FRICTIONS = (
@@ -99,12 +99,12 @@ def test_force_sweep_leaves_no_force_at_the_free_head(rng, n):
     p = sm.SnakeParams(n_links=n, D_phi=0.01)
     theta, r_dot, tau = random_state(rng, n)
     args = (p.m, p.l, p.J, p.D_xy, p.D_theta, p.D_phi)
-    _, f, lam0 = _kernels.dynamics_kernel(theta, r_dot[0], r_dot[1], tau, *args)
+    _, f, lam0 = kernels.dynamics_kernel(theta, r_dot[0], r_dot[1], tau, *args)
     assert np.max(np.abs(lam0)) < 1e-10 * max(1.0, np.max(np.abs(f)))
     # a wrong head acceleration leaves a force: the residual is a real check
-    lt = _kernels.link_terms(theta, r_dot[0], r_dot[1], p.l)
+    lt = kernels.link_terms(theta, r_dot[0], r_dot[1], p.l)
     rdd = sm.forward_dynamics(p, theta, r_dot, tau) + np.array([0.1, 0.0])
-    _, lam_wrong = _kernels.side_force_sweep(lt, rdd, tau, *args)
+    _, lam_wrong = kernels.side_force_sweep(lt, rdd, tau, *args)
     assert np.max(np.abs(lam_wrong)) > 1e-3
 
 
@@ -179,10 +179,10 @@ def test_X_loses_rank_exactly_when_the_momentum_map_does(rng, n):
     """The O(n) proposed measure rests on: rank X = n-1  <=>  rank L = 2."""
     p = sm.SnakeParams(n_links=n)
     theta, _, _ = random_state(rng, n)
-    X = _kernels.side_force_matrix(theta, p.m, p.l, p.J)
+    X = kernels.side_force_matrix(theta, p.m, p.l, p.J)
     assert np.linalg.matrix_rank(X) == n - 1
     straight = np.full(n, 0.7)
-    Xs = _kernels.side_force_matrix(straight, p.m, p.l, p.J)
+    Xs = kernels.side_force_matrix(straight, p.m, p.l, p.J)
     s = np.linalg.svd(Xs, compute_uv=False)
     assert s[-1] < 1e-12 * s[0]
     ell = sm.manipulability_ellipse(p, straight, [0.1, 0.0], "proposed")

@@ -97,7 +97,8 @@ def offline_head_trace(duration_s: float, head_xy_m: tuple[float, float]) -> np.
         from snake_controller.experiment import ExperimentSetup, run_experiment
     except ImportError:  # the experiment module is not there: the same loop, directly
         import snake_model as sm
-        from snake_controller.core import ControllerConfig, LinePath, make_controller
+        from snake_controller.core import ControllerConfig, LinePath
+        from snake_controller.factory import make_controller
         from snake_sim.core import Simulator
 
         params = sm.SnakeParams()

@@ -23,8 +23,7 @@ import numpy as np
 from snake_model import SnakeParams, link_angle_rates, manipulability
 
 from .config import ControllerConfig
-from .core import ControlOutput, _status, check_state
-from .errors import ControllerConfigError
+from .contract import ControlOutput, check_controller_args, check_state, control_status
 from .paths import DesiredPath
 
 __all__ = ["SerpenoidController"]
@@ -44,14 +43,7 @@ class SerpenoidController:
 
     def __init__(self, params: SnakeParams, config: ControllerConfig | None = None,
                  path: DesiredPath | None = None):
-        if not isinstance(params, SnakeParams):
-            raise ControllerConfigError(f"params must be a SnakeParams, got {params!r}")
-        config = ControllerConfig() if config is None else config
-        if not isinstance(config, ControllerConfig):
-            raise ControllerConfigError(f"config must be a ControllerConfig, got {config!r}")
-        path = config.path.build() if path is None else path
-        if not isinstance(path, DesiredPath):
-            raise ControllerConfigError(f"path must be a DesiredPath, got {path!r}")
+        config, path = check_controller_args(params, config, path)
         self.params = params
         self.config = config
         self.path = path
@@ -97,5 +89,5 @@ class SerpenoidController:
             cross_track_m=self.path.cross_track_error(r),
             n_saturated=n_sat,
             rank=-1,
-            status=_status(invalid, False, 2, n_sat),
+            status=control_status(invalid, False, 2, n_sat),
         )

@@ -21,22 +21,21 @@ Regularisation (never NaN or inf):
 * w_m = c |r_dot| / v vanishes at rest, so from rest the controller just
   tracks (alpha_m has no effect until the head moves).
 
-``make_controller(kind, params, config, path)`` builds the head-tracking
-controller for kind "proposed", "ordinary" or "none" (the measure of the
+``snake_controller.factory.make_controller(kind, params, config, path)`` builds
+this controller for kind "proposed", "ordinary" or "none" (the measure of the
 search; "none" is head tracking without the manipulability term) and the
 serpenoid open-loop baseline for kind "serpenoid"
-(:mod:`snake_controller.baselines`). All share
-``compute(t_s, theta, r, r_dot) -> ControlOutput``.
+(:mod:`snake_controller.baselines`). All keep the contract of
+:mod:`snake_controller.contract`: ``compute(t_s, theta, r, r_dot) -> ControlOutput``.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 
-from snake_model import SnakeParams, StateError
+from snake_model import SnakeParams
 
 from .config import (
     MEASURES,
@@ -46,22 +45,32 @@ from .config import (
     config_from_mapping,
     load_controller_config,
 )
+from .contract import (
+    STATUS_INVALID_TORQUE,
+    STATUS_OK,
+    STATUS_SATURATED,
+    STATUS_SEARCH_FAILED,
+    STATUS_SINGULAR,
+    ControlOutput,
+    check_controller_args,
+    check_state,
+    control_status,
+)
 from .errors import ControllerConfigError, ControllerError, PathError
 from .paths import CirclePath, DesiredPath, LinePath, PolylinePath
 from .search import FAST_PATH_TOL, control_step_kernel
 
 __all__ = [
-    "CONTROLLER_KINDS",
+    "HeadTrackingController",
+    # re-exported from snake_controller.contract and .config, so that a user of the
+    # head-tracking law needs one import
     "STATUS_OK",
     "STATUS_SATURATED",
     "STATUS_SINGULAR",
     "STATUS_SEARCH_FAILED",
     "STATUS_INVALID_TORQUE",
     "ControlOutput",
-    "HeadTrackingController",
-    "make_controller",
     "check_state",
-    # re-exported so that ``snake_controller.core`` is the one import of a node
     "MEASURES",
     "ControllerConfig",
     "SerpenoidConfig",
@@ -77,105 +86,7 @@ __all__ = [
     "CirclePath",
 ]
 
-#: Kinds accepted by :func:`make_controller`.
-CONTROLLER_KINDS = ("proposed", "ordinary", "none", "serpenoid")
-
-#: Everything nominal.
-STATUS_OK = "ok"
-#: At least one joint torque was clipped at tau_max (see ``n_saturated``).
-STATUS_SATURATED = "saturated"
-#: F^T E had rank < 2 at this posture: part of alpha cannot be produced (see ``rank``).
-STATUS_SINGULAR = "singular"
-#: No alpha_m candidate had a finite score; alpha_m = 0 was used.
-STATUS_SEARCH_FAILED = "search_failed"
-#: The torque came out non-finite (never observed; guarded): zero torque was sent.
-STATUS_INVALID_TORQUE = "invalid_torque"
-
 _MEASURE_CODE = {"none": 0, "ordinary": 1, "proposed": 2}
-
-
-@dataclass(frozen=True)
-class ControlOutput:
-    """Result of one control step.
-
-    Attributes:
-        tau_Nm: (n-1,) joint torques to apply [N m] (after the torque limit).
-        alpha_t: (2,) tracking acceleration of eq. (22) [m/s^2] (zeros for the serpenoid).
-        alpha_m: (2,) manipulability acceleration [m/s^2] (zeros for "none"/serpenoid).
-        alpha: (2,) commanded head acceleration w_t alpha_t + w_m alpha_m [m/s^2].
-        v_t: (2,) desired head velocity [m/s].
-        w_m: weight of alpha_m, c |r_dot| / v [-].
-        sigma2: sigma2 of the current posture for ``sigma2_measure``.
-        sigma2_measure: the measure of ``sigma2``: the searched one, or "proposed"
-            for kind "none" and the serpenoid (monitoring only).
-        candidate_sigma2: (K,) score of each alpha_m candidate (-inf: not finite);
-            empty when no search ran.
-        best_index: index of the chosen candidate, -1 when no search ran or it failed.
-        cross_track_m: signed cross-track error of the head [m] (left positive).
-        n_saturated: number of joints clipped at tau_max.
-        rank: rank of F^T E used by eq. (24) (2 normally; -1 for the serpenoid).
-        status: the most severe of the STATUS_* constants that applies
-            (invalid_torque > search_failed > singular > saturated > ok).
-    """
-
-    tau_Nm: np.ndarray
-    alpha_t: np.ndarray
-    alpha_m: np.ndarray
-    alpha: np.ndarray
-    v_t: np.ndarray
-    w_m: float
-    sigma2: float
-    sigma2_measure: str
-    candidate_sigma2: np.ndarray
-    best_index: int
-    cross_track_m: float
-    n_saturated: int
-    rank: int
-    status: str
-
-
-def check_state(params: SnakeParams, t_s, theta, r, r_dot):
-    """Validate one controller input; returns float64 copies ``(t, theta, r, r_dot)``.
-
-    Raises :class:`snake_model.StateError` naming the argument for a wrong
-    shape or a NaN/inf entry.
-    """
-    if isinstance(t_s, bool):
-        raise StateError(f"t_s must be a finite number [s], got {t_s!r}")
-    try:
-        t = float(t_s)
-    except (TypeError, ValueError):
-        raise StateError(f"t_s must be a finite number [s], got {t_s!r}") from None
-    if not math.isfinite(t):
-        raise StateError(f"t_s must be a finite number [s], got {t_s!r}")
-    out = [t]
-    for name, value, size, unit in (
-        ("theta", theta, params.n_links, "rad"),
-        ("r", r, 2, "m"),
-        ("r_dot", r_dot, 2, "m/s"),
-    ):
-        try:
-            arr = np.array(value, dtype=np.float64)
-        except (TypeError, ValueError):
-            raise StateError(f"{name} must be a ({size},) array [{unit}], got {value!r}") from None
-        if arr.shape != (size,):
-            raise StateError(f"{name} must have shape ({size},) [{unit}], got {arr.shape}")
-        if not np.isfinite(arr).all():
-            raise StateError(f"{name} holds NaN or inf: {arr.tolist()}")
-        out.append(arr)
-    return tuple(out)
-
-
-def _status(invalid: bool, search_failed: bool, rank: int, n_sat: int) -> str:
-    if invalid:
-        return STATUS_INVALID_TORQUE
-    if search_failed:
-        return STATUS_SEARCH_FAILED
-    if rank < 2:
-        return STATUS_SINGULAR
-    if n_sat > 0:
-        return STATUS_SATURATED
-    return STATUS_OK
 
 
 class HeadTrackingController:
@@ -190,15 +101,7 @@ class HeadTrackingController:
 
     def __init__(self, params: SnakeParams, config: ControllerConfig | None = None,
                  path: DesiredPath | None = None):
-        if not isinstance(params, SnakeParams):
-            raise ControllerConfigError(f"params must be a SnakeParams, got {params!r}")
-        config = ControllerConfig() if config is None else config
-        if not isinstance(config, ControllerConfig):
-            raise ControllerConfigError(f"config must be a ControllerConfig, got {config!r}")
-        if path is None:
-            path = config.path.build()
-        if not isinstance(path, DesiredPath):
-            raise ControllerConfigError(f"path must be a DesiredPath, got {path!r}")
+        config, path = check_controller_args(params, config, path)
         self.params = params
         self.config = config
         self.path = path
@@ -250,28 +153,5 @@ class HeadTrackingController:
             cross_track_m=self.path.cross_track_error(r),
             n_saturated=int(n_sat),
             rank=int(rank),
-            status=_status(invalid, self._code != 0 and idx < 0, int(rank), int(n_sat)),
+            status=control_status(invalid, self._code != 0 and idx < 0, int(rank), int(n_sat)),
         )
-
-
-def make_controller(kind: str, params: SnakeParams, config: ControllerConfig | None = None,
-                    path: DesiredPath | None = None):
-    """The controller of ``kind`` (one of :data:`CONTROLLER_KINDS`).
-
-    "proposed", "ordinary", "none": :class:`HeadTrackingController` with
-    ``config.measure`` replaced by ``kind``. "serpenoid":
-    :class:`snake_controller.baselines.SerpenoidController` (``config.serpenoid``).
-    ``path`` defaults to ``config.path.build()``.
-    """
-    config = ControllerConfig() if config is None else config
-    if not isinstance(config, ControllerConfig):
-        raise ControllerConfigError(f"config must be a ControllerConfig, got {config!r}")
-    if kind in MEASURES:
-        if config.measure != kind:
-            config = config.replace(measure=kind)
-        return HeadTrackingController(params, config, path)
-    if kind == "serpenoid":
-        from .baselines import SerpenoidController
-
-        return SerpenoidController(params, config, path)
-    raise ControllerConfigError(f"controller kind must be one of {CONTROLLER_KINDS}, got {kind!r}")

@@ -57,8 +57,8 @@ from snake_model import side_forces as _side_forces
 from snake_sim.core import SimConfig, SimConfigError, Simulator, load_sim_config
 
 from .config import ControllerConfig, load_controller_config
-from .core import CONTROLLER_KINDS, make_controller
 from .errors import ControllerError
+from .factory import CONTROLLER_KINDS, make_controller
 from .paths import DesiredPath, LinePath
 
 __all__ = [

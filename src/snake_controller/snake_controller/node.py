@@ -39,15 +39,10 @@ from snake_msgs_py.params import ParamSpec, declare, robot_params, robot_schema
 from snake_msgs_py.runner import executor_spec, run_node, steady_clock
 from snake_msgs_py.sync import StateAssembler
 
-from .core import (
-    CONTROLLER_KINDS,
-    ControllerConfig,
-    ControllerError,
-    LinePath,
-    PolylinePath,
-    SerpenoidConfig,
-    make_controller,
-)
+from .config import ControllerConfig, SerpenoidConfig
+from .errors import ControllerError
+from .factory import CONTROLLER_KINDS, make_controller
+from .paths import LinePath, PolylinePath
 
 __all__ = ["ControllerNode", "controller_schema", "goal_to_path", "main"]
 

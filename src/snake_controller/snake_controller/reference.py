@@ -24,7 +24,8 @@ from snake_model import SnakeParams
 from snake_model import dense as D
 
 from .config import ControllerConfig
-from .core import ControlOutput, HeadTrackingController, _status, check_state
+from .contract import ControlOutput, check_state, control_status
+from .core import HeadTrackingController
 from .paths import DesiredPath
 
 __all__ = ["dense_rollout", "dense_search", "DenseReferenceController"]
@@ -119,5 +120,5 @@ class DenseReferenceController(HeadTrackingController):
             cross_track_m=self.path.cross_track_error(r),
             n_saturated=n_sat,
             rank=rank,
-            status=_status(False, cfg.measure != "none" and idx < 0, rank, n_sat),
+            status=control_status(False, cfg.measure != "none" and idx < 0, rank, n_sat),
         )

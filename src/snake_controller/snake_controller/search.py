@@ -18,13 +18,13 @@ here (NOTES, "The alpha_m search"):
        theta_dot = F(theta) r_dot(t),   theta(0) = theta,                  (eq. 3, erratum 2)
 
    integrated with ``steps`` classical RK4 steps of h = H / steps (F from the
-   O(n) head-to-tail recursion, :func:`snake_model._kernels.link_terms`). The
+   O(n) head-to-tail recursion, :func:`snake_model.kernels.link_terms`). The
    joint torques that would realise a_c are not needed: any head acceleration
    is realisable when F^T E has rank 2 (eq. 24), so the rollout is kinematic.
 
 3. Score: sigma2 (the smaller semi-axis of the manipulability ellipse, eq. 13
    or eq. 20) of the chosen measure at the predicted state
-   (theta(H), r_dot(H)); :func:`snake_model._kernels.sigma_kernel`. A score
+   (theta(H), r_dot(H)); :func:`snake_model.kernels.sigma_kernel`. A score
    that is not finite (cannot happen with the model's kernels, but guarded)
    counts as -inf. The candidate with the largest score wins; ties go to the
    lowest index (the first strictly larger score wins). If no score is finite
@@ -36,7 +36,7 @@ braking (NOTES). Cost: K (4 steps + 1) O(n) kernel calls, all in one compiled
 function with no Python in the loop.
 
 Inverse dynamics (eq. 24) uses
-:func:`snake_model._kernels.inverse_dynamics_kernel`, whose 2x2
+:func:`snake_model.kernels.inverse_dynamics_kernel`, whose 2x2
 (F^T E)(F^T E)^T is inverted only on eigenvalues above ``rcond`` times the
 largest: at the singular straight or single-arc posture the unrealisable
 part of alpha is dropped and tau stays finite.
@@ -49,7 +49,7 @@ import math
 import numpy as np
 from numba import njit
 
-from snake_model._kernels import C_THD, inverse_dynamics_kernel, link_terms, sigma_kernel
+from snake_model.kernels import C_THD, inverse_dynamics_kernel, link_terms, sigma_kernel
 
 __all__ = [
     "FAST_PATH_TOL",

@@ -11,7 +11,7 @@ The side forces are linear in tau (eq. 16, erratum 7): f = Y(theta, r_dot) +
 X(theta) tau, f_i the lateral ground force on wheel i along nu_i [N].
 
 All functions here are O(n): head-to-tail velocity/acceleration recursions and
-one tail-to-head force sweep (see :mod:`snake_model._kernels` and
+one tail-to-head force sweep (see :mod:`snake_model.kernels` and
 ``docs/model.md``). :mod:`snake_model.dense` implements the same equations
 with the dense matrices of the paper, for reference and for the tests.
 """
@@ -22,10 +22,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import _kernels as K
-from ._validate import as_vector
+from . import kernels as K
 from .errors import ParameterError
 from .params import SnakeParams
+from .validation import as_vector
 
 __all__ = [
     "ReducedDynamics",

@@ -19,9 +19,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import _kernels as K
-from ._validate import as_vector
+from . import kernels as K
 from .params import SnakeParams
+from .validation import as_vector
 
 __all__ = [
     "theta_from_phi",

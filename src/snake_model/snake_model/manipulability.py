@@ -11,7 +11,7 @@ counted in ``n_clamped``).
 
 sigma1 >= sigma2 are the semi-axes of the ellipse; sigma2 is the measure.
 Both are computed from a 2x2 Gram matrix in O(n) (no SVD of an n x n-1 matrix;
-see :func:`snake_model._kernels.proposed_gram`). At the singular postures
+see :func:`snake_model.kernels.proposed_gram`). At the singular postures
 (straight body, single arc) F^T E has rank 1 and sigma2 = 0.
 """
 
@@ -21,10 +21,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import _kernels as K
-from ._validate import as_vector
+from . import kernels as K
 from .errors import ParameterError
 from .params import SnakeParams
+from .validation import as_vector
 
 __all__ = ["MEASURES", "Manipulability", "manipulability", "manipulability_ellipse"]
 

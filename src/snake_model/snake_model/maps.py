@@ -53,7 +53,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import _kernels as K
+from . import kernels as K
 from .errors import ParameterError
 from .manipulability import DEFAULT_PINV_RCOND, FAST_PATH_TOL, MEASURES
 from .params import SnakeParams, load_params
@@ -169,7 +169,7 @@ def evaluate_map(
     the head). ``params.n_links`` sets the number of links. ``progress(done,
     total)`` is called after each amplitude row. Raises :class:`ParameterError`
     for an unknown measure, a bad grid (NaN, empty, a < 0) or a bad speed.
-    Each point costs one call of :func:`snake_model._kernels.sigma_kernel`
+    Each point costs one call of :func:`snake_model.kernels.sigma_kernel`
     (the same numbers as :func:`snake_model.manipulability`).
     """
     if measure not in MEASURES:

@@ -30,9 +30,9 @@ held constant over the steps (zero-order hold)::
 
 The first stage of step k+1 is the dynamics at the end state of step k with the
 same torque; it is evaluated once and also gives the side forces there
-(tail-to-head sweep of :func:`snake_model._kernels.side_force_sweep`), so the
+(tail-to-head sweep of :func:`snake_model.kernels.side_force_sweep`), so the
 slip check at every physics step costs one O(n) sweep and no extra dynamics
-evaluation. The physics are the kernels of :mod:`snake_model._kernels`
+evaluation. The physics are the kernels of :mod:`snake_model.kernels`
 (``link_terms``, ``reduced_terms``, ``solve2``, ``side_force_sweep``): the same
 equations as :func:`snake_model.state_derivative`.
 """
@@ -42,7 +42,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from snake_model import _kernels as K
+from snake_model import kernels as K
 
 __all__ = ["AUG", "rk4_hold", "augmented_derivative"]
 

@@ -2,8 +2,10 @@
 
 Everything here works on plain float64 arrays and scalars so that the
 simulator and the controller can call the kernels from their own compiled
-loops. The public, validated API is in :mod:`snake_model.dynamics` and
-:mod:`snake_model.manipulability`; the derivation is in ``docs/model.md``.
+loops: this module is the public low-level API they share (no input checks,
+no allocation beyond the results). The validated API for notebooks is in
+:mod:`snake_model.dynamics` and :mod:`snake_model.manipulability`; the
+derivation is in ``docs/model.md``.
 
 Recursions (head to tail), with conventions of ``docs/model.md``:
 
@@ -55,8 +57,38 @@ import math
 import numpy as np
 from numba import njit
 
+__all__ = [
+    "C_BS",
+    "C_BTH",
+    "C_COS",
+    "C_F0",
+    "C_F1",
+    "C_S",
+    "C_SIN",
+    "C_THD",
+    "C_W0",
+    "C_W1",
+    "N_COLS",
+    "F_dot_kernel",
+    "dynamics_kernel",
+    "forward_dynamics_kernel",
+    "inverse_dynamics_kernel",
+    "link_terms",
+    "ordinary_matrix",
+    "proposed_matrix",
+    "reduced_terms",
+    "side_force_matrix",
+    "side_force_sweep",
+    "sigma_kernel",
+    "solve2",
+    "state_derivative_kernel",
+    "sv2",
+    "sym2_eig",
+]
+
 # Layout of the per-link work array returned by ``link_terms`` (columns).
 C_COS, C_SIN, C_F0, C_F1, C_W0, C_W1, C_S, C_THD, C_BS, C_BTH = range(10)
+
 N_COLS = 10
 
 

@@ -1,0 +1,152 @@
+"""The contract every controller of the suite keeps (no rclpy).
+
+A controller is built from ``(params, config, path)`` and offers
+``compute(t_s, theta, r, r_dot) -> ControlOutput``. This module holds what the
+head-tracking controller (:mod:`snake_controller.core`), the baselines
+(:mod:`snake_controller.baselines`) and the dense reference
+(:mod:`snake_controller.reference`) share: the output record, the status
+values, the input check and the constructor check. The factory that picks a
+controller by kind sits above them all (:mod:`snake_controller.factory`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from snake_model import SnakeParams, StateError
+
+from .config import ControllerConfig
+from .errors import ControllerConfigError
+from .paths import DesiredPath
+
+__all__ = [
+    "STATUS_OK",
+    "STATUS_SATURATED",
+    "STATUS_SINGULAR",
+    "STATUS_SEARCH_FAILED",
+    "STATUS_INVALID_TORQUE",
+    "ControlOutput",
+    "check_controller_args",
+    "check_state",
+    "control_status",
+]
+
+#: Everything nominal.
+STATUS_OK = "ok"
+#: At least one joint torque was clipped at tau_max (see ``n_saturated``).
+STATUS_SATURATED = "saturated"
+#: F^T E had rank < 2 at this posture: part of alpha cannot be produced (see ``rank``).
+STATUS_SINGULAR = "singular"
+#: No alpha_m candidate had a finite score; alpha_m = 0 was used.
+STATUS_SEARCH_FAILED = "search_failed"
+#: The torque came out non-finite (never observed; guarded): zero torque was sent.
+STATUS_INVALID_TORQUE = "invalid_torque"
+
+@dataclass(frozen=True)
+class ControlOutput:
+    """Result of one control step.
+
+    Attributes:
+        tau_Nm: (n-1,) joint torques to apply [N m] (after the torque limit).
+        alpha_t: (2,) tracking acceleration of eq. (22) [m/s^2] (zeros for the serpenoid).
+        alpha_m: (2,) manipulability acceleration [m/s^2] (zeros for "none"/serpenoid).
+        alpha: (2,) commanded head acceleration w_t alpha_t + w_m alpha_m [m/s^2].
+        v_t: (2,) desired head velocity [m/s].
+        w_m: weight of alpha_m, c |r_dot| / v [-].
+        sigma2: sigma2 of the current posture for ``sigma2_measure``.
+        sigma2_measure: the measure of ``sigma2``: the searched one, or "proposed"
+            for kind "none" and the serpenoid (monitoring only).
+        candidate_sigma2: (K,) score of each alpha_m candidate (-inf: not finite);
+            empty when no search ran.
+        best_index: index of the chosen candidate, -1 when no search ran or it failed.
+        cross_track_m: signed cross-track error of the head [m] (left positive).
+        n_saturated: number of joints clipped at tau_max.
+        rank: rank of F^T E used by eq. (24) (2 normally; -1 for the serpenoid).
+        status: the most severe of the STATUS_* constants that applies
+            (invalid_torque > search_failed > singular > saturated > ok).
+    """
+
+    tau_Nm: np.ndarray
+    alpha_t: np.ndarray
+    alpha_m: np.ndarray
+    alpha: np.ndarray
+    v_t: np.ndarray
+    w_m: float
+    sigma2: float
+    sigma2_measure: str
+    candidate_sigma2: np.ndarray
+    best_index: int
+    cross_track_m: float
+    n_saturated: int
+    rank: int
+    status: str
+
+
+def check_state(params: SnakeParams, t_s, theta, r, r_dot):
+    """Validate one controller input; returns float64 copies ``(t, theta, r, r_dot)``.
+
+    Raises :class:`snake_model.StateError` naming the argument for a wrong
+    shape or a NaN/inf entry.
+    """
+    if isinstance(t_s, bool):
+        raise StateError(f"t_s must be a finite number [s], got {t_s!r}")
+    try:
+        t = float(t_s)
+    except (TypeError, ValueError):
+        raise StateError(f"t_s must be a finite number [s], got {t_s!r}") from None
+    if not math.isfinite(t):
+        raise StateError(f"t_s must be a finite number [s], got {t_s!r}")
+    out = [t]
+    for name, value, size, unit in (
+        ("theta", theta, params.n_links, "rad"),
+        ("r", r, 2, "m"),
+        ("r_dot", r_dot, 2, "m/s"),
+    ):
+        try:
+            arr = np.array(value, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise StateError(f"{name} must be a ({size},) array [{unit}], got {value!r}") from None
+        if arr.shape != (size,):
+            raise StateError(f"{name} must have shape ({size},) [{unit}], got {arr.shape}")
+        if not np.isfinite(arr).all():
+            raise StateError(f"{name} holds NaN or inf: {arr.tolist()}")
+        out.append(arr)
+    return tuple(out)
+
+
+def control_status(invalid: bool, search_failed: bool, rank: int, n_sat: int) -> str:
+    """The most severe STATUS_* that applies to one step.
+
+    Order: invalid_torque > search_failed > singular (rank of F^T E < 2) >
+    saturated (``n_sat`` joints clipped) > ok.
+    """
+    if invalid:
+        return STATUS_INVALID_TORQUE
+    if search_failed:
+        return STATUS_SEARCH_FAILED
+    if rank < 2:
+        return STATUS_SINGULAR
+    if n_sat > 0:
+        return STATUS_SATURATED
+    return STATUS_OK
+
+
+def check_controller_args(params: SnakeParams, config: ControllerConfig | None,
+                          path: DesiredPath | None) -> tuple[ControllerConfig, DesiredPath]:
+    """Check a controller's constructor arguments; returns ``(config, path)`` with defaults.
+
+    ``config`` defaults to ``ControllerConfig()``, ``path`` to ``config.path.build()``.
+    Raises :class:`ControllerConfigError` naming the argument of a wrong type.
+    """
+    if not isinstance(params, SnakeParams):
+        raise ControllerConfigError(f"params must be a SnakeParams, got {params!r}")
+    config = ControllerConfig() if config is None else config
+    if not isinstance(config, ControllerConfig):
+        raise ControllerConfigError(f"config must be a ControllerConfig, got {config!r}")
+    path = config.path.build() if path is None else path
+    if not isinstance(path, DesiredPath):
+        raise ControllerConfigError(f"path must be a DesiredPath, got {path!r}")
+    return config, path
