@@ -1,8 +1,9 @@
 """Tests of the recorder (snake_msgs_py.recorder): bags of real DDS traffic, read independently.
 
 The recorder runs as a process (``python -m snake_msgs_py.recorder``, as snake-bringup starts
-it) on its own ROS_DOMAIN_ID (120-126), loopback only, UDPv4 (no shared-memory files left by a
-SIGKILL). Test publishers live in this process, in a private rclpy Context on the same domain.
+it) on its own leased ROS_DOMAIN_ID (the ``lease`` fixture), loopback only, UDPv4 (no
+shared-memory files left by a SIGKILL). Test publishers live in this process, in a private
+rclpy Context on the same domain.
 Discovery is awaited by polling subscription counts with deadlines, never by sleeping.
 
 Independent checks: ``rosbags`` opens the folder through metadata.yaml and deserializes every
@@ -263,9 +264,10 @@ def test_config_section_is_the_declared_defaults():
 # ------------------------------------------------------------------ in-process node
 
 
-def test_in_process_recorder_adapts_qos_and_records_late_topics(tmp_path, ros_side_factory):
+def test_in_process_recorder_adapts_qos_and_records_late_topics(tmp_path, ros_side_factory,
+                                                                lease):
     """A best-effort publisher on a suite topic and a late non-suite topic are both recorded."""
-    side = ros_side_factory(126)
+    side = ros_side_factory(lease())
     folder = tmp_path / "inproc"
     rec = RecorderNode(
         output=folder, topics=["manipulability", "/late/text"], context=side.context,
@@ -307,10 +309,10 @@ def test_in_process_recorder_adapts_qos_and_records_late_topics(tmp_path, ros_si
 # ------------------------------------------------------------------ processes
 
 
-def test_recorded_bag_opens_in_independent_readers(tmp_path, procs, ros_side_factory):
+def test_recorded_bag_opens_in_independent_readers(tmp_path, procs, ros_side_factory, lease):
     """Known counts of several suite types, a goal latched before the recorder started and a
     topic that appears late are all in the bag; rosbags and the mcap reader decode them."""
-    domain = 120
+    domain = lease()
     side = ros_side_factory(domain)
     node = side.node
     goal_pub = node.create_publisher(PathMsg, cv.TOPIC_GOAL_PATH, cv.QOS_LATCHED)
@@ -388,8 +390,8 @@ def test_recorded_bag_opens_in_independent_readers(tmp_path, procs, ros_side_fac
     assert log_times == sorted(log_times)
 
 
-def test_sigint_and_sigterm_close_the_bag_cleanly(tmp_path, procs, ros_side_factory):
-    domain = 121
+def test_sigint_and_sigterm_close_the_bag_cleanly(tmp_path, procs, ros_side_factory, lease):
+    domain = lease()
     side = ros_side_factory(domain)
     pub = side.node.create_publisher(Float64, cv.TOPIC_MANIPULABILITY, QOS_DEEP)
     folders = {}
@@ -418,8 +420,8 @@ def test_sigint_and_sigterm_close_the_bag_cleanly(tmp_path, procs, ros_side_fact
         assert values == [float(k) for k in range(25)]
 
 
-def test_sigkill_loses_at_most_the_last_second(tmp_path, procs, ros_side_factory):
-    domain = 122
+def test_sigkill_loses_at_most_the_last_second(tmp_path, procs, ros_side_factory, lease):
+    domain = lease()
     side = ros_side_factory(domain)
     pub = side.node.create_publisher(Float64, cv.TOPIC_MANIPULABILITY, QOS_DEEP)
     folder = tmp_path / "killed"
@@ -450,16 +452,17 @@ def test_sigkill_loses_at_most_the_last_second(tmp_path, procs, ros_side_factory
     assert len(rosbags_read(folder)[0]) == len(values)
 
 
-def test_bad_output_and_parameters_exit_2_with_one_line(tmp_path, procs):
+def test_bad_output_and_parameters_exit_2_with_one_line(tmp_path, procs, lease):
+    domain = lease()
     existing = tmp_path / "full"
     existing.mkdir()
     (existing / "x").write_text("x")
-    rec = start_recorder(procs, 123, existing, log=tmp_path / "full.log")
+    rec = start_recorder(procs, domain, existing, log=tmp_path / "full.log")
     assert rec.wait() == 2
     lines = [ln for ln in rec.text().splitlines() if "snake-record" in ln]
     assert len(lines) == 1 and "already exists and is not empty" in lines[0], rec.text()
     assert "Traceback" not in rec.text()
-    bad = start_recorder(procs, 123, tmp_path / "b", "--ros-args", "-p", "compression:=gzip",
+    bad = start_recorder(procs, domain, tmp_path / "b", "--ros-args", "-p", "compression:=gzip",
                          log=tmp_path / "bad.log")
     assert bad.wait() == 2
     assert "compression" in bad.text() and "Traceback" not in bad.text()

@@ -10,7 +10,7 @@
 * snake-report on that recorded bag writes the experiment's summary keys and the figures.
 * Garbage, truncated and foreign input: a one-line error (exit 2) or what can be read.
 
-Domains 127-131; processes and helpers from test_recorder.
+Each test leases its own ROS_DOMAIN_ID; processes and helpers from test_recorder.
 """
 
 from __future__ import annotations
@@ -150,13 +150,14 @@ def _run_cli(module: str, args: list[str], domain: int, cwd: Path) -> subprocess
                           env=ros_env(domain), cwd=str(cwd), timeout=60)
 
 
-def test_garbage_truncated_and_foreign_input(tmp_path):
+def test_garbage_truncated_and_foreign_input(tmp_path, lease):
+    domain = lease()
     garbage = tmp_path / "garbage.mcap"
     garbage.write_bytes(np.random.default_rng(3).bytes(5000))
-    res = _run_cli("snake_msgs_py.replay", [str(garbage)], 131, tmp_path)
+    res = _run_cli("snake_msgs_py.replay", [str(garbage)], domain, tmp_path)
     assert res.returncode == 2 and res.stdout == ""
     assert res.stderr.count("\n") == 1 and "not an MCAP file" in res.stderr, res.stderr
-    res = _run_cli("snake_msgs_py.replay", [str(tmp_path / "missing")], 131, tmp_path)
+    res = _run_cli("snake_msgs_py.replay", [str(tmp_path / "missing")], domain, tmp_path)
     assert res.returncode == 2 and "no such bag" in res.stderr and "Traceback" not in res.stderr
     # A truncated bag: planned from what is readable, the problem reported.
     bag = make_bag(tmp_path / "t", chunk_size=300)  # a chunk per step or so
@@ -174,14 +175,15 @@ def test_garbage_truncated_and_foreign_input(tmp_path):
 # ------------------------------------------------------------------ DDS round trips
 
 
-def test_record_replay_record_gives_the_same_messages(tmp_path, procs, ros_side_factory):
-    side = ros_side_factory(127)
+def test_record_replay_record_gives_the_same_messages(tmp_path, procs, ros_side_factory, lease):
+    domain, domain2 = lease(), lease()
+    side = ros_side_factory(domain)
     node = side.node
     goal = node.create_publisher(PathMsg, cv.TOPIC_GOAL_PATH, cv.QOS_LATCHED)
     pubs = {name: node.create_publisher(type(msg), name, QOS_DEEP)
             for name, msg in numbered(0).items()}
     first = tmp_path / "first"
-    rec = start_recorder(procs, 127, first)
+    rec = start_recorder(procs, domain, first)
     wait_matched(side, [goal, *pubs.values()])
     goal.publish(goal_msg())  # latched, just before the rest (the replay starts at it)
     for k in range(30):  # 0.3 s at ~100 Hz
@@ -193,10 +195,10 @@ def test_record_replay_record_gives_the_same_messages(tmp_path, procs, ros_side_
     assert rec.stop() == 0, rec.text()
 
     second = tmp_path / "second"
-    rec2 = start_recorder(procs, 128, second)
+    rec2 = start_recorder(procs, domain2, second)
     # --delay: the recorder's side of each match may complete just after the replay's side
     play = Proc("snake_msgs_py.replay", [str(first), "--wait-subscribers", "1", "--delay", "0.3",
-                                         "--ack-timeout", "1"], 128,
+                                         "--ack-timeout", "1"], domain2,
                 tmp_path / "replay.log")
     procs.append(play)
     assert play.wait(60) == 0, play.text()
@@ -241,9 +243,12 @@ def wait_log(proc: Proc, text: str, timeout_s: float = DEADLINE_S) -> None:
 def lockstep_bag(tmp_path_factory):
     """A recorded 0.5 s lockstep run: simulator, controller, manipulability, recorder."""
     import test_recorder as tr
+    from rosproc import DomainLease
 
     tmp = tmp_path_factory.mktemp("lockstep")
-    side = tr.RosSide(129)
+    held = DomainLease(f"{__name__}-lockstep")
+    domain = held.domain_id
+    side = tr.RosSide(domain)
     started: list[Proc] = []
     try:
         clock_ns = [-1]
@@ -252,16 +257,16 @@ def lockstep_bag(tmp_path_factory):
             cv.QOS_CLOCK)
         goal = side.node.create_publisher(PathMsg, cv.TOPIC_GOAL_PATH, cv.QOS_LATCHED)
         params = ["--ros-args", "--params-file", str(CONFIG)]
-        rec = start_recorder(started, 129, tmp / "live", *params, "-p", "use_sim_time:=true",
+        rec = start_recorder(started, domain, tmp / "live", *params, "-p", "use_sim_time:=true",
                              "-p", "discovery_period_s:=0.05")
         # a generous lockstep timeout: under load a stalled controller must not be replaced by
         # zero torque, or the run would differ from the offline experiment
-        sim = Proc("snake_sim.node", [*params, "-p", "simulator:lockstep_timeout_s:=30.0"], 129,
+        sim = Proc("snake_sim.node", [*params, "-p", "simulator:lockstep_timeout_s:=30.0"], domain,
                    tmp / "sim.log")
-        ctl = Proc("snake_controller.node", [*params, "-p", "use_sim_time:=true"], 129,
+        ctl = Proc("snake_controller.node", [*params, "-p", "use_sim_time:=true"], domain,
                    tmp / "controller.log")
         man = Proc("snake_controller.manipulability_node", [*params, "-p", "use_sim_time:=true"],
-                   129, tmp / "manipulability.log")
+                   domain, tmp / "manipulability.log")
         started += [sim, ctl, man]
         # The simulator waits for the first command, the controller for the goal: send it once
         # the recorder has matched the command and state publishers.
@@ -279,6 +284,7 @@ def lockstep_bag(tmp_path_factory):
                 p.popen.kill()
                 p.popen.wait()
         side.close()
+        held.release()
     return tmp / "live"
 
 
@@ -291,7 +297,8 @@ def _commands(messages) -> dict[int, bytes]:
 
 
 def test_controller_fed_by_replay_gives_the_recorded_commands(lockstep_bag, tmp_path, procs,
-                                                              ros_side_factory):
+                                                              ros_side_factory, lease):
+    domain = lease()
     """Replayed states + goal + /clock into a fresh controller: the recorded commands again.
 
     The replay is open loop (the live simulator waited for each command; the replay does
@@ -304,7 +311,7 @@ def test_controller_fed_by_replay_gives_the_recorded_commands(lockstep_bag, tmp_
     """
     recorded = _commands(read_bag(lockstep_bag, topics=["/joint_commands"], strict=True))
     assert len(recorded) >= 40, f"only {len(recorded)} commands were recorded"
-    side = ros_side_factory(130)
+    side = ros_side_factory(domain)
     answers: list[tuple[int, bytes]] = []
 
     def on_command(data: bytes) -> None:
@@ -313,13 +320,13 @@ def test_controller_fed_by_replay_gives_the_recorded_commands(lockstep_bag, tmp_
     sub = side.node.create_subscription(
         JointState, cv.TOPIC_JOINT_COMMANDS, on_command, QOS_DEEP, raw=True)
     params = ["--ros-args", "--params-file", str(CONFIG), "-p", "use_sim_time:=true"]
-    ctl = Proc("snake_controller.node", params, 130, tmp_path / "controller.log")
+    ctl = Proc("snake_controller.node", params, domain, tmp_path / "controller.log")
     procs.append(ctl)
     side.spin_until(lambda: sub.get_publisher_count() >= 1, what="the fresh controller")
     play = Proc("snake_msgs_py.replay",
                 [str(lockstep_bag), "--topics", "joint_states", "head_pose", "head_twist",
                  "goal_path", "/clock", "--rate", "0.5", "--loop", "--wait-subscribers", "1",
-                 "--ack-timeout", "0"], 130, tmp_path / "replay.log")
+                 "--ack-timeout", "0"], domain, tmp_path / "replay.log")
     procs.append(play)
 
     def second_pass() -> set[int]:
@@ -397,15 +404,16 @@ def test_report_on_the_recorded_bag(lockstep_bag, tmp_path):
 
 
 def test_looping_replay_with_synthesized_clock_stops_on_sigterm(tmp_path, procs,
-                                                                ros_side_factory):
+                                                                ros_side_factory, lease):
     """--clock on a bag without /clock publishes the log times; SIGTERM ends a --loop: exit 0."""
+    domain = lease()
     bag = make_bag(tmp_path / "b")
-    side = ros_side_factory(131)
+    side = ros_side_factory(domain)
     clocks: list[int] = []
     sub = side.node.create_subscription(
         Clock, CLOCK_TOPIC, lambda m: clocks.append(cx.time_ns(m.clock)), QOS_DEEP)
     play = Proc("snake_msgs_py.replay", [str(bag), "--loop", "--clock", "--rate", "0.5",
-                                         "--ack-timeout", "0"], 131, tmp_path / "loop.log")
+                                         "--ack-timeout", "0"], domain, tmp_path / "loop.log")
     procs.append(play)
     side.spin_until(lambda: sub.get_publisher_count() >= 1, what="the replay")
     side.spin_until(lambda: clocks.count(5_000 * MS) >= 2, what="two passes of the loop")

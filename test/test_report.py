@@ -168,12 +168,12 @@ def test_without_commands_or_manipulability_the_torque_and_sigma2_come_from_else
     np.testing.assert_allclose(run.sigma2, res.sigma2[:-1], rtol=1e-9)
 
 
-def test_garbage_missing_and_truncated_input(tmp_path, experiment, capsys):
+def test_garbage_missing_and_truncated_input(tmp_path, experiment, capsys, lease):
     garbage = tmp_path / "garbage.mcap"
     garbage.write_bytes(np.random.default_rng(5).bytes(4000))
     res = subprocess.run([sys.executable, "-m", "snake_controller.report", str(garbage)],
                          capture_output=True, text=True, timeout=60, cwd=str(tmp_path),
-                         env=ros_env(134))
+                         env=ros_env(lease()))
     assert res.returncode == 2 and res.stdout == ""
     assert res.stderr.count("\n") == 1 and "not an MCAP file" in res.stderr, res.stderr
     assert main([str(tmp_path / "nothing")]) == 2
