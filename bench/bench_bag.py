@@ -69,7 +69,7 @@ def suite_traffic(rng: np.random.Generator, seconds: float) -> list[tuple[str, b
         js = JointState(name=names, position=phi[i].tolist(),
                         velocity=(phi[i] * 0.5).tolist(), effort=tau[i].tolist())
         js.header.stamp.sec, js.header.stamp.nanosec = sec, nsec
-        # every trailing array filled: rclpy pads empty trailing float arrays (ROS_NOTES)
+        # every trailing array filled: rclpy pads empty trailing float arrays (docs/bags.md)
         cmd = JointState(name=names, effort=tau[i].tolist(), position=[0.0] * 9,
                          velocity=[0.0] * 9)
         pose = PoseStamped()

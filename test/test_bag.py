@@ -4,11 +4,12 @@ The independent checks are `rosbags` (opens the bag folder through metadata.yaml
 deserializes every message with ONLY the definitions stored in the bag) and the `mcap` reader
 (plus `mcap_ros2` decoding when that package is installed). Messages are serialized by rclpy.
 
-Pitfall (ROS_NOTES): rclpy's serialize_message() appends 4 uninitialised bytes to messages that
-end in an empty float64 array (JointState with empty effort, empty Float64MultiArray). The bag
-stores bytes verbatim, so such bytes are rejected by strict readers (rosbags: "CDR message size
-mismatch") while rclpy itself reads them back. Test data therefore fills every trailing array;
-test_serialize_message_padding_pitfall documents the case. The recorder node uses raw
+Pitfall (docs/bags.md, "Facts the design rests on"): rclpy's serialize_message() appends 4
+uninitialised bytes to messages that end in an empty float64 array (JointState with empty
+effort, empty Float64MultiArray). The bag stores bytes verbatim, so such bytes are rejected by
+strict readers (rosbags: "CDR message size mismatch") while rclpy itself reads them back. Test
+data therefore fills every trailing array; test_serialize_message_padding_pitfall documents the
+case. The recorder node uses raw
 subscriptions, whose bytes are exact.
 """
 

@@ -331,6 +331,9 @@ def test_pause_stops_and_resumes_and_reset_returns_to_the_start(h):
     assert res.success and res.message == "running"
     h.spin_until(lambda: sim.counters["steps"] >= steps + 3, what="stepping to resume")
     assert sim.counters["late_periods"] == 0  # no catch-up burst after the pause
+    # reset while paused: a running simulator may publish further states between reading
+    # `before` and serving the reset, which would be taken for the reset state
+    assert call(SetBool, cv.SERVICE_PAUSE, SetBool.Request(data=True)).success
     before = sim.state_stamp_ns
     res = call(Trigger, cv.SERVICE_RESET, Trigger.Request())
     assert res.success

@@ -13,6 +13,8 @@
   <exec_depend>python3-matplotlib</exec_depend>
   <!-- numba (compiled O(n) kernels) has no rosdep key everywhere: pip install numba -->
 
+  <exec_depend>python3-numba</exec_depend>
+
   <test_depend>python3-pytest</test_depend>
 
   <export>

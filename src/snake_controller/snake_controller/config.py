@@ -169,7 +169,7 @@ class PathConfig:
 class ControllerConfig:
     """Configuration of the head-tracking controller (paper Section 4) and its baselines.
 
-    Control law (eqs. 22-24, NOTES "The alpha_m search"):
+    Control law (eqs. 22-24; docs/model.md, open choice "the alpha_m search"):
 
         alpha_t = k (v_t - r_dot),   |v_t| = v toward the path (look-ahead guidance)   (22)
         alpha   = w_t alpha_t + w_m alpha_m,   w_m = c |r_dot| / v                      (23)

@@ -1,7 +1,8 @@
 """Pure controller core of the wheeled snake (no rclpy): head tracking with manipulability.
 
 Control law of Section 4 of Date, Hoshi and Sampei, with the choices the paper
-leaves open (NOTES) made explicit and configurable in :class:`ControllerConfig`:
+leaves open (docs/model.md, "Choices the paper leaves open") made explicit and
+configurable in :class:`ControllerConfig`:
 
     v_t     = v * guidance(r)              look-ahead point on the path (paths.py)
     alpha_t = k (v_t - r_dot)                                                    (22)

@@ -25,7 +25,7 @@ from __future__ import annotations
 import os
 
 import numpy as np
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, TwistStamped, Vector3Stamped
 from nav_msgs.msg import Path
 from rclpy.node import Node
@@ -42,7 +42,8 @@ from snake_msgs_py.runner import executor_spec, run_node, steady_clock
 from snake_msgs_py.sync import StateAssembler
 
 from .core import FAST_PATH_TOL, ControllerConfig
-from .node import goal_to_path
+from .errors import PathError
+from .paths import path_from_points
 from .search import control_step_kernel
 
 __all__ = ["ManipulabilityNode", "manipulability_schema", "main"]
@@ -113,8 +114,8 @@ class ManipulabilityNode(Node):
 
     def _on_goal(self, msg: Path) -> None:
         try:
-            self._path = goal_to_path(msg)
-        except cx.MessageError as exc:
+            self._path = path_from_points(cx.path_points(msg))
+        except (cx.MessageError, PathError) as exc:
             self.counters["rejected_goals"] += 1
             self.get_logger().warn(f"rejected goal_path: {exc}", throttle_duration_sec=1.0)
             return
@@ -177,18 +178,12 @@ class ManipulabilityNode(Node):
 
 
     def _publish_diagnostics(self) -> None:
-        msg = DiagnosticArray()
-        msg.header.stamp = self.get_clock().now().to_msg()
-        st = DiagnosticStatus()
-        st.name = f"{self.get_name()}: manipulability"
-        st.hardware_id = "snake_controller"
         bad = self.counters["rejected_states"] + self.counters["rejected_goals"]
-        st.level = DiagnosticStatus.WARN if bad else DiagnosticStatus.OK
-        st.message = f"{self._v['measure']}, {self.counters['states']} states"
-        st.values = [KeyValue(key=k, value=str(v))
-                     for k, v in (self.counters | {"pid": os.getpid()}).items()]
-        msg.status = [st]
-        self._pub_diag.publish(msg)
+        self._pub_diag.publish(cx.diagnostics_msg(
+            self.get_clock().now().to_msg(), f"{self.get_name()}: manipulability",
+            "snake_controller", "warn" if bad else "ok",
+            f"{self._v['measure']}, {self.counters['states']} states",
+            self.counters | {"pid": os.getpid()}))
 
 
 def main(args=None) -> int:

@@ -26,7 +26,7 @@ from __future__ import annotations
 import os
 
 import numpy as np
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, TwistStamped
 from nav_msgs.msg import Path
 from rclpy.node import Node
@@ -40,11 +40,11 @@ from snake_msgs_py.runner import executor_spec, run_node, steady_clock
 from snake_msgs_py.sync import StateAssembler
 
 from .config import ControllerConfig, SerpenoidConfig
-from .errors import ControllerError
+from .errors import PathError
 from .factory import CONTROLLER_KINDS, make_controller
-from .paths import LinePath, PolylinePath
+from .paths import path_from_points
 
-__all__ = ["ControllerNode", "controller_schema", "goal_to_path", "main"]
+__all__ = ["ControllerNode", "controller_schema", "main"]
 
 
 def controller_schema() -> list[ParamSpec]:
@@ -106,20 +106,6 @@ def config_from_values(values: dict) -> ControllerConfig:
     )
 
 
-def goal_to_path(msg: Path):
-    """The desired path of a goal message: 2 poses = a line, more = a polyline.
-
-    Raises :class:`snake_msgs_py.conversions.MessageError` for an unusable goal.
-    """
-    pts = cx.path_points(msg)
-    try:
-        if len(pts) == 2:
-            return LinePath(tuple(pts[0]), tuple(pts[1] - pts[0]))
-        return PolylinePath([tuple(p) for p in pts])
-    except ControllerError as exc:
-        raise cx.MessageError(f"goal path: {exc}") from exc
-
-
 class ControllerNode(Node):
     """The controller as a ROS 2 node. ``kwargs`` go to ``Node``."""
 
@@ -154,8 +140,8 @@ class ControllerNode(Node):
 
     def _on_goal(self, msg: Path) -> None:
         try:
-            path = goal_to_path(msg)
-        except cx.MessageError as exc:
+            path = path_from_points(cx.path_points(msg))
+        except (cx.MessageError, PathError) as exc:
             self.counters["rejected_goals"] += 1
             self.get_logger().warn(f"rejected goal_path: {exc}", throttle_duration_sec=1.0)
             return
@@ -208,18 +194,11 @@ class ControllerNode(Node):
         self.counters["commands"] += 1
 
     def _publish_diagnostics(self) -> None:
-        msg = DiagnosticArray()
-        msg.header.stamp = self.get_clock().now().to_msg()
-        st = DiagnosticStatus()
-        st.name = f"{self.get_name()}: controller"
-        st.hardware_id = "snake_controller"
         bad = self.counters["rejected_states"] + self.counters["rejected_goals"]
-        st.level = DiagnosticStatus.WARN if bad or self._controller is None else DiagnosticStatus.OK
-        st.message = f"{self._kind}: {self._last_status}"
-        st.values = [KeyValue(key=k, value=str(v))
-                     for k, v in (self.counters | {"pid": os.getpid()}).items()]
-        msg.status = [st]
-        self._pub_diag.publish(msg)
+        self._pub_diag.publish(cx.diagnostics_msg(
+            self.get_clock().now().to_msg(), f"{self.get_name()}: controller",
+            "snake_controller", "warn" if bad or self._controller is None else "ok",
+            f"{self._kind}: {self._last_status}", self.counters | {"pid": os.getpid()}))
 
 
 def main(args=None) -> int:

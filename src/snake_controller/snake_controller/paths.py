@@ -30,6 +30,10 @@ Paths:
   closest point jump to the later part).
 * :class:`CirclePath` ``(center, radius, ccw)``: a circle travelled
   counter-clockwise (``ccw=True``) or clockwise.
+
+:func:`path_from_points` is the path of a list of waypoints, as a goal message
+carries them (``nav_msgs/Path``, read by ``snake_msgs_py.conversions.path_points``):
+two points give the line through them, more give the polyline.
 """
 
 from __future__ import annotations
@@ -50,6 +54,7 @@ __all__ = [
     "PolylinePath",
     "CirclePath",
     "ClosestPoint",
+    "path_from_points",
 ]
 
 #: Default look-ahead distance L of the guidance law [m] (two link lengths of the paper's robot).
@@ -295,3 +300,18 @@ class CirclePath(DesiredPath):
         return (
             f"CirclePath(center={self.center.tolist()}, radius={self.radius}, ccw={self.ccw})"
         )
+
+
+def path_from_points(points_xy_m) -> DesiredPath:
+    """The desired path through waypoints ((k, 2) array [m], k >= 2), in order of travel.
+
+    Two points give the :class:`LinePath` through them, travelled from the first to the
+    second; more give the :class:`PolylinePath`. Raises :class:`PathError` naming the
+    problem (fewer than 2 points, NaN/inf, repeated points, ...).
+    """
+    pts = np.asarray(points_xy_m, dtype=np.float64)
+    if pts.ndim != 2 or pts.shape[1] != 2 or len(pts) < 2:
+        raise PathError(f"a path needs at least 2 waypoints (k, 2) [m], got shape {pts.shape}")
+    if len(pts) == 2:
+        return LinePath(tuple(pts[0]), tuple(pts[1] - pts[0]))
+    return PolylinePath([tuple(p) for p in pts])

@@ -339,15 +339,15 @@ def load_run(bag: str | Path, *, config: str | Path | None = None,
         sigma2_source = f"manipulability_detail ({from_bag} rows), model ({len(rows) - from_bag})"
 
     # Desired path, controller kind, slip counter.
-    from .node import goal_to_path
-    from .paths import LinePath
+    from .errors import PathError
+    from .paths import LinePath, path_from_points
 
     path, path_source = LinePath((0.0, 0.0), (1.0, 0.0)), "default (x axis)"
     for msg, _ in reversed(by_base["goal_path"]):
         try:
-            path, path_source = goal_to_path(msg), "goal_path"
+            path, path_source = path_from_points(cx.path_points(msg)), "goal_path"
             break
-        except cx.MessageError as exc:
+        except (cx.MessageError, PathError) as exc:
             problems.append(f"goal_path: {exc}; ignored")
     kind = slip = None
     for msg, _ in by_base["diagnostics"]:

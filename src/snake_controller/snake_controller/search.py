@@ -2,7 +2,7 @@
 
 The paper says only that alpha_m, the constant-norm head acceleration that
 "improves the manipulability", "is searched by a computing". The search used
-here (NOTES, "The alpha_m search"):
+here (docs/model.md, open choice "the alpha_m search"):
 
 1. Candidates: K directions evenly spaced over the circle, starting at the
    direction of the current head velocity r_dot (at rest: the world +x
@@ -32,7 +32,7 @@ here (NOTES, "The alpha_m search"):
 
 A short horizon (H of about 0.5 s, close to greedy ascent of sigma2) behaves
 like the paper; long horizons (>= 1-2 s) make the arg-max chatter and favour
-braking (NOTES). Cost: K (4 steps + 1) O(n) kernel calls, all in one compiled
+braking (docs/model.md). Cost: K (4 steps + 1) O(n) kernel calls, all in one compiled
 function with no Python in the loop.
 
 Inverse dynamics (eq. 24) uses

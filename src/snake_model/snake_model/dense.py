@@ -8,7 +8,7 @@ matrices, directly from the Lagrangian, with no attempt at speed.  It serves
 * as the cross-check of the fast O(n) implementation in the tests, and
 * as the benchmark baseline ("matrix products of M, D, F as printed").
 
-Conventions (those of ``/work/shared/paper/NOTES.md``; equation numbers are the
+Conventions (those of ``docs/model.md``; equation numbers are the
 paper's):
 
 * ``n`` links, link 1 carries the head.  ``l`` is the **half** link length.
@@ -21,7 +21,7 @@ paper's):
   ``phi = E^T theta``; the joint torques give the generalized force ``E tau``
   on ``theta`` and the joint power ``tau . phi_dot``.
 * No-sideslip constraint: ``A_theta theta_dot + B_theta r_dot = 0``, i.e.
-  ``theta_dot = F r_dot`` with ``F = -A_theta^{-1} B_theta`` (NOTES erratum 2).
+  ``theta_dot = F r_dot`` with ``F = -A_theta^{-1} B_theta`` (docs/model.md, erratum 2).
 * Friction: ``-D_xy p_dot_i`` at each wheel, ``-D_theta theta_dot_i`` on each
   link, ``-D_phi phi_dot_j`` in each joint.
 * Side force ``f_i``: the physical lateral ground force on wheel ``i`` along
@@ -200,7 +200,7 @@ def B_theta(params: SnakeParams, theta) -> np.ndarray:
 
 
 def F_matrix(params: SnakeParams, theta) -> np.ndarray:
-    """``F = -A_theta^{-1} B_theta``, (n, 2): ``theta_dot = F r_dot`` (eq. (3), NOTES erratum 2)."""
+    """``F = -A_theta^{-1} B_theta``, (n, 2): ``theta_dot = F r_dot`` (eq. (3), erratum 2)."""
     return -np.linalg.solve(A_theta(params, theta), B_theta(params, theta))
 
 
@@ -239,7 +239,7 @@ def F_dot(params: SnakeParams, theta, r_dot) -> np.ndarray:
 
 
 def E_matrix(n: int) -> np.ndarray:
-    """``E``, (n, n-1): ``phi = E^T theta``, generalized joint force ``E tau`` (NOTES erratum 1).
+    """``E``, (n, n-1): ``phi = E^T theta``, generalized joint force ``E tau`` (erratum 1).
 
     ``E[j, j] = -1``, ``E[j+1, j] = +1`` (0-based), i.e. ``phi_j = theta_{j+1} - theta_j``.
     """
@@ -321,7 +321,7 @@ def reduced_terms(params: SnakeParams, theta, r_dot):
 
     Obtained by substituting ``q_dot = [F; I_2] r_dot``,
     ``q_ddot = [F r_ddot + Fdot r_dot; r_ddot]`` into eq. (4) and multiplying by
-    ``[F^T  I_2]`` (NOTES erratum 4), which removes ``[I_n; -F^T] lam``:
+    ``[F^T  I_2]`` (docs/model.md, erratum 4), which removes ``[I_n; -F^T] lam``:
 
         Mt = [F^T I_2] M [F; I_2]                               (2, 2)
         Ct = [F^T I_2] M [Fdot; 0] + [F^T I_2] C(theta_dot) F    (2, 2)  (erratum 5)
@@ -384,7 +384,7 @@ def side_force_terms(params: SnakeParams, theta, r_dot):
 
         lam = [I_n - (M11 F + M12) Mt^{-1} F^T] E tau
               + (M11 F + M12) Mt^{-1} (Ct + Dt) r_dot
-              - M11 Fdot r_dot - (C1 F + D11 F + D12) r_dot     (NOTES erratum 7)
+              - M11 Fdot r_dot - (C1 F + D11 F + D12) r_dot     (docs/model.md, erratum 7)
 
     and ``f = -A_theta^{-T} lam`` (physical lateral force along ``nu_i``):
 
@@ -433,7 +433,7 @@ def manipulability_matrix(params: SnakeParams, theta, r_dot, measure: str = "pro
                           rcond: float = 1e-10) -> np.ndarray:
     """Manipulability matrix.
 
-    * ``"ordinary"``: ``Mt^{-1} F^T E``, (2, n-1) — eq. (13) corrected (NOTES erratum 6).
+    * ``"ordinary"``: ``Mt^{-1} F^T E``, (2, n-1) — eq. (13) corrected (docs/model.md, erratum 6).
     * ``"proposed"``: ``Mt^{-1} F^T E X^+ N``, (2, n) — eq. (20), with
       ``N = diag(max(f_max - |Y_i|, 0))`` (eq. (18), clamped at 0) and
       ``X^+ = np.linalg.pinv(X, rcond)``.

@@ -39,6 +39,7 @@ __all__ = [
     "QOS_LATCHED",
     "QOS_CLOCK",
     "QOS_MARKERS",
+    "reliable_qos",
     "SUITE_TOPICS",
     "joint_names",
 ]
@@ -73,42 +74,34 @@ MANIPULABILITY_DETAIL_LABELS = (
     "near_x_rank_loss",
 )
 
+def reliable_qos(depth: int, *, latched: bool = False) -> QoSProfile:
+    """A reliable KEEP_LAST profile of ``depth``; ``latched`` makes it transient local.
+
+    Every profile of the suite is one of these: reliable delivery (a lost state in lockstep
+    would stall the loop until the re-publish), a bounded queue, and transient local only
+    where a late subscriber must still get the last message (the goal).
+    """
+    if isinstance(depth, bool) or not isinstance(depth, int) or depth < 1:
+        raise ValueError(f"QoS depth must be an integer >= 1, got {depth!r}")
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST,
+        depth=depth,
+        reliability=ReliabilityPolicy.RELIABLE,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE,
+    )
+
+
 #: State topics: every message matters in lockstep, so reliable; a short queue.
-QOS_STATE = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST,
-    depth=10,
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.VOLATILE,
-)
+QOS_STATE = reliable_qos(10)
 #: Commands: reliable, only the newest matters.
-QOS_COMMAND = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST,
-    depth=10,
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.VOLATILE,
-)
+QOS_COMMAND = reliable_qos(10)
 #: Goals: latched, so a controller that starts after the goal was sent still gets it.
-QOS_LATCHED = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST,
-    depth=1,
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.TRANSIENT_LOCAL,
-)
+QOS_LATCHED = reliable_qos(1, latched=True)
 #: /clock as rclpy's time source subscribes to it (best effort, depth 1) accepts a
 #: reliable publisher; the recorder subscribes reliable to lose no tick.
-QOS_CLOCK = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST,
-    depth=10,
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.VOLATILE,
-)
+QOS_CLOCK = reliable_qos(10)
 #: Markers: visualisation only.
-QOS_MARKERS = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST,
-    depth=5,
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.VOLATILE,
-)
+QOS_MARKERS = reliable_qos(5)
 
 #: Every suite topic with its type name and QoS (used by the recorder and replay).
 SUITE_TOPICS: dict[str, tuple[str, QoSProfile]] = {

@@ -8,10 +8,11 @@ frame); nodes catch it, count the rejection, log it throttled and carry on.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 
 import numpy as np
 from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped, TwistStamped, Vector3Stamped
 from nav_msgs.msg import Path
 from sensor_msgs.msg import JointState
@@ -35,6 +36,8 @@ __all__ = [
     "path_points",
     "yaw_from_quaternion",
     "state_from_messages",
+    "DIAGNOSTIC_LEVELS",
+    "diagnostics_msg",
 ]
 
 
@@ -203,3 +206,26 @@ def state_from_messages(
     if not (np.isfinite(theta).all() and np.isfinite(r).all() and np.isfinite(r_dot).all()):
         raise MessageError("state messages hold NaN or inf")
     return theta, r, r_dot
+
+
+#: Levels of :func:`diagnostics_msg`, by name.
+DIAGNOSTIC_LEVELS = {
+    "ok": DiagnosticStatus.OK,
+    "warn": DiagnosticStatus.WARN,
+    "error": DiagnosticStatus.ERROR,
+}
+
+
+def diagnostics_msg(stamp: Time, name: str, hardware_id: str, level: str, message: str,
+                    values: Mapping[str, object]) -> DiagnosticArray:
+    """diagnostic_msgs/DiagnosticArray holding one status.
+
+    ``level`` is "ok", "warn" or "error"; ``values`` become key/value pairs in their
+    order, each value as ``str(value)``. Every node of the suite reports through this.
+    """
+    status = DiagnosticStatus(level=DIAGNOSTIC_LEVELS[level], name=name,
+                              hardware_id=hardware_id, message=message)
+    status.values = [KeyValue(key=str(k), value=str(v)) for k, v in values.items()]
+    msg = DiagnosticArray(status=[status])
+    msg.header.stamp = stamp
+    return msg

@@ -42,7 +42,6 @@ that writes what it receives, byte for byte, with :class:`snake_msgs_py.bag.BagW
 from __future__ import annotations
 
 import datetime as _dt
-import signal
 import sys
 import threading
 import time
@@ -51,20 +50,17 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import rclpy
 from rcl_interfaces.msg import ParameterDescriptor, ParameterType
 from rclpy.clock import Clock, ClockType
-from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.signals import SignalHandlerOptions
 
 from . import conventions as cv
 from .bag import DEFAULT_COMPRESSION, DEFAULT_FLUSH_PERIOD_S, BagError, BagWriter
 from .msgdefs import MsgDefinitionError, full_definition, normalize_type_name
 from .params import ParameterValueError, ParamSpec, declare, robot_schema
+from .runner import run_node
 
 __all__ = [
     "RecorderNode",
@@ -490,42 +486,26 @@ def main(argv: Sequence[str] | None = None) -> int:
             Parameter("split_duration_s", Parameter.Type.DOUBLE, args.split_duration_s)
         )
 
-    stop = threading.Event()
+    def finish(node: RecorderNode) -> None:
+        t0 = time.monotonic()
+        path = node.close()
+        counts = node.counts
+        node.get_logger().info(
+            f"closed {path}: {sum(counts.values())} messages "
+            f"({', '.join(f'{k} {v}' for k, v in counts.items() if v) or 'none'}) "
+            f"in {time.monotonic() - t0:.2f} s"
+        )
 
-    def on_signal(signum, frame):  # noqa: ARG001 - signal handler signature
-        stop.set()
-
-    signal.signal(signal.SIGINT, on_signal)
-    signal.signal(signal.SIGTERM, on_signal)
-    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
-    node = None
-    code = 0
-    try:
-        node = RecorderNode(output=args.output, topics=args.topics,
-                            parameter_overrides=overrides)
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        while not stop.is_set():
-            executor.spin_once(timeout_sec=0.1)
-        node.drain(executor)
-    except (RecorderError, ParameterException) as err:
-        print(f"snake-record: error: {' '.join(str(err).split())}", file=sys.stderr)
-        code = 2
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            t0 = time.monotonic()
-            path = node.close()
-            counts = node.counts
-            node.get_logger().info(
-                f"closed {path}: {sum(counts.values())} messages "
-                f"({', '.join(f'{k} {v}' for k, v in counts.items() if v) or 'none'}) "
-                f"in {time.monotonic() - t0:.2f} s"
-            )
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return code
+    # The single-threaded executor: the raw subscriptions' callbacks and the discovery timer
+    # share the bag writer. Every signal only asks to stop, so a second Ctrl-C cannot cut
+    # the bag's summary short.
+    return run_node(
+        lambda: RecorderNode(output=args.output, topics=args.topics,
+                             parameter_overrides=overrides),
+        "snake-record", argv, executor="single_threaded",
+        drain=lambda node, executor: node.drain(executor), finish=finish,
+        errors=(RecorderError,), repeat_signal_exits=False,
+    )
 
 
 if __name__ == "__main__":

@@ -46,7 +46,6 @@ from __future__ import annotations
 import argparse
 import itertools
 import math
-import signal
 import sys
 import threading
 import time
@@ -57,6 +56,7 @@ from pathlib import Path
 from typing import Any, NamedTuple
 
 from .bag import BagError, BagMessage, BagWarning, bag_info, read_bag
+from .runner import error_line, ros_process
 
 __all__ = [
     "DEFAULT_DEPTH",
@@ -339,7 +339,7 @@ PROG = "snake-replay"
 
 
 def _error(text: str) -> None:
-    print(f"{PROG}: error: {' '.join(str(text).split())}", file=sys.stderr)
+    print(error_line(PROG, text), file=sys.stderr)
 
 
 def _warn(text: str) -> None:
@@ -420,19 +420,15 @@ def main(argv: Sequence[str] | None = None) -> int:
         _warn(f"{args.bag}: {problem} (replaying what is readable)")
 
     import rclpy
-    from rclpy.signals import SignalHandlerOptions
 
-    stop = threading.Event()
+    # every signal only asks to stop: the publishing loop checks the event between messages
+    with ros_process(argv, repeat_signal_exits=False) as stop:
+        return _replay(rclpy.create_node("replay"), plan, args, stop)
 
-    def on_signal(signum, frame):  # noqa: ARG001 - signal handler signature
-        stop.set()
 
-    signal.signal(signal.SIGINT, on_signal)
-    signal.signal(signal.SIGTERM, on_signal)
-    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
-    node = None
+def _replay(node, plan: ReplayPlan, args: argparse.Namespace, stop: threading.Event) -> int:
+    """Publish ``plan`` from ``node`` until done or ``stop``; the exit code."""
     try:
-        node = rclpy.create_node("replay")
         replayer = Replayer(node, plan)
         if args.wait_subscribers:
             short = replayer.wait_for_subscribers(args.wait_subscribers, args.wait_timeout, stop)
@@ -458,9 +454,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         _error(str(err))
         return 2
     finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+        node.destroy_node()
     return 0
 
 

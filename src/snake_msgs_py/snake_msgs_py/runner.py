@@ -1,6 +1,9 @@
-"""Entry-point plumbing shared by the suite's nodes: signals, executor choice, exit codes.
+"""Entry-point plumbing shared by the suite's executables: signals, executor, exit codes.
 
-:func:`run_node` is the whole ``main()`` of a node executable:
+:func:`ros_process` is the life of a ROS process (signal handlers, rclpy init and shutdown);
+:func:`run_node` builds on it and is the whole ``main()`` of a node executable (the three
+nodes, the recorder); the replay tool, which publishes from its own loop, uses
+:func:`ros_process` directly. Behaviour:
 
 * SIGINT / SIGTERM stop the node cleanly, exit code 0: rclpy is initialised
   without its own signal handlers; a Python handler only sets a flag, and the
@@ -12,8 +15,14 @@
   signal falls back to the default behaviour (KeyboardInterrupt / terminate).
 * A bad parameter (ParameterException from rclpy's descriptor checks, a
   ValueError of our schemas or cores, a snake_model error) prints one line
-  ``<prog>: <message naming the parameter>`` to stderr and exits 2, without a
-  traceback. Any other exception propagates (a crash exits non-zero).
+  ``<prog>: error: <message naming the parameter>`` to stderr (:func:`error_line`)
+  and exits 2, without a traceback. Any other exception propagates (a crash exits
+  non-zero).
+* Stopping: after the spin loop a ``drain(node, executor)`` hook may spin on until the
+  messages DDS already delivered are handled, and a ``finish(node)`` hook runs in any case
+  before the node is destroyed (the recorder closes its bag there, also after an error).
+  A node that must finish its work on a second signal too (the recorder) passes
+  ``repeat_signal_exits=False``.
 * The executor is the node's ``executor`` parameter (:func:`executor_spec`):
   ``events`` (``rclpy.experimental.EventsExecutor``, the default: about half
   the round-trip latency, see docs/ros.md) or ``single_threaded``. Both are
@@ -27,12 +36,14 @@ from __future__ import annotations
 
 import signal
 import sys
-from collections.abc import Callable
+import threading
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 
 from .params import ParamSpec
 
-__all__ = ["EXECUTORS", "DEFAULT_EXECUTOR", "executor_spec", "make_executor", "run_node",
-           "steady_clock"]
+__all__ = ["EXECUTORS", "DEFAULT_EXECUTOR", "error_line", "executor_spec", "make_executor",
+           "ros_process", "run_node", "steady_clock"]
 
 #: Executor kinds of the ``executor`` parameter.
 EXECUTORS = ("events", "single_threaded")
@@ -77,49 +88,101 @@ def make_executor(kind: str, context=None):
     raise ValueError(f"parameter 'executor' must be one of {list(EXECUTORS)}, got {kind!r}")
 
 
-def run_node(factory: Callable[[], object], prog: str, args: list[str] | None = None) -> int:
-    """Init rclpy, build the node with ``factory()``, spin it until a signal; the exit code."""
+def error_line(prog: str, err: object) -> str:
+    """The one-line error report of every executable: ``<prog>: error: <text on one line>``."""
+    return f"{prog}: error: {' '.join(str(err).split())}"
+
+
+@contextmanager
+def ros_process(args: list[str] | None = None, *,
+                repeat_signal_exits: bool = True) -> Iterator[threading.Event]:
+    """rclpy initialised without its signal handlers; yields the event SIGINT/SIGTERM set.
+
+    The first signal only sets the event: the caller finishes its loop and cleans up. With
+    ``repeat_signal_exits`` a second signal takes the previous handlers' way out
+    (KeyboardInterrupt / terminate); without, every signal just sets the event. On exit
+    rclpy is shut down and the previous handlers are restored.
+    """
     import rclpy
-    from rclpy.exceptions import ParameterException
-    from rclpy.executors import ExternalShutdownException
     from rclpy.signals import SignalHandlerOptions
 
-    import snake_model as sm
-
-    stop = []
+    stop = threading.Event()
     previous = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
 
     def on_signal(signum, frame):  # noqa: ARG001 - signal handler signature
-        stop.append(signum)
-        for sig, handler in previous.items():  # a second signal: the default behaviour
-            signal.signal(sig, handler)
+        stop.set()
+        if repeat_signal_exits:
+            for sig, handler in previous.items():
+                signal.signal(sig, handler)
 
     for sig in previous:
         signal.signal(sig, on_signal)
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    context = rclpy.get_default_context()
-    node = None
-    executor = None
     try:
-        node = factory()
-        kind = node.get_parameter("executor").value if node.has_parameter("executor") \
-            else DEFAULT_EXECUTOR
-        executor = make_executor(kind, context)
-        executor.add_node(node)
-        while not stop and context.ok():
-            executor.spin_once(timeout_sec=_SPIN_TIMEOUT_S)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except (ValueError, sm.SnakeModelError, ParameterException) as exc:
-        print(f"{prog}: {exc}", file=sys.stderr)
-        return 2
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+        yield stop
     finally:
-        if executor is not None:
-            try:
-                executor.shutdown(timeout_sec=1.0)
-            except Exception:  # noqa: BLE001 - best effort on the way out
-                pass
-        if node is not None:
-            node.destroy_node()
         rclpy.try_shutdown()
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+
+
+def run_node(factory: Callable[[], object], prog: str, args: list[str] | None = None, *,
+             executor: str | None = None,
+             drain: Callable[[object, object], object] | None = None,
+             finish: Callable[[object], object] | None = None,
+             errors: tuple[type[BaseException], ...] = (),
+             repeat_signal_exits: bool = True) -> int:
+    """Init rclpy, build the node with ``factory()``, spin it until a signal; the exit code.
+
+    Args:
+        factory: builds the node (after rclpy is initialised).
+        prog: the executable's name in error lines.
+        args: the command line for rclpy (``--ros-args ...``); None = ``sys.argv``.
+        executor: executor kind; None = the node's ``executor`` parameter, else
+            :data:`DEFAULT_EXECUTOR`.
+        drain: ``drain(node, executor)`` after a stop request, before ``finish``.
+        finish: ``finish(node)`` before the node is destroyed, also after an error.
+        errors: further exception types reported as bad input (exit 2).
+        repeat_signal_exits: see :func:`ros_process`.
+
+    Returns 0 after a signal, 2 for bad input (one line on stderr).
+    """
+    import rclpy
+    from rclpy.exceptions import ParameterException
+    from rclpy.executors import ExternalShutdownException
+
+    import snake_model as sm
+
+    bad_input = (ValueError, sm.SnakeModelError, ParameterException, *errors)
+    with ros_process(args, repeat_signal_exits=repeat_signal_exits) as stop:
+        context = rclpy.get_default_context()
+        node = None
+        spinner = None
+        try:
+            node = factory()
+            kind = executor
+            if kind is None:
+                kind = node.get_parameter("executor").value if node.has_parameter("executor") \
+                    else DEFAULT_EXECUTOR
+            spinner = make_executor(kind, context)
+            spinner.add_node(node)
+            while not stop.is_set() and context.ok():
+                spinner.spin_once(timeout_sec=_SPIN_TIMEOUT_S)
+            if drain is not None:
+                drain(node, spinner)
+        except (KeyboardInterrupt, ExternalShutdownException):
+            pass
+        except bad_input as exc:
+            print(error_line(prog, exc), file=sys.stderr)
+            return 2
+        finally:
+            if spinner is not None:
+                try:
+                    spinner.shutdown(timeout_sec=1.0)
+                except Exception:  # noqa: BLE001 - best effort on the way out
+                    pass
+            if node is not None:
+                if finish is not None:
+                    finish(node)
+                node.destroy_node()
     return 0

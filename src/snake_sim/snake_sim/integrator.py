@@ -9,7 +9,7 @@ theta absolute link angles [rad], r = (x_F, y_F) the head (front tip of link 1)
 [m], r_dot its velocity [m/s], W the work done by the joint actuators [J] and
 Q the energy dissipated by friction [J] since the accumulators were zeroed.
 
-Dynamics (eq. 5 with errata 2, 4 and 5 of ``NOTES.md``)::
+Dynamics (eq. 5 with errata 2, 4 and 5 of ``docs/model.md``)::
 
     theta_dot = F(theta) r_dot                 no-sideslip constraint, exact by construction
     r_ddot    = M~^-1 (F^T E tau - (C~ + D~) r_dot)

@@ -59,7 +59,7 @@ import time
 from collections import OrderedDict, deque
 
 import numpy as np
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, TwistStamped
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
@@ -460,17 +460,11 @@ class SimulatorNode(Node):
         if now > wall0:
             self._rtf_achieved = (self._state_ns - ns0) * 1e-9 / (now - wall0)
         self._diag_mark = (now, self._state_ns)
-        msg = DiagnosticArray()
-        msg.header.stamp = cx.time_msg(self._state_ns)
-        st = DiagnosticStatus()
-        st.name = f"{self.get_name()}: simulator"
-        st.hardware_id = "snake_sim"
         c = self.counters
         warn = c["rejected"] + c["future"] + c["timeouts"] + c["unstable"] + c["slip_steps"]
-        st.level = DiagnosticStatus.ERROR if c["diverged"] else (
-            DiagnosticStatus.WARN if warn else DiagnosticStatus.OK)
+        level = "error" if c["diverged"] else ("warn" if warn else "ok")
         t_s = self._state_ns * 1e-9
-        st.message = "paused" if self._paused else f"{self._mode}, t = {t_s:.2f} s"
+        text = "paused" if self._paused else f"{self._mode}, t = {t_s:.2f} s"
         lat = self.latency_stats()
         extra = dict(
             pid=os.getpid(), mode=self._mode, paused=self._paused, sim_time_s=f"{t_s:.6f}",
@@ -478,9 +472,9 @@ class SimulatorNode(Node):
             latency_samples=lat["samples"], latency_median_ms=f"{lat['median_ms']:.4f}",
             latency_p99_ms=f"{lat['p99_ms']:.4f}", latency_max_ms=f"{lat['max_ms']:.4f}",
         )
-        st.values = [KeyValue(key=k, value=str(v)) for k, v in (c | extra).items()]
-        msg.status = [st]
-        self._pub_diag.publish(msg)
+        self._pub_diag.publish(cx.diagnostics_msg(
+            cx.time_msg(self._state_ns), f"{self.get_name()}: simulator", "snake_sim", level,
+            text, c | extra))
 
 
 def main(args=None) -> int:
