@@ -18,6 +18,7 @@ import sys
 from collections.abc import Sequence
 
 from .bag import BagError, bag_info, format_info, recover_bag
+from .cli import print_error
 
 __all__ = ["main"]
 
@@ -25,7 +26,7 @@ PROG = "snake-bag"
 
 
 def _error(text: str) -> None:
-    print(f"{PROG}: error: {' '.join(str(text).split())}", file=sys.stderr)
+    print_error(PROG, text)
 
 
 def _parser() -> argparse.ArgumentParser:

@@ -35,6 +35,8 @@ __all__ = [
     "path_points",
     "yaw_from_quaternion",
     "state_from_messages",
+    "joint_efforts",
+    "diagnostic_values",
 ]
 
 
@@ -203,3 +205,14 @@ def state_from_messages(
     if not (np.isfinite(theta).all() and np.isfinite(r).all() and np.isfinite(r_dot).all()):
         raise MessageError("state messages hold NaN or inf")
     return theta, r, r_dot
+
+
+def joint_efforts(msg: JointState) -> np.ndarray:
+    """The ``effort`` entries of a JointState as a float array (any length, possibly empty:
+    the caller checks it against the number of joints) [N m]."""
+    return np.asarray(msg.effort, dtype=np.float64)
+
+
+def diagnostic_values(status) -> dict[str, str]:
+    """The key/value pairs of one diagnostic_msgs/DiagnosticStatus as a dict (last key wins)."""
+    return {kv.key: kv.value for kv in status.values}

@@ -57,6 +57,7 @@ from pathlib import Path
 from typing import Any, NamedTuple
 
 from .bag import BagError, BagMessage, BagWarning, bag_info, read_bag
+from .cli import non_negative_float, positive_float, print_error, print_warning
 
 __all__ = [
     "DEFAULT_DEPTH",
@@ -339,31 +340,11 @@ PROG = "snake-replay"
 
 
 def _error(text: str) -> None:
-    print(f"{PROG}: error: {' '.join(str(text).split())}", file=sys.stderr)
+    print_error(PROG, text)
 
 
 def _warn(text: str) -> None:
-    print(f"{PROG}: warning: {' '.join(str(text).split())}", file=sys.stderr)
-
-
-def _positive(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a number > 0, got {text!r}") from None
-    if not math.isfinite(value) or value <= 0.0:
-        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text!r}")
-    return value
-
-
-def _non_negative(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a number >= 0, got {text!r}") from None
-    if not math.isfinite(value) or value < 0.0:
-        raise argparse.ArgumentTypeError(f"must be a finite number >= 0, got {text!r}")
-    return value
+    print_warning(PROG, text)
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -373,24 +354,24 @@ def _parser() -> argparse.ArgumentParser:
                     "timing and QoS (raw bytes).",
     )
     p.add_argument("bag", help="bag folder (NAME/ with NAME_k.mcap) or one .mcap file")
-    p.add_argument("--rate", type=_positive, default=1.0, metavar="R",
+    p.add_argument("--rate", type=positive_float(), default=1.0, metavar="R",
                    help="speed factor: publish at log-time differences / R (default 1)")
     p.add_argument("--topics", nargs="+", default=None, metavar="TOPIC",
                    help="replay only these topics (default: all but joint_commands)")
     p.add_argument("--exclude", nargs="+", default=[], metavar="TOPIC",
                    help="leave these topics out")
-    p.add_argument("--start", type=_non_negative, default=0.0, metavar="S",
+    p.add_argument("--start", type=non_negative_float(), default=0.0, metavar="S",
                    help="start S seconds (log time) into the bag (default 0)")
     p.add_argument("--loop", action="store_true", help="start again after the last message")
     p.add_argument("--clock", action="store_true",
                    help="publish /clock: the bag's own, else from the log times")
     p.add_argument("--wait-subscribers", type=int, default=0, metavar="N",
                    help="before starting, wait until each topic has N subscribers (default 0)")
-    p.add_argument("--wait-timeout", type=_non_negative, default=10.0, metavar="S",
+    p.add_argument("--wait-timeout", type=non_negative_float(), default=10.0, metavar="S",
                    help="longest wait for --wait-subscribers [s] (default 10)")
-    p.add_argument("--delay", type=_non_negative, default=0.0, metavar="S",
+    p.add_argument("--delay", type=non_negative_float(), default=0.0, metavar="S",
                    help="wait S seconds more before the first message (default 0)")
-    p.add_argument("--ack-timeout", type=_non_negative, default=3.5, metavar="S",
+    p.add_argument("--ack-timeout", type=non_negative_float(), default=3.5, metavar="S",
                    help="at the end, wait this long for reliable subscribers to acknowledge "
                         "everything [s] (default 3.5: Fast DDS acknowledges on its 3 s "
                         "heartbeat)")

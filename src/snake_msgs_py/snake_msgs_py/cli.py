@@ -1,0 +1,123 @@
+"""Argument types and the error format shared by the suite's command-line tools.
+
+Every command (``snake-experiment``, ``snake-report``, ``snake-maps``, ``snake-goal``,
+``snake-bringup``, ``snake-replay``, ``snake-bag``) parses its arguments with these types, so
+a bad value is reported the same way everywhere: argparse's usage line and
+``PROG: error: argument --FLAG: <rule>, got <value>``, exit code 2. Errors a command finds
+after parsing are printed with :func:`print_error` in the same ``PROG: error: ...`` format
+(one line, whitespace folded), warnings with :func:`print_warning`.
+
+This module imports only the standard library (no rclpy, no numpy): every command, with or
+without ROS, can use it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from collections.abc import Callable
+from pathlib import Path
+from typing import TextIO
+
+__all__ = [
+    "existing_file",
+    "finite_float",
+    "format_message",
+    "int_at_least",
+    "non_negative_float",
+    "positive_float",
+    "print_error",
+    "print_warning",
+]
+
+
+def _unit_suffix(unit: str | None) -> str:
+    return f" [{unit}]" if unit else ""
+
+
+def finite_float(text: str) -> float:
+    """A finite float; ``argparse.ArgumentTypeError`` ("not a number", "must be finite")."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"must be finite, got {text!r}")
+    return value
+
+
+def positive_float(unit: str | None = None) -> Callable[[str], float]:
+    """An argument type for a finite float > 0; ``unit`` (e.g. ``"s"``) is named in the error.
+
+    The returned function raises ``argparse.ArgumentTypeError`` naming the rule and the text.
+    """
+
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(
+                f"must be a number > 0{_unit_suffix(unit)}, got {text!r}") from None
+        if not math.isfinite(value) or value <= 0.0:
+            raise argparse.ArgumentTypeError(
+                f"must be a finite number > 0{_unit_suffix(unit)}, got {text!r}")
+        return value
+
+    return parse
+
+
+def non_negative_float(unit: str | None = None) -> Callable[[str], float]:
+    """An argument type for a finite float >= 0; ``unit`` is named in the error."""
+
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(
+                f"must be a number >= 0{_unit_suffix(unit)}, got {text!r}") from None
+        if not math.isfinite(value) or value < 0.0:
+            raise argparse.ArgumentTypeError(
+                f"must be a finite number >= 0{_unit_suffix(unit)}, got {text!r}")
+        return value
+
+    return parse
+
+
+def int_at_least(minimum: int) -> Callable[[str], int]:
+    """An argument type for an integer >= ``minimum``."""
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(
+                f"must be an integer >= {minimum}, got {text!r}") from None
+        if value < minimum:
+            raise argparse.ArgumentTypeError(f"must be an integer >= {minimum}, got {text!r}")
+        return value
+
+    return parse
+
+
+def existing_file(text: str) -> Path:
+    """The path of an existing regular file; ``argparse.ArgumentTypeError`` otherwise."""
+    path = Path(text)
+    if not path.is_file():
+        raise argparse.ArgumentTypeError(f"no such file: {text!r}")
+    return path
+
+
+def format_message(prog: str, level: str, text: object) -> str:
+    """``PROG: LEVEL: TEXT`` on one line (runs of whitespace, newlines included, folded)."""
+    return f"{prog}: {level}: {' '.join(str(text).split())}"
+
+
+def print_error(prog: str, text: object, stream: TextIO | None = None) -> None:
+    """Print ``PROG: error: TEXT`` (one line) on ``stream`` (default stderr)."""
+    print(format_message(prog, "error", text), file=sys.stderr if stream is None else stream)
+
+
+def print_warning(prog: str, text: object, stream: TextIO | None = None) -> None:
+    """Print ``PROG: warning: TEXT`` (one line) on ``stream`` (default stderr)."""
+    print(format_message(prog, "warning", text), file=sys.stderr if stream is None else stream)
