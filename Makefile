@@ -9,9 +9,9 @@ PYTHON ?= python3.11
 VENV := .venv
 PY := $(VENV)/bin/python
 PIP := $(PY) -m pip --disable-pip-version-check
-PKGS := snake_model snake_sim snake_controller snake_msgs_py
+PKGS := snake_model snake_sim snake_controller snake_msgs_py snake_bringup
 
-# Stamps: requirements installed; the four packages installed from the current src/ tree.
+# Stamps: requirements installed; the five packages installed from the current src/ tree.
 REQ_STAMP := $(VENV)/.requirements-installed
 INSTALL_STAMP := $(VENV)/.snake-installed
 

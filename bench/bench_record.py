@@ -43,7 +43,7 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 SRC = [ROOT / "src" / p for p in ("snake_model", "snake_sim", "snake_controller",
-                                  "snake_msgs_py")]
+                                  "snake_msgs_py", "snake_bringup")]
 CONFIG = ROOT / "config" / "snake.yaml"
 DOMAINS = {"suite": 137, "flood": 138, "replay": 139}
 #: Topics with one message per state (control period): the simulator's, the controller's

@@ -1,4 +1,5 @@
-"""Tests of the snake-experiment command (snake_controller.experiment, snake_controller.figures)."""
+"""Tests of the snake-experiment command and the offline runner (snake_bringup: scenario, run,
+metrics, writers, experiment, figures)."""
 
 from __future__ import annotations
 
@@ -11,16 +12,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from snake_controller.experiment import (
-    ExperimentError,
-    ExperimentSetup,
-    load_experiment_setup,
-    main,
-    run_experiment,
-    summarize,
-    timeseries_columns,
-)
-from snake_controller.figures import body_points
+from snake_bringup.errors import ExperimentError
+from snake_bringup.experiment import main
+from snake_bringup.figures import body_points
+from snake_bringup.metrics import summarize
+from snake_bringup.run import run_experiment
+from snake_bringup.scenario import ExperimentSetup, load_experiment_setup
+from snake_bringup.writers import timeseries_columns
 from snake_controller.paths import CirclePath, LinePath
 from snake_model import SnakeParams, joint_positions, manipulability, side_forces
 from snake_sim.core import SimConfig, advance_state

@@ -1,4 +1,5 @@
-"""snake_model.maps: the manipulability maps of Figs. 3-6 and the snake-maps command."""
+"""The manipulability maps of Figs. 3-6 (snake_model.maps) and the snake-maps command
+(snake_bringup.maps_cli)."""
 
 from __future__ import annotations
 
@@ -8,13 +9,13 @@ import math
 import numpy as np
 import pytest
 
+from snake_bringup.maps_cli import main
 from snake_model import ParameterError, SnakeParams, joint_positions, manipulability
 from snake_model import serpenoid_theta as serpenoid_theta_ref
 from snake_model.maps import (
     CSV_COLUMNS,
     compute_map,
     evaluate_map,
-    main,
     peak_T,
     phase_aggregate,
     phase_values,

@@ -1,4 +1,4 @@
-"""The four packages are installed into the running venv the way ROS 2 tools expect.
+"""The five packages are installed into the running venv the way ROS 2 tools expect.
 
 These tests run under the venv's python (``make test``). They check the installed copy, not
 the source tree: imports come from site-packages, the ament index finds each package under
@@ -19,7 +19,7 @@ from pathlib import Path
 
 import pytest
 
-PKGS = ["snake_model", "snake_sim", "snake_controller", "snake_msgs_py"]
+PKGS = ["snake_model", "snake_sim", "snake_controller", "snake_msgs_py", "snake_bringup"]
 REPO = Path(__file__).resolve().parents[1]
 PREFIX = Path(sys.prefix)
 REINSTALL_HINT = "the venv holds a stale install: run `make venv` (or `make test`)"
@@ -88,12 +88,41 @@ def test_package_xml_installed(pkg: str) -> None:
 def test_snake_model_has_no_ros_dependency() -> None:
     root = ET.parse(PREFIX / "share" / "snake_model" / "package.xml").getroot()
     deps = {e.text for e in root.iter() if e.tag.endswith("depend") and e.tag != "test_depend"}
-    # the physics imports no ROS package: only Python libraries (matplotlib for the maps' plots)
-    assert deps == {"python3-numpy", "python3-scipy", "python3-yaml", "python3-matplotlib"}
+    # the physics imports no ROS package and draws nothing: only numpy, scipy and PyYAML
+    assert deps == {"python3-numpy", "python3-scipy", "python3-yaml"}
 
 
-def test_snake_model_declares_snake_maps() -> None:
-    assert "snake-maps" in console_scripts("snake_model")
+def test_snake_model_has_no_console_scripts() -> None:
+    assert console_scripts("snake_model") == []
+
+
+def test_snake_controller_does_not_depend_on_the_simulator() -> None:
+    """The controller and the simulator are peers; only snake_bringup depends on both."""
+    for pkg, peer in (("snake_controller", "snake_sim"), ("snake_sim", "snake_controller")):
+        root = ET.parse(PREFIX / "share" / pkg / "package.xml").getroot()
+        deps = {e.text for e in root.iter() if e.tag.endswith("depend")}
+        assert peer not in deps and "snake_bringup" not in deps, (pkg, sorted(deps))
+        src_dir = REPO / "src" / pkg / pkg
+        importing = [p.name for p in src_dir.rglob("*.py")
+                     if f"import {peer}" in p.read_text() or f"from {peer}" in p.read_text()]
+        assert not importing, f"{pkg} imports {peer} in {importing}"
+
+
+def test_snake_bringup_declares_the_application_commands() -> None:
+    assert console_scripts("snake_bringup") == [
+        "snake-bringup", "snake-experiment", "snake-goal", "snake-maps", "snake-report"]
+    root = ET.parse(PREFIX / "share" / "snake_bringup" / "package.xml").getroot()
+    deps = {e.text for e in root.iter() if e.tag == "exec_depend"}
+    assert {"snake_model", "snake_sim", "snake_controller", "snake_msgs_py"} <= deps
+
+
+def test_bringup_finds_the_installed_snake_yaml(ament_prefix: Path) -> None:
+    """``snake-bringup`` without --config uses share/snake_bringup/config/snake.yaml."""
+    from snake_bringup.bringup import default_config_path
+
+    path = default_config_path()
+    assert path == ament_prefix / "share" / "snake_bringup" / "config" / "snake.yaml"
+    assert filecmp.cmp(path, REPO / "config" / "snake.yaml", shallow=False)
 
 
 @pytest.mark.parametrize("pkg", PKGS)

@@ -64,7 +64,7 @@ from snake_msgs_py.recorder import (  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 SRC_PATHS = [ROOT / "src" / p for p in ("snake_model", "snake_sim", "snake_controller",
-                                        "snake_msgs_py")]
+                                        "snake_msgs_py", "snake_bringup")]
 CONFIG = ROOT / "config" / "snake.yaml"
 DEADLINE_S = 20.0  # discovery is immediate or ~2.5 s; process start-up 1-3 s under load
 #: Test publishers keep every sample until acknowledged: a reliable keep-last-10 writer that

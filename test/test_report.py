@@ -1,4 +1,4 @@
-"""Tests of snake-report (snake_controller.report): the experiment's metrics from a bag.
+"""Tests of snake-report (snake_bringup.report): the experiment's metrics from a bag.
 
 The bag here is written without DDS from a closed-loop run of snake-experiment's own code
 (run_experiment), with the messages the nodes publish for it (conversions of
@@ -26,9 +26,10 @@ from rosgraph_msgs.msg import Clock  # noqa: E402
 from test_recorder import ros_env  # noqa: E402
 
 import snake_model as sm  # noqa: E402
-from snake_controller.experiment import run_experiment  # noqa: E402
-from snake_controller.figures import RUN_FIGURES  # noqa: E402
-from snake_controller.report import ReportError, load_run, main  # noqa: E402
+from snake_bringup.figures import RUN_FIGURES  # noqa: E402
+from snake_bringup.metrics import run_summary  # noqa: E402
+from snake_bringup.report import ReportError, load_run, main  # noqa: E402
+from snake_bringup.run import run_experiment  # noqa: E402
 from snake_msgs_py import conventions as cv  # noqa: E402
 from snake_msgs_py import conversions as cx  # noqa: E402
 from snake_msgs_py.bag import BagWriter  # noqa: E402
@@ -50,7 +51,7 @@ def _diag(hardware_id: str, message: str, **values) -> DiagnosticArray:
 
 def write_suite_bag(folder: Path, res, *, chunk_size: int = 1 << 20) -> Path:
     """The topics the simulator, controller and manipulability nodes publish for ``res``."""
-    p = res.setup.params
+    p = res.params
     n = p.n_links
     names = cv.joint_names(n)
     types = {name: entry[0] for name, entry in cv.SUITE_TOPICS.items()}
@@ -94,10 +95,10 @@ def write_suite_bag(folder: Path, res, *, chunk_size: int = 1 << 20) -> Path:
 def test_bag_arrays_equal_the_experiment_run(tmp_path, experiment):
     res = experiment
     run = load_run(write_suite_bag(tmp_path / "bag", res))
-    assert run.kind == "proposed" and run.params == res.setup.params
-    assert run.info["tau_source"] == "joint_commands"
-    assert run.info["sigma2_source"] == "manipulability_detail"
-    assert run.info["path_source"] == "goal_path"
+    assert run.kind == "proposed" and run.params == res.params
+    assert run.provenance["tau_source"] == "joint_commands"
+    assert run.provenance["sigma2_source"] == "manipulability_detail"
+    assert run.provenance["path_source"] == "goal_path"
     np.testing.assert_allclose(run.t, res.t, rtol=0, atol=1e-15)  # integer-ns stamps
     np.testing.assert_array_equal(run.r, res.r)
     np.testing.assert_array_equal(run.r_dot, res.r_dot)
@@ -105,8 +106,9 @@ def test_bag_arrays_equal_the_experiment_run(tmp_path, experiment):
     np.testing.assert_allclose(run.theta, res.theta, rtol=0, atol=1e-13)
     np.testing.assert_allclose(run.f, res.f, rtol=1e-9, atol=1e-9)
     np.testing.assert_array_equal(run.sigma2, res.sigma2)
-    assert run.info["side_force_check_max_abs_N"] < 1e-9  # the parameters are the simulator's
-    assert run.slip_steps == 2 and run.wall_s == pytest.approx(0.5)
+    assert run.provenance["side_force_check_max_abs_N"] < 1e-9  # the robot is the simulator's
+    assert run.slip_steps is None and run.slip_steps_counter == 2  # /diagnostics counter
+    assert run.total_slip_steps == 2 and run.wall_s == pytest.approx(0.5)
     assert not run.problems
 
 
@@ -116,7 +118,7 @@ def test_summary_has_the_experiment_keys_and_values(tmp_path, experiment):
     out = tmp_path / "report"
     assert main([str(bag), "--out", str(out)]) == 0
     summary = json.loads((out / "summary.json").read_text())
-    expected = res.summary()
+    expected = run_summary(res)
     assert set(expected) <= set(summary)
     skip = {"wall_s", "real_time_factor", "slip_steps", "parameters", "conventions",
             "max_abs_side_force_physics_N", "joint_work_J", "dissipated_J",
@@ -141,7 +143,7 @@ def test_wrong_parameters_are_reported(tmp_path, experiment):
     config = tmp_path / "robot.yaml"
     config.write_text("robot:\n  n_links: 10\n  m: 1.5\n")
     run = load_run(bag, config=config)
-    assert run.params.m == 1.5 and run.params_source.startswith("--config")
+    assert run.params.m == 1.5 and run.provenance["params_source"].startswith("--config")
     assert any("not the simulator's" in p for p in run.problems)
     config.write_text("robot:\n  n_links: 6\n")
     with pytest.raises(ReportError, match="9 joints but .* n_links = 6"):
@@ -161,8 +163,8 @@ def test_without_commands_or_manipulability_the_torque_and_sigma2_come_from_else
             w.add_topic(m.topic, m.type)
             w.write(m.topic, m.data, m.log_time_ns, m.publish_time_ns)
     run = load_run(tmp_path / "states")
-    assert run.info["tau_source"].startswith("joint_states.effort")
-    assert run.info["sigma2_source"] == "model"
+    assert run.provenance["tau_source"].startswith("joint_states.effort")
+    assert run.provenance["sigma2_source"] == "model"
     assert len(run.t) == len(res.t) - 1  # the last state has no next one
     np.testing.assert_array_equal(run.tau, res.tau[:-1])  # the torque held over each period
     np.testing.assert_allclose(run.sigma2, res.sigma2[:-1], rtol=1e-9)
@@ -171,7 +173,7 @@ def test_without_commands_or_manipulability_the_torque_and_sigma2_come_from_else
 def test_garbage_missing_and_truncated_input(tmp_path, experiment, capsys, lease):
     garbage = tmp_path / "garbage.mcap"
     garbage.write_bytes(np.random.default_rng(5).bytes(4000))
-    res = subprocess.run([sys.executable, "-m", "snake_controller.report", str(garbage)],
+    res = subprocess.run([sys.executable, "-m", "snake_bringup.report", str(garbage)],
                          capture_output=True, text=True, timeout=60, cwd=str(tmp_path),
                          env=ros_env(lease()))
     assert res.returncode == 2 and res.stdout == ""

@@ -340,18 +340,18 @@ STARTED = re.compile(r"started (.*); logs in")
 @pytest.fixture(scope="module")
 def bringups(tmp_path_factory):
     """A good 3 s bring-up and one with a broken controller config, run side by side."""
-    _require(("snake_controller", "snake-bringup"))
+    _require(("snake_bringup", "snake-bringup"))
     tmp = tmp_path_factory.mktemp("bringup")
     good = rp.Suite(f"{__name__}.bringup-ok", tmp / "ok")
     bad = rp.Suite(f"{__name__}.bringup-bad", tmp / "bad")
     free = rp.Suite(f"{__name__}.bringup-free", tmp / "free")
     try:
-        p_free = free.start("snake_controller", "snake-bringup", "--duration", "1", "--no-record",
+        p_free = free.start("snake_bringup", "snake-bringup", "--duration", "1", "--no-record",
                             "--no-goal", "--mode", "free_running",
                             "--log-dir", str(tmp / "free" / "nodes"))
-        p_ok = good.start("snake_controller", "snake-bringup", "--duration", "3", "--no-record",
+        p_ok = good.start("snake_bringup", "snake-bringup", "--duration", "3", "--no-record",
                           "--log-dir", str(tmp / "ok" / "nodes"))
-        p_bad = bad.start("snake_controller", "snake-bringup", "--duration", "3", "--no-record",
+        p_bad = bad.start("snake_bringup", "snake-bringup", "--duration", "3", "--no-record",
                           "--config", str(bad_yaml(tmp / "bad.yaml", simulator=False)),
                           "--log-dir", str(tmp / "bad" / "nodes"))
         # the children's pids while bring-up runs

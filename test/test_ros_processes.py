@@ -6,7 +6,7 @@ Two isolated worlds (each its own leased ROS_DOMAIN_ID, loopback only):
   manipulability with the shipped ``config/snake.yaml`` (its node keys made ``/**/<node>`` so it
   applies under a namespace) as ``--params-file``, goal = the x axis
   from a latched test publisher; run for 20 s of sim time. Its head trace must equal the
-  offline closed loop of the same scenario (snake_controller.experiment.run_experiment, or the
+  offline closed loop of the same scenario (snake_bringup.run.run_experiment, or the
   direct Simulator/controller loop) within 1 mm, and converge to the x axis.
 * free running, namespace ``/free``: simulator at real_time_factor 1 + controller, goal sent by
   the ``snake-goal`` CLI; the controller is then killed and the simulator must fall back to zero
@@ -49,7 +49,7 @@ def _require_executables() -> None:
     try:
         for pkg, exe in (("snake_sim", "simulator"), ("snake_controller", "controller"),
                          ("snake_controller", "manipulability"),
-                         ("snake_controller", "snake-goal")):
+                         ("snake_bringup", "snake-goal")):
             rp.executable(pkg, exe)
     except rp.RosUnavailable as exc:
         pytest.skip(str(exc))
@@ -94,7 +94,8 @@ def offline_head_trace(duration_s: float, head_xy_m: tuple[float, float]) -> np.
 
     initial = InitialCondition(head_xy_m=head_xy_m)
     try:
-        from snake_controller.experiment import ExperimentSetup, run_experiment
+        from snake_bringup.run import run_experiment
+        from snake_bringup.scenario import ExperimentSetup
     except ImportError:  # the experiment module is not there: the same loop, directly
         import snake_model as sm
         from snake_controller.core import ControllerConfig, LinePath
@@ -252,7 +253,7 @@ def test_free_running_with_goal_cli_then_controller_loss(free):
     ctl = free.start("snake_controller", "controller", *ns, "-p", "use_sim_time:=true")
     obs.wait_publishers(js, 1, timeout_s=30.0)
     obs.wait_graph(lambda n: n.count_subscribers("/free/goal_path") >= 1, "the controller")
-    rc, out = free.run("snake_controller", "snake-goal", "line", *ns, timeout_s=60.0)
+    rc, out = free.run("snake_bringup", "snake-goal", "line", *ns, timeout_s=60.0)
     assert rc == 0 and "sent a line of 2 poses on /free/goal_path" in out, out
     ctl.wait_for_output(r"new goal: LinePath", 10.0)
 
@@ -307,13 +308,13 @@ def cli(tmp_path_factory):
     ],
 )
 def test_goal_cli_rejects_bad_goals(cli, args, message):
-    rc, out = cli.run("snake_controller", "snake-goal", "--wait-s", "0.1", *args,
+    rc, out = cli.run("snake_bringup", "snake-goal", "--wait-s", "0.1", *args,
                       timeout_s=30.0, name="snake-goal-bad")
     assert rc == 2 and message in out, out
 
 
 def test_goal_cli_without_subscriber_exits_1(cli):
-    rc, out = cli.run("snake_controller", "snake-goal", "--wait-s", "0.2", "circle",
+    rc, out = cli.run("snake_bringup", "snake-goal", "--wait-s", "0.2", "circle",
                       "--center", "1", "2", "--radius", "3", timeout_s=30.0,
                       name="snake-goal-alone")
     assert rc == 1 and "no subscriber" in out, out

@@ -1,8 +1,5 @@
 """Packaging of snake_controller (ament_python; also installable with pip)."""
 
-import os
-from glob import glob
-
 from setuptools import find_packages, setup
 
 package_name = "snake_controller"
@@ -12,11 +9,6 @@ data_files = [
     ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
     ("share/" + package_name, ["package.xml"]),
 ]
-# Data folders of the package itself, installed into share/<pkg>/<folder> when present.
-for folder in ("config",):
-    files = sorted(f for f in glob(os.path.join(folder, "*")) if os.path.isfile(f))
-    if files:
-        data_files.append((os.path.join("share", package_name, folder), files))
 
 setup(
     name=package_name,
@@ -34,10 +26,6 @@ setup(
         "console_scripts": [
             "controller = snake_controller.node:main",
             "manipulability = snake_controller.manipulability_node:main",
-            "snake-goal = snake_controller.goal_cli:main",
-            "snake-bringup = snake_controller.bringup:main",
-            "snake-experiment = snake_controller.experiment:main",
-            "snake-report = snake_controller.report:main",
         ],
     },
 )

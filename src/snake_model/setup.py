@@ -30,9 +30,4 @@ setup(
     maintainer_email="maintainers@example.org",
     description="Kinematic and dynamic model of the wheeled snake robot (pure Python, no ROS).",
     license="Apache-2.0",
-    entry_points={
-        "console_scripts": [
-            "snake-maps = snake_model.maps:main",
-        ],
-    },
 )

@@ -26,7 +26,11 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-__all__ = ["main", "default_config_path", "NodeProcess"]
+from snake_msgs_py.cli import positive_float, print_error
+
+__all__ = ["PROG", "main", "default_config_path", "NodeProcess", "recorder_available"]
+
+PROG = "snake-bringup"
 
 STARTUP_TIMEOUT_S = 60.0
 STOP_GRACE_S = 10.0
@@ -37,7 +41,7 @@ def default_config_path() -> Path:
     try:
         from ament_index_python.packages import get_package_share_directory
 
-        p = Path(get_package_share_directory("snake_controller")) / "config" / "snake.yaml"
+        p = Path(get_package_share_directory("snake_bringup")) / "config" / "snake.yaml"
         if p.is_file():
             return p
     except Exception:  # noqa: BLE001 - package index absent: fall back to the source tree
@@ -89,10 +93,10 @@ class NodeProcess:
 
 
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="snake-bringup", description=__doc__.split("\n\n")[0])
+    p = argparse.ArgumentParser(prog=PROG, description=__doc__.split("\n\n")[0])
     p.add_argument("--config", type=Path, default=None,
                    help="ROS 2 parameter file (default: the shipped config/snake.yaml)")
-    p.add_argument("--duration", type=float, default=None, metavar="SIM_SECONDS",
+    p.add_argument("--duration", type=positive_float("s"), default=None, metavar="SIM_SECONDS",
                    help="stop when the sim time reaches this [s] (default: run until Ctrl-C)")
     rec = p.add_mutually_exclusive_group()
     rec.add_argument("--record", type=Path, default=None, metavar="DIR",
@@ -114,6 +118,7 @@ def _node_argv(module: str, config: Path, *, sim_time: bool, extra: list[str]) -
 
 
 def recorder_available() -> bool:
+    """Whether the recorder node (snake_msgs_py.recorder) can be imported."""
     try:
         import snake_msgs_py.recorder  # noqa: F401
     except ImportError:
@@ -122,13 +127,11 @@ def recorder_available() -> bool:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Entry point of ``snake-bringup``: 0 stopped cleanly, 1 a node failed, 2 bad input."""
     args = _parser().parse_args(argv)
     config = args.config or default_config_path()
     if not config.is_file():
-        print(f"snake-bringup: parameter file {str(config)!r} not found", file=sys.stderr)
-        return 2
-    if args.duration is not None and not args.duration > 0.0:
-        print(f"snake-bringup: --duration must be > 0, got {args.duration}", file=sys.stderr)
+        print_error(PROG, f"parameter file {str(config)!r} not found")
         return 2
     stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
     record_dir: Path | None = None
@@ -138,11 +141,10 @@ def main(argv: list[str] | None = None) -> int:
         elif recorder_available():
             record_dir = Path("runs") / f"run-{stamp}"
         if record_dir is not None and not recorder_available():
-            print("snake-bringup: the recorder (snake_msgs_py.recorder) is not installed",
-                  file=sys.stderr)
+            print_error(PROG, "the recorder (snake_msgs_py.recorder) is not installed")
             return 2
         if record_dir is not None and record_dir.exists():
-            print(f"snake-bringup: {str(record_dir)!r} exists already", file=sys.stderr)
+            print_error(PROG, f"{str(record_dir)!r} exists already")
             return 2
     if args.log_dir is not None:
         log_dir = args.log_dir
@@ -262,7 +264,7 @@ def main(argv: list[str] | None = None) -> int:
         for n in nodes:
             if any(f.startswith(n.name) for f in failed):
                 print(f"--- last lines of {n.log_path}:\n{n.tail()}", file=sys.stderr)
-        print(f"snake-bringup: FAILED: {'; '.join(failed)}", file=sys.stderr)
+        print(f"{PROG}: FAILED: {'; '.join(failed)}", file=sys.stderr)
         return 1
     print(f"snake-bringup: stopped ({stop_reason}); logs in {log_dir}")
     if record_dir is not None:

@@ -1,7 +1,9 @@
-"""Figures of the locomotion experiment (the paper's Figs. 8-11) from plain arrays.
+"""Figures of the locomotion experiment (the paper's Figs. 8-11).
 
-Used by ``snake-experiment`` and by a report from a recorded bag, so every
-function takes arrays, never a simulator or a bag:
+Used by ``snake-experiment`` and by a report from a recorded bag. The drawing functions take
+plain arrays (:class:`HeadTrace`, :class:`RunSeries`), never a simulator or a bag;
+:func:`write_record_figures` and :func:`write_compare_record_figures` take
+:class:`snake_bringup.record.RunRecord` objects:
 
 * :func:`head_trace_figure`: the head trace with body snapshots (Figs. 8, 9),
   one panel per run, one above the other, all panels with the same limits.
@@ -26,6 +28,8 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.ticker import FuncFormatter
 
+from .record import RunRecord
+
 __all__ = [
     "HeadTrace",
     "RunSeries",
@@ -35,6 +39,10 @@ __all__ = [
     "save_figure",
     "write_run_figures",
     "write_compare_figures",
+    "head_trace",
+    "run_series",
+    "write_record_figures",
+    "write_compare_record_figures",
     "RUN_FIGURES",
     "COMPARE_FIGURES",
 ]
@@ -251,3 +259,30 @@ def write_compare_figures(out_dir: str | Path, traces: Sequence[HeadTrace],
     what = " - " + " vs ".join(t.label for t in traces)
     return _write_set(Path(out_dir), COMPARE_FIGURES, traces, series, link_half_length_m,
                       y_magnification, what)
+
+
+def head_trace(record: RunRecord, n_snapshots: int) -> HeadTrace:
+    """The head trace of ``record`` with ``n_snapshots`` body snapshots evenly spread."""
+    idx = record.snapshot_indices(n_snapshots)
+    return HeadTrace(record.label, record.r, record.theta[idx], record.r[idx], record.t[idx])
+
+
+def run_series(record: RunRecord) -> RunSeries:
+    """||tau||(t), ||f||(t) and sigma2(t) of ``record``."""
+    return RunSeries(record.label, record.t, np.linalg.norm(record.tau, axis=1),
+                     np.linalg.norm(record.f, axis=1), record.sigma2)
+
+
+def write_record_figures(out_dir: str | Path, record: RunRecord, *,
+                         n_snapshots: int) -> list[Path]:
+    """:data:`RUN_FIGURES` of one run into ``out_dir``; returns the paths."""
+    return write_run_figures(out_dir, [head_trace(record, n_snapshots)], [run_series(record)],
+                             record.params.l)
+
+
+def write_compare_record_figures(out_dir: str | Path, records: Sequence[RunRecord], *,
+                                 n_snapshots: int) -> list[Path]:
+    """:data:`COMPARE_FIGURES` of runs with one robot (stacked / overlaid, in the order
+    given) into ``out_dir``; returns the paths."""
+    return write_compare_figures(out_dir, [head_trace(r, n_snapshots) for r in records],
+                                 [run_series(r) for r in records], records[0].params.l)

@@ -22,6 +22,8 @@ import time
 
 import numpy as np
 
+from snake_msgs_py.cli import finite_float, non_negative_float
+
 __all__ = ["goal_points", "main"]
 
 
@@ -53,21 +55,22 @@ def goal_points(args: argparse.Namespace) -> np.ndarray:
 
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="snake-goal", description=__doc__.split("\n\n")[0])
-    p.add_argument("--wait-s", type=float, default=10.0,
+    p.add_argument("--wait-s", type=non_negative_float("s"), default=10.0,
                    help="seconds to wait for a subscriber (default 10)")
     p.add_argument("--keep", action="store_true", help="stay up (latched) until Ctrl-C")
     sub = p.add_subparsers(dest="kind", required=True)
     line = sub.add_parser("line", help="a straight line through --start along --direction")
-    line.add_argument("--start", nargs=2, type=float, default=(0.0, 0.0), metavar=("X", "Y"))
-    line.add_argument("--direction", nargs=2, type=float, default=(1.0, 0.0),
+    line.add_argument("--start", nargs=2, type=finite_float, default=(0.0, 0.0),
+                      metavar=("X", "Y"))
+    line.add_argument("--direction", nargs=2, type=finite_float, default=(1.0, 0.0),
                       metavar=("DX", "DY"))
     circ = sub.add_parser("circle", help="a circle, counter-clockwise unless --cw")
-    circ.add_argument("--center", nargs=2, type=float, required=True, metavar=("X", "Y"))
-    circ.add_argument("--radius", type=float, required=True, help="[m]")
+    circ.add_argument("--center", nargs=2, type=finite_float, required=True, metavar=("X", "Y"))
+    circ.add_argument("--radius", type=finite_float, required=True, help="[m]")
     circ.add_argument("--cw", action="store_true")
     circ.add_argument("--segments", type=int, default=72)
     wp = sub.add_parser("waypoints", help="a polyline through X1 Y1 X2 Y2 ...")
-    wp.add_argument("coords", nargs="+", type=float)
+    wp.add_argument("coords", nargs="+", type=finite_float)
     return p
 
 

@@ -1,0 +1,28 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>snake_bringup</name>
+  <version>0.1.0</version>
+  <description>Application layer of the wheeled snake suite: the offline experiment, the report from a bag, figures, bring-up of the nodes, the goal and maps commands, and the shipped config files.</description>
+  <maintainer email="maintainers@example.org">Snake suite maintainers</maintainer>
+  <license>Apache-2.0</license>
+
+  <exec_depend>snake_model</exec_depend>
+  <exec_depend>snake_sim</exec_depend>
+  <exec_depend>snake_controller</exec_depend>
+  <exec_depend>snake_msgs_py</exec_depend>
+  <exec_depend>ament_index_python</exec_depend>
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>nav_msgs</exec_depend>
+  <exec_depend>rosgraph_msgs</exec_depend>
+  <exec_depend>diagnostic_msgs</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
+
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

@@ -1,0 +1,345 @@
+"""A recorded run as a :class:`snake_bringup.record.RunRecord`: :func:`load_run`.
+
+Reads a rosbag2 MCAP bag recorded from the ROS suite (``snake-record`` / ``snake-bringup``)
+with :func:`snake_msgs_py.bag.read_bag` (a killed recording is read up to the last flush),
+deserializes the messages with ``rclpy.serialization.deserialize_message``, decodes them
+with :mod:`snake_msgs_py.conversions` and builds the same arrays as ``snake-experiment``
+(one row per control instant), as a RunRecord.
+
+Rows (the experiment's convention, :mod:`snake_bringup.run`):
+
+* the state at t_k: ``joint_states`` (phi), ``head_pose`` (x, y, theta_1) and ``head_twist``
+  (r_dot) with header stamp t_k (the first message of each stamp: the simulator re-publishes
+  its initial state while it waits);
+* tau_k: the ``joint_commands`` message stamped t_k (the command computed from that state),
+  ``tau_source = "joint_commands"``. Rows are the states that have a command. Without
+  commands in the bag, tau_k is the ``effort`` of the next state (the torque the simulator
+  held over [t_k, t_{k+1})), ``tau_source = "joint_states.effort (next state)"``;
+* f_k = f(theta_k, r_dot_k, tau_k), eq. (16), from the robot parameters (the simulator's
+  ``side_forces`` pairs the state with the PREVIOUS torque). The recorded ``side_forces``
+  serve as a check of the parameters: ``bag.side_force_check_max_abs_N`` is the largest
+  difference between them and f(theta_k, r_dot_k, effort_k) (a ``side_forces`` message has
+  no header: it belongs to the ``joint_states`` published just before it, by DDS source
+  time);
+* sigma2_k (proposed, eqs. 18-20) and sigma2_ordinary_k: entries 1 and 3 of the
+  ``manipulability_detail`` message of that state (no header: it belongs to the stamped
+  ``alpha_m`` that the node publishes just after it), else computed with
+  :func:`snake_model.manipulability`; ``bag.sigma2_source`` says which.
+
+Robot parameters: ``--config`` (a ROS parameter file such as config/snake.yaml, or a file
+with a ``robot:`` section), else the ``robot.*`` values the recorder stored in the bag's
+``custom_data``, else the defaults with the bag's number of links. The desired path is the
+last ``goal_path`` of the bag (default the x axis); the controller kind comes from the
+controller's ``/diagnostics``; ``wall_s`` from the publish (DDS source) times of the first
+and last state (of a re-published state, its last publication); ``slip_steps`` from the
+simulator's last ``/diagnostics`` counters (published once per wall second, so it may miss
+the last steps). Keys the bag cannot give (``joint_work_J``, ``dissipated_J``) are null.
+"""
+
+from __future__ import annotations
+
+import warnings
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+import snake_model as sm
+
+from .errors import ReportError
+from .record import RunRecord
+
+__all__ = ["CONVENTIONS", "STATE_TOPICS", "TOPIC_BASES", "load_run"]
+
+STATE_TOPICS = ("joint_states", "head_pose", "head_twist")
+TOPIC_BASES = STATE_TOPICS + ("joint_commands", "side_forces", "manipulability_detail",
+                              "alpha_m", "goal_path", "diagnostics")
+#: The ``conventions`` entry of a report's summary.json.
+CONVENTIONS = {
+    "rows": "the recorded states that have a torque (see bag.tau_source), by stamp",
+    "tau": "torque computed from the state of the row (held over [t_k, t_k+1))",
+    "f": "side forces eq. (16) at the state of the row under the tau of the row",
+    "sigma2": "proposed measure (eqs. 18-20) at the state of the row",
+    "second_half": "rows with t >= t_0 + (t_N - t_0) / 2",
+    "max_abs_side_force_physics_N": "max over the rows' f and the recorded "
+                                    "side_forces (no per-physics-step forces in a bag)",
+    "slip_steps": "simulator /diagnostics counter at its last message (or null)",
+    "wall_s": "publish (DDS source) time from the first to the last row's state",
+}
+
+
+def _topic_names(available: Sequence[str], namespace: str | None) -> dict[str, str | None]:
+    """Bag topic of each base name (``joint_states`` -> ``/ns/joint_states``) or None."""
+    out: dict[str, str | None] = {}
+    for base in TOPIC_BASES:
+        if base == "diagnostics":
+            out[base] = "/diagnostics" if "/diagnostics" in available else None
+            continue
+        if namespace is not None:
+            want = "/" + "/".join(p for p in (namespace.strip("/"), base) if p)
+            out[base] = want if want in available else None
+            continue
+        found = sorted(n for n in available if n == "/" + base or n.endswith("/" + base))
+        if len(found) > 1:
+            raise ReportError(
+                f"the bag has {base} in several namespaces {found}; choose one with --namespace"
+            )
+        out[base] = found[0] if found else None
+    return out
+
+
+def _params_from_file(path: Path) -> sm.SnakeParams:
+    """SnakeParams from a ROS parameter file (``/**``/any node ``robot``) or a robot.yaml."""
+    import yaml
+
+    try:
+        data = yaml.safe_load(path.read_text())
+    except (OSError, yaml.YAMLError) as exc:
+        raise ReportError(f"--config {str(path)!r}: cannot read it ({exc})") from None
+    if isinstance(data, dict) and "robot" in data:
+        return sm.load_params(path)
+    if isinstance(data, dict):
+        for section in ["/**", *data]:
+            robot = ((data.get(section) or {}).get("ros__parameters") or {}).get("robot")
+            if isinstance(robot, dict):
+                try:
+                    return sm.SnakeParams(**robot)
+                except (TypeError, sm.ParameterError) as exc:
+                    raise ReportError(f"--config {str(path)!r}: robot section: {exc}") from None
+    raise ReportError(f"--config {str(path)!r} has no robot parameters (robot: or "
+                      "/**: ros__parameters: robot:)")
+
+
+def _params_from_custom_data(custom: dict[str, Any]) -> sm.SnakeParams | None:
+    values = {k.split(".", 1)[1]: v for k, v in custom.items() if str(k).startswith("robot.")}
+    if not values:
+        return None
+    try:
+        fields = {k: (int(v) if k == "n_links" else float(v)) for k, v in values.items()}
+        return sm.SnakeParams(**fields)
+    except (TypeError, ValueError) as exc:
+        raise ReportError(f"the bag's robot parameters {values} are unusable: {exc}") from None
+
+
+def _pair_by_publish_time(stamped: list[tuple[int, int]], unstamped: list[tuple[Any, int]], *,
+                          after: bool) -> dict[int, Any]:
+    """Stamp -> value for header-less messages published next to stamped ones.
+
+    ``stamped``: (publish time, stamp) of the stamped topic; ``unstamped``: (value, publish
+    time). ``after=False``: a value belongs to the last stamped message published at or before
+    it; ``after=True``: to the first one published at or after it. The first value per stamp
+    is kept. Publish times are DDS source times of one process, so their order is the order
+    of the publish calls.
+    """
+    if not stamped or not unstamped:
+        return {}
+    order = sorted(stamped)
+    pubs = np.array([p for p, _ in order], dtype=np.int64)
+    out: dict[int, Any] = {}
+    for value, pub in unstamped:
+        if after:
+            i = int(np.searchsorted(pubs, pub, side="left"))
+        else:
+            i = int(np.searchsorted(pubs, pub, side="right")) - 1
+        if 0 <= i < len(order):
+            out.setdefault(order[i][1], value)
+    return out
+
+
+def load_run(bag: str | Path, *, config: str | Path | None = None,
+             namespace: str | None = None) -> RunRecord:
+    """The arrays of the run recorded in ``bag`` (module docstring).
+
+    Raises:
+        snake_msgs_py.bag.BagError: not a readable ROS 2 bag.
+        ReportError: no complete state, a malformed state or command, unusable parameters.
+    """
+    from rclpy.serialization import deserialize_message
+
+    from snake_msgs_py import conventions as cv
+    from snake_msgs_py import conversions as cx
+    from snake_msgs_py.bag import BagWarning, bag_info, read_bag
+    from snake_msgs_py.recorder import message_class
+
+    bag = Path(bag)
+    info = bag_info(bag)
+    problems = list(info["problems"])
+    types = {t["name"]: t["type"] for t in info["topics"]}
+    names = _topic_names(list(types), namespace)
+    wanted = {v: k for k, v in names.items() if v is not None}
+    if not all(names[b] for b in STATE_TOPICS):
+        missing = [b for b in STATE_TOPICS if not names[b]]
+        raise ReportError(f"{bag}: no {', '.join(missing)} topic in the bag "
+                          f"(topics: {sorted(types)})")
+    classes = {topic: message_class(types[topic]) for topic in wanted}
+
+    by_base: dict[str, list[tuple[Any, int]]] = {b: [] for b in TOPIC_BASES}
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", BagWarning)
+        for m in read_bag(bag, topics=set(wanted)):
+            try:
+                msg = deserialize_message(m.data, classes[m.topic])
+            except Exception as exc:  # noqa: BLE001 - rclpy raises plain exceptions here
+                problems.append(f"{m.topic}: a message does not deserialize ({exc}); skipped")
+                continue
+            by_base[wanted[m.topic]].append((msg, m.publish_time_ns))
+    problems += [str(w.message) for w in caught if str(w.message) not in problems]
+
+    # States: first message of each stamp, complete triples only.
+    parts: dict[int, dict[str, tuple[Any, int]]] = {}
+    last_pub: dict[int, int] = {}  # a re-published state: the last publication is the one used
+    for base in STATE_TOPICS:
+        for msg, pub_ns in by_base[base]:
+            stamp = cx.time_ns(msg.header.stamp)
+            parts.setdefault(stamp, {}).setdefault(base, (msg, pub_ns))
+            if base == "joint_states":
+                last_pub[stamp] = pub_ns
+    stamps = sorted(s for s, p in parts.items() if len(p) == 3)
+    if not stamps:
+        raise ReportError(f"{bag}: no complete state (joint_states + head_pose + head_twist "
+                          "with one stamp)")
+    n = len(parts[stamps[0]]["joint_states"][0].position) + 1
+
+    if config is not None:
+        params, params_source = _params_from_file(Path(config)), f"--config {config}"
+    else:
+        params = _params_from_custom_data(info["custom_data"])
+        params_source = "bag custom_data"
+        if params is None:
+            params, params_source = sm.SnakeParams(n_links=n), "defaults (n_links from the bag)"
+    if params.n_links != n:
+        raise ReportError(f"{bag}: the states have {n - 1} joints but the robot parameters "
+                          f"({params_source}) have n_links = {params.n_links}")
+    joint_names = cv.joint_names(n)
+
+    states: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, int]] = {}
+    for s in stamps:
+        js, pub_ns = parts[s]["joint_states"]
+        try:
+            theta, r, r_dot = cx.state_from_messages(js, parts[s]["head_pose"][0],
+                                                     parts[s]["head_twist"][0], n)
+        except cx.MessageError as exc:
+            raise ReportError(f"{bag}: state at {s * 1e-9:.3f} s: {exc}") from None
+        effort = cx.joint_efforts(js)
+        states[s] = (theta, r, r_dot, effort, last_pub.get(s, pub_ns))
+
+    commands: dict[int, np.ndarray] = {}
+    for msg, _ in by_base["joint_commands"]:
+        s = cx.time_ns(msg.header.stamp)
+        if s in states and s not in commands:
+            try:
+                commands[s] = cx.command_torques(msg, joint_names)
+            except cx.MessageError as exc:
+                problems.append(f"joint_commands at {s * 1e-9:.3f} s: {exc}; skipped")
+    if len(commands) >= 2:
+        rows = sorted(commands)
+        tau = np.array([commands[s] for s in rows])
+        tau_source = "joint_commands"
+    else:
+        rows = [s for s, nxt in zip(stamps, stamps[1:], strict=False)
+                if states[nxt][3].shape == (n - 1,)]
+        tau = np.array([states[stamps[stamps.index(s) + 1]][3] for s in rows])
+        tau_source = "joint_states.effort (next state)"
+    if len(rows) < 2:
+        raise ReportError(f"{bag}: fewer than 2 states with a torque ({len(rows)})")
+
+    t = np.array(rows, dtype=np.float64) * 1e-9
+    theta = np.array([states[s][0] for s in rows])
+    r = np.array([states[s][1] for s in rows])
+    r_dot = np.array([states[s][2] for s in rows])
+    f = np.array([sm.side_forces(params, th, rd, ta)
+                  for th, rd, ta in zip(theta, r_dot, tau, strict=True)])
+
+    # Check of the parameters against the simulator's own side forces. side_forces has no
+    # header: the simulator publishes it right after the joint_states of the same state, so
+    # it belongs to the last joint_states published (DDS source time, same process) before it.
+    recorded_f = [(cx.labelled_array_values(m), pub) for m, pub in by_base["side_forces"]]
+    recorded_max = max((float(np.abs(x).max()) for x, _ in recorded_f if x.size), default=None)
+    js_pub = [(pub, cx.time_ns(m.header.stamp)) for m, pub in by_base["joint_states"]]
+    diffs = []
+    for stamp, fr in _pair_by_publish_time(js_pub, recorded_f, after=False).items():
+        if stamp in states and fr.shape == (n,) and states[stamp][3].shape == (n - 1,):
+            theta_s, _, rd_s, effort, _ = states[stamp]
+            diffs.append(float(np.abs(sm.side_forces(params, theta_s, rd_s, effort) - fr).max()))
+    check = max(diffs) if diffs else None
+    if check is not None and check > 1e-6 * max(1.0, recorded_max or 0.0):
+        problems.append(
+            f"the recorded side_forces differ from the model's by up to {check:.3g} N: the "
+            f"robot parameters ({params_source}) are not the simulator's; use --config")
+
+    # sigma2: manipulability_detail has no header either; the manipulability node publishes
+    # it just before the alpha_m (stamped) of the same state.
+    alpha_pub = [(pub, cx.time_ns(m.header.stamp)) for m, pub in by_base["alpha_m"]]
+    details = [(cx.labelled_array_values(m), pub)
+               for m, pub in by_base["manipulability_detail"]]
+    detail_by_stamp = _pair_by_publish_time(alpha_pub, details, after=True)
+    rcond = 1e-10
+    s2, s2o, from_bag = [], [], 0
+    for s, th, rd in zip(rows, theta, r_dot, strict=True):
+        d = detail_by_stamp.get(s)
+        if d is not None and d.size >= 4:
+            s2.append(float(d[1]))
+            s2o.append(float(d[3]))
+            from_bag += 1
+        else:
+            s2.append(sm.manipulability(params, th, rd, "proposed", rcond=rcond)[1])
+            s2o.append(sm.manipulability(params, th, rd, "ordinary", rcond=rcond)[1])
+    if from_bag == len(rows):
+        sigma2_source = "manipulability_detail"
+    elif not from_bag:
+        sigma2_source = "model"
+    else:
+        sigma2_source = f"manipulability_detail ({from_bag} rows), model ({len(rows) - from_bag})"
+
+    # Desired path, controller kind, slip counter.
+    from snake_controller.node import goal_to_path
+    from snake_controller.paths import LinePath
+
+    path, path_source = LinePath((0.0, 0.0), (1.0, 0.0)), "default (x axis)"
+    for msg, _ in reversed(by_base["goal_path"]):
+        try:
+            path, path_source = goal_to_path(msg), "goal_path"
+            break
+        except cx.MessageError as exc:
+            problems.append(f"goal_path: {exc}; ignored")
+    kind = slip = None
+    for msg, _ in by_base["diagnostics"]:
+        for st in msg.status:
+            if st.hardware_id == "snake_controller" and ":" in st.message:
+                kind = st.message.split(":", 1)[0].strip()
+            if st.hardware_id == "snake_sim":
+                values = cx.diagnostic_values(st)
+                if values.get("slip_steps", "").isdigit():
+                    slip = int(values["slip_steps"])
+    cte = np.array([path.cross_track_error(p) for p in r])
+    pub = [states[s][4] for s in rows]
+    wall = (pub[-1] - pub[0]) * 1e-9 if pub[-1] > pub[0] else None
+
+    peak = float(np.abs(f).max())
+    if recorded_max is not None:
+        peak = max(peak, recorded_max)
+    ke = (float(sm.kinetic_energy(params, theta[0], r_dot[0])),
+          float(sm.kinetic_energy(params, theta[-1], r_dot[-1])))
+    return RunRecord(
+        kind=kind, params=params, path=path, duration_s=float(t[-1] - t[0]), t=t, theta=theta,
+        r=r, r_dot=r_dot, tau=tau, f=f, sigma2=np.array(s2), sigma2_ordinary=np.array(s2o),
+        cross_track_m=cte, max_abs_side_force_physics_N=peak, kinetic_energy_J=ke,
+        wall_s=wall, parameters={"robot": params.as_dict(), "source": params_source},
+        conventions=dict(CONVENTIONS), slip_steps_counter=slip, source=bag,
+        provenance={
+            "path": str(bag),
+            "topics": {t["name"]: t["message_count"] for t in info["topics"]},
+            "states": len(stamps),
+            "rows": len(rows),
+            "tau_source": tau_source,
+            "f_source": "model: eq. (16) at the state of the row under the tau of the row",
+            "sigma2_source": sigma2_source,
+            "path_source": path_source,
+            "params_source": params_source,
+            "side_force_check_max_abs_N": check,
+            "use_sim_time": info["custom_data"].get("use_sim_time"),
+            "damaged": info["damaged"],
+        },
+        problems=tuple(problems),
+    )

@@ -1,0 +1,181 @@
+"""Metrics of a run: :func:`summarize` (plain arrays), :func:`run_summary` (a RunRecord's
+summary.json) and :func:`compare_summaries` (two runs side by side)."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+from snake_controller.paths import DesiredPath, LinePath
+
+from .errors import ExperimentError
+from .jsonutil import jsonable
+from .record import RunRecord
+
+__all__ = ["as_array", "compare_summaries", "run_summary", "summarize"]
+
+
+def summarize(t, r, r_dot, tau, f, *, sigma2=None, path: DesiredPath | None = None,
+              f_max_N: float | None = None, slip_steps=None,
+              wall_s: float | None = None) -> dict[str, Any]:
+    """Metrics of a run from plain arrays (every :class:`RunRecord` goes through it).
+
+    Args:
+        t: (N,) sample times [s], increasing.
+        r: (N, 2) head position [m]; r_dot: (N, 2) head velocity [m/s].
+        tau: (N, n-1) joint torques [N m]; f: (N, n) side forces [N] (sampled
+            together, see :mod:`snake_bringup.run` for the pairing).
+        sigma2: optional (N,) manipulability sigma2 (its mean/min are reported).
+        path: the desired path (default the x axis toward +x, the paper's line).
+        f_max_N: optional side-force bound [N]; samples with some |f_i| > f_max
+            are counted as ``slip_samples``.
+        slip_steps: optional slipping physics steps (an int, or per-sample counts
+            that are summed); ``None`` gives ``slip_steps = None``.
+        wall_s: optional wall-clock time of the run [s].
+
+    "Second half" = the samples with t >= t_0 + (t_end - t_0)/2; "first half" the others.
+    With c(t) the signed cross-track error of the head (= y for the x-axis path):
+
+        winding_amplitude_m   = max c - min c over the second half (peak-to-peak)
+        mean_side_force_N     = mean ||f||_2 over the second half
+        max_abs_side_force_N  = max_{k,i} |f_i(t_k)| over all samples
+        mean_torque_Nm        = mean ||tau||_2 over the second half
+        distance_x_m          = x(t_end) - x(t_0)
+        rms_cross_track_m     = sqrt(mean c^2) over the second half
+        mean_speed_mps        = mean ||r_dot|| over the second half
+        real_time_factor      = (t_end - t_0) / wall_s
+        *_first_half_*        = the same means / peak-to-peak over the first half
+
+    Returns a JSON-ready dict (floats, ints, None). Raises :class:`ExperimentError`
+    for mismatched shapes, fewer than 2 samples or non-increasing t.
+    """
+    t = as_array("t", t, 1)
+    n_samples = t.shape[0]
+    if n_samples < 2:
+        raise ExperimentError(f"summarize needs at least 2 samples, got {n_samples}")
+    if not np.all(np.diff(t) > 0.0):
+        raise ExperimentError("t must be strictly increasing")
+    r = as_array("r", r, 2, rows=n_samples, cols=2)
+    r_dot = as_array("r_dot", r_dot, 2, rows=n_samples, cols=2)
+    tau = as_array("tau", tau, 2, rows=n_samples)
+    f = as_array("f", f, 2, rows=n_samples)
+    path = LinePath((0.0, 0.0), (1.0, 0.0)) if path is None else path
+    c = np.array([path.cross_track_error(p) for p in r])
+    tau_n = np.linalg.norm(tau, axis=1)
+    f_n = np.linalg.norm(f, axis=1)
+    speed = np.linalg.norm(r_dot, axis=1)
+    t_half = t[0] + 0.5 * (t[-1] - t[0])
+    second = t >= t_half
+    first = ~second
+    span = float(t[-1] - t[0])
+
+    def half_metrics(mask: np.ndarray, suffix: str) -> dict[str, float]:
+        return {
+            f"winding_amplitude{suffix}_m": float(np.ptp(c[mask])),
+            f"mean_side_force{suffix}_N": float(f_n[mask].mean()),
+            f"mean_torque{suffix}_Nm": float(tau_n[mask].mean()),
+            f"rms_cross_track{suffix}_m": float(np.sqrt(np.mean(c[mask] ** 2))),
+            f"mean_speed{suffix}_mps": float(speed[mask].mean()),
+        }
+
+    out: dict[str, Any] = {
+        **half_metrics(second, ""),
+        "max_abs_side_force_N": float(np.abs(f).max()),
+        "max_side_force_norm_N": float(f_n.max()),
+        "max_abs_torque_Nm": float(np.abs(tau).max()),
+        "distance_x_m": float(r[-1, 0] - r[0, 0]),
+        "final_head_xy_m": [float(r[-1, 0]), float(r[-1, 1])],
+        **half_metrics(first, "_first_half"),
+        "second_half_start_s": float(t[second][0]),
+        "simulated_s": span,
+        "n_samples": int(n_samples),
+    }
+    if sigma2 is not None:
+        s2 = as_array("sigma2", sigma2, 1, rows=n_samples)
+        out["mean_sigma2"] = float(s2[second].mean())
+        out["min_sigma2"] = float(s2[second].min())
+        out["mean_sigma2_first_half"] = float(s2[first].mean())
+    if slip_steps is None:
+        out["slip_steps"] = None
+    else:
+        steps = np.asarray(slip_steps)
+        if steps.ndim not in (0, 1) or (steps.ndim == 1 and steps.shape[0] != n_samples):
+            raise ExperimentError(
+                f"slip_steps must be an int or ({n_samples},) counts, got shape {steps.shape}"
+            )
+        out["slip_steps"] = int(steps.sum())
+    out["slip_samples"] = (None if f_max_N is None
+                           else int(np.count_nonzero(np.abs(f).max(axis=1) > f_max_N)))
+    out["wall_s"] = None if wall_s is None else float(wall_s)
+    out["real_time_factor"] = (None if not wall_s or wall_s <= 0.0 else span / float(wall_s))
+    return out
+
+
+def compare_summaries(summaries: Mapping[str, Mapping[str, Any]], numerator: str = "proposed",
+                      denominator: str = "ordinary") -> dict[str, Any]:
+    """Both summaries and the ratios numerator / denominator of their numeric metrics."""
+    a, b = summaries[numerator], summaries[denominator]
+    ratios = {}
+    for key, va in a.items():
+        vb = b.get(key)
+        if (isinstance(va, (int, float)) and not isinstance(va, bool)
+                and isinstance(vb, (int, float)) and not isinstance(vb, bool)):
+            ratios[key] = float(va) / float(vb) if vb != 0 else None
+    return jsonable({
+        "runs": {k: dict(v) for k, v in summaries.items()},
+        f"ratios_{numerator}_over_{denominator}": ratios,
+    })
+
+
+def as_array(name: str, value: Any, ndim: int, *, rows: int | None = None,
+             cols: int | None = None) -> np.ndarray:
+    """``value`` as a float64 array of ``ndim`` dimensions, ``rows`` rows and ``cols`` columns
+    (None: any); :class:`ExperimentError` naming ``name`` and the shape otherwise."""
+    try:
+        a = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise ExperimentError(f"{name} must be a numeric array, got {value!r}") from exc
+    if a.ndim != ndim or (rows is not None and a.shape[0] != rows) or (
+            cols is not None and a.shape[1] != cols):
+        want = ", ".join(str(x) if x is not None else "?" for x in (rows, cols)[:ndim])
+        raise ExperimentError(f"{name} must have shape ({want}), got {a.shape}")
+    return a
+
+
+def run_summary(record: RunRecord) -> dict[str, Any]:
+    """summary.json of a run: :func:`summarize` of its arrays plus its identity and parameters.
+
+    The keys are the same for both sources; what a source cannot give is null
+    (:class:`RunRecord`). A bag's summary also holds ``bag`` (where each array came from,
+    ``record.provenance``) and ``problems``.
+    """
+    metrics = summarize(
+        record.t, record.r, record.r_dot, record.tau, record.f, sigma2=record.sigma2,
+        path=record.path, f_max_N=record.params.f_max, slip_steps=record.total_slip_steps,
+        wall_s=record.wall_s,
+    )
+    if record.status is None:
+        counts = None
+    else:
+        statuses, n = np.unique(np.array(record.status), return_counts=True)
+        counts = {str(s): int(c) for s, c in zip(statuses, n, strict=True)}
+    out: dict[str, Any] = {
+        "controller": record.kind,
+        "n_links": record.n_links,
+        "duration_s": float(record.duration_s),
+        **metrics,
+        "max_abs_side_force_physics_N": float(record.max_abs_side_force_physics_N),
+        "joint_work_J": None if record.joint_work_J is None else float(record.joint_work_J),
+        "dissipated_J": None if record.dissipated_J is None else float(record.dissipated_J),
+        "kinetic_energy_start_J": float(record.kinetic_energy_J[0]),
+        "kinetic_energy_end_J": float(record.kinetic_energy_J[1]),
+        "controller_status_counts": counts,
+        "conventions": dict(record.conventions),
+        "parameters": record.parameters,
+    }
+    if record.provenance is not None:
+        out["bag"] = record.provenance
+        out["problems"] = list(record.problems)
+    return jsonable(out)

@@ -1,0 +1,119 @@
+"""The setup of an offline experiment: robot, simulator and controller settings.
+
+:func:`load_experiment_setup` reads one YAML file with optional ``robot:``, ``sim:`` and
+``controller:`` sections, each through its package's loader
+(:func:`snake_model.load_params`, :func:`snake_sim.core.load_sim_config`,
+:func:`snake_controller.config.load_controller_config`), into an :class:`ExperimentSetup`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from snake_controller.config import ControllerConfig, load_controller_config
+from snake_model import SnakeParams, load_params
+from snake_sim.core import SimConfig, load_sim_config
+
+from .errors import ExperimentError
+from .jsonutil import jsonable
+
+__all__ = ["CONFIG_SECTIONS", "RATE_RTOL", "ExperimentSetup", "load_experiment_setup"]
+
+#: Top-level sections a ``--config`` file may hold (each optional).
+CONFIG_SECTIONS = ("robot", "sim", "controller")
+#: Relative tolerance of "the controller rate matches the simulator's control period".
+RATE_RTOL = 1e-9
+
+
+@dataclass(frozen=True)
+class ExperimentSetup:
+    """Everything a run needs besides the controller kind and the duration.
+
+    Attributes:
+        params: the robot (``robot:`` section, :func:`snake_model.load_params`).
+        sim: the simulator settings (``sim:`` section, :func:`snake_sim.core.load_sim_config`).
+        controller: the controller settings (``controller:`` section,
+            :func:`snake_controller.config.load_controller_config`); its
+            ``measure`` is replaced by the kind of each run.
+        source: the config file the setup came from, or None (all defaults).
+    """
+
+    params: SnakeParams = dataclasses.field(default_factory=SnakeParams)
+    sim: SimConfig = dataclasses.field(default_factory=SimConfig)
+    controller: ControllerConfig = dataclasses.field(default_factory=ControllerConfig)
+    source: str | None = None
+
+    def __post_init__(self) -> None:
+        for name, cls in (("params", SnakeParams), ("sim", SimConfig),
+                          ("controller", ControllerConfig)):
+            if not isinstance(getattr(self, name), cls):
+                raise ExperimentError(
+                    f"setup.{name} must be a {cls.__name__}, got {getattr(self, name)!r}"
+                )
+        period = self.sim.control_period_s
+        rate_period = 1.0 / self.controller.control_rate_hz
+        if abs(rate_period - period) > RATE_RTOL * period:
+            raise ExperimentError(
+                f"controller.control_rate_hz = {self.controller.control_rate_hz!r} Hz does not "
+                f"match sim.control_period_s = {period!r} s (the controller runs once per "
+                "control period): set control_rate_hz = 1 / control_period_s"
+            )
+
+    def as_dict(self) -> dict[str, Any]:
+        """The parameters used, JSON-ready (tuples become lists)."""
+        return {
+            "robot": self.params.as_dict(),
+            "sim": jsonable(dataclasses.asdict(self.sim)),
+            "controller": jsonable(dataclasses.asdict(self.controller)),
+            "config_file": self.source,
+        }
+
+
+def load_experiment_setup(path: str | Path | None = None, *,
+                          n_links: int | None = None) -> ExperimentSetup:
+    """The setup from a YAML file with optional ``robot:``, ``sim:``, ``controller:`` sections.
+
+    Each present section is read by its package's loader (same format as
+    config/robot.yaml, config/sim.yaml, config/controller.yaml); a missing
+    section takes the defaults. ``n_links`` (when given) overrides
+    ``robot.n_links``. Raises :class:`ExperimentError` for an unreadable file or
+    an unknown top-level key, and the loaders' errors (ParameterError,
+    SimConfigError, ControllerConfigError: all ValueError) for bad values.
+    """
+    params, sim, ctl, source = SnakeParams(), SimConfig(), ControllerConfig(), None
+    if path is not None:
+        import yaml  # local import: only needed for files
+
+        source = str(path)
+        try:
+            data = yaml.safe_load(Path(path).read_text())
+        except OSError as exc:
+            raise ExperimentError(f"cannot read experiment config {source!r}: {exc}") from exc
+        except yaml.YAMLError as exc:
+            raise ExperimentError(f"experiment config {source!r} is not valid YAML: {exc}") from exc
+        data = {} if data is None else data
+        if not isinstance(data, Mapping):
+            raise ExperimentError(
+                f"experiment config {source!r} must hold a mapping with optional sections "
+                f"{list(CONFIG_SECTIONS)}, got {type(data).__name__}"
+            )
+        unknown = sorted(str(k) for k in set(data) - set(CONFIG_SECTIONS))
+        if unknown:
+            raise ExperimentError(
+                f"unknown top-level key(s) {unknown} in {source!r}; known: {list(CONFIG_SECTIONS)}"
+            )
+        if "robot" in data:
+            params = load_params(path, section="robot")
+        if "sim" in data:
+            sim = load_sim_config(path, section="sim")
+        if "controller" in data:
+            ctl = load_controller_config(path, section="controller")
+    if n_links is not None:
+        params = params.replace(n_links=n_links)
+    setup = ExperimentSetup(params, sim, ctl, source)
+    setup.sim.initial.theta(params.n_links)  # a posture of the wrong length fails here, clearly
+    return setup
