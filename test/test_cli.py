@@ -1,0 +1,78 @@
+"""snake_msgs_py.cli: the argument types and the error format every command shares."""
+
+from __future__ import annotations
+
+import argparse
+import io
+import subprocess
+import sys
+
+import pytest
+
+from snake_msgs_py import cli
+
+
+@pytest.mark.parametrize(
+    "parse, text, value",
+    [
+        (cli.finite_float, "-2.5", -2.5),
+        (cli.positive_float("s"), "0.25", 0.25),
+        (cli.non_negative_float(), "0", 0.0),
+        (cli.int_at_least(3), "3", 3),
+    ],
+)
+def test_types_accept_good_values(parse, text, value):
+    assert parse(text) == value
+
+
+@pytest.mark.parametrize(
+    "parse, text, match",
+    [
+        (cli.finite_float, "x", r"not a number: 'x'"),
+        (cli.finite_float, "inf", r"must be finite, got 'inf'"),
+        (cli.positive_float("s"), "abc", r"must be a number > 0 \[s\], got 'abc'"),
+        (cli.positive_float("s"), "0", r"must be a finite number > 0 \[s\], got '0'"),
+        (cli.positive_float(), "nan", r"must be a finite number > 0, got 'nan'"),
+        (cli.non_negative_float("s"), "-1", r"must be a finite number >= 0 \[s\], got '-1'"),
+        (cli.int_at_least(3), "2", r"must be an integer >= 3, got '2'"),
+        (cli.int_at_least(3), "ten", r"must be an integer >= 3, got 'ten'"),
+        (cli.existing_file, "/no/such/file.yaml", r"no such file: '/no/such/file.yaml'"),
+    ],
+)
+def test_types_reject_bad_values_naming_rule_and_value(parse, text, match):
+    with pytest.raises(argparse.ArgumentTypeError, match=match):
+        parse(text)
+
+
+def test_existing_file_accepts_a_file(tmp_path):
+    f = tmp_path / "a.yaml"
+    f.write_text("x: 1\n")
+    assert cli.existing_file(str(f)) == f
+    with pytest.raises(argparse.ArgumentTypeError, match="no such file"):
+        cli.existing_file(str(tmp_path))  # a folder is not a file
+
+
+def test_argparse_reports_the_flag_and_exits_2(capsys):
+    ap = argparse.ArgumentParser(prog="snake-x")
+    ap.add_argument("--duration", type=cli.positive_float("s"))
+    with pytest.raises(SystemExit) as exc:
+        ap.parse_args(["--duration", "-1"])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert "snake-x: error: argument --duration: must be a finite number > 0 [s], got '-1'" in err
+
+
+def test_error_and_warning_lines_fold_whitespace():
+    out = io.StringIO()
+    cli.print_error("snake-x", "bad\n  value   here", stream=out)
+    cli.print_warning("snake-x", ValueError("two\nlines"), stream=out)
+    assert out.getvalue() == "snake-x: error: bad value here\nsnake-x: warning: two lines\n"
+    assert cli.format_message("p", "error", "a\tb") == "p: error: a b"
+
+
+def test_importing_it_pulls_in_neither_rclpy_nor_numpy():
+    code = ("import sys, snake_msgs_py.cli; "
+            "print(sorted(m for m in ('rclpy', 'numpy') if m in sys.modules))")
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=60, check=True)
+    assert res.stdout.strip() == "[]", res.stdout
