@@ -17,12 +17,15 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from snake_controller.paths import DesiredPath
 from snake_model import SnakeParams
+
+if TYPE_CHECKING:  # the setup's module imports the simulator; a bag's record does not need it
+    from .scenario import ExperimentSetup
 
 __all__ = ["RunRecord"]
 
@@ -97,7 +100,7 @@ class RunRecord:
     status: tuple[str, ...] | None = None
     joint_work_J: float | None = None
     dissipated_J: float | None = None
-    setup: Any = None
+    setup: ExperimentSetup | None = None
     source: Path | None = None
     provenance: Mapping[str, Any] | None = None
     problems: tuple[str, ...] = field(default_factory=tuple)
