@@ -38,6 +38,8 @@ __all__ = [
     "state_from_messages",
     "DIAGNOSTIC_LEVELS",
     "diagnostics_msg",
+    "joint_efforts",
+    "diagnostic_values",
 ]
 
 
@@ -229,3 +231,14 @@ def diagnostics_msg(stamp: Time, name: str, hardware_id: str, level: str, messag
     msg = DiagnosticArray(status=[status])
     msg.header.stamp = stamp
     return msg
+
+
+def joint_efforts(msg: JointState) -> np.ndarray:
+    """The ``effort`` entries of a JointState as a float array (any length, possibly empty:
+    the caller checks it against the number of joints) [N m]."""
+    return np.asarray(msg.effort, dtype=np.float64)
+
+
+def diagnostic_values(status) -> dict[str, str]:
+    """The key/value pairs of one diagnostic_msgs/DiagnosticStatus as a dict (last key wins)."""
+    return {kv.key: kv.value for kv in status.values}

@@ -15,7 +15,7 @@ nodes, the recorder); the replay tool, which publishes from its own loop, uses
   signal falls back to the default behaviour (KeyboardInterrupt / terminate).
 * A bad parameter (ParameterException from rclpy's descriptor checks, a
   ValueError of our schemas or cores, a snake_model error) prints one line
-  ``<prog>: error: <message naming the parameter>`` to stderr (:func:`error_line`)
+  ``<prog>: error: <message naming the parameter>`` to stderr (:mod:`snake_msgs_py.cli`)
   and exits 2, without a traceback. Any other exception propagates (a crash exits
   non-zero).
 * Stopping: after the spin loop a ``drain(node, executor)`` hook may spin on until the
@@ -35,15 +35,15 @@ nodes, the recorder); the replay tool, which publishes from its own loop, uses
 from __future__ import annotations
 
 import signal
-import sys
 import threading
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 
+from .cli import print_error
 from .params import ParamSpec
 
-__all__ = ["EXECUTORS", "DEFAULT_EXECUTOR", "error_line", "executor_spec", "make_executor",
-           "ros_process", "run_node", "steady_clock"]
+__all__ = ["EXECUTORS", "DEFAULT_EXECUTOR", "executor_spec", "make_executor", "ros_process",
+           "run_node", "steady_clock"]
 
 #: Executor kinds of the ``executor`` parameter.
 EXECUTORS = ("events", "single_threaded")
@@ -86,11 +86,6 @@ def make_executor(kind: str, context=None):
 
         return SingleThreadedExecutor(context=context)
     raise ValueError(f"parameter 'executor' must be one of {list(EXECUTORS)}, got {kind!r}")
-
-
-def error_line(prog: str, err: object) -> str:
-    """The one-line error report of every executable: ``<prog>: error: <text on one line>``."""
-    return f"{prog}: error: {' '.join(str(err).split())}"
 
 
 @contextmanager
@@ -173,7 +168,7 @@ def run_node(factory: Callable[[], object], prog: str, args: list[str] | None = 
         except (KeyboardInterrupt, ExternalShutdownException):
             pass
         except bad_input as exc:
-            print(error_line(prog, exc), file=sys.stderr)
+            print_error(prog, exc)
             return 2
         finally:
             if spinner is not None:

@@ -1,17 +1,12 @@
-"""``snake-report``: the experiment's summary.json, time series and figures from a recorded bag.
-
-    snake-report BAG [--out DIR] [--config FILE] [--namespace NS] [--snapshots K] [--no-figures]
+"""A recorded run as a :class:`snake_bringup.record.RunRecord`: :func:`load_run`.
 
 Reads a rosbag2 MCAP bag recorded from the ROS suite (``snake-record`` / ``snake-bringup``)
 with :func:`snake_msgs_py.bag.read_bag` (a killed recording is read up to the last flush),
-deserializes the messages with ``rclpy.serialization.deserialize_message``, builds the same
-arrays as ``snake-experiment`` (one row per control instant) and writes, into ``--out``
-(default ``<BAG>-report``), what ``snake-experiment`` writes for one run: ``summary.json``
-(:func:`snake_controller.experiment.summarize` plus the run's identity), ``timeseries.csv``
-(same columns) and the figures of :mod:`snake_controller.figures` (head trace with body
-snapshots, ||tau||(t), ||f||(t), sigma2(t)).
+deserializes the messages with ``rclpy.serialization.deserialize_message``, decodes them
+with :mod:`snake_msgs_py.conversions` and builds the same arrays as ``snake-experiment``
+(one row per control instant), as a RunRecord.
 
-Rows (the experiment's convention, module docstring of :mod:`snake_controller.experiment`):
+Rows (the experiment's convention, :mod:`snake_bringup.run`):
 
 * the state at t_k: ``joint_states`` (phi), ``head_pose`` (x, y, theta_1) and ``head_twist``
   (r_dot) with header stamp t_k (the first message of each stamp: the simulator re-publishes
@@ -39,20 +34,12 @@ controller's ``/diagnostics``; ``wall_s`` from the publish (DDS source) times of
 and last state (of a re-published state, its last publication); ``slip_steps`` from the
 simulator's last ``/diagnostics`` counters (published once per wall second, so it may miss
 the last steps). Keys the bag cannot give (``joint_work_J``, ``dissipated_J``) are null.
-
-Exit codes: 0 written; 2 bad input (no bag, not a ROS 2 bag, no complete state): one line on
-stderr, no traceback. Damaged files give one warning line each and the report of what was
-readable.
 """
 
 from __future__ import annotations
 
-import argparse
-import math
-import sys
 import warnings
 from collections.abc import Sequence
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -60,59 +47,26 @@ import numpy as np
 
 import snake_model as sm
 
-from .errors import ControllerError
+from .errors import ReportError
+from .record import RunRecord
 
-__all__ = ["BagRun", "ReportError", "load_run", "report_summary", "write_report", "main"]
+__all__ = ["CONVENTIONS", "STATE_TOPICS", "TOPIC_BASES", "load_run"]
 
-PROG = "snake-report"
 STATE_TOPICS = ("joint_states", "head_pose", "head_twist")
 TOPIC_BASES = STATE_TOPICS + ("joint_commands", "side_forces", "manipulability_detail",
                               "alpha_m", "goal_path", "diagnostics")
-
-
-class ReportError(ControllerError):
-    """The bag cannot give a report; the message names the bag and what is missing."""
-
-
-@dataclass(frozen=True, eq=False)
-class BagRun:
-    """Arrays of a recorded run, one row per control instant (module docstring).
-
-    Shapes as :class:`snake_controller.experiment.ExperimentResult`: t (N,), theta (N, n),
-    r (N, 2), r_dot (N, 2), tau (N, n-1), f (N, n), sigma2 (N,), sigma2_ordinary (N,),
-    cross_track_m (N,).
-    """
-
-    bag: Path
-    params: sm.SnakeParams
-    params_source: str
-    kind: str | None
-    path: Any
-    t: np.ndarray
-    theta: np.ndarray
-    r: np.ndarray
-    r_dot: np.ndarray
-    tau: np.ndarray
-    f: np.ndarray
-    sigma2: np.ndarray
-    sigma2_ordinary: np.ndarray
-    cross_track_m: np.ndarray
-    wall_s: float | None
-    slip_steps: int | None
-    recorded_max_abs_side_force_N: float | None
-    info: dict[str, Any] = field(default_factory=dict)
-    problems: list[str] = field(default_factory=list)
-
-    @property
-    def n_links(self) -> int:
-        return self.theta.shape[1]
-
-    def snapshot_indices(self, count: int = 3) -> np.ndarray:
-        """Row indices of ``count`` body snapshots evenly spread over the run."""
-        return np.unique(np.linspace(0, len(self.t) - 1, max(count, 1)).round().astype(int))
-
-
-# ------------------------------------------------------------------------------ loading
+#: The ``conventions`` entry of a report's summary.json.
+CONVENTIONS = {
+    "rows": "the recorded states that have a torque (see bag.tau_source), by stamp",
+    "tau": "torque computed from the state of the row (held over [t_k, t_k+1))",
+    "f": "side forces eq. (16) at the state of the row under the tau of the row",
+    "sigma2": "proposed measure (eqs. 18-20) at the state of the row",
+    "second_half": "rows with t >= t_0 + (t_N - t_0) / 2",
+    "max_abs_side_force_physics_N": "max over the rows' f and the recorded "
+                                    "side_forces (no per-physics-step forces in a bag)",
+    "slip_steps": "simulator /diagnostics counter at its last message (or null)",
+    "wall_s": "publish (DDS source) time from the first to the last row's state",
+}
 
 
 def _topic_names(available: Sequence[str], namespace: str | None) -> dict[str, str | None]:
@@ -194,7 +148,7 @@ def _pair_by_publish_time(stamped: list[tuple[int, int]], unstamped: list[tuple[
 
 
 def load_run(bag: str | Path, *, config: str | Path | None = None,
-             namespace: str | None = None) -> BagRun:
+             namespace: str | None = None) -> RunRecord:
     """The arrays of the run recorded in ``bag`` (module docstring).
 
     Raises:
@@ -267,7 +221,7 @@ def load_run(bag: str | Path, *, config: str | Path | None = None,
                                                      parts[s]["head_twist"][0], n)
         except cx.MessageError as exc:
             raise ReportError(f"{bag}: state at {s * 1e-9:.3f} s: {exc}") from None
-        effort = np.asarray(js.effort, dtype=np.float64)
+        effort = cx.joint_efforts(js)
         states[s] = (theta, r, r_dot, effort, last_pub.get(s, pub_ns))
 
     commands: dict[int, np.ndarray] = {}
@@ -300,7 +254,7 @@ def load_run(bag: str | Path, *, config: str | Path | None = None,
     # Check of the parameters against the simulator's own side forces. side_forces has no
     # header: the simulator publishes it right after the joint_states of the same state, so
     # it belongs to the last joint_states published (DDS source time, same process) before it.
-    recorded_f = [(np.asarray(m.data, dtype=np.float64), pub) for m, pub in by_base["side_forces"]]
+    recorded_f = [(cx.labelled_array_values(m), pub) for m, pub in by_base["side_forces"]]
     recorded_max = max((float(np.abs(x).max()) for x, _ in recorded_f if x.size), default=None)
     js_pub = [(pub, cx.time_ns(m.header.stamp)) for m, pub in by_base["joint_states"]]
     diffs = []
@@ -317,7 +271,7 @@ def load_run(bag: str | Path, *, config: str | Path | None = None,
     # sigma2: manipulability_detail has no header either; the manipulability node publishes
     # it just before the alpha_m (stamped) of the same state.
     alpha_pub = [(pub, cx.time_ns(m.header.stamp)) for m, pub in by_base["alpha_m"]]
-    details = [(np.asarray(m.data, dtype=np.float64), pub)
+    details = [(cx.labelled_array_values(m), pub)
                for m, pub in by_base["manipulability_detail"]]
     detail_by_stamp = _pair_by_publish_time(alpha_pub, details, after=True)
     rcond = 1e-10
@@ -339,8 +293,8 @@ def load_run(bag: str | Path, *, config: str | Path | None = None,
         sigma2_source = f"manipulability_detail ({from_bag} rows), model ({len(rows) - from_bag})"
 
     # Desired path, controller kind, slip counter.
-    from .errors import PathError
-    from .paths import LinePath, path_from_points
+    from snake_controller.errors import PathError
+    from snake_controller.paths import LinePath, path_from_points
 
     path, path_source = LinePath((0.0, 0.0), (1.0, 0.0)), "default (x axis)"
     for msg, _ in reversed(by_base["goal_path"]):
@@ -355,19 +309,25 @@ def load_run(bag: str | Path, *, config: str | Path | None = None,
             if st.hardware_id == "snake_controller" and ":" in st.message:
                 kind = st.message.split(":", 1)[0].strip()
             if st.hardware_id == "snake_sim":
-                values = {kv.key: kv.value for kv in st.values}
+                values = cx.diagnostic_values(st)
                 if values.get("slip_steps", "").isdigit():
                     slip = int(values["slip_steps"])
     cte = np.array([path.cross_track_error(p) for p in r])
     pub = [states[s][4] for s in rows]
     wall = (pub[-1] - pub[0]) * 1e-9 if pub[-1] > pub[0] else None
 
-    return BagRun(
-        bag=bag, params=params, params_source=params_source, kind=kind, path=path, t=t,
-        theta=theta, r=r, r_dot=r_dot, tau=tau, f=f, sigma2=np.array(s2),
-        sigma2_ordinary=np.array(s2o), cross_track_m=cte, wall_s=wall, slip_steps=slip,
-        recorded_max_abs_side_force_N=recorded_max,
-        info={
+    peak = float(np.abs(f).max())
+    if recorded_max is not None:
+        peak = max(peak, recorded_max)
+    ke = (float(sm.kinetic_energy(params, theta[0], r_dot[0])),
+          float(sm.kinetic_energy(params, theta[-1], r_dot[-1])))
+    return RunRecord(
+        kind=kind, params=params, path=path, duration_s=float(t[-1] - t[0]), t=t, theta=theta,
+        r=r, r_dot=r_dot, tau=tau, f=f, sigma2=np.array(s2), sigma2_ordinary=np.array(s2o),
+        cross_track_m=cte, max_abs_side_force_physics_N=peak, kinetic_energy_J=ke,
+        wall_s=wall, parameters={"robot": params.as_dict(), "source": params_source},
+        conventions=dict(CONVENTIONS), slip_steps_counter=slip, source=bag,
+        provenance={
             "path": str(bag),
             "topics": {t["name"]: t["message_count"] for t in info["topics"]},
             "states": len(stamps),
@@ -381,149 +341,5 @@ def load_run(bag: str | Path, *, config: str | Path | None = None,
             "use_sim_time": info["custom_data"].get("use_sim_time"),
             "damaged": info["damaged"],
         },
-        problems=problems,
+        problems=tuple(problems),
     )
-
-
-# ------------------------------------------------------------------------------ output
-
-
-def report_summary(run: BagRun) -> dict[str, Any]:
-    """summary.json of a bag: the experiment's keys (:func:`experiment.summarize` and the
-    run's identity) plus ``bag`` (where each array came from) and ``problems``."""
-    from .experiment import _jsonable, summarize
-
-    metrics = summarize(run.t, run.r, run.r_dot, run.tau, run.f, sigma2=run.sigma2,
-                        path=run.path, f_max_N=run.params.f_max, slip_steps=run.slip_steps,
-                        wall_s=run.wall_s)
-    peak = float(np.abs(run.f).max())
-    if run.recorded_max_abs_side_force_N is not None:
-        peak = max(peak, run.recorded_max_abs_side_force_N)
-    ke = [sm.kinetic_energy(run.params, run.theta[k], run.r_dot[k]) for k in (0, -1)]
-    return _jsonable({
-        "controller": run.kind,
-        "n_links": run.n_links,
-        "duration_s": float(run.t[-1] - run.t[0]),
-        **metrics,
-        "max_abs_side_force_physics_N": peak,
-        "joint_work_J": None,
-        "dissipated_J": None,
-        "kinetic_energy_start_J": float(ke[0]),
-        "kinetic_energy_end_J": float(ke[1]),
-        "controller_status_counts": None,
-        "conventions": {
-            "rows": "the recorded states that have a torque (see bag.tau_source), by stamp",
-            "tau": "torque computed from the state of the row (held over [t_k, t_k+1))",
-            "f": "side forces eq. (16) at the state of the row under the tau of the row",
-            "sigma2": "proposed measure (eqs. 18-20) at the state of the row",
-            "second_half": "rows with t >= t_0 + (t_N - t_0) / 2",
-            "max_abs_side_force_physics_N": "max over the rows' f and the recorded "
-                                            "side_forces (no per-physics-step forces in a bag)",
-            "slip_steps": "simulator /diagnostics counter at its last message (or null)",
-            "wall_s": "publish (DDS source) time from the first to the last row's state",
-        },
-        "parameters": {"robot": run.params.as_dict(), "source": run.params_source},
-        "bag": run.info,
-        "problems": run.problems,
-    })
-
-
-def _write_timeseries(run: BagRun, path: Path) -> Path:
-    from .experiment import timeseries_columns
-
-    cols = timeseries_columns(run.n_links)
-    data = np.column_stack((
-        run.t, run.r, run.r_dot, run.theta, np.diff(run.theta, axis=1), run.tau, run.f,
-        run.sigma2, run.sigma2_ordinary, run.cross_track_m, np.zeros(len(run.t)),
-    ))
-    fmt = ["%.17g"] * (len(cols) - 1) + ["%d"]
-    with path.open("w", newline="") as fh:
-        np.savetxt(fh, data, fmt=fmt, delimiter=",", header=",".join(cols), comments="")
-    return path
-
-
-def write_report(run: BagRun, out_dir: str | Path, *, figures: bool = True,
-                 n_snapshots: int = 3) -> dict[str, Any]:
-    """Write summary.json, timeseries.csv and (optionally) the figures; returns the summary."""
-    from .experiment import write_summary
-
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    summary = report_summary(run)
-    write_summary(summary, out / "summary.json")
-    _write_timeseries(run, out / "timeseries.csv")
-    if figures:
-        from . import figures as fig
-
-        label = run.kind or "recorded"
-        idx = run.snapshot_indices(n_snapshots)
-        fig.write_run_figures(
-            out, [fig.HeadTrace(label, run.r, run.theta[idx], run.r[idx], run.t[idx])],
-            [fig.RunSeries(label, run.t, np.linalg.norm(run.tau, axis=1),
-                           np.linalg.norm(run.f, axis=1), run.sigma2)],
-            run.params.l,
-        )
-    return summary
-
-
-# ------------------------------------------------------------------------------ CLI
-
-
-def _error(text: str) -> None:
-    print(f"{PROG}: error: {' '.join(str(text).split())}", file=sys.stderr)
-
-
-def build_parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(
-        prog=PROG,
-        description="Write the experiment's summary.json, timeseries.csv and figures from a "
-                    "bag recorded from the ROS suite.",
-    )
-    ap.add_argument("bag", help="bag folder (NAME/ with NAME_k.mcap) or one .mcap file")
-    ap.add_argument("--out", type=Path, default=None, metavar="DIR",
-                    help="output directory (default: <BAG>-report next to the bag)")
-    ap.add_argument("--config", type=Path, default=None, metavar="FILE",
-                    help="robot parameters: ROS parameter file (config/snake.yaml) or robot.yaml "
-                         "(default: those stored in the bag, else the defaults)")
-    ap.add_argument("--namespace", default=None, metavar="NS",
-                    help="namespace of the suite's topics when the bag holds several")
-    ap.add_argument("--snapshots", type=int, default=3, metavar="K",
-                    help="body snapshots in the head-trace figure (default 3)")
-    ap.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
-    return ap
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of ``snake-report``; returns the exit code (0 written, 2 bad input)."""
-    args = build_parser().parse_args(argv)
-    if args.snapshots < 1:
-        _error(f"--snapshots must be >= 1, got {args.snapshots}")
-        return 2
-    from snake_msgs_py.bag import BagError
-
-    bag = Path(args.bag)
-    out = args.out if args.out is not None else bag.parent / f"{bag.name}-report"
-    try:
-        run = load_run(bag, config=args.config, namespace=args.namespace)
-        for problem in run.problems:
-            print(f"{PROG}: warning: {' '.join(problem.split())}", file=sys.stderr)
-        summary = write_report(run, out, figures=not args.no_figures,
-                               n_snapshots=args.snapshots)
-    except (BagError, ReportError, sm.SnakeModelError) as exc:
-        _error(str(exc))
-        return 2
-    except OSError as exc:
-        _error(f"{exc.filename or args.bag}: {exc.strerror or exc}")
-        return 2
-    rtf = summary["real_time_factor"]
-    print(f"{run.kind or 'recorded run'}: {summary['n_samples']} rows over "
-          f"{summary['simulated_s']:.2f} s, winding {summary['winding_amplitude_m']:.3f} m, "
-          f"mean |f| {summary['mean_side_force_N']:.3f} N, mean |tau| "
-          f"{summary['mean_torque_Nm']:.3f} N m, x {summary['distance_x_m']:.2f} m"
-          + (f", {rtf:.1f}x real time" if rtf is not None and math.isfinite(rtf) else "")
-          + f" -> {out}")
-    return 0
-
-
-if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
