@@ -88,8 +88,8 @@ def test_package_xml_installed(pkg: str) -> None:
 def test_snake_model_has_no_ros_dependency() -> None:
     root = ET.parse(PREFIX / "share" / "snake_model" / "package.xml").getroot()
     deps = {e.text for e in root.iter() if e.tag.endswith("depend") and e.tag != "test_depend"}
-    # the physics imports no ROS package and draws nothing: only numpy, scipy and PyYAML
-    assert deps == {"python3-numpy", "python3-scipy", "python3-yaml"}
+    # the physics imports no ROS package and draws nothing: only numpy, scipy, numba and PyYAML
+    assert deps == {"python3-numpy", "python3-scipy", "python3-numba", "python3-yaml"}
 
 
 def test_snake_model_has_no_console_scripts() -> None:
