@@ -1,8 +1,10 @@
 """Tests of snake_msgs_py.bag: rosbag2 (Jazzy) MCAP bags written, read, recovered, summarised.
 
 The independent checks are `rosbags` (opens the bag folder through metadata.yaml and
-deserializes every message with ONLY the definitions stored in the bag) and the `mcap` reader
-(plus `mcap_ros2` decoding when that package is installed). Messages are serialized by rclpy.
+deserializes every message with ONLY the definitions stored in the bag), the `mcap` reader and
+`mcap_ros2` (Foxglove's ROS 2 decoder, also from the stored definitions). Messages are
+serialized by rclpy. metadata.yaml is checked by its keys and types (rosbag2 Jazzy, version 9),
+not by its text.
 
 Pitfall (docs/bags.md, "Facts the design rests on"): rclpy's serialize_message() appends 4
 uninitialised bytes to messages that end in an empty float64 array (JointState with empty
@@ -33,10 +35,12 @@ import yaml
 rclpy_serialization = pytest.importorskip("rclpy.serialization")
 rosbags_rosbag2 = pytest.importorskip("rosbags.rosbag2")
 rosbags_typesys = pytest.importorskip("rosbags.typesys")
+rosbags_metadata = pytest.importorskip("rosbags.rosbag2.metadata")
 
 from geometry_msgs.msg import Point, PoseStamped  # noqa: E402
 from mcap.reader import make_reader  # noqa: E402
 from mcap.writer import Writer as McapWriter  # noqa: E402
+from mcap_ros2.decoder import DecoderFactory as Ros2DecoderFactory  # noqa: E402
 from nav_msgs.msg import Path as PathMsg  # noqa: E402
 from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
@@ -227,17 +231,81 @@ def test_unknown_and_malformed_types_are_named():
         full_definition("std_srvs/srv/Trigger")
 
 
+# rosbag2 Jazzy's metadata version 9, as rosbag2_storage/yaml.hpp and qos.cpp encode and decode
+# it: every key in its order, with the type the decoder reads it as.
+QOS_V9 = {
+    "history": str,
+    "depth": int,
+    "reliability": str,
+    "durability": str,
+    "deadline": {"sec": int, "nsec": int},
+    "lifespan": {"sec": int, "nsec": int},
+    "liveliness": str,
+    "liveliness_lease_duration": {"sec": int, "nsec": int},
+    "avoid_ros_namespace_conventions": bool,
+}
+TOPIC_V9 = {
+    "topic_metadata": {
+        "name": str,
+        "type": str,
+        "serialization_format": str,
+        "offered_qos_profiles": [QOS_V9],
+        "type_description_hash": str,
+    },
+    "message_count": int,
+}
+FILE_V9 = {
+    "path": str,
+    "starting_time": {"nanoseconds_since_epoch": int},
+    "duration": {"nanoseconds": int},
+    "message_count": int,
+}
+METADATA_V9 = {
+    "version": int,
+    "storage_identifier": str,
+    "duration": {"nanoseconds": int},
+    "starting_time": {"nanoseconds_since_epoch": int},
+    "message_count": int,
+    "topics_with_message_count": [TOPIC_V9],
+    "compression_format": str,
+    "compression_mode": str,
+    "relative_file_paths": [str],
+    "files": [FILE_V9],
+    "custom_data": (dict, type(None)),  # str -> str; an empty map is written as null
+    "ros_distro": str,
+}
+
+
+def assert_schema(value, schema, where="metadata"):
+    """``value`` (loaded YAML) has exactly the keys of ``schema``, in order, with its types."""
+    if isinstance(schema, dict):
+        assert isinstance(value, dict), f"{where}: {value!r} is not a mapping"
+        assert list(value) == list(schema), f"{where}: keys {list(value)} != {list(schema)}"
+        for key, sub in schema.items():
+            assert_schema(value[key], sub, f"{where}.{key}")
+    elif isinstance(schema, list):
+        assert isinstance(value, list), f"{where}: {value!r} is not a list"
+        for i, item in enumerate(value):
+            assert_schema(item, schema[0], f"{where}[{i}]")
+    else:
+        assert isinstance(value, schema), f"{where}: {value!r} is not {schema}"
+        assert schema is bool or not isinstance(value, bool), f"{where}: {value!r} is a bool"
+
+
 def test_qos_yaml_matches_rosbag2_channel_metadata():
-    expected = (
-        "- history: unknown\n  depth: 0\n  reliability: reliable\n  durability: volatile\n"
-        "  deadline:\n    sec: 9223372036\n    nsec: 854775807\n"
-        "  lifespan:\n    sec: 9223372036\n    nsec: 854775807\n"
-        "  liveliness: automatic\n"
-        "  liveliness_lease_duration:\n    sec: 9223372036\n    nsec: 854775807\n"
-        "  avoid_ros_namespace_conventions: false"
+    text = qos_profiles_yaml(None)
+    loaded = yaml.safe_load(text)
+    assert loaded == [DEFAULT_QOS_PROFILE]
+    assert_schema(loaded, [QOS_V9], "offered_qos_profiles")
+    assert "&" not in text and "*" not in text  # no YAML anchors or aliases
+    # rosbags (an independent reader) parses the string to the same policies.
+    (parsed,) = rosbags_metadata.parse_qos(text)
+    assert (parsed.history.name, parsed.reliability.name, parsed.durability.name) == (
+        "UNKNOWN",
+        "RELIABLE",
+        "VOLATILE",
     )
-    assert qos_profiles_yaml(None) == expected
-    assert yaml.safe_load(expected) == [DEFAULT_QOS_PROFILE]
+    assert parsed.deadline == (9223372036, 854775807) and parsed.depth == 0
     # rclpy profiles (what get_publishers_info_by_topic gives) and version-8 integer YAML.
     rclpy_profile = QoSProfile(depth=7, reliability=ReliabilityPolicy.BEST_EFFORT)
     (d,) = qos_profiles_to_dicts([rclpy_profile])
@@ -322,11 +390,18 @@ def test_mcap_records_match_rosbag2_layout(tmp_path, messages):
         channels = {c.topic: c for c in summary.channels.values()}
         js = channels["/joint_states"]
         assert js.message_encoding == "cdr"
-        assert js.metadata == {
-            "offered_qos_profiles": qos_profiles_yaml([qos]),
-            "topic_type_hash": type_description_hash("sensor_msgs/msg/JointState"),
-        }
-        assert channels["/clock"].metadata["offered_qos_profiles"] == qos_profiles_yaml(None)
+        assert set(js.metadata) == {"offered_qos_profiles", "topic_type_hash"}
+        assert js.metadata["topic_type_hash"] == type_description_hash("sensor_msgs/msg/JointState")
+        offered = yaml.safe_load(js.metadata["offered_qos_profiles"])
+        assert_schema(offered, [QOS_V9], "offered_qos_profiles")
+        assert offered == qos_profiles_to_dicts([qos])
+        assert (offered[0]["history"], offered[0]["depth"], offered[0]["reliability"]) == (
+            "keep_last",
+            3,
+            "best_effort",
+        )
+        clock_qos = channels["/clock"].metadata["offered_qos_profiles"]
+        assert yaml.safe_load(clock_qos) == [DEFAULT_QOS_PROFILE]
         decoded = [(ch.topic, m.log_time, m.publish_time, m.data) for _, ch, m in
                    reader.iter_messages(log_time_order=True)]  # fmt: skip
         meta = {m.name: m.metadata for m in reader.iter_metadata()}
@@ -339,73 +414,117 @@ def test_mcap_records_match_rosbag2_layout(tmp_path, messages):
     assert stored == on_disk
 
 
-def test_mcap_ros2_decoder_if_installed(tmp_path, messages):
-    decoder_mod = pytest.importorskip("mcap_ros2.decoder", reason="mcap-ros2-support not installed")
+def test_mcap_ros2_decodes_every_message(tmp_path, messages):
+    """Foxglove's ROS 2 decoder reads every message from the schemas stored in the bag."""
     folder = write_bag(tmp_path / "b", messages)
     with open(folder / "b_0.mcap", "rb") as f:
-        reader = make_reader(f, decoder_factories=[decoder_mod.DecoderFactory()])
+        reader = make_reader(f, decoder_factories=[Ros2DecoderFactory()])
         decoded = list(reader.iter_decoded_messages(log_time_order=True))
-    assert len(decoded) == len(messages)
-    js = [d.decoded_message for d in decoded if d.channel.topic == "/joint_states"]
-    assert list(js[0].effort) == list(messages[1][1].effort)
+    assert [(d.channel.topic, d.message.log_time) for d in decoded] == [
+        (m.topic, m.t) for m in messages
+    ]
+    for d, sample in zip(decoded, messages, strict=True):
+        got, msg0 = d.decoded_message, sample.msg
+        assert d.schema.name == TYPES[sample.topic] and d.message.data == sample.raw
+        if sample.topic == "/joint_states":
+            assert list(got.name) == msg0.name and list(got.effort) == list(msg0.effort)
+        elif sample.topic == "/head_pose":
+            assert got.pose.position.x == msg0.pose.position.x and got.header.frame_id == "odom"
+        elif sample.topic == "/markers":
+            assert [m.id for m in got.markers] == [0, 1, 2]
+            assert got.markers[1].points[1].x == msg0.markers[1].points[1].x
+        elif sample.topic == "/side_forces":
+            assert list(got.data) == list(msg0.data)
 
 
-def test_metadata_yaml_text_is_rosbag2_jazzy_format(tmp_path):
-    folder = tmp_path / "exact"
+def test_metadata_yaml_has_rosbag2_v9_keys_and_types(tmp_path):
+    folder = tmp_path / "meta"
     with BagWriter(
-        folder, flush_period_s=None, ros_distro="jazzy", custom_data={"run": "sim 1"}
+        folder, flush_period_s=None, ros_distro="jazzy", custom_data={"run": "sim 1", "n": "10"}
     ) as writer:
         writer.add_topic("/clock", "rosgraph_msgs/Clock")
         writer.add_topic("/never", "std_msgs/msg/Float64")
         for k in range(3):
             writer.write("/clock", serialize_message(Clock()), T0 + k * 5)
-    qos = "\n".join("          " + line for line in qos_profiles_yaml(None).splitlines())
-    expected = f"""rosbag2_bagfile_information:
-  version: 9
-  storage_identifier: mcap
-  duration:
-    nanoseconds: 10
-  starting_time:
-    nanoseconds_since_epoch: {T0}
-  message_count: 3
-  topics_with_message_count:
-    - topic_metadata:
-        name: /clock
-        type: rosgraph_msgs/msg/Clock
-        serialization_format: cdr
-        offered_qos_profiles:
-{qos}
-        type_description_hash: {type_description_hash("rosgraph_msgs/msg/Clock")}
-      message_count: 3
-    - topic_metadata:
-        name: /never
-        type: std_msgs/msg/Float64
-        serialization_format: cdr
-        offered_qos_profiles:
-{qos}
-        type_description_hash: {type_description_hash("std_msgs/msg/Float64")}
-      message_count: 0
-  compression_format: ""
-  compression_mode: ""
-  relative_file_paths:
-    - exact_0.mcap
-  files:
-    - path: exact_0.mcap
-      starting_time:
-        nanoseconds_since_epoch: {T0}
-      duration:
-        nanoseconds: 10
-      message_count: 3
-  custom_data:
-    run: "sim 1"
-  ros_distro: jazzy"""
-    assert (folder / "metadata.yaml").read_text() == expected
+    text = (folder / "metadata.yaml").read_text()
+    assert "&" not in text and "*" not in text  # no YAML anchors or aliases
+    loaded = yaml.safe_load(text)
+    assert list(loaded) == ["rosbag2_bagfile_information"]
+    meta = loaded["rosbag2_bagfile_information"]
+    assert_schema(meta, METADATA_V9)
+    default_qos = [DEFAULT_QOS_PROFILE]
+    assert meta == {
+        "version": 9,
+        "storage_identifier": "mcap",
+        "duration": {"nanoseconds": 10},
+        "starting_time": {"nanoseconds_since_epoch": T0},
+        "message_count": 3,
+        "topics_with_message_count": [
+            {
+                "topic_metadata": {
+                    "name": "/clock",
+                    "type": "rosgraph_msgs/msg/Clock",
+                    "serialization_format": "cdr",
+                    "offered_qos_profiles": default_qos,
+                    "type_description_hash": type_description_hash("rosgraph_msgs/msg/Clock"),
+                },
+                "message_count": 3,
+            },
+            {
+                "topic_metadata": {
+                    "name": "/never",
+                    "type": "std_msgs/msg/Float64",
+                    "serialization_format": "cdr",
+                    "offered_qos_profiles": default_qos,
+                    "type_description_hash": type_description_hash("std_msgs/msg/Float64"),
+                },
+                "message_count": 0,
+            },
+        ],
+        "compression_format": "",
+        "compression_mode": "",
+        "relative_file_paths": ["meta_0.mcap"],
+        "files": [
+            {
+                "path": "meta_0.mcap",
+                "starting_time": {"nanoseconds_since_epoch": T0},
+                "duration": {"nanoseconds": 10},
+                "message_count": 3,
+            }
+        ],
+        "custom_data": {"run": "sim 1", "n": "10"},  # values stay strings
+        "ros_distro": "jazzy",
+    }
+    # The rosbag2 metadata records of the file (on open and on close) have the same form.
+    with open(folder / "meta_0.mcap", "rb") as f:
+        records = [m for m in make_reader(f).iter_metadata() if m.name == "rosbag2"]
+    assert len(records) == 2
+    for record in records:
+        stored = yaml.safe_load(record.metadata["serialized_metadata"])
+        assert_schema(stored, METADATA_V9, "serialized_metadata")
+    assert yaml.safe_load(records[-1].metadata["serialized_metadata"]) == meta
+    # rosbags reads the folder through this metadata.yaml.
+    with rosbags_rosbag2.Reader(folder) as reader:
+        assert (reader.message_count, reader.duration, reader.start_time) == (3, 11, T0)
+        assert reader.ros_distro == "jazzy"
+        assert {c.topic: c.msgcount for c in reader.connections} == {"/clock": 3, "/never": 0}
+        qos = reader.connections[0].ext.offered_qos_profiles
+        assert [(q.history.name, q.reliability.name) for q in qos] == [("UNKNOWN", "RELIABLE")]
     info = bag_info(folder)
     assert [(t["name"], t["message_count"]) for t in info["topics"]] == [
         ("/clock", 3),
         ("/never", 0),
     ]
-    assert info["custom_data"] == {"run": "sim 1"} and info["ros_distro"] == "jazzy"
+    assert info["custom_data"] == {"run": "sim 1", "n": "10"} and info["ros_distro"] == "jazzy"
+    # Without custom data the key is null, as rosbag2 writes an empty map.
+    with BagWriter(tmp_path / "plain", flush_period_s=None) as writer:
+        writer.add_topic("/clock", "rosgraph_msgs/Clock")
+    plain = yaml.safe_load((tmp_path / "plain" / "metadata.yaml").read_text())
+    assert_schema(plain["rosbag2_bagfile_information"], METADATA_V9)
+    assert plain["rosbag2_bagfile_information"]["custom_data"] is None
+    assert plain["rosbag2_bagfile_information"]["starting_time"] == {
+        "nanoseconds_since_epoch": 2**63 - 1
+    }
 
 
 @pytest.mark.parametrize("compression", ["zstd", "lz4", "none"])
