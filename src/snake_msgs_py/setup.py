@@ -23,7 +23,8 @@ setup(
     version="0.1.0",
     packages=find_packages(exclude=["test"]),
     data_files=data_files,
-    install_requires=["mcap>=1.2", "PyYAML"],  # zstandard and lz4 come with mcap
+    # zstandard and lz4 come with mcap; rosbags gives the QoS policy table (bag/qos.py).
+    install_requires=["mcap>=1.6", "PyYAML", "rosbags"],
     python_requires=">=3.10",
     zip_safe=False,
     maintainer="Snake suite maintainers",
