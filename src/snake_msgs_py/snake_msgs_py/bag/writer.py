@@ -91,7 +91,8 @@ __all__ = [
 DEFAULT_COMPRESSION = "zstd"
 #: Largest uncompressed chunk [bytes]; with the default flush period chunks are usually smaller.
 DEFAULT_CHUNK_SIZE = 1024 * 1024
-#: Period of the automatic flush [s] (ROS_NOTES: 1 s lost 11-49 messages on SIGKILL, 0.2 s lost 5).
+#: Period of the automatic flush [s] (docs/bags.md, "Facts the design rests on": with SIGKILL,
+#: 1 s lost 11-49 messages, 0.2 s lost 5).
 DEFAULT_FLUSH_PERIOD_S = 0.2
 #: Chunk compressions by name (mcap's CompressionType).
 COMPRESSIONS = {
