@@ -159,3 +159,12 @@ def test_the_checks_see_what_they_check():
     assert ("snake_controller.contract", "ControlOutput") in {(m, n) for m, n, _ in
                                                               _imports(core)}
     assert _private("_kernels") and not _private("__all__") and not _private("kernels")
+
+
+def test_nothing_cites_a_file_outside_the_repository():
+    """The code cites docs/*.md; reading notes kept outside the repository are not cited."""
+    outside = ("NOTES.md", "ROS_NOTES", "NOTES erratum", "/work/", "../shared")
+    cites = [f"{p.relative_to(ROOT)}:{i}" for pkg in PACKAGES for p in _sources(pkg)
+             for i, line in enumerate(p.read_text().splitlines(), 1)
+             if any(s in line for s in outside)]
+    assert not cites, cites
