@@ -63,8 +63,6 @@ from snake_msgs_py.recorder import (  # noqa: E402
 )
 
 ROOT = Path(__file__).resolve().parents[1]
-SRC_PATHS = [ROOT / "src" / p for p in ("snake_model", "snake_sim", "snake_controller",
-                                        "snake_msgs_py", "snake_bringup")]
 CONFIG = ROOT / "config" / "snake.yaml"
 DEADLINE_S = 20.0  # discovery is immediate or ~2.5 s; process start-up 1-3 s under load
 #: Test publishers keep every sample until acknowledged: a reliable keep-last-10 writer that
@@ -77,16 +75,20 @@ QOS_DEEP = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 
 
 def ros_env(domain: int) -> dict[str, str]:
-    """Environment of a child ROS process: its own domain, loopback only, UDPv4, src tree."""
+    """Environment of a child ROS process: its own domain, loopback only, UDPv4.
+
+    The child imports the suite from the venv, as this process does (``make venv`` installs
+    it and warms numba's cache there). Not from ``src/``: a fresh clone has no numba cache in
+    the source tree, so every node process would compile the kernels cold (about 10 s of CPU
+    each, minutes of wall time on a loaded 2-core machine), miss the start-up deadlines, be
+    killed before the cache was written, and fail the same way on the next run.
+    """
     env = dict(os.environ)
     env.update(
         ROS_DOMAIN_ID=str(domain),
         ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
         FASTDDS_BUILTIN_TRANSPORTS="UDPv4",
         PYTHONUNBUFFERED="1",
-        PYTHONPATH=os.pathsep.join(
-            [str(p) for p in SRC_PATHS] + [p for p in [env.get("PYTHONPATH")] if p]
-        ),
     )
     env.pop("ROS_LOCALHOST_ONLY", None)
     return env
@@ -210,6 +212,22 @@ def numbered(k: int):
 
 
 # ------------------------------------------------------------------ pure parts
+
+
+def test_child_processes_import_the_installed_suite():
+    """Children get the modules this process imported (the venv's, with numba's cache warm)."""
+    import snake_controller
+    import snake_model
+    import snake_msgs_py
+    import snake_sim
+
+    mine = [m.__file__ for m in (snake_model, snake_sim, snake_controller, snake_msgs_py)]
+    code = ("import snake_model, snake_sim, snake_controller, snake_msgs_py as m; "
+            "print('\\n'.join(x.__file__ for x in (snake_model, snake_sim, snake_controller, m)))")
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         env=ros_env(0), timeout=120)
+    assert res.returncode == 0, res.stderr
+    assert res.stdout.split() == mine
 
 
 def test_schema_helpers_and_errors():

@@ -235,7 +235,8 @@ def wait_log(proc: Proc, text: str, timeout_s: float = DEADLINE_S) -> None:
     deadline = time.monotonic() + timeout_s
     while text not in proc.text():
         if proc.popen.poll() is not None or time.monotonic() > deadline:
-            raise AssertionError(f"no {text!r} in {proc.log}:\n{proc.text()}")
+            raise AssertionError(f"no {text!r} in {proc.log} (exit code {proc.popen.poll()}, "
+                                 f"waited {timeout_s:g} s):\n{proc.text()}")
         time.sleep(0.02)
 
 
