@@ -64,7 +64,12 @@ from snake_msgs_py.recorder import (  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIG = ROOT / "config" / "snake.yaml"
-DEADLINE_S = 20.0  # discovery is immediate or ~2.5 s; process start-up 1-3 s under load
+#: Longest wait for a condition that includes starting a node process and its discovery
+#: (polled, so it costs nothing when things are quick). Discovery is immediate or ~2.5 s, but a
+#: node process needs 1-3 s of CPU to start (rclpy, numpy, numba imports); on the 2-core
+#: machine shared with other test suites (load 9-12) four processes started together printed
+#: their first line only after 7-18 s, sometimes more than 20 s.
+DEADLINE_S = 60.0
 #: Test publishers keep every sample until acknowledged: a reliable keep-last-10 writer that
 #: matches the recorder's reader before the reader matches it would drop all but the last 10
 #: (the publisher-side match is not proof that the reader side is ready).

@@ -3,7 +3,8 @@
 * Pure parts (no DDS): topic selection (joint_commands left out by default), start offset,
   rate, synthesized /clock, the publishers' QoS from the recorded offered profiles.
 * record -> replay -> record: the second bag holds the same bytes per topic, in the same
-  order, at the same relative times (within a loose tolerance: not a timing test).
+  order, published at the first bag's relative log times (within a loose tolerance: not a
+  timing test).
 * Lockstep: a short simulator + controller run (processes, config/snake.yaml) is recorded;
   its state topics, goal and /clock are replayed into a fresh controller process, whose
   commands must equal the recorded ones byte for byte, stamp by stamp.
@@ -215,8 +216,12 @@ def test_record_replay_record_gives_the_same_messages(tmp_path, procs, ros_side_
         assert [m.data for m in sa] == [m.data for m in sb], topic  # same bytes, same order
         if topic == "/goal_path":
             continue  # latched: logged when each recorder matched, not a timeline point
-        ta = np.array([m.log_time_ns for m in sa]) - a[0].log_time_ns
-        tb = np.array([m.log_time_ns for m in sb]) - b[0].log_time_ns
+        # The replay promises to publish at the first bag's log times; the second bag's
+        # publish times (DDS source timestamps: when the replay published) show that. Its log
+        # times would add the second recorder's callback latency, which a loaded machine
+        # stretches to 0.2 s and more (log_time is the clock when the callback runs).
+        ta = np.array([m.log_time_ns for m in sa])
+        tb = np.array([m.publish_time_ns for m in sb])
         err = np.abs((tb - tb[0]) - (ta - ta[0])) * 1e-9
         assert err.max() < 0.15, f"{topic}: relative times differ by up to {err.max():.3f} s"
     info = bag_info(second)
