@@ -370,12 +370,17 @@ def test_recorded_lockstep_bag_is_complete_and_readable(lockstep_bag):
     assert info["custom_data"]["robot.n_links"] == "10"
     # sim-time log times: the recorder's clock is the newest /clock its time source took
     # (a depth-1 subscription of its own), so a message logged from a backlog of the
-    # recorder's queue gets a later time than its stamp; usually the two agree.
-    diffs = np.array([m.log_time_ns - cx.time_ns(deserialize_message(m.data, Clock).clock)
-                      for m in read_bag(lockstep_bag, topics=["/clock"])])
+    # recorder's queue gets a later time than its stamp. The recorder is outside the
+    # lockstep loop: how far it lags depends on the load (medians up to 40 ms and lags of
+    # 220 ms were measured on a loaded 2-core machine), so only what the design promises
+    # is checked: sim time, and a clock that never goes back.
+    clocks = list(read_bag(lockstep_bag, topics=["/clock"]))
+    log_ns = np.array([m.log_time_ns for m in clocks])
+    diffs = log_ns - np.array([cx.time_ns(deserialize_message(m.data, Clock).clock)
+                               for m in clocks])
     assert len(diffs) >= 50
-    assert np.median(np.abs(diffs)) <= 10 * MS, diffs
     assert np.abs(diffs).max() < 5_000 * MS, diffs  # sim time, not wall time (~1.8e18 ns)
+    assert (np.diff(log_ns) >= 0).all(), log_ns
 
 
 def test_report_on_the_recorded_bag(lockstep_bag, tmp_path):
