@@ -221,14 +221,16 @@ def numbered(k: int):
 
 def test_child_processes_import_the_installed_suite():
     """Children get the modules this process imported (the venv's, with numba's cache warm)."""
+    import snake_bringup
     import snake_controller
     import snake_model
     import snake_msgs_py
     import snake_sim
 
-    mine = [m.__file__ for m in (snake_model, snake_sim, snake_controller, snake_msgs_py)]
-    code = ("import snake_model, snake_sim, snake_controller, snake_msgs_py as m; "
-            "print('\\n'.join(x.__file__ for x in (snake_model, snake_sim, snake_controller, m)))")
+    packages = (snake_model, snake_sim, snake_controller, snake_msgs_py, snake_bringup)
+    mine = [m.__file__ for m in packages]
+    names = ", ".join(m.__name__ for m in packages)
+    code = f"import {names}; print('\\n'.join(m.__file__ for m in ({names})))"
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          env=ros_env(0), timeout=120)
     assert res.returncode == 0, res.stderr
