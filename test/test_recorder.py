@@ -63,10 +63,13 @@ from snake_msgs_py.recorder import (  # noqa: E402
 )
 
 ROOT = Path(__file__).resolve().parents[1]
-SRC_PATHS = [ROOT / "src" / p for p in ("snake_model", "snake_sim", "snake_controller",
-                                        "snake_msgs_py", "snake_bringup")]
 CONFIG = ROOT / "config" / "snake.yaml"
-DEADLINE_S = 20.0  # discovery is immediate or ~2.5 s; process start-up 1-3 s under load
+#: Longest wait for a condition that includes starting a node process and its discovery
+#: (polled, so it costs nothing when things are quick). Discovery is immediate or ~2.5 s, but a
+#: node process needs 1-3 s of CPU to start (rclpy, numpy, numba imports); on the 2-core
+#: machine shared with other test suites (load 9-12) four processes started together printed
+#: their first line only after 7-18 s, sometimes more than 20 s.
+DEADLINE_S = 60.0
 #: Test publishers keep every sample until acknowledged: a reliable keep-last-10 writer that
 #: matches the recorder's reader before the reader matches it would drop all but the last 10
 #: (the publisher-side match is not proof that the reader side is ready).
@@ -77,16 +80,20 @@ QOS_DEEP = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 
 
 def ros_env(domain: int) -> dict[str, str]:
-    """Environment of a child ROS process: its own domain, loopback only, UDPv4, src tree."""
+    """Environment of a child ROS process: its own domain, loopback only, UDPv4.
+
+    The child imports the suite from the venv, as this process does (``make venv`` installs
+    it and warms numba's cache there). Not from ``src/``: a fresh clone has no numba cache in
+    the source tree, so every node process would compile the kernels cold (about 10 s of CPU
+    each, minutes of wall time on a loaded 2-core machine), miss the start-up deadlines, be
+    killed before the cache was written, and fail the same way on the next run.
+    """
     env = dict(os.environ)
     env.update(
         ROS_DOMAIN_ID=str(domain),
         ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
         FASTDDS_BUILTIN_TRANSPORTS="UDPv4",
         PYTHONUNBUFFERED="1",
-        PYTHONPATH=os.pathsep.join(
-            [str(p) for p in SRC_PATHS] + [p for p in [env.get("PYTHONPATH")] if p]
-        ),
     )
     env.pop("ROS_LOCALHOST_ONLY", None)
     return env
@@ -210,6 +217,24 @@ def numbered(k: int):
 
 
 # ------------------------------------------------------------------ pure parts
+
+
+def test_child_processes_import_the_installed_suite():
+    """Children get the modules this process imported (the venv's, with numba's cache warm)."""
+    import snake_bringup
+    import snake_controller
+    import snake_model
+    import snake_msgs_py
+    import snake_sim
+
+    packages = (snake_model, snake_sim, snake_controller, snake_msgs_py, snake_bringup)
+    mine = [m.__file__ for m in packages]
+    names = ", ".join(m.__name__ for m in packages)
+    code = f"import {names}; print('\\n'.join(m.__file__ for m in ({names})))"
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         env=ros_env(0), timeout=120)
+    assert res.returncode == 0, res.stderr
+    assert res.stdout.split() == mine
 
 
 def test_schema_helpers_and_errors():

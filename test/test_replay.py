@@ -3,7 +3,8 @@
 * Pure parts (no DDS): topic selection (joint_commands left out by default), start offset,
   rate, synthesized /clock, the publishers' QoS from the recorded offered profiles.
 * record -> replay -> record: the second bag holds the same bytes per topic, in the same
-  order, at the same relative times (within a loose tolerance: not a timing test).
+  order, published at the first bag's relative log times (within a loose tolerance: not a
+  timing test).
 * Lockstep: a short simulator + controller run (processes, config/snake.yaml) is recorded;
   its state topics, goal and /clock are replayed into a fresh controller process, whose
   commands must equal the recorded ones byte for byte, stamp by stamp.
@@ -215,8 +216,12 @@ def test_record_replay_record_gives_the_same_messages(tmp_path, procs, ros_side_
         assert [m.data for m in sa] == [m.data for m in sb], topic  # same bytes, same order
         if topic == "/goal_path":
             continue  # latched: logged when each recorder matched, not a timeline point
-        ta = np.array([m.log_time_ns for m in sa]) - a[0].log_time_ns
-        tb = np.array([m.log_time_ns for m in sb]) - b[0].log_time_ns
+        # The replay promises to publish at the first bag's log times; the second bag's
+        # publish times (DDS source timestamps: when the replay published) show that. Its log
+        # times would add the second recorder's callback latency, which a loaded machine
+        # stretches to 0.2 s and more (log_time is the clock when the callback runs).
+        ta = np.array([m.log_time_ns for m in sa])
+        tb = np.array([m.publish_time_ns for m in sb])
         err = np.abs((tb - tb[0]) - (ta - ta[0])) * 1e-9
         assert err.max() < 0.15, f"{topic}: relative times differ by up to {err.max():.3f} s"
     info = bag_info(second)
@@ -235,7 +240,8 @@ def wait_log(proc: Proc, text: str, timeout_s: float = DEADLINE_S) -> None:
     deadline = time.monotonic() + timeout_s
     while text not in proc.text():
         if proc.popen.poll() is not None or time.monotonic() > deadline:
-            raise AssertionError(f"no {text!r} in {proc.log}:\n{proc.text()}")
+            raise AssertionError(f"no {text!r} in {proc.log} (exit code {proc.popen.poll()}, "
+                                 f"waited {timeout_s:g} s):\n{proc.text()}")
         time.sleep(0.02)
 
 
@@ -364,12 +370,17 @@ def test_recorded_lockstep_bag_is_complete_and_readable(lockstep_bag):
     assert info["custom_data"]["robot.n_links"] == "10"
     # sim-time log times: the recorder's clock is the newest /clock its time source took
     # (a depth-1 subscription of its own), so a message logged from a backlog of the
-    # recorder's queue gets a later time than its stamp; usually the two agree.
-    diffs = np.array([m.log_time_ns - cx.time_ns(deserialize_message(m.data, Clock).clock)
-                      for m in read_bag(lockstep_bag, topics=["/clock"])])
+    # recorder's queue gets a later time than its stamp. The recorder is outside the
+    # lockstep loop: how far it lags depends on the load (medians up to 40 ms and lags of
+    # 220 ms were measured on a loaded 2-core machine), so only what the design promises
+    # is checked: sim time, and a clock that never goes back.
+    clocks = list(read_bag(lockstep_bag, topics=["/clock"]))
+    log_ns = np.array([m.log_time_ns for m in clocks])
+    diffs = log_ns - np.array([cx.time_ns(deserialize_message(m.data, Clock).clock)
+                               for m in clocks])
     assert len(diffs) >= 50
-    assert np.median(np.abs(diffs)) <= 10 * MS, diffs
     assert np.abs(diffs).max() < 5_000 * MS, diffs  # sim time, not wall time (~1.8e18 ns)
+    assert (np.diff(log_ns) >= 0).all(), log_ns
 
 
 def test_report_on_the_recorded_bag(lockstep_bag, tmp_path):
