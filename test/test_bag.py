@@ -70,7 +70,6 @@ from snake_msgs_py.msgdefs import (  # noqa: E402
 
 serialize_message = rclpy_serialization.serialize_message
 deserialize_message = rclpy_serialization.deserialize_message
-SRC = Path(__file__).resolve().parents[1] / "src" / "snake_msgs_py"
 T0 = 1_700_000_000_000_000_000  # [ns]
 
 TYPES = {
@@ -817,7 +816,8 @@ def test_foreign_files_give_clear_errors(tmp_path, rng, capsys):
         read_bag(sqlite)
 
     # A real process: one line on stderr, exit code 2, no traceback.
-    env = dict(os.environ, PYTHONPATH=str(SRC))
+    # the installed copy, as a user runs it (importing src/ would write caches into the tree)
+    env = dict(os.environ)
     proc = subprocess.run(
         [sys.executable, "-m", "snake_msgs_py.bag_cli", "recover", str(garbage)],
         capture_output=True,
@@ -883,7 +883,7 @@ def test_sigkill_loses_at_most_the_last_flush_period(tmp_path):
         [sys.executable, "-c", _CHILD, str(folder), template.hex(), str(rate_hz), str(period_s)],
         stdout=subprocess.PIPE,
         text=True,
-        env=dict(os.environ, PYTHONPATH=str(SRC)),
+        env=dict(os.environ),
     )
     lines: list[str] = []
     reader = threading.Thread(target=lambda: lines.extend(proc.stdout), daemon=True)
