@@ -117,7 +117,9 @@ def bad_commands(tmp_path_factory):
         obs.diagnostics()
         # answer only once the command publisher is matched (else state 0 is answered into
         # the void): the callback is attached after the match
-        sim = suite.start("snake_sim", "simulator", "--ros-args", "-p", "lockstep_timeout_s:=0.2",
+        # the lockstep timeout is what ends period 4 (answered from the future only); it must
+        # be long enough for this process to answer every other state on a loaded machine
+        sim = suite.start("snake_sim", "simulator", "--ros-args", "-p", "lockstep_timeout_s:=1.0",
                           "-p", "diagnostics_period_s:=0.1", "-p", "republish_period_s:=0.1")
         obs.wait_subscribers(pub, 1, timeout_s=30.0)
         obs.wait_publishers(js, 1, timeout_s=30.0)
@@ -177,7 +179,7 @@ def loop(tmp_path_factory):
         # the shipped file as is; its node sections beat plain "-p name:=v" (ROS 2 precedence),
         # so the overrides are node-qualified
         rec["sim_args"] = ["--ros-args", "--params-file", str(CONFIG),
-                           "-p", "simulator:lockstep_timeout_s:=0.1",
+                           "-p", "simulator:lockstep_timeout_s:=0.3",
                            "-p", "simulator:diagnostics_period_s:=0.1"]
         rec["ctl_args"] = ["--ros-args", "--params-file", str(CONFIG), "-p", "use_sim_time:=true",
                            "-p", "controller:diagnostics_period_s:=0.1"]
@@ -240,10 +242,19 @@ def test_controller_killed_then_restarted(loop):
     obs.wait_until(lambda: _sim(rec, "timeouts") >= timeouts + 5, 30.0,
                    "lockstep timeouts after the controller died")
     obs.wait_until(lambda: _stamp(rec) >= t_kill + 5 * PERIOD_NS, 10.0, "sim time to advance")
-    late = [m for m in rec["js"].snapshot() if cx.time_ns(m.header.stamp) > t_kill + PERIOD_NS]
-    assert late and all(list(m.effort) == [0.0] * (N - 1) for m in late)
+    # The observer may lag behind the simulator: states it had not yet received when the
+    # controller died still carry that controller's torques. What must hold: once a period
+    # ran with zero torque after the kill, every later one does (the dead controller never
+    # answers again), and there are such periods.
+    zero = [0.0] * (N - 1)
+    late = sorted((m for m in rec["js"].snapshot() if cx.time_ns(m.header.stamp) > t_kill),
+                  key=lambda m: cx.time_ns(m.header.stamp))
+    first_zero = next((i for i, m in enumerate(late) if list(m.effort) == zero), None)
+    assert first_zero is not None, "no zero-torque period after the kill"
+    assert all(list(m.effort) == zero for m in late[first_zero:])
+    assert len(late) - first_zero >= 3
     # the node-qualified override beat the file's lockstep_timeout_s = 1.0
-    assert "within 0.1 s: stepping with zero torque" in rec["sim"].output()
+    assert "within 0.3 s: stepping with zero torque" in rec["sim"].output()
 
     rec["ctl"] = suite.start("snake_controller", "controller", *rec["ctl_args"])
     commands = _sim(rec, "commands")
