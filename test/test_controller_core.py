@@ -144,7 +144,7 @@ def test_bad_config_values_raise_naming_the_field(field, value, match):
 
 
 def test_nested_and_file_errors():
-    with pytest.raises(ControllerConfigError, match=r"unknown controller key\(s\) \['gain'\]"):
+    with pytest.raises(ControllerConfigError, match=r"unknown key\(s\) \['gain'\] in controller"):
         config_from_mapping({"gain": 1.0})
     with pytest.raises(ControllerConfigError,
                        match=r"unknown key\(s\) \['freq'\] in controller\.serpenoid"):

@@ -21,7 +21,7 @@ def test_defaults_are_the_papers_section_4_values():
 @pytest.mark.parametrize(
     "field, value, rule",
     [
-        ("n_links", 2, "n_links must be an integer >= 3"),
+        ("n_links", 2, "n_links must be >= 3"),
         ("n_links", 4.0, "n_links must be an integer >= 3"),
         ("m", 0.0, "m must be > 0"),
         ("l", -0.5, "l must be > 0"),
@@ -44,7 +44,7 @@ def test_load_params_from_yaml(tmp_path):
     p = sm.load_params(f)
     assert p.n_links == 4 and p.m == 1.0 and p.f_max == 200.0 and p.l == 0.5
     f.write_text("robot:\n  n_link: 4\n")
-    with pytest.raises(sm.ParameterError, match="unknown robot parameter.*n_link"):
+    with pytest.raises(sm.ParameterError, match=r"unknown key\(s\) \['n_link'\] in robot"):
         sm.load_params(f)
     with pytest.raises(sm.ParameterError, match="cannot read"):
         sm.load_params(tmp_path / "missing.yaml")

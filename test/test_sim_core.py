@@ -495,10 +495,10 @@ def test_sim_yaml_loader(tmp_path):
     rep = Simulator(SnakeParams(n_links=4), cfg).last_report
     np.testing.assert_allclose(rep.phi, [0.1, -0.2, 0.3], atol=1e-15)
     path.write_text("sim:\n  dt: 0.001\n")
-    with pytest.raises(SimConfigError, match=r"unknown sim setting\(s\) \['dt'\]"):
+    with pytest.raises(SimConfigError, match=r"unknown key\(s\) \['dt'\] in sim"):
         load_sim_config(path)
     path.write_text("sim:\n  initial:\n    speed: 1.0\n")
-    with pytest.raises(SimConfigError, match=r"unknown initial setting\(s\) \['speed'\]"):
+    with pytest.raises(SimConfigError, match=r"unknown key\(s\) \['speed'\] in sim\.initial"):
         load_sim_config(path)
     path.write_text("robot:\n  n_links: 10\n")
     with pytest.raises(SimConfigError, match=r"no top-level key 'sim'"):

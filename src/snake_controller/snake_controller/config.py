@@ -14,6 +14,8 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+from snake_model import schema as sc
+
 from .errors import ControllerConfigError, PathError
 from .paths import DEFAULT_LOOKAHEAD_M, CirclePath, DesiredPath, LinePath, PolylinePath
 
@@ -33,48 +35,7 @@ MEASURES = ("proposed", "ordinary", "none")
 PATH_KINDS = ("line", "polyline", "circle")
 
 
-def _float(owner: str, name: str, value: Any, *, lo: float | None = None, lo_open: bool = True,
-           hi: float | None = None, hi_open: bool = True) -> float:
-    field = f"{owner}.{name}"
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ControllerConfigError(f"{field} must be a number, got {value!r}")
-    v = float(value)
-    if not math.isfinite(v):
-        raise ControllerConfigError(f"{field} must be finite, got {value!r}")
-    if lo is not None and (v <= lo if lo_open else v < lo):
-        rule = ">" if lo_open else ">="
-        raise ControllerConfigError(f"{field} must be {rule} {lo}, got {value!r}")
-    if hi is not None and (v >= hi if hi_open else v > hi):
-        rule = "<" if hi_open else "<="
-        raise ControllerConfigError(f"{field} must be {rule} {hi}, got {value!r}")
-    return v
-
-
-def _int(owner: str, name: str, value: Any, *, lo: int) -> int:
-    field = f"{owner}.{name}"
-    if isinstance(value, bool) or not isinstance(value, int):
-        raise ControllerConfigError(f"{field} must be an integer, got {value!r}")
-    if value < lo:
-        raise ControllerConfigError(f"{field} must be >= {lo}, got {value!r}")
-    return int(value)
-
-
-def _vec2(owner: str, name: str, value: Any) -> tuple[float, float]:
-    field = f"{owner}.{name}"
-    try:
-        seq = tuple(value)
-    except TypeError:
-        msg = f"{field} must be a pair of numbers [m], got {value!r}"
-        raise ControllerConfigError(msg) from None
-    if len(seq) != 2:
-        raise ControllerConfigError(f"{field} must be a pair of numbers [m], got {value!r}")
-    return (_float(owner, f"{name}[0]", seq[0]), _float(owner, f"{name}[1]", seq[1]))
-
-
-def _set(obj: Any, name: str, value: Any) -> None:
-    object.__setattr__(obj, name, value)
-
-
+@sc.config(key="controller.serpenoid", error=ControllerConfigError, title="controller config")
 @dataclasses.dataclass(frozen=True)
 class SerpenoidConfig:
     """Hirose's open-loop serpenoid gait tracked by joint PD control (baseline).
@@ -96,25 +57,24 @@ class SerpenoidConfig:
         phase0_rad: phase at t = 0 [rad].
     """
 
-    a_rad: float = 0.3
-    T_waves: float = 1.0
-    omega_radps: float = -0.22
-    kp_Nm_per_rad: float = 5.0
-    kd_Nms_per_rad: float = 0.5
-    phase0_rad: float = 0.0
+    a_rad: float = sc.field(0.3, unit="rad", low=0.0, high=math.pi, high_open=True,
+                            description="joint amplitude a")
+    T_waves: float = sc.field(1.0, unit="-", low=0.0, low_open=True,
+                              description="body waves T along the n links")
+    omega_radps: float = sc.field(-0.22, unit="rad/s", low=-100.0, high=100.0,
+                                  description="angular frequency omega; < 0 moves head first")
+    kp_Nm_per_rad: float = sc.field(5.0, unit="N m/rad", low=0.0,
+                                    description="joint PD proportional gain Kp")
+    kd_Nms_per_rad: float = sc.field(0.5, unit="N m s/rad", low=0.0,
+                                     description="joint PD derivative gain Kd")
+    phase0_rad: float = sc.field(0.0, unit="rad", low=-100.0, high=100.0,
+                                 description="phase at t = 0")
 
     def __post_init__(self) -> None:
-        o = "serpenoid"
-        _set(self, "a_rad", _float(o, "a_rad", self.a_rad, lo=0.0, lo_open=False, hi=math.pi))
-        _set(self, "T_waves", _float(o, "T_waves", self.T_waves, lo=0.0))
-        _set(self, "omega_radps", _float(o, "omega_radps", self.omega_radps))
-        _set(self, "kp_Nm_per_rad", _float(o, "kp_Nm_per_rad", self.kp_Nm_per_rad, lo=0.0,
-                                           lo_open=False))
-        _set(self, "kd_Nms_per_rad", _float(o, "kd_Nms_per_rad", self.kd_Nms_per_rad, lo=0.0,
-                                            lo_open=False))
-        _set(self, "phase0_rad", _float(o, "phase0_rad", self.phase0_rad))
+        sc.check_fields(self)
 
 
+@sc.config(key="controller.path", error=ControllerConfigError, title="controller config")
 @dataclasses.dataclass(frozen=True)
 class PathConfig:
     """The desired head path (see :mod:`snake_controller.paths`).
@@ -126,31 +86,21 @@ class PathConfig:
         center, radius_m, ccw: circle centre [m], radius [m], counter-clockwise travel.
     """
 
-    kind: str = "line"
-    start: tuple[float, float] = (0.0, 0.0)
-    direction: tuple[float, float] = (1.0, 0.0)
-    points: tuple[tuple[float, float], ...] = ()
-    center: tuple[float, float] = (0.0, 0.0)
-    radius_m: float = 5.0
-    ccw: bool = True
+    kind: str = sc.field("line", choices=PATH_KINDS, description="kind of path")
+    start: tuple[float, float] = sc.field((0.0, 0.0), kind="floats", length=2, unit="m",
+                                          description="line: a point of the line")
+    direction: tuple[float, float] = sc.field((1.0, 0.0), kind="floats", length=2, unit="-",
+                                              description="line: direction of travel")
+    points: tuple[tuple[float, float], ...] = sc.field(
+        (), kind="pairs", unit="m", description="polyline: waypoints [[x, y], ...], at least 2")
+    center: tuple[float, float] = sc.field((0.0, 0.0), kind="floats", length=2, unit="m",
+                                           description="circle: centre")
+    radius_m: float = sc.field(5.0, unit="m", low=0.0, low_open=True,
+                               description="circle: radius")
+    ccw: bool = sc.field(True, description="circle: travel counter-clockwise")
 
     def __post_init__(self) -> None:
-        o = "path"
-        if self.kind not in PATH_KINDS:
-            raise ControllerConfigError(f"path.kind must be one of {PATH_KINDS}, got {self.kind!r}")
-        _set(self, "start", _vec2(o, "start", self.start))
-        _set(self, "direction", _vec2(o, "direction", self.direction))
-        _set(self, "center", _vec2(o, "center", self.center))
-        try:
-            pts = tuple(self.points)
-        except TypeError:
-            raise ControllerConfigError(
-                f"path.points must be a list of [x, y] pairs, got {self.points!r}"
-            ) from None
-        _set(self, "points", tuple(_vec2(o, f"points[{i}]", p) for i, p in enumerate(pts)))
-        _set(self, "radius_m", _float(o, "radius_m", self.radius_m, lo=0.0))
-        if not isinstance(self.ccw, bool):
-            raise ControllerConfigError(f"path.ccw must be true or false, got {self.ccw!r}")
+        sc.check_fields(self)
         try:
             self.build()
         except PathError as exc:
@@ -165,6 +115,7 @@ class PathConfig:
         return CirclePath(self.center, self.radius_m, self.ccw)
 
 
+@sc.config(key="controller", error=ControllerConfigError, title="controller config")
 @dataclasses.dataclass(frozen=True)
 class ControllerConfig:
     """Configuration of the head-tracking controller (paper Section 4) and its baselines.
@@ -200,71 +151,45 @@ class ControllerConfig:
         path: the desired path (:class:`PathConfig`).
     """
 
-    k_per_s: float = 1.0
-    v_mps: float = 0.35
-    w_t: float = 1.0
-    c_wm: float = 0.3
-    measure: str = "proposed"
-    n_directions: int = 16
-    horizon_s: float = 0.5
-    rollout_steps: int = 5
-    alpha_m_norm_mps2: float = 1.0
-    lookahead_m: float = DEFAULT_LOOKAHEAD_M
-    tau_max_Nm: float | None = None
-    rcond: float = 1e-10
-    pinv_rcond: float = 1e-10
-    control_rate_hz: float = 100.0
-    serpenoid: SerpenoidConfig = dataclasses.field(default_factory=SerpenoidConfig)
-    path: PathConfig = dataclasses.field(default_factory=PathConfig)
+    k_per_s: float = sc.field(1.0, unit="1/s", low=0.0, low_open=True,
+                              description="velocity gain k of eq. (22)")
+    v_mps: float = sc.field(0.35, unit="m/s", low=0.0, low_open=True,
+                            description="desired head speed v = |v_t|")
+    w_t: float = sc.field(1.0, unit="-", low=0.0, description="weight of alpha_t in eq. (23)")
+    c_wm: float = sc.field(0.3, unit="-", low=0.0, description="c in w_m = c |r_dot| / v")
+    measure: str = sc.field("proposed", choices=MEASURES,
+                            description="manipulability measure: proposed (side force, "
+                                        "eq. 20), ordinary (eq. 13), none (alpha_m = 0)")
+    n_directions: int = sc.field(16, unit="-", low=2, high=360,
+                                 description="candidate directions K of alpha_m")
+    horizon_s: float = sc.field(0.5, unit="s", low=0.0, low_open=True, high=60.0,
+                                description="rollout horizon H of the alpha_m search")
+    rollout_steps: int = sc.field(5, unit="-", low=1, high=10000,
+                                  description="RK4 steps over the horizon")
+    alpha_m_norm_mps2: float = sc.field(1.0, unit="m/s^2", low=0.0, low_open=True,
+                                        description="|alpha_m|")
+    lookahead_m: float = sc.field(DEFAULT_LOOKAHEAD_M, unit="m", low=0.0, low_open=True,
+                                  description="look-ahead distance L of the guidance law")
+    tau_max_Nm: float | None = sc.field(None, kind="float", unit="N m", low=0.0, low_open=True,
+                                        nullable=True, ros_none=0.0, none_means="no limit",
+                                        description="per-joint torque limit |tau_j| <= tau_max")
+    rcond: float = sc.field(1e-10, unit="-", low=0.0, high=1.0, high_open=True,
+                            description="relative eigenvalue cut-off of (F^T E)^+ in eq. (24)")
+    pinv_rcond: float = sc.field(1e-10, unit="-", low=0.0, high=1.0, high_open=True,
+                                 description="relative cut-off of X^+ in eq. (19)")
+    control_rate_hz: float = sc.field(100.0, unit="Hz", low=0.0, low_open=True, ros=False,
+                                      description="rate at which a node calls compute")
+    serpenoid: SerpenoidConfig = sc.section(
+        SerpenoidConfig, description="baseline: joint PD to phi_ref_i = "
+                                     "a sin(omega t + phase0 + 2 pi T (i-1)/n)")
+    path: PathConfig = sc.section(PathConfig, description="desired head path")
 
     def __post_init__(self) -> None:
-        o = "controller"
-        _set(self, "k_per_s", _float(o, "k_per_s", self.k_per_s, lo=0.0))
-        _set(self, "v_mps", _float(o, "v_mps", self.v_mps, lo=0.0))
-        _set(self, "w_t", _float(o, "w_t", self.w_t, lo=0.0, lo_open=False))
-        _set(self, "c_wm", _float(o, "c_wm", self.c_wm, lo=0.0, lo_open=False))
-        if self.measure not in MEASURES:
-            raise ControllerConfigError(
-                f"controller.measure must be one of {MEASURES}, got {self.measure!r}"
-            )
-        _set(self, "n_directions", _int(o, "n_directions", self.n_directions, lo=2))
-        _set(self, "horizon_s", _float(o, "horizon_s", self.horizon_s, lo=0.0))
-        _set(self, "rollout_steps", _int(o, "rollout_steps", self.rollout_steps, lo=1))
-        _set(self, "alpha_m_norm_mps2",
-             _float(o, "alpha_m_norm_mps2", self.alpha_m_norm_mps2, lo=0.0))
-        _set(self, "lookahead_m", _float(o, "lookahead_m", self.lookahead_m, lo=0.0))
-        if self.tau_max_Nm is not None:
-            _set(self, "tau_max_Nm", _float(o, "tau_max_Nm", self.tau_max_Nm, lo=0.0))
-        _set(self, "rcond", _float(o, "rcond", self.rcond, lo=0.0, lo_open=False, hi=1.0))
-        _set(self, "pinv_rcond",
-             _float(o, "pinv_rcond", self.pinv_rcond, lo=0.0, lo_open=False, hi=1.0))
-        _set(self, "control_rate_hz", _float(o, "control_rate_hz", self.control_rate_hz, lo=0.0))
-        if isinstance(self.serpenoid, Mapping):
-            _set(self, "serpenoid", _sub(SerpenoidConfig, self.serpenoid, "serpenoid"))
-        if not isinstance(self.serpenoid, SerpenoidConfig):
-            raise ControllerConfigError(
-                f"controller.serpenoid must be a SerpenoidConfig or mapping, got {self.serpenoid!r}"
-            )
-        if isinstance(self.path, Mapping):
-            _set(self, "path", _sub(PathConfig, self.path, "path"))
-        if not isinstance(self.path, PathConfig):
-            raise ControllerConfigError(
-                f"controller.path must be a PathConfig or mapping, got {self.path!r}"
-            )
+        sc.check_fields(self)
 
     def replace(self, **changes: Any) -> ControllerConfig:
         """A copy with some fields changed (validated again)."""
         return dataclasses.replace(self, **changes)
-
-
-def _sub(cls, data: Mapping[str, Any], section: str):
-    known = [f.name for f in dataclasses.fields(cls)]
-    unknown = sorted(set(data) - set(known))
-    if unknown:
-        raise ControllerConfigError(
-            f"unknown key(s) {unknown} in controller.{section}; known: {known}"
-        )
-    return cls(**dict(data))
 
 
 def config_from_mapping(data: Mapping[str, Any], *, source: str = "mapping") -> ControllerConfig:
@@ -272,15 +197,7 @@ def config_from_mapping(data: Mapping[str, Any], *, source: str = "mapping") -> 
 
     Unknown keys are an error; missing keys take their defaults.
     """
-    if not isinstance(data, Mapping):
-        raise ControllerConfigError(f"controller configuration in {source} must be a mapping")
-    known = [f.name for f in dataclasses.fields(ControllerConfig)]
-    unknown = sorted(set(data) - set(known))
-    if unknown:
-        raise ControllerConfigError(
-            f"unknown controller key(s) {unknown} in {source}; known: {known}"
-        )
-    return ControllerConfig(**dict(data))
+    return sc.from_mapping(ControllerConfig, data, source=source)
 
 
 def load_controller_config(path: str | Path, *, section: str = "controller") -> ControllerConfig:
@@ -289,14 +206,4 @@ def load_controller_config(path: str | Path, *, section: str = "controller") -> 
     Raises :class:`ControllerConfigError` when the file cannot be read, the
     section is missing or not a mapping, or a value breaks its rule.
     """
-    import yaml  # local import: only needed for files
-
-    path = Path(path)
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise ControllerConfigError(f"cannot read controller config {str(path)!r}: {exc}") from exc
-    data = yaml.safe_load(text) or {}
-    if not isinstance(data, Mapping) or section not in data:
-        raise ControllerConfigError(f"{str(path)!r} has no top-level key {section!r}")
-    return config_from_mapping(data[section] or {}, source=repr(str(path)))
+    return sc.load_section(ControllerConfig, path, section)

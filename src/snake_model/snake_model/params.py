@@ -18,44 +18,42 @@ Defaults are the values of Section 4 of Date, Hoshi and Sampei.
 from __future__ import annotations
 
 import dataclasses
-import math
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+from . import schema as sc
 from .errors import ParameterError
 
 __all__ = ["SnakeParams", "load_params", "params_from_mapping"]
 
 
+@sc.config(key="robot", error=ParameterError, title="robot parameter")
 @dataclasses.dataclass(frozen=True)
 class SnakeParams:
-    """Immutable model parameters, SI units.
+    """Immutable model parameters, SI units (declared schema: :mod:`snake_model.schema`).
 
     Raises :class:`ParameterError` naming the field and the value when a
-    value breaks its rule.
+    value breaks its rule. Integers are accepted for the float fields.
     """
 
-    n_links: int = 10
-    m: float = 0.68
-    l: float = 0.5  # noqa: E741 - the paper's symbol (half link length) [m]
-    J: float = 5.8e-3
-    D_xy: float = 1.0e-3
-    D_theta: float = 8.4e-3
-    D_phi: float = 0.0
-    f_max: float = 500.0
+    n_links: int = sc.field(10, unit="-", low=3, high=1000,
+                            description="number of links (link 1 carries the head)")
+    m: float = sc.field(0.68, unit="kg", low=0.0, low_open=True, description="link mass")
+    l: float = sc.field(0.5, unit="m", low=0.0, low_open=True,  # noqa: E741 - the paper's symbol
+                        description="HALF link length (links are 2 l long)")
+    J: float = sc.field(5.8e-3, unit="kg m^2", low=0.0, low_open=True,
+                        description="link moment of inertia about its centre")
+    D_xy: float = sc.field(1.0e-3, unit="kg/s", low=0.0,
+                           description="wheel translational friction")
+    D_theta: float = sc.field(8.4e-3, unit="kg m^2/s", low=0.0,
+                              description="link rotational friction")
+    D_phi: float = sc.field(0.0, unit="kg m^2/s", low=0.0, description="joint friction")
+    f_max: float = sc.field(500.0, unit="N", low=0.0, low_open=True,
+                            description="side force a wheel carries without slipping")
 
     def __post_init__(self) -> None:
-        n = self.n_links
-        if isinstance(n, bool) or not isinstance(n, int) or n < 3:
-            raise ParameterError(f"n_links must be an integer >= 3, got {n!r}")
-        for name in ("m", "l", "J", "f_max"):
-            _check_float(name, getattr(self, name), positive=True)
-        for name in ("D_xy", "D_theta", "D_phi"):
-            _check_float(name, getattr(self, name), positive=False)
-        # Store floats as float (YAML ints such as ``f_max: 500`` are fine).
-        for name in ("m", "l", "J", "f_max", "D_xy", "D_theta", "D_phi"):
-            object.__setattr__(self, name, float(getattr(self, name)))
+        sc.check_fields(self)
 
     @property
     def n_joints(self) -> int:
@@ -71,28 +69,14 @@ class SnakeParams:
         return dataclasses.asdict(self)
 
 
-def _check_float(name: str, value: Any, *, positive: bool) -> None:
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ParameterError(f"{name} must be a number, got {value!r}")
-    if not math.isfinite(value):
-        raise ParameterError(f"{name} must be finite, got {value!r}")
-    if positive and value <= 0.0:
-        raise ParameterError(f"{name} must be > 0, got {value!r}")
-    if not positive and value < 0.0:
-        raise ParameterError(f"{name} must be >= 0, got {value!r}")
-
-
-_FIELDS = tuple(f.name for f in dataclasses.fields(SnakeParams))
-
-
 def params_from_mapping(data: Mapping[str, Any], *, source: str = "mapping") -> SnakeParams:
-    """Build :class:`SnakeParams` from a mapping; unknown keys are an error."""
-    unknown = sorted(set(data) - set(_FIELDS))
-    if unknown:
-        raise ParameterError(
-            f"unknown robot parameter(s) {unknown} in {source}; known: {list(_FIELDS)}"
-        )
-    return SnakeParams(**dict(data))
+    """Build :class:`SnakeParams` from a mapping; unknown keys are an error.
+
+    Raises:
+        ParameterError: not a mapping, an unknown key (the known ones are listed) or a
+            value breaking its rule.
+    """
+    return sc.from_mapping(SnakeParams, data, source=source)
 
 
 def load_params(path: str | Path, *, section: str = "robot") -> SnakeParams:
@@ -101,19 +85,8 @@ def load_params(path: str | Path, *, section: str = "robot") -> SnakeParams:
     The file holds a mapping; the robot parameters are read from the key
     ``section`` (default ``robot``) when present, else from the top level.
     Missing fields take their defaults.
-    """
-    import yaml  # local import: only needed for files
 
-    path = Path(path)
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise ParameterError(f"cannot read parameter file {str(path)!r}: {exc}") from exc
-    data = yaml.safe_load(text) or {}
-    if not isinstance(data, Mapping):
-        raise ParameterError(f"parameter file {str(path)!r} must hold a mapping")
-    if section in data:
-        data = data[section] or {}
-        if not isinstance(data, Mapping):
-            raise ParameterError(f"section {section!r} of {str(path)!r} must be a mapping")
-    return params_from_mapping(data, source=repr(str(path)))
+    Raises:
+        ParameterError: unreadable file, no mapping, unknown key or bad value.
+    """
+    return sc.load_section(SnakeParams, path, section, required=False)

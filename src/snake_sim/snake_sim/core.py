@@ -36,13 +36,14 @@ from __future__ import annotations
 import dataclasses
 import math
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from snake_model import SnakeParams, StateError, serpenoid_angles
+from snake_model import schema as sc
 
 from .integrator import AUG, rk4_hold
 
@@ -93,22 +94,10 @@ def _number(name: str, value: Any, *, positive: bool = False) -> float:
     return v
 
 
-def _float_tuple(name: str, value: Any, length: int | None = None) -> tuple[float, ...]:
-    try:
-        ndim = np.ndim(value)
-    except ValueError:  # ragged nested sequence
-        ndim = -1
-    if isinstance(value, (str, bytes, Mapping)) or ndim != 1:
-        raise SimConfigError(f"{name} must be a sequence of numbers, got {value!r}")
-    out = tuple(_number(f"{name}[{i}]", v) for i, v in enumerate(value))
-    if length is not None and len(out) != length:
-        raise SimConfigError(f"{name} must have {length} entries, got {len(out)}: {value!r}")
-    return out
-
-
 # ------------------------------------------------------------- initial condition
 
 
+@sc.config(key="sim.initial", error=SimConfigError, title="sim config")
 @dataclass(frozen=True)
 class InitialCondition:
     """Initial state of the simulation (at t = 0).
@@ -137,30 +126,31 @@ class InitialCondition:
     :meth:`theta` (and so by :class:`Simulator`). Raises :class:`SimConfigError`.
     """
 
-    phi_rad: tuple[float, ...] | None = None
-    heading_rad: float = 0.0
-    head_xy_m: tuple[float, float] = (0.0, 0.0)
-    head_velocity_mps: tuple[float, float] = (DEFAULT_HEAD_SPEED_MPS, 0.0)
-    theta_rad: tuple[float, ...] | None = None
-    serpenoid_a_rad: float = DEFAULT_SERPENOID_A_RAD
-    serpenoid_T: float = DEFAULT_SERPENOID_T
-    serpenoid_omega_t_rad: float = DEFAULT_SERPENOID_OMEGA_T_RAD
+    phi_rad: tuple[float, ...] | None = sc.field(
+        None, kind="floats", unit="rad", nullable=True, ros_none=(0.0,),
+        none_means="the serpenoid posture below",
+        description="joint angles phi_1..phi_{n-1} (n_links - 1 entries)")
+    heading_rad: float = sc.field(0.0, unit="rad", low=-10.0, high=10.0,
+                                  description="mean link angle (0.0 = body along +x)")
+    head_xy_m: tuple[float, float] = sc.field((0.0, 0.0), kind="floats", length=2, unit="m",
+                                              description="head r = front tip of link 1 (x, y)")
+    head_velocity_mps: tuple[float, float] = sc.field(
+        (DEFAULT_HEAD_SPEED_MPS, 0.0), kind="floats", length=2, unit="m/s",
+        description="head velocity r_dot (x, y), world frame; small but not zero: "
+                    "w_m = c |r_dot| / v vanishes at rest")
+    theta_rad: tuple[float, ...] | None = sc.field(
+        None, kind="floats", unit="rad", nullable=True, ros=False,
+        none_means="use phi_rad", description="absolute link angles (n_links entries)")
+    serpenoid_a_rad: float = sc.field(DEFAULT_SERPENOID_A_RAD, unit="rad", ros=False,
+                                      description="joint amplitude a of the default posture")
+    serpenoid_T: float = sc.field(DEFAULT_SERPENOID_T, unit="-", ros=False,
+                                  description="body waves T of the default posture")
+    serpenoid_omega_t_rad: float = sc.field(DEFAULT_SERPENOID_OMEGA_T_RAD, unit="rad",
+                                            ros=False,
+                                            description="phase omega t of the default posture")
 
     def __post_init__(self) -> None:
-        put = object.__setattr__
-        if self.phi_rad is not None:
-            put(self, "phi_rad", _float_tuple("initial.phi_rad", self.phi_rad))
-        if self.theta_rad is not None:
-            put(self, "theta_rad", _float_tuple("initial.theta_rad", self.theta_rad))
-        put(self, "heading_rad", _number("initial.heading_rad", self.heading_rad))
-        put(self, "head_xy_m", _float_tuple("initial.head_xy_m", self.head_xy_m, 2))
-        put(
-            self,
-            "head_velocity_mps",
-            _float_tuple("initial.head_velocity_mps", self.head_velocity_mps, 2),
-        )
-        for name in ("serpenoid_a_rad", "serpenoid_T", "serpenoid_omega_t_rad"):
-            put(self, name, _number(f"initial.{name}", getattr(self, name)))
+        sc.check_fields(self)
         if self.theta_rad is not None and self.phi_rad is not None:
             raise SimConfigError(
                 "initial.phi_rad and initial.theta_rad are both set; give one of them "
@@ -220,6 +210,7 @@ class InitialCondition:
 # -------------------------------------------------------------------- config
 
 
+@sc.config(key="sim", error=SimConfigError, title="sim config")
 @dataclass(frozen=True)
 class SimConfig:
     """Simulator settings (validated; raises :class:`SimConfigError`).
@@ -232,15 +223,16 @@ class SimConfig:
         initial: the state at t = 0 (:class:`InitialCondition`).
     """
 
-    dt_s: float = 1e-3
-    control_period_s: float = 0.01
-    initial: InitialCondition = field(default_factory=InitialCondition)
+    dt_s: float = sc.field(1e-3, unit="s", low=0.0, low_open=True, high=1.0,
+                           description="physics step of the fixed-step RK4 integrator")
+    control_period_s: float = sc.field(
+        0.01, unit="s", low=0.0, low_open=True, high=10.0,
+        description="torque zero-order hold and report period; an integer multiple of dt_s")
+    initial: InitialCondition = sc.section(InitialCondition, description="state at t = 0")
 
     def __post_init__(self) -> None:
-        dt = _number("dt_s", self.dt_s, positive=True)
-        period = _number("control_period_s", self.control_period_s, positive=True)
-        object.__setattr__(self, "dt_s", dt)
-        object.__setattr__(self, "control_period_s", period)
+        sc.check_fields(self)
+        dt, period = self.dt_s, self.control_period_s
         ratio = period / dt
         k = round(ratio)
         if k < 1 or abs(ratio - k) > _MULTIPLE_RTOL * ratio:
@@ -249,11 +241,6 @@ class SimConfig:
                 f"control_period_s={self.control_period_s!r}, dt_s={self.dt_s!r} "
                 f"(ratio {ratio!r})"
             )
-        if not isinstance(self.initial, InitialCondition):
-            raise SimConfigError(
-                f"initial must be an InitialCondition, got {type(self.initial).__name__}: "
-                f"{self.initial!r}"
-            )
 
     @property
     def steps_per_period(self) -> int:
@@ -261,49 +248,21 @@ class SimConfig:
         return round(self.control_period_s / self.dt_s)
 
 
-_CONFIG_KEYS = ("dt_s", "control_period_s", "initial")
-_INITIAL_KEYS = tuple(f.name for f in dataclasses.fields(InitialCondition))
-
-
 def sim_config_from_mapping(data: Mapping[str, Any], *, source: str = "mapping") -> SimConfig:
     """Build a :class:`SimConfig` from a mapping like the ``sim:`` section of sim.yaml.
 
     Missing keys take their defaults; unknown keys raise :class:`SimConfigError`.
     """
-    if not isinstance(data, Mapping):
-        raise SimConfigError(f"sim settings in {source} must be a mapping, got {data!r}")
-    unknown = sorted(set(data) - set(_CONFIG_KEYS))
-    if unknown:
-        raise SimConfigError(
-            f"unknown sim setting(s) {unknown} in {source}; known: {list(_CONFIG_KEYS)}"
-        )
-    kwargs = {k: data[k] for k in ("dt_s", "control_period_s") if k in data}
-    init = data.get("initial")
-    if init is not None:
-        if not isinstance(init, Mapping):
-            raise SimConfigError(f"initial in {source} must be a mapping, got {init!r}")
-        unknown = sorted(set(init) - set(_INITIAL_KEYS))
-        if unknown:
-            raise SimConfigError(
-                f"unknown initial setting(s) {unknown} in {source}; known: {list(_INITIAL_KEYS)}"
-            )
-        kwargs["initial"] = InitialCondition(**dict(init))
-    return SimConfig(**kwargs)
+    return sc.from_mapping(SimConfig, data, source=source)
 
 
 def load_sim_config(path: str | Path, *, section: str = "sim") -> SimConfig:
-    """Load a :class:`SimConfig` from the ``section`` key (default ``sim``) of a YAML file."""
-    import yaml  # local import: only needed for files
+    """Load a :class:`SimConfig` from the ``section`` key (default ``sim``) of a YAML file.
 
-    path = Path(path)
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise SimConfigError(f"cannot read sim config file {str(path)!r}: {exc}") from exc
-    data = yaml.safe_load(text) or {}
-    if not isinstance(data, Mapping) or section not in data:
-        raise SimConfigError(f"sim config file {str(path)!r} has no top-level key {section!r}")
-    return sim_config_from_mapping(data[section] or {}, source=repr(str(path)))
+    Raises:
+        SimConfigError: unreadable file, no such section, unknown key or bad value.
+    """
+    return sc.load_section(SimConfig, path, section)
 
 
 # -------------------------------------------------------------------- report
