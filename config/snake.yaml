@@ -1,87 +1,113 @@
 # ROS 2 parameters of the wheeled-snake node suite (use with --ros-args --params-file).
-# Every value here is the node's declared default; the descriptions, units and ranges are
-# declared in the nodes (ros2 param describe <node> <name>) and tabled in docs/ros.md.
-# test/test_config_schema.py checks this file against the declared schemas.
+# Every value is the node's declared default; `ros2 param describe <node> <name>`
+# shows the same description, unit and range, docs/ros.md tables them. A null of
+# the configuration classes is spelled as the comment says (ROS cannot hold None).
+# The recorder's output (the bag folder) is per run: --output DIR / -p output:=DIR.
+# Generated from the declared schema by scripts/gen_config.py (edit the dataclass, then run it);
+# test/test_config_schema.py checks that this file equals its output.
 
 /**:
   ros__parameters:
-    robot:                      # snake_model.SnakeParams (paper, Section 4); same for every node
-      n_links: 10               # number of links
-      m: 0.68                   # link mass [kg]
-      l: 0.5                    # HALF link length [m]
-      J: 5.8e-3                 # link inertia about its centre [kg m^2]
-      D_xy: 1.0e-3              # wheel translational friction [kg/s]
-      D_theta: 8.4e-3           # link rotational friction [kg m^2/s]
-      D_phi: 0.0                # joint friction [kg m^2/s]
-      f_max: 500.0              # side force a wheel carries without slipping [N]
+    robot:
+      n_links: 10                   # [-] >= 3, <= 1000; number of links (link 1 carries the head)
+      m: 0.68                       # [kg] > 0; link mass
+      l: 0.5                        # [m] > 0; HALF link length (links are 2 l long)
+      J: 0.0058                     # [kg m^2] > 0; link moment of inertia about its centre
+      D_xy: 0.001                   # [kg/s] >= 0; wheel translational friction
+      D_theta: 0.0084               # [kg m^2/s] >= 0; link rotational friction
+      D_phi: 0.0                    # [kg m^2/s] >= 0; joint friction
+      f_max: 500.0                  # [N] > 0; side force a wheel carries without slipping
 
 simulator:
   ros__parameters:
-    dt_s: 0.001                 # physics step, RK4 [s]
-    control_period_s: 0.01      # torque hold and state publication period [s] (100 Hz)
-    mode: lockstep              # lockstep | free_running
-    real_time_factor: 1.0       # free_running: sim time per wall time [-]
-    command_timeout_s: 0.05     # free_running: older commands give zero torque [s, sim]
-    lockstep_timeout_s: 1.0     # lockstep: wait this long for an answer, then zero torque [s, wall]
-    republish_period_s: 0.5     # lockstep: re-publish an unanswered state this often [s, wall]
-    marker_period_s: 0.1        # markers every this much sim time [s]
-    trail_length: 300           # head trail points in the markers [-]
+    dt_s: 0.001                     # [s] > 0, <= 1; physics step of the fixed-step RK4 integrator
+    control_period_s: 0.01          # [s] > 0, <= 10; torque zero-order hold and report period; an
+                                    #   integer multiple of dt_s
     initial:
-      phi_rad: [0.0]            # [0.0] = default serpenoid posture (a = 0.3 rad, T = 1)
-      heading_rad: 0.0          # mean link angle [rad]
-      head_xy_m: [0.0, 0.0]     # head position [m]
-      head_velocity_mps: [0.05, 0.0]  # head velocity [m/s]
-    diagnostics_period_s: 1.0   # [s, wall]
-    max_lag_s: 0.05             # free_running: lag caught up, more is dropped [s, wall]
-    latency_window: 2000        # state-to-command latencies kept for /diagnostics [-]
-    executor: events            # events | single_threaded
+      phi_rad: [0.0]                # [rad]; [0.0] = the serpenoid posture of eq. (21) (a = 0.3 rad,
+                                    #   T = 1); joint angles phi_1..phi_{n-1} (n_links - 1 entries)
+      heading_rad: 0.0              # [rad] >= -10, <= 10; mean link angle (0.0 = body along +x)
+      head_xy_m: [0.0, 0.0]         # [m] 2 entries; head r = front tip of link 1 (x, y)
+      head_velocity_mps: [0.05, 0.0]  # [m/s] 2 entries; head velocity r_dot (x, y), world frame;
+                                      #   small but not zero: w_m = c |r_dot| / v vanishes at rest
+    mode: lockstep                  # lockstep | free_running; stepping mode
+    real_time_factor: 1.0           # [-] > 0, <= 1000; free_running: sim time per wall time
+    command_timeout_s: 0.05         # [s] > 0, <= 3600; free_running: a command older than this (sim
+                                    #   time) gives zero torque
+    lockstep_timeout_s: 1.0         # [s] > 0, <= 3600; lockstep: wall time to wait for the answer
+                                    #   to a state before stepping with zero torque
+    republish_period_s: 0.5         # [s] > 0, <= 60; lockstep: re-publish a state not answered yet
+                                    #   this often (wall): before the first command, and while waiting
+                                    #   for an answer that may have been lost
+    marker_period_s: 0.1            # [s] >= 0, <= 3600; markers every this much sim time; 0 = none
+    trail_length: 300               # [-] >= 0, <= 100000; head trail points kept for the markers
+    diagnostics_period_s: 1.0       # [s] > 0, <= 3600; diagnostics every this much wall time
+    max_lag_s: 0.05                 # [s] >= 0, <= 10; free_running: most lag behind wall time that
+                                    #   is caught up by stepping several periods at once; a larger lag
+                                    #   is dropped and counted
+    latency_window: 2000            # [-] >= 10, <= 1000000; state-to-command latencies kept for the
+                                    #   statistics on /diagnostics
+    executor: events                # events | single_threaded; executor spinning the node: events =
+                                    #   rclpy.experimental.EventsExecutor (lower latency),
+                                    #   single_threaded = rclpy.executors.SingleThreadedExecutor
 
 controller:
   ros__parameters:
-    kind: proposed              # proposed | ordinary | none | serpenoid
-    k_per_s: 1.0                # eq. (22) gain k [1/s]
-    v_mps: 0.35                 # desired head speed v [m/s]
-    w_t: 1.0                    # eq. (23) weight of alpha_t [-]
-    c_wm: 0.3                   # w_m = c |r_dot| / v [-]
-    n_directions: 16            # alpha_m candidates [-]
-    horizon_s: 0.5              # alpha_m rollout horizon [s]
-    rollout_steps: 5            # RK4 steps over the horizon [-]
-    alpha_m_norm_mps2: 1.0      # |alpha_m| [m/s^2]
-    lookahead_m: 2.0            # guidance look-ahead [m]
-    tau_max_Nm: 0.0             # per-joint torque limit [N m]; 0 = none
-    rcond: 1.0e-10              # cut-off of (F^T E)^+ [-]
-    pinv_rcond: 1.0e-10         # cut-off of X^+ [-]
+    kind: proposed                  # proposed | ordinary | none | serpenoid; controller: head
+                                    #   tracking with the proposed or ordinary manipulability term,
+                                    #   none (tracking only), or the serpenoid baseline
+    k_per_s: 1.0                    # [1/s] > 0; velocity gain k of eq. (22)
+    v_mps: 0.35                     # [m/s] > 0; desired head speed v = |v_t|
+    w_t: 1.0                        # [-] >= 0; weight of alpha_t in eq. (23)
+    c_wm: 0.3                       # [-] >= 0; c in w_m = c |r_dot| / v
+    n_directions: 16                # [-] >= 2, <= 360; candidate directions K of alpha_m
+    horizon_s: 0.5                  # [s] > 0, <= 60; rollout horizon H of the alpha_m search
+    rollout_steps: 5                # [-] >= 1, <= 10000; RK4 steps over the horizon
+    alpha_m_norm_mps2: 1.0          # [m/s^2] > 0; |alpha_m|
+    lookahead_m: 2.0                # [m] > 0; look-ahead distance L of the guidance law
+    tau_max_Nm: 0.0                 # [N m] > 0; 0.0 = no limit; per-joint torque limit |tau_j| <=
+                                    #   tau_max
+    rcond: 1.0e-10                  # [-] >= 0, < 1; relative eigenvalue cut-off of (F^T E)^+ in eq.
+                                    #   (24)
+    pinv_rcond: 1.0e-10             # [-] >= 0, < 1; relative cut-off of X^+ in eq. (19)
     serpenoid:
-      a_rad: 0.3                # [rad]
-      T_waves: 1.0              # [-]
-      omega_radps: -0.22        # [rad/s]; < 0 moves head first
-      kp_Nm_per_rad: 5.0        # [N m/rad]
-      kd_Nms_per_rad: 0.5       # [N m s/rad]
-      phase0_rad: 0.0           # [rad]
-    diagnostics_period_s: 1.0   # [s, wall]
-    executor: events            # events | single_threaded
+      a_rad: 0.3                    # [rad] >= 0, < 3.141592653589793; joint amplitude a
+      T_waves: 1.0                  # [-] > 0; body waves T along the n links
+      omega_radps: -0.22            # [rad/s] >= -100, <= 100; angular frequency omega; < 0 moves
+                                    #   head first
+      kp_Nm_per_rad: 5.0            # [N m/rad] >= 0; joint PD proportional gain Kp
+      kd_Nms_per_rad: 0.5           # [N m s/rad] >= 0; joint PD derivative gain Kd
+      phase0_rad: 0.0               # [rad] >= -100, <= 100; phase at t = 0
+    diagnostics_period_s: 1.0       # [s] > 0, <= 3600; diagnostics every this much wall time
+    executor: events                # events | single_threaded; executor spinning the node: events =
+                                    #   rclpy.experimental.EventsExecutor (lower latency),
+                                    #   single_threaded = rclpy.executors.SingleThreadedExecutor
 
 manipulability:
   ros__parameters:
-    measure: proposed           # proposed | ordinary
-    k_per_s: 1.0                # [1/s]
-    v_mps: 0.35                 # [m/s]
-    w_t: 1.0                    # [-]
-    c_wm: 0.3                   # [-]
-    n_directions: 16            # [-]
-    horizon_s: 0.5              # [s]
-    rollout_steps: 5            # [-]
-    alpha_m_norm_mps2: 1.0      # [m/s^2]
-    lookahead_m: 2.0            # [m]
-    pinv_rcond: 1.0e-10         # [-]
-    marker_period_s: 0.1        # [s, sim]
-    ellipse_scale_m: 0.5        # [m]
-    diagnostics_period_s: 1.0   # [s, wall]
-    executor: events            # events | single_threaded
+    measure: proposed               # proposed | ordinary; measure of sigma2 and of the alpha_m
+                                    #   search
+    k_per_s: 1.0                    # [1/s] > 0; velocity gain k of eq. (22)
+    v_mps: 0.35                     # [m/s] > 0; desired head speed v = |v_t|
+    w_t: 1.0                        # [-] >= 0; weight of alpha_t in eq. (23)
+    c_wm: 0.3                       # [-] >= 0; c in w_m = c |r_dot| / v
+    n_directions: 16                # [-] >= 2, <= 360; candidate directions K of alpha_m
+    horizon_s: 0.5                  # [s] > 0, <= 60; rollout horizon H of the alpha_m search
+    rollout_steps: 5                # [-] >= 1, <= 10000; RK4 steps over the horizon
+    alpha_m_norm_mps2: 1.0          # [m/s^2] > 0; |alpha_m|
+    lookahead_m: 2.0                # [m] > 0; look-ahead distance L of the guidance law
+    pinv_rcond: 1.0e-10             # [-] >= 0, < 1; relative cut-off of X^+ in eq. (19)
+    marker_period_s: 0.1            # [s] >= 0, <= 3600; markers every this much sim time; 0 = none
+    ellipse_scale_m: 0.5            # [m] > 0; drawn length of the ellipse's major semi-axis
+    diagnostics_period_s: 1.0       # [s] > 0, <= 3600; diagnostics every this much wall time
+    executor: events                # events | single_threaded; executor spinning the node: events =
+                                    #   rclpy.experimental.EventsExecutor (lower latency),
+                                    #   single_threaded = rclpy.executors.SingleThreadedExecutor
 
-recorder:                       # output (the bag folder) is per run: --output DIR / -p output:=DIR
+recorder:
   ros__parameters:
-    topics:                     # every suite topic (snake_msgs_py.conventions.SUITE_TOPICS)
+    topics:                         # at least 1 entry; topics to record (resolved against the
+                                    #   node's namespace and remaps); default: every suite topic
       - /clock
       - joint_states
       - head_pose
@@ -94,8 +120,13 @@ recorder:                       # output (the bag folder) is per run: --output D
       - goal_path
       - joint_commands
       - /diagnostics
-    compression: zstd           # zstd | lz4 | none (MCAP chunks)
-    flush_period_s: 0.2         # a SIGKILL loses at most about this much [s, wall]
-    split_size_mb: 0.0          # new file before this size [MiB]; 0 = no split
-    split_duration_s: 0.0       # new file after this much log time [s]; 0 = no split
-    discovery_period_s: 0.5     # look for late publishers this often [s, wall]
+    compression: zstd               # zstd | lz4 | none; MCAP chunk compression
+    flush_period_s: 0.2             # [s] >= 0, <= 60; close the open chunk and hand it to the OS
+                                    #   this often (wall); a SIGKILL loses at most about this much; 0
+                                    #   = only on close
+    split_size_mb: 0.0              # [MiB] >= 0, <= 1000000; start a new file NAME_<k>.mcap before
+                                    #   it would exceed this size; 0 = no split by size
+    split_duration_s: 0.0           # [s] >= 0, <= 10000000; start a new file when its messages span
+                                    #   more than this (log time); 0 = no split by duration
+    discovery_period_s: 0.5         # [s] > 0, <= 60; look for publishers of wanted topics this
+                                    #   often (wall)

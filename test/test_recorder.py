@@ -55,7 +55,6 @@ from snake_msgs_py.recorder import (  # noqa: E402
     SUBSCRIPTION_DEPTH,
     RecorderError,
     RecorderNode,
-    StringListSpec,
     default_output,
     message_class,
     recorder_schema,
@@ -221,8 +220,8 @@ def test_schema_helpers_and_errors():
     with pytest.raises(ParameterValueError, match="'topics' must hold non-empty strings"):
         specs["topics"].check(["joint_states", ""])
     with pytest.raises(ParameterValueError, match="list of strings"):
-        StringListSpec("topics", ["a"], "x", kind=list).check("joint_states")
-    with pytest.raises(ParameterValueError, match="at least one topic"):
+        specs["topics"].check("joint_states")
+    with pytest.raises(ParameterValueError, match="'topics' must have at least 1 entry"):
         specs["topics"].check([])
     with pytest.raises(ParameterValueError, match="flush_period_s"):
         specs["flush_period_s"].check(-1.0)

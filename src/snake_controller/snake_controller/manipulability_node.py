@@ -37,12 +37,13 @@ import snake_model as sm
 from snake_msgs_py import conventions as cv
 from snake_msgs_py import conversions as cx
 from snake_msgs_py.markers import manipulability_markers
-from snake_msgs_py.params import ParamSpec, declare, robot_params, robot_schema
-from snake_msgs_py.runner import executor_spec, run_node, steady_clock
+from snake_msgs_py.params import ParamSpec, declare, parameter_specs
+from snake_msgs_py.runner import run_node, steady_clock
 from snake_msgs_py.sync import StateAssembler
 
-from .core import FAST_PATH_TOL, ControllerConfig
+from .core import FAST_PATH_TOL
 from .errors import PathError
+from .node_config import ManipulabilityNodeConfig
 from .paths import path_from_points
 from .search import control_step_kernel
 
@@ -50,34 +51,8 @@ __all__ = ["ManipulabilityNode", "manipulability_schema", "main"]
 
 
 def manipulability_schema() -> list[ParamSpec]:
-    """Every parameter of the manipulability node."""
-    c = ControllerConfig()
-    return robot_schema() + [
-        ParamSpec("measure", "proposed", "Measure of sigma2 and of the alpha_m search.",
-                  choices=("proposed", "ordinary")),
-        ParamSpec("k_per_s", c.k_per_s, "Velocity gain k of eq. (22) for alpha_t [1/s].", 0.0,
-                  None, low_exclusive=True),
-        ParamSpec("v_mps", c.v_mps, "Desired head speed v [m/s].", 0.0, None,
-                  low_exclusive=True),
-        ParamSpec("w_t", c.w_t, "Weight of alpha_t in eq. (23) [-].", 0.0, None),
-        ParamSpec("c_wm", c.c_wm, "c in w_m = c |r_dot| / v [-].", 0.0, None),
-        ParamSpec("n_directions", c.n_directions, "Candidate directions of alpha_m [-].",
-                  1, 360),
-        ParamSpec("horizon_s", c.horizon_s, "Rollout horizon [s].", 0.0, 60.0,
-                  low_exclusive=True),
-        ParamSpec("rollout_steps", c.rollout_steps, "RK4 steps over the horizon [-].", 1, 10000),
-        ParamSpec("alpha_m_norm_mps2", c.alpha_m_norm_mps2, "|alpha_m| [m/s^2].", 0.0, None),
-        ParamSpec("lookahead_m", c.lookahead_m, "Look-ahead distance of the guidance [m].",
-                  0.0, None, low_exclusive=True),
-        ParamSpec("pinv_rcond", c.pinv_rcond, "Cut-off of X^+ in eq. (19) [-].", 0.0, 1.0),
-        ParamSpec("marker_period_s", 0.1, "Markers every this much sim time [s]; 0 = none.",
-                  0.0, 3600.0),
-        ParamSpec("ellipse_scale_m", 0.5, "Drawn length of the ellipse's major semi-axis [m].",
-                  0.0, None, low_exclusive=True),
-        ParamSpec("diagnostics_period_s", 1.0, "Diagnostics every this much wall time [s].",
-                  0.0, 3600.0, low_exclusive=True),
-        executor_spec(),
-    ]
+    """Every parameter of the manipulability node (the fields of ManipulabilityNodeConfig)."""
+    return parameter_specs(ManipulabilityNodeConfig)
 
 
 class ManipulabilityNode(Node):
@@ -85,16 +60,16 @@ class ManipulabilityNode(Node):
 
     def __init__(self, **kwargs) -> None:
         super().__init__("manipulability", **kwargs)
-        v = declare(self, manipulability_schema())
-        self._params = robot_params(v)
-        self._v = v
+        cfg: ManipulabilityNodeConfig = declare(self, ManipulabilityNodeConfig)
+        self._params = cfg.robot
+        self._cfg = cfg
         self._path = None
         self._assembler = StateAssembler()
         self._next_marker_ns = 0
-        self._marker_period_ns = int(round(v["marker_period_s"] * 1e9))
+        self._marker_period_ns = int(round(cfg.marker_period_s * 1e9))
         self._last_stamp = -1
         self.counters = dict(states=0, rejected_states=0, rejected_goals=0, goals=0, restarts=0)
-        self._sig = np.empty(v["n_directions"])
+        self._sig = np.empty(cfg.search.n_directions)
         self._pub_s2 = self.create_publisher(Float64, cv.TOPIC_MANIPULABILITY, cv.QOS_STATE)
         self._pub_detail = self.create_publisher(
             Float64MultiArray, cv.TOPIC_MANIPULABILITY_DETAIL, cv.QOS_STATE
@@ -102,7 +77,7 @@ class ManipulabilityNode(Node):
         self._pub_am = self.create_publisher(Vector3Stamped, cv.TOPIC_ALPHA_M, cv.QOS_STATE)
         self._pub_markers = self.create_publisher(MarkerArray, cv.TOPIC_MARKERS, cv.QOS_MARKERS)
         self._pub_diag = self.create_publisher(DiagnosticArray, cv.TOPIC_DIAGNOSTICS, cv.QOS_STATE)
-        self.create_timer(v["diagnostics_period_s"], self._publish_diagnostics,
+        self.create_timer(cfg.diagnostics_period_s, self._publish_diagnostics,
                           clock=steady_clock())
         self.create_subscription(JointState, cv.TOPIC_JOINT_STATES,
                                  lambda m: self._on_part("joints", m), cv.QOS_STATE)
@@ -124,8 +99,9 @@ class ManipulabilityNode(Node):
     def _alpha_t(self, r: np.ndarray, r_dot: np.ndarray) -> np.ndarray:
         if self._path is None:
             return np.zeros(2)
-        v_t = self._v["v_mps"] * self._path.guidance(r, self._v["lookahead_m"])
-        return self._v["k_per_s"] * (v_t - r_dot)
+        search = self._cfg.search
+        v_t = search.v_mps * self._path.guidance(r, search.lookahead_m)
+        return search.k_per_s * (v_t - r_dot)
 
     def _on_part(self, key: str, msg) -> None:
         done = self._assembler.add(key, msg)
@@ -143,19 +119,19 @@ class ManipulabilityNode(Node):
             self.counters["rejected_states"] += 1
             self.get_logger().warn(f"rejected state: {exc}", throttle_duration_sec=1.0)
             return
-        v = self._v
-        measure = v["measure"]
+        s = self._cfg.search
+        measure = self._cfg.measure
         alpha_t = self._alpha_t(r, r_dot)
-        w_m = v["c_wm"] * float(np.hypot(*r_dot)) / v["v_mps"]
+        w_m = s.c_wm * float(np.hypot(*r_dot)) / s.v_mps
         code = 2 if measure == "proposed" else 1
         _, amx, amy, _, _, _, _, _ = control_step_kernel(
-            theta, r_dot[0], r_dot[1], alpha_t[0], alpha_t[1], v["w_t"], w_m,
-            v["alpha_m_norm_mps2"], v["n_directions"], v["horizon_s"], v["rollout_steps"],
-            p.m, p.l, p.J, p.D_xy, p.D_theta, p.D_phi, p.f_max, 1e-10, v["pinv_rcond"],
+            theta, r_dot[0], r_dot[1], alpha_t[0], alpha_t[1], s.w_t, w_m,
+            s.alpha_m_norm_mps2, s.n_directions, s.horizon_s, s.rollout_steps,
+            p.m, p.l, p.J, p.D_xy, p.D_theta, p.D_phi, p.f_max, 1e-10, s.pinv_rcond,
             FAST_PATH_TOL, code, 0.0, self._sig,
         )
         ells = {
-            name: sm.manipulability_ellipse(p, theta, r_dot, name, rcond=v["pinv_rcond"])
+            name: sm.manipulability_ellipse(p, theta, r_dot, name, rcond=s.pinv_rcond)
             for name in ("proposed", "ordinary")
         }
         ell = ells[measure]
@@ -173,7 +149,7 @@ class ManipulabilityNode(Node):
             self._next_marker_ns = stamp + self._marker_period_ns
             self._pub_markers.publish(manipulability_markers(
                 stamp, r, ell.sigma1, ell.sigma2, ell.major_axis, (amx, amy),
-                ellipse_scale_m=v["ellipse_scale_m"],
+                ellipse_scale_m=self._cfg.ellipse_scale_m,
             ))
 
 
@@ -182,7 +158,7 @@ class ManipulabilityNode(Node):
         self._pub_diag.publish(cx.diagnostics_msg(
             self.get_clock().now().to_msg(), f"{self.get_name()}: manipulability",
             "snake_controller", "warn" if bad else "ok",
-            f"{self._v['measure']}, {self.counters['states']} states",
+            f"{self._cfg.measure}, {self.counters['states']} states",
             self.counters | {"pid": os.getpid()}))
 
 

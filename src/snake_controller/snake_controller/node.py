@@ -35,75 +35,21 @@ from sensor_msgs.msg import JointState
 import snake_model as sm
 from snake_msgs_py import conventions as cv
 from snake_msgs_py import conversions as cx
-from snake_msgs_py.params import ParamSpec, declare, robot_params, robot_schema
-from snake_msgs_py.runner import executor_spec, run_node, steady_clock
+from snake_msgs_py.params import ParamSpec, declare, parameter_specs
+from snake_msgs_py.runner import run_node, steady_clock
 from snake_msgs_py.sync import StateAssembler
 
-from .config import ControllerConfig, SerpenoidConfig
 from .errors import PathError
-from .factory import CONTROLLER_KINDS, make_controller
+from .factory import make_controller
+from .node_config import ControllerNodeConfig
 from .paths import path_from_points
 
 __all__ = ["ControllerNode", "controller_schema", "main"]
 
 
 def controller_schema() -> list[ParamSpec]:
-    """Every parameter of the controller node (defaults = ControllerConfig's)."""
-    c = ControllerConfig()
-    s = SerpenoidConfig()
-    return robot_schema() + [
-        ParamSpec("kind", "proposed", "Controller: head tracking with the proposed or ordinary "
-                  "manipulability term, none (tracking only), or the serpenoid baseline.",
-                  choices=CONTROLLER_KINDS),
-        ParamSpec("k_per_s", c.k_per_s, "Velocity gain k of eq. (22) [1/s].", 0.0, None,
-                  low_exclusive=True),
-        ParamSpec("v_mps", c.v_mps, "Desired head speed v [m/s].", 0.0, None,
-                  low_exclusive=True),
-        ParamSpec("w_t", c.w_t, "Weight of alpha_t in eq. (23) [-].", 0.0, None),
-        ParamSpec("c_wm", c.c_wm, "c in w_m = c |r_dot| / v, eq. (23) [-].", 0.0, None),
-        ParamSpec("n_directions", c.n_directions, "Candidate directions of alpha_m [-].",
-                  1, 360),
-        ParamSpec("horizon_s", c.horizon_s, "Rollout horizon of the alpha_m search [s].",
-                  0.0, 60.0, low_exclusive=True),
-        ParamSpec("rollout_steps", c.rollout_steps, "RK4 steps over the horizon [-].", 1, 10000),
-        ParamSpec("alpha_m_norm_mps2", c.alpha_m_norm_mps2, "|alpha_m| [m/s^2].", 0.0, None),
-        ParamSpec("lookahead_m", c.lookahead_m, "Look-ahead distance of the guidance [m].",
-                  0.0, None, low_exclusive=True),
-        ParamSpec("tau_max_Nm", 0.0, "Per-joint torque limit [N m]; 0 = no limit.", 0.0, None),
-        ParamSpec("rcond", c.rcond, "Eigenvalue cut-off of (F^T E)^+ in eq. (24) [-].",
-                  0.0, 1.0),
-        ParamSpec("pinv_rcond", c.pinv_rcond, "Cut-off of X^+ in eq. (19) [-].", 0.0, 1.0),
-        ParamSpec("serpenoid.a_rad", s.a_rad, "Serpenoid joint amplitude a [rad].", 0.0, 3.14159),
-        ParamSpec("serpenoid.T_waves", s.T_waves, "Serpenoid body waves T [-].", 0.0, None,
-                  low_exclusive=True),
-        ParamSpec("serpenoid.omega_radps", s.omega_radps,
-                  "Serpenoid frequency omega [rad/s]; < 0 moves head first.", -100.0, 100.0),
-        ParamSpec("serpenoid.kp_Nm_per_rad", s.kp_Nm_per_rad, "Joint PD gain Kp [N m/rad].",
-                  0.0, None),
-        ParamSpec("serpenoid.kd_Nms_per_rad", s.kd_Nms_per_rad, "Joint PD gain Kd [N m s/rad].",
-                  0.0, None),
-        ParamSpec("serpenoid.phase0_rad", s.phase0_rad, "Serpenoid phase at t = 0 [rad].",
-                  -100.0, 100.0),
-        ParamSpec("diagnostics_period_s", 1.0, "Diagnostics every this much wall time [s].",
-                  0.0, 3600.0, low_exclusive=True),
-        executor_spec(),
-    ]
-
-
-def config_from_values(values: dict) -> ControllerConfig:
-    """ControllerConfig from declared parameter values."""
-    serp = SerpenoidConfig(**{
-        k.split(".", 1)[1]: v for k, v in values.items() if k.startswith("serpenoid.")
-    })
-    tau_max = values["tau_max_Nm"]
-    return ControllerConfig(
-        k_per_s=values["k_per_s"], v_mps=values["v_mps"], w_t=values["w_t"],
-        c_wm=values["c_wm"], n_directions=values["n_directions"], horizon_s=values["horizon_s"],
-        rollout_steps=values["rollout_steps"], alpha_m_norm_mps2=values["alpha_m_norm_mps2"],
-        lookahead_m=values["lookahead_m"], tau_max_Nm=None if tau_max == 0.0 else tau_max,
-        rcond=values["rcond"], pinv_rcond=values["pinv_rcond"], serpenoid=serp,
-        measure=values["kind"] if values["kind"] != "serpenoid" else ControllerConfig().measure,
-    )
+    """Every parameter of the controller node (the fields of ControllerNodeConfig)."""
+    return parameter_specs(ControllerNodeConfig)
 
 
 class ControllerNode(Node):
@@ -111,10 +57,10 @@ class ControllerNode(Node):
 
     def __init__(self, **kwargs) -> None:
         super().__init__("controller", **kwargs)
-        values = declare(self, controller_schema())
-        self._params = robot_params(values)
-        self._kind = values["kind"]
-        self._config = config_from_values(values)
+        cfg: ControllerNodeConfig = declare(self, ControllerNodeConfig)
+        self._params = cfg.robot
+        self._kind = cfg.kind
+        self._config = cfg.controller
         self._names = cv.joint_names(self._params.n_links)
         self._controller = None
         if self._kind == "serpenoid":
@@ -134,7 +80,7 @@ class ControllerNode(Node):
         self.create_subscription(TwistStamped, cv.TOPIC_HEAD_TWIST,
                                  lambda m: self._on_part("twist", m), cv.QOS_STATE)
         self.create_subscription(Path, cv.TOPIC_GOAL_PATH, self._on_goal, cv.QOS_LATCHED)
-        self.create_timer(values["diagnostics_period_s"], self._publish_diagnostics,
+        self.create_timer(cfg.diagnostics_period_s, self._publish_diagnostics,
                           clock=steady_clock())
         self.get_logger().info(f"controller: {self._kind}, {self._params.n_links} links")
 

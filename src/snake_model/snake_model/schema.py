@@ -42,6 +42,7 @@ __all__ = [
     "Spec",
     "check_fields",
     "check_value",
+    "commented",
     "config",
     "config_info",
     "describe",
@@ -455,6 +456,8 @@ def flat_fields(cls: type, *, ros_only: bool = True) -> list[FlatField]:
     def walk(c: type, obj: Any, prefix: str, path: tuple[str, ...], skip: tuple[str, ...]):
         for f, decl in _declared(c):
             value = getattr(obj, f.name)
+            if ros_only and f.name in skip:
+                continue
             if isinstance(decl, Section):
                 pre = decl.ros_prefix if decl.ros_prefix is not None else f"{f.name}."
                 inner = tuple(s[len(f.name) + 1:] for s in skip if s.startswith(f.name + "."))
@@ -462,7 +465,7 @@ def flat_fields(cls: type, *, ros_only: bool = True) -> list[FlatField]:
                     inner += decl.ros_skip
                 walk(decl.cls, value, prefix + pre, path + (f.name,), inner)
                 continue
-            if ros_only and (not decl.ros or f.name in skip):
+            if ros_only and not decl.ros:
                 continue
             name = f"{prefix}{f.name}"
             if ros_only and decl.nullable and decl.ros_none is None:
@@ -556,16 +559,13 @@ def _yaml_str(s: str) -> str:
 
 
 def describe(spec: Spec, *, none_text: str = "null") -> str:
-    """The comment of a value: description [unit]; range; what None means."""
-    text = spec.description
-    if spec.unit:
-        text += f" [{spec.unit}]"
-    rule = rule_text(spec)
-    if rule:
-        text += f"; {rule}"
+    """The comment of a value: ``[unit] range; what None means; description``."""
+    head = " ".join(p for p in (f"[{spec.unit}]" if spec.unit else "", rule_text(spec)) if p)
+    parts = [head] if head else []
     if spec.nullable and spec.none_means:
-        text += f"; {none_text} = {spec.none_means}"
-    return text
+        parts.append(f"{none_text} = {spec.none_means}")
+    parts.append(spec.description)
+    return "; ".join(p for p in parts if p)
 
 
 def yaml_lines(cls: type, obj: Any, indent: int, column: int,
@@ -579,19 +579,33 @@ def yaml_lines(cls: type, obj: Any, indent: int, column: int,
         value = getattr(obj, f.name)
         if isinstance(decl, Section):
             inner = tuple(s[len(f.name) + 1:] for s in skip if s.startswith(f.name + "."))
-            lines.append(_commented(f"{pad}{f.name}:", decl.description, column))
+            lines.extend(commented(f"{pad}{f.name}:", decl.description, column))
             lines.extend(yaml_lines(decl.cls, value, indent + 2, column, inner))
             continue
-        lines.append(_commented(f"{pad}{f.name}: {format_yaml_value(value)}", describe(decl),
-                                column))
+        lines.extend(commented(f"{pad}{f.name}: {format_yaml_value(value)}", describe(decl),
+                               column))
     return lines
 
 
-def _commented(text: str, comment: str, column: int) -> str:
+def commented(text: str, comment: str, column: int, width: int = 100) -> list[str]:
+    """``text`` with ``# comment`` from ``column`` on, wrapped into lines of at most ``width``.
+
+    Continuation lines carry the rest of the comment at the same column (``#   ...``).
+    """
     if not comment:
-        return text
-    gap = max(column - len(text), 2)
-    return f"{text}{' ' * gap}# {comment}"
+        return [text]
+    start = max(column, len(text) + 2)
+    room = max(width - start - 2, 30)
+    words, lines, line = comment.split(), [], ""
+    for w in words:
+        if line and len(line) + 1 + len(w) > room:
+            lines.append(line)
+            line = w
+        else:
+            line = f"{line} {w}" if line else w
+    lines.append(line)
+    first = f"{text}{' ' * (start - len(text))}# {lines[0]}"
+    return [first] + [f"{' ' * start}#   {rest}" for rest in lines[1:]]
 
 
 def yaml_text(obj: Any, section: str, *, header: str = "", column: int = 32) -> str:

@@ -1,21 +1,25 @@
-"""Declared parameter schemas for the suite's nodes.
+"""ROS 2 parameters of a node from its declared configuration dataclass.
 
-Each node lists its parameters once as :class:`ParamSpec` entries (name,
-default, description with unit, range, read-only). :func:`declare` declares
-them all with ``ParameterDescriptor`` ranges, so rclpy itself rejects an
-out-of-range value from a params file or the command line at start-up, and
-returns a plain dict of the values. Runtime changes are refused for read-only
-parameters and range-checked for the others by the same specs.
+A node's parameters are the value fields of one frozen configuration class declared with
+:mod:`snake_model.schema` (``SimulatorNodeConfig``, ``ControllerNodeConfig``, ...), under
+their flat dotted names (``robot.m``, ``dt_s``, ``initial.phi_rad``). From that declaration:
 
-The schema is also what ``test/test_config_schema.py`` checks the shipped
-``config/snake.yaml`` against.
+* :func:`parameter_specs` gives one :class:`ParamSpec` per parameter: name, ROS default
+  (``None`` spelled as the field declares, e.g. ``tau_max_Nm: 0.0``), a
+  ``ParameterDescriptor`` (type, description with unit and choices, range, read-only) and
+  :meth:`ParamSpec.check`, the field's own rule;
+* :func:`declare` declares them on a node, so rclpy rejects an out-of-range value at start-up,
+  checks every value and builds the configuration object back through
+  :func:`snake_model.schema.from_flat` (the same ``from_mapping`` as the YAML files), and
+  installs an on-set callback running the same checks on runtime changes;
+* :func:`ros_parameter_file` and :func:`markdown_table` write the shipped parameter file
+  ``config/snake.yaml`` and the tables of ``docs/ros.md`` (``scripts/gen_config.py``).
 """
 
 from __future__ import annotations
 
-import math
-from collections.abc import Iterable, Sequence
-from dataclasses import dataclass, field
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from typing import Any
 
 from rcl_interfaces.msg import (
@@ -26,7 +30,18 @@ from rcl_interfaces.msg import (
     SetParametersResult,
 )
 
-__all__ = ["ParamSpec", "ParameterValueError", "declare", "robot_schema", "schema_defaults"]
+from snake_model import schema as sc
+
+__all__ = [
+    "ParamSpec",
+    "ParameterValueError",
+    "declare",
+    "markdown_table",
+    "parameter_specs",
+    "parameter_values",
+    "ros_parameter_file",
+    "schema_defaults",
+]
 
 
 class ParameterValueError(ValueError):
@@ -34,162 +49,238 @@ class ParameterValueError(ValueError):
 
 
 _TYPES = {
-    bool: ParameterType.PARAMETER_BOOL,
-    int: ParameterType.PARAMETER_INTEGER,
-    float: ParameterType.PARAMETER_DOUBLE,
-    str: ParameterType.PARAMETER_STRING,
-    list: ParameterType.PARAMETER_DOUBLE_ARRAY,
+    "bool": ParameterType.PARAMETER_BOOL,
+    "int": ParameterType.PARAMETER_INTEGER,
+    "float": ParameterType.PARAMETER_DOUBLE,
+    "str": ParameterType.PARAMETER_STRING,
+    "floats": ParameterType.PARAMETER_DOUBLE_ARRAY,
+    "strs": ParameterType.PARAMETER_STRING_ARRAY,
 }
+#: Open ends of descriptor ranges (rclpy ranges are always two-sided).
+_FLOAT_END = 1e300
+_INT_END = 2**62
+
+
+def _ros_value(value: Any) -> Any:
+    return list(value) if isinstance(value, tuple) else value
 
 
 @dataclass(frozen=True)
 class ParamSpec:
-    """One declared parameter.
-
-    ``low``/``high`` bound numbers (inclusive); ``choices`` bound strings;
-    ``low_exclusive`` makes the lower bound strict (checked by :meth:`check`,
-    since descriptor ranges are inclusive).
-    """
+    """One ROS parameter: its flat name, ROS default and the declared rule of its field."""
 
     name: str
     default: Any
-    description: str
-    low: float | None = None
-    high: float | None = None
-    low_exclusive: bool = False
-    choices: tuple[str, ...] = ()
-    read_only: bool = True
-    kind: type = field(default=type(None))
+    spec: sc.Spec
 
-    def __post_init__(self) -> None:
-        if self.kind is type(None):
-            object.__setattr__(self, "kind", type(self.default))
+    @property
+    def read_only(self) -> bool:
+        return self.spec.read_only
+
+    @property
+    def meaning(self) -> str:
+        """Description with unit and what the ROS spelling of None means."""
+        s = self.spec
+        text = s.description + (f" [{s.unit}]" if s.unit else "") + "."
+        if s.nullable and s.none_means:
+            text += f" {sc.format_yaml_value(s.ros_none)} = {s.none_means}."
+        return text
+
+    @property
+    def description(self) -> str:
+        """The descriptor's text: description with unit, choices, range, None spelling."""
+        s = self.spec
+        text = s.description + (f" [{s.unit}]" if s.unit else "") + "."
+        if s.choices:
+            text += f" One of: {', '.join(s.choices)}."
+        rule = sc.rule_text(s) if not s.choices else ""
+        if rule:
+            text += f" Range: {rule}."
+        if s.nullable and s.none_means:
+            text += f" {sc.format_yaml_value(s.ros_none)} = {s.none_means}."
+        return text
 
     def descriptor(self) -> ParameterDescriptor:
-        text = self.description
-        if self.choices:
-            text += f" One of: {', '.join(self.choices)}."
-        d = ParameterDescriptor(
-            name=self.name,
-            type=_TYPES[self.kind],
-            description=text,
-            read_only=self.read_only,
-        )
-        if self.kind is float and (self.low is not None or self.high is not None):
-            d.floating_point_range = [
-                FloatingPointRange(
-                    from_value=float(self.low if self.low is not None else -1e300),
-                    to_value=float(self.high if self.high is not None else 1e300),
-                    step=0.0,
-                )
-            ]
-        elif self.kind is int and (self.low is not None or self.high is not None):
-            d.integer_range = [
-                IntegerRange(
-                    from_value=int(self.low if self.low is not None else -(2**62)),
-                    to_value=int(self.high if self.high is not None else 2**62),
-                    step=1,
-                )
-            ]
+        """The ``ParameterDescriptor``: type, description, read-only, inclusive range."""
+        s = self.spec
+        if s.kind not in _TYPES:
+            raise TypeError(f"parameter {self.name!r}: kind {s.kind!r} has no ROS type")
+        d = ParameterDescriptor(name=self.name, type=_TYPES[s.kind],
+                                description=self.description, read_only=s.read_only,
+                                additional_constraints=sc.rule_text(s))
+        low, high = s.low, s.high
+        if s.nullable and isinstance(s.ros_none, (int, float)):  # the None spelling is valid
+            low = None if low is None else min(low, s.ros_none)
+            high = None if high is None else max(high, s.ros_none)
+        if s.kind == "float" and (low is not None or high is not None):
+            d.floating_point_range = [FloatingPointRange(
+                from_value=float(low if low is not None else -_FLOAT_END),
+                to_value=float(high if high is not None else _FLOAT_END), step=0.0)]
+        elif s.kind == "int" and (low is not None or high is not None):
+            d.integer_range = [IntegerRange(
+                from_value=int(low if low is not None else -_INT_END),
+                to_value=int(high if high is not None else _INT_END), step=1)]
         return d
 
     def check(self, value: Any) -> Any:
-        """Return the value (ints accepted for floats) or raise ParameterValueError."""
-        if self.kind is float and isinstance(value, int) and not isinstance(value, bool):
-            value = float(value)
-        if self.kind is list:
-            value = [float(v) for v in value]
-            if not all(math.isfinite(v) for v in value):
-                raise ParameterValueError(f"parameter {self.name!r}: {value!r} holds NaN or inf")
-            return value
-        if not isinstance(value, self.kind) or (self.kind is not bool and isinstance(value, bool)):
-            raise ParameterValueError(
-                f"parameter {self.name!r} must be {self.kind.__name__}, got {value!r}"
-            )
-        if self.kind is float and not math.isfinite(value):
-            raise ParameterValueError(f"parameter {self.name!r} must be finite, got {value!r}")
-        if self.low is not None:
-            if value < self.low or (self.low_exclusive and value == self.low):
-                op = ">" if self.low_exclusive else ">="
-                raise ParameterValueError(
-                    f"parameter {self.name!r} must be {op} {self.low}, got {value!r}"
-                )
-        if self.high is not None and value > self.high:
-            raise ParameterValueError(
-                f"parameter {self.name!r} must be <= {self.high}, got {value!r}"
-            )
-        if self.choices and value not in self.choices:
-            raise ParameterValueError(
-                f"parameter {self.name!r} must be one of {list(self.choices)}, got {value!r}"
-            )
-        return value
+        """The value (ints accepted for floats, arrays as lists) or ParameterValueError.
+
+        The ROS spelling of None (``spec.ros_none``) is accepted as it is.
+        """
+        s = self.spec
+        label = f"parameter {self.name!r}"
+        if s.nullable and s.ros_none is not None:
+            try:
+                normal = sc.check_value(sc.Spec(kind=s.kind, length=s.length), value, label,
+                                        ParameterValueError)
+            except ParameterValueError:
+                normal = None
+            if normal is not None and _ros_value(normal) == _ros_value(s.ros_none):
+                return _ros_value(normal)
+        return _ros_value(sc.check_value(s, value, label, ParameterValueError))
 
 
-def robot_schema() -> list[ParamSpec]:
-    """``robot.*`` parameters, mirroring snake_model.SnakeParams (paper Section 4 defaults)."""
-    from snake_model import SnakeParams
-
-    d = SnakeParams()
-    return [
-        ParamSpec(
-            "robot.n_links", d.n_links, "Number of links (link 1 carries the head).", 3, 1000
-        ),
-        ParamSpec("robot.m", d.m, "Link mass [kg].", 0.0, None, low_exclusive=True),
-        ParamSpec("robot.l", d.l, "HALF link length [m].", 0.0, None, low_exclusive=True),
-        ParamSpec(
-            "robot.J", d.J, "Link inertia about its centre [kg m^2].", 0.0, None, low_exclusive=True
-        ),
-        ParamSpec("robot.D_xy", d.D_xy, "Wheel translational friction [kg/s].", 0.0, None),
-        ParamSpec("robot.D_theta", d.D_theta, "Link rotational friction [kg m^2/s].", 0.0, None),
-        ParamSpec("robot.D_phi", d.D_phi, "Joint friction [kg m^2/s].", 0.0, None),
-        ParamSpec(
-            "robot.f_max",
-            d.f_max,
-            "Side force a wheel carries without slipping [N].",
-            0.0,
-            None,
-            low_exclusive=True,
-        ),
-    ]
+def parameter_specs(cls: type) -> list[ParamSpec]:
+    """The ROS parameters of a declared configuration class, in declaration order."""
+    return [ParamSpec(f.name, _ros_value(f.default), f.spec) for f in sc.flat_fields(cls)]
 
 
-def schema_defaults(specs: Iterable[ParamSpec]) -> dict[str, Any]:
-    """Default values of a schema, by name."""
+def schema_defaults(specs: Sequence[ParamSpec]) -> dict[str, Any]:
+    """Default values of a list of parameters, by name."""
     return {s.name: s.default for s in specs}
 
 
-def declare(node, specs: Sequence[ParamSpec]) -> dict[str, Any]:
-    """Declare every spec on ``node`` and return the checked values by name.
+def parameter_values(config: Any) -> dict[str, Any]:
+    """The ROS parameter values of a configuration instance, by flat name (None spelled)."""
+    out = {}
+    for f in sc.flat_fields(type(config)):
+        value = config
+        for part in f.path:
+            value = getattr(value, part)
+        out[f.name] = _ros_value(f.spec.ros_none if value is None else value)
+    return out
 
-    Raises ParameterValueError for the first value that breaks its rule (rclpy
-    raises its own InvalidParameterValueException for values outside a
-    descriptor range). Installs an on-set callback applying the same checks to
-    runtime changes.
+
+def declare(node, cls: type) -> Any:
+    """Declare the parameters of ``cls`` on ``node``; return the configuration they give.
+
+    Each value is checked by its field's rule (:meth:`ParamSpec.check`), then the object is
+    built with :func:`snake_model.schema.from_flat`, which runs the class's own checks
+    (cross-field rules included). An on-set callback applies both to runtime changes of
+    writable parameters (the suite's are all read-only); the returned object is the
+    configuration at start-up.
+
+    Raises:
+        ParameterValueError: a value breaks its field's rule (rclpy raises its own
+            exceptions for a wrong type or a value outside a descriptor range);
+        the class's error: the values together break a rule of the class.
     """
+    specs = parameter_specs(cls)
     by_name = {s.name: s for s in specs}
     values: dict[str, Any] = {}
     for spec in specs:
         param = node.declare_parameter(spec.name, spec.default, spec.descriptor())
         values[spec.name] = spec.check(param.value)
+    source = f"the parameters of node {node.get_name()!r}"
+    config = sc.from_flat(cls, values, source=source)
 
     def on_set(params) -> SetParametersResult:
+        changed = dict(values)
         for p in params:
             spec = by_name.get(p.name)
             if spec is None:
                 continue
             try:
-                spec.check(p.value)
+                changed[p.name] = spec.check(p.value)
             except ParameterValueError as exc:
                 return SetParametersResult(successful=False, reason=str(exc))
+        try:
+            sc.from_flat(cls, changed, source=source)
+        except ValueError as exc:
+            return SetParametersResult(successful=False, reason=str(exc))
+        values.update(changed)
         return SetParametersResult(successful=True)
 
     node.add_on_set_parameters_callback(on_set)
-    return values
+    return config
 
 
-def robot_params(values: dict[str, Any]):
-    """snake_model.SnakeParams from the ``robot.*`` values of :func:`declare`."""
-    from snake_model import SnakeParams
+# ------------------------------------------------------------------------ file text
 
-    fields = {k.split(".", 1)[1]: v for k, v in values.items() if k.startswith("robot.")}
-    return SnakeParams(**fields)
+
+def _nest(specs: Sequence[ParamSpec]) -> dict[str, Any]:
+    tree: dict[str, Any] = {}
+    for s in specs:
+        parts = s.name.split(".")
+        node = tree
+        for part in parts[:-1]:
+            node = node.setdefault(part, {})
+        node[parts[-1]] = s
+    return tree
+
+
+def _tree_lines(tree: Mapping[str, Any], indent: int, column: int) -> list[str]:
+    lines = []
+    pad = " " * indent
+    for key, item in tree.items():
+        if isinstance(item, Mapping):
+            lines.append(f"{pad}{key}:")
+            lines.extend(_tree_lines(item, indent + 2, column))
+            continue
+        comment = sc.describe(item.spec, none_text=sc.format_yaml_value(item.spec.ros_none))
+        if item.spec.kind == "strs":
+            lines.extend(sc.commented(f"{pad}{key}:", comment, column))
+            lines.extend(f"{pad}  - {sc.format_yaml_value(v)}" for v in item.default)
+            continue
+        lines.extend(sc.commented(f"{pad}{key}: {sc.format_yaml_value(item.default)}", comment,
+                                  column))
+    return lines
+
+
+def ros_parameter_file(nodes: Mapping[str, type], *, shared_prefix: str = "robot.",
+                       omit: Mapping[str, Sequence[str]] | None = None, header: str = "",
+                       column: int = 36) -> str:
+    """A ROS 2 parameter file of the declared defaults of several nodes.
+
+    Parameters whose names start with ``shared_prefix`` go once into the ``/**`` section
+    (taken from the first node; every node must declare the same ones); the others into
+    a section per node name. ``omit`` lists per node parameters left out of the file.
+    Every key carries its description, unit and range as a comment.
+
+    Raises:
+        ValueError: the nodes disagree on a shared parameter.
+    """
+    omit = omit or {}
+    lines = [f"# {h}".rstrip() for h in header.splitlines()] if header else []
+    shared: list[ParamSpec] | None = None
+    sections = []
+    for node, cls in nodes.items():
+        specs = [s for s in parameter_specs(cls) if s.name not in omit.get(node, ())]
+        mine = [s for s in specs if s.name.startswith(shared_prefix)]
+        if shared is None:
+            shared = mine
+        elif mine != shared:
+            raise ValueError(f"node {node!r} declares other {shared_prefix}* parameters")
+        sections.append((node, [s for s in specs if not s.name.startswith(shared_prefix)]))
+    if shared:
+        lines += ["", "/**:", "  ros__parameters:"]
+        lines += _tree_lines(_nest(shared), 4, column)
+    for node, specs in sections:
+        lines += ["", f"{node}:", "  ros__parameters:"]
+        lines += _tree_lines(_nest(specs), 4, column)
+    return "\n".join(lines) + "\n"
+
+
+def markdown_table(specs: Sequence[ParamSpec]) -> str:
+    """A Markdown table (parameter, default, range, meaning) of some parameters."""
+
+    def cell(text: str) -> str:
+        return text.replace("|", "\\|")
+
+    rows = ["| parameter | default | range | meaning |", "|---|---|---|---|"]
+    for s in specs:
+        rule = " / ".join(f"`{c}`" for c in s.spec.choices) if s.spec.choices else \
+            sc.rule_text(s.spec)
+        default = sc.format_yaml_value(s.default)
+        rows.append(f"| `{s.name}` | `{cell(default)}` | {cell(rule)} | {cell(s.meaning)} |")
+    return "\n".join(rows) + "\n"

@@ -4,7 +4,8 @@
                  [--split-size-mb MB] [--split-duration-s S] [--ros-args ...]
 
 also ``python -m snake_msgs_py.recorder`` and ``ros2 run snake_msgs_py snake-record``. A ROS node
-named ``recorder`` (parameters: :func:`recorder_schema`; the command-line options override them)
+named ``recorder`` (parameters: :class:`snake_msgs_py.recorder_config.RecorderNodeConfig`; the
+command-line options override them)
 that writes what it receives, byte for byte, with :class:`snake_msgs_py.bag.BagWriter`:
 
 * **Topics.** Every topic of :data:`snake_msgs_py.conventions.SUITE_TOPICS` (default) or the
@@ -50,22 +51,22 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from rcl_interfaces.msg import ParameterDescriptor, ParameterType
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from . import conventions as cv
-from .bag import DEFAULT_COMPRESSION, DEFAULT_FLUSH_PERIOD_S, BagError, BagWriter
+from .bag import DEFAULT_COMPRESSION, BagError, BagWriter
 from .msgdefs import MsgDefinitionError, full_definition, normalize_type_name
-from .params import ParameterValueError, ParamSpec, declare, robot_schema
+from .params import ParameterValueError, ParamSpec, declare, parameter_specs, parameter_values
+from .recorder_config import COMPRESSIONS, RecorderError, RecorderNodeConfig
 from .runner import run_node
 
 __all__ = [
     "RecorderNode",
+    "COMPRESSIONS",
     "RecorderError",
-    "StringListSpec",
     "SUBSCRIPTION_DEPTH",
     "default_output",
     "message_class",
@@ -77,69 +78,11 @@ __all__ = [
 
 #: History depth of the recorder's subscriptions: room for bursts while a callback waits.
 SUBSCRIPTION_DEPTH = 1000
-COMPRESSIONS = ("zstd", "lz4", "none")
-
-
-class RecorderError(ValueError):
-    """The recorder cannot start as configured; the message names the setting."""
-
-
-@dataclass(frozen=True)
-class StringListSpec(ParamSpec):
-    """A string-array parameter (``ParamSpec`` itself knows double arrays only)."""
-
-    def descriptor(self) -> ParameterDescriptor:
-        return ParameterDescriptor(
-            name=self.name,
-            type=ParameterType.PARAMETER_STRING_ARRAY,
-            description=self.description,
-            read_only=self.read_only,
-        )
-
-    def check(self, value: Any) -> list[str]:
-        if isinstance(value, str) or not isinstance(value, Sequence):
-            raise ParameterValueError(
-                f"parameter {self.name!r} must be a list of strings, got {value!r}"
-            )
-        items = list(value)
-        bad = [v for v in items if not isinstance(v, str) or not v.strip()]
-        if bad:
-            raise ParameterValueError(
-                f"parameter {self.name!r} must hold non-empty strings, got {bad!r}"
-            )
-        if not items:
-            raise ParameterValueError(f"parameter {self.name!r} must name at least one topic")
-        return items
 
 
 def recorder_schema() -> list[ParamSpec]:
-    """Every parameter of the recorder node (config/snake.yaml ``recorder:`` and ``/**``).
-
-    The ``robot.*`` parameters (shared by every node through ``/**``) are declared too and
-    stored in the bag's ``custom_data`` (``robot.m: "0.68"``, ...), so that a report made from
-    the bag alone knows the robot.
-    """
-    return robot_schema() + [
-        ParamSpec("output", "", "Bag folder to create; '' = runs/bag-<YYYYmmdd-HHMMSS> "
-                  "(relative to the working directory). Must not exist or be empty."),
-        StringListSpec("topics", list(cv.SUITE_TOPICS),
-                       "Topics to record (resolved against the node's namespace and remaps); "
-                       "default: every suite topic.", kind=list),
-        ParamSpec("compression", DEFAULT_COMPRESSION, "MCAP chunk compression.",
-                  choices=COMPRESSIONS),
-        ParamSpec("flush_period_s", DEFAULT_FLUSH_PERIOD_S,
-                  "Close the open chunk and hand it to the OS this often (wall) [s]; a SIGKILL "
-                  "loses at most about this much. 0 = only on close.", 0.0, 60.0),
-        ParamSpec("split_size_mb", 0.0,
-                  "Start a new file NAME_<k>.mcap before it would exceed this size [MiB]; "
-                  "0 = no split by size.", 0.0, 1.0e6),
-        ParamSpec("split_duration_s", 0.0,
-                  "Start a new file when its messages span more than this (log time) [s]; "
-                  "0 = no split by duration.", 0.0, 1.0e7),
-        ParamSpec("discovery_period_s", 0.5,
-                  "Look for publishers of wanted topics this often (wall) [s].",
-                  0.0, 60.0, low_exclusive=True),
-    ]
+    """Every parameter of the recorder node (the fields of RecorderNodeConfig)."""
+    return parameter_specs(RecorderNodeConfig)
 
 
 def recorder_config_schema() -> list[ParamSpec]:
@@ -244,16 +187,16 @@ class RecorderNode(Node):
             overrides.append(Parameter("topics", Parameter.Type.STRING_ARRAY, list(topics)))
         super().__init__("recorder", parameter_overrides=overrides, **kwargs)
         try:
-            values = declare(self, recorder_schema())
+            cfg: RecorderNodeConfig = declare(self, RecorderNodeConfig)
         except ParameterValueError as err:
             raise RecorderError(str(err)) from None
-        self._values = values
-        folder = Path(values["output"]) if values["output"] else default_output()
-        split_mb = values["split_size_mb"]
-        split_s = values["split_duration_s"]
+        self._config = cfg
+        folder = Path(cfg.output) if cfg.output else default_output()
+        split_mb = cfg.split_size_mb
+        split_s = cfg.split_duration_s
         use_sim_time = bool(self.get_parameter("use_sim_time").value)
         self._wanted: dict[str, _Wanted] = {}
-        for topic in values["topics"]:
+        for topic in cfg.topics:
             name = self.resolve_topic_name(topic)
             if name in self._wanted:
                 continue
@@ -269,14 +212,15 @@ class RecorderNode(Node):
         try:
             self._writer = BagWriter(
                 folder,
-                compression=values["compression"],
-                flush_period_s=values["flush_period_s"] or None,
+                compression=cfg.compression,
+                flush_period_s=cfg.flush_period_s or None,
                 split_size_bytes=int(split_mb * 1024 * 1024) if split_mb > 0 else None,
                 split_duration_s=split_s if split_s > 0 else None,
                 custom_data={
                     "recorded_by": "snake_msgs_py.recorder",
                     "use_sim_time": "true" if use_sim_time else "false",
-                    **{k: repr(v) for k, v in values.items() if k.startswith("robot.")},
+                    **{k: repr(v) for k, v in parameter_values(cfg).items()
+                       if k.startswith("robot.")},
                 },
             )
         except BagError as err:
@@ -289,13 +233,13 @@ class RecorderNode(Node):
                 self._subscribe(wanted, subscription_qos(wanted.suite_qos, []))
         # Wall-clock (steady) timer: with use_sim_time a ROS timer would wait for /clock.
         self._discovery_timer = self.create_timer(
-            values["discovery_period_s"], self.discover,
+            cfg.discovery_period_s, self.discover,
             clock=Clock(clock_type=ClockType.STEADY_TIME),
         )
         self.discover()
         self.get_logger().info(
             f"recording {len(self._wanted)} topics into {folder} "
-            f"({values['compression']}, flush every {values['flush_period_s']:g} s"
+            f"({cfg.compression}, flush every {cfg.flush_period_s:g} s"
             f"{', sim time' if use_sim_time else ''})"
         )
 

@@ -23,7 +23,8 @@ nodes, the recorder); the replay tool, which publishes from its own loop, uses
   before the node is destroyed (the recorder closes its bag there, also after an error).
   A node that must finish its work on a second signal too (the recorder) passes
   ``repeat_signal_exits=False``.
-* The executor is the node's ``executor`` parameter (:func:`executor_spec`):
+* The executor is the node's ``executor`` parameter
+  (:func:`snake_msgs_py.node_fields.executor_field`):
   ``events`` (``rclpy.experimental.EventsExecutor``, the default: about half
   the round-trip latency, see docs/ros.md) or ``single_threaded``. Both are
   driven by ``spin_once(timeout)`` in a loop: the EventsExecutor of this rclpy
@@ -40,27 +41,13 @@ from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 
 from .cli import print_error
-from .params import ParamSpec
+from .node_fields import DEFAULT_EXECUTOR, EXECUTORS
 
-__all__ = ["EXECUTORS", "DEFAULT_EXECUTOR", "executor_spec", "make_executor", "ros_process",
+__all__ = ["EXECUTORS", "DEFAULT_EXECUTOR", "make_executor", "ros_process",
            "run_node", "steady_clock"]
 
-#: Executor kinds of the ``executor`` parameter.
-EXECUTORS = ("events", "single_threaded")
-#: Measured default (docs/ros.md, bench/bench_ros.py).
-DEFAULT_EXECUTOR = "events"
 #: Longest wait of one spin turn [s]: bounds the reaction time to a signal when idle.
 _SPIN_TIMEOUT_S = 0.1
-
-
-def executor_spec() -> ParamSpec:
-    """The ``executor`` parameter every node of the suite declares."""
-    return ParamSpec(
-        "executor", DEFAULT_EXECUTOR,
-        "Executor spinning the node: events = rclpy.experimental.EventsExecutor (lower "
-        "latency), single_threaded = rclpy.executors.SingleThreadedExecutor.",
-        choices=EXECUTORS,
-    )
 
 
 def steady_clock():

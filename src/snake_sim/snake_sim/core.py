@@ -128,7 +128,7 @@ class InitialCondition:
 
     phi_rad: tuple[float, ...] | None = sc.field(
         None, kind="floats", unit="rad", nullable=True, ros_none=(0.0,),
-        none_means="the serpenoid posture below",
+        none_means="the serpenoid posture of eq. (21) (a = 0.3 rad, T = 1)",
         description="joint angles phi_1..phi_{n-1} (n_links - 1 entries)")
     heading_rad: float = sc.field(0.0, unit="rad", low=-10.0, high=10.0,
                                   description="mean link angle (0.0 = body along +x)")

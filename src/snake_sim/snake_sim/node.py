@@ -72,58 +72,18 @@ import snake_model as sm
 from snake_msgs_py import conventions as cv
 from snake_msgs_py import conversions as cx
 from snake_msgs_py.markers import robot_markers
-from snake_msgs_py.params import ParamSpec, declare, robot_params, robot_schema
-from snake_msgs_py.runner import executor_spec, run_node, steady_clock
+from snake_msgs_py.params import ParamSpec, declare, parameter_specs
+from snake_msgs_py.runner import run_node, steady_clock
 
-from .core import InitialCondition, SimConfig, Simulator
+from .core import Simulator
+from .node_config import SimulatorNodeConfig
 
 __all__ = ["SimulatorNode", "simulator_schema", "main"]
 
-MODES = ("lockstep", "free_running")
-
 
 def simulator_schema() -> list[ParamSpec]:
-    """Every parameter of the simulator node."""
-    return robot_schema() + [
-        ParamSpec("dt_s", 1e-3, "Physics step (classic RK4) [s].", 0.0, 1.0, low_exclusive=True),
-        ParamSpec("control_period_s", 0.01,
-                  "Control period: torque held (zero-order hold) and state published [s]; "
-                  "an integer multiple of dt_s.", 0.0, 10.0, low_exclusive=True),
-        ParamSpec("mode", "lockstep", "Stepping mode.", choices=MODES),
-        ParamSpec("real_time_factor", 1.0, "free_running: sim time per wall time [-].",
-                  0.0, 1000.0, low_exclusive=True),
-        ParamSpec("command_timeout_s", 0.05,
-                  "free_running: a command older than this (sim time) gives zero torque [s].",
-                  0.0, 3600.0, low_exclusive=True),
-        ParamSpec("lockstep_timeout_s", 1.0,
-                  "lockstep: wall time to wait for the answer to a state before stepping with "
-                  "zero torque [s].", 0.0, 3600.0, low_exclusive=True),
-        ParamSpec("republish_period_s", 0.5,
-                  "lockstep: re-publish a state not answered yet this often (wall): before "
-                  "the first command, and while waiting for an answer that may have been lost "
-                  "[s].", 0.0, 60.0, low_exclusive=True),
-        ParamSpec("marker_period_s", 0.1, "Markers every this much sim time [s]; 0 = none.",
-                  0.0, 3600.0),
-        ParamSpec("trail_length", 300, "Head trail points kept for the markers [-].", 0, 100000),
-        ParamSpec("initial.phi_rad", [0.0],
-                  "Initial joint angles phi_1..phi_{n-1} [rad]; [0.0] (one zero) selects the "
-                  "default serpenoid posture a = 0.3 rad, T = 1.", kind=list),
-        ParamSpec("initial.heading_rad", 0.0, "Initial mean link angle [rad].", -10.0, 10.0),
-        ParamSpec("initial.head_xy_m", [0.0, 0.0], "Initial head position (x, y) [m].",
-                  kind=list),
-        ParamSpec("initial.head_velocity_mps", [0.05, 0.0],
-                  "Initial head velocity (x, y) [m/s].", kind=list),
-        ParamSpec("diagnostics_period_s", 1.0, "Diagnostics every this much wall time [s].",
-                  0.0, 3600.0, low_exclusive=True),
-        ParamSpec("max_lag_s", 0.05,
-                  "free_running: most lag behind wall time that is caught up by stepping "
-                  "several periods at once; a larger lag is dropped and counted [s].",
-                  0.0, 10.0),
-        ParamSpec("latency_window", 2000,
-                  "State-to-command latencies kept for the statistics on /diagnostics [-].",
-                  10, 1000000),
-        executor_spec(),
-    ]
+    """Every parameter of the simulator node (the fields of SimulatorNodeConfig)."""
+    return parameter_specs(SimulatorNodeConfig)
 
 
 #: Published states remembered for matching their commands (latency, any mode).
@@ -152,35 +112,17 @@ class SimulatorNode(Node):
 
     def __init__(self, **kwargs) -> None:
         super().__init__("simulator", **kwargs)
-        values = declare(self, simulator_schema())
-        self._params = robot_params(values)
+        cfg: SimulatorNodeConfig = declare(self, SimulatorNodeConfig)
+        self._params = cfg.robot
         n = self._params.n_links
-        phi = values["initial.phi_rad"]
-        if phi == [0.0]:
-            phi = None
-        elif len(phi) != n - 1:
-            raise ValueError(
-                f"parameter 'initial.phi_rad' must have {n - 1} entries, got {len(phi)}"
-            )
-        for name in ("initial.head_xy_m", "initial.head_velocity_mps"):
-            if len(values[name]) != 2:
-                raise ValueError(f"parameter {name!r} must have 2 entries, got {values[name]!r}")
-        initial = InitialCondition(
-            phi_rad=None if phi is None else tuple(phi),
-            heading_rad=values["initial.heading_rad"],
-            head_xy_m=tuple(values["initial.head_xy_m"]),
-            head_velocity_mps=tuple(values["initial.head_velocity_mps"]),
-        )
-        self._config = SimConfig(
-            dt_s=values["dt_s"], control_period_s=values["control_period_s"], initial=initial
-        )
+        self._config = cfg.sim
         self._sim = Simulator(self._params, self._config)
-        self._mode = values["mode"]
-        self._rtf = values["real_time_factor"]
-        self._command_timeout_ns = int(round(values["command_timeout_s"] * 1e9))
-        self._lockstep_timeout_s = values["lockstep_timeout_s"]
-        self._republish_s = values["republish_period_s"]
-        self._marker_period_s = values["marker_period_s"]
+        self._mode = cfg.mode
+        self._rtf = cfg.real_time_factor
+        self._command_timeout_ns = int(round(cfg.command_timeout_s * 1e9))
+        self._lockstep_timeout_s = cfg.lockstep_timeout_s
+        self._republish_s = cfg.republish_period_s
+        self._marker_period_s = cfg.marker_period_s
         self._names = cv.joint_names(n)
         self._period_ns = int(round(self._config.control_period_s * 1e9))
         self._zero_tau = np.zeros(n - 1)
@@ -206,13 +148,13 @@ class SimulatorNode(Node):
         self._paused = False
         self._started = False  # lockstep: first command seen
         self._pending: np.ndarray | None = None  # lockstep: answer that arrived while paused
-        self._trail: deque = deque(maxlen=max(1, values["trail_length"]))
+        self._trail: deque = deque(maxlen=max(1, cfg.trail_length))
         self._next_marker_s = 0.0
         self._latest_tau = self._zero_tau
         self._latest_tau_stamp_ns = -1
         # latency: publish wall time of recent states by stamp; samples [s]
         self._published: OrderedDict[int, float] = OrderedDict()
-        self._latency_s: deque = deque(maxlen=values["latency_window"])
+        self._latency_s: deque = deque(maxlen=cfg.latency_window)
         self._report = self._sim.reset()
         # stamps are integer multiples of the control period, so they compare exactly
         self._state_ns = 0
@@ -228,18 +170,18 @@ class SimulatorNode(Node):
         else:
             tick_s = max(self._config.control_period_s / self._rtf, _MIN_TICK_S)
             per_tick = math.ceil(tick_s * self._rtf / self._config.control_period_s)
-            lag = math.ceil(values["max_lag_s"] * self._rtf / self._config.control_period_s)
+            lag = math.ceil(cfg.max_lag_s * self._rtf / self._config.control_period_s)
             self._max_catchup = per_tick + lag
             self._anchor_wall = time.monotonic()
             self._anchor_periods = 0  # periods stepped since the anchor
             self.create_timer(tick_s, self._free_tick, clock=steady_clock())
-        self.create_timer(values["diagnostics_period_s"], self._publish_diagnostics,
+        self.create_timer(cfg.diagnostics_period_s, self._publish_diagnostics,
                           clock=steady_clock())
         self.get_logger().info(
             f"simulator: {n} links, dt {self._config.dt_s * 1e3:g} ms, control period "
             f"{self._config.control_period_s * 1e3:g} ms, mode {self._mode}"
             + (f" x{self._rtf:g}" if self._mode == "free_running" else "")
-            + f", executor {values['executor']}"
+            + f", executor {cfg.executor}"
         )
 
     # ------------------------------------------------------------------ access

@@ -1,0 +1,39 @@
+"""Parameters every node of the suite declares: the executor and the diagnostics period.
+
+Field declarations (:func:`snake_model.schema.field`) for the node configuration classes;
+pure Python, no rclpy.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from snake_model import schema as sc
+
+__all__ = ["DEFAULT_EXECUTOR", "EXECUTORS", "diagnostics_period_field", "executor_field",
+           "marker_period_field"]
+
+#: Executor kinds of the ``executor`` parameter.
+EXECUTORS = ("events", "single_threaded")
+#: Measured default (docs/ros.md, bench/bench_ros.py).
+DEFAULT_EXECUTOR = "events"
+
+
+def executor_field() -> Any:
+    """The ``executor`` parameter: which rclpy executor spins the node."""
+    return sc.field(DEFAULT_EXECUTOR, choices=EXECUTORS,
+                    description="executor spinning the node: events = "
+                                "rclpy.experimental.EventsExecutor (lower latency), "
+                                "single_threaded = rclpy.executors.SingleThreadedExecutor")
+
+
+def diagnostics_period_field() -> Any:
+    """The ``diagnostics_period_s`` parameter (wall time)."""
+    return sc.field(1.0, unit="s", low=0.0, low_open=True, high=3600.0,
+                    description="diagnostics every this much wall time")
+
+
+def marker_period_field() -> Any:
+    """The ``marker_period_s`` parameter (sim time; 0 = no markers)."""
+    return sc.field(0.1, unit="s", low=0.0, high=3600.0,
+                    description="markers every this much sim time; 0 = none")

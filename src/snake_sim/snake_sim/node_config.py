@@ -1,0 +1,61 @@
+"""Configuration of the simulator node, declared once (pure: no rclpy at import).
+
+The ROS parameters of node ``simulator`` are the fields of :class:`SimulatorNodeConfig`:
+the robot (``robot.*``), the simulator core's :class:`snake_sim.core.SimConfig` flattened
+(``dt_s``, ``control_period_s``, ``initial.*``; the posture alternatives ``theta_rad`` and
+``serpenoid_*`` are not parameters) and the node's own settings.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+from snake_model import SnakeParams
+from snake_model import schema as sc
+from snake_msgs_py.node_fields import diagnostics_period_field, executor_field, marker_period_field
+
+from .core import SimConfig, SimConfigError
+
+__all__ = ["MODES", "SimulatorNodeConfig"]
+
+#: Stepping modes of the simulator node.
+MODES = ("lockstep", "free_running")
+
+
+@sc.config(key="simulator", error=SimConfigError, title="simulator parameter")
+@dataclasses.dataclass(frozen=True)
+class SimulatorNodeConfig:
+    """Parameters of the simulator node (see :mod:`snake_sim.node` for the modes)."""
+
+    robot: SnakeParams = sc.section(SnakeParams, description="the robot")
+    sim: SimConfig = sc.section(SimConfig, ros_prefix="", description="the simulator core")
+    mode: str = sc.field("lockstep", choices=MODES, description="stepping mode")
+    real_time_factor: float = sc.field(1.0, unit="-", low=0.0, low_open=True, high=1000.0,
+                                       description="free_running: sim time per wall time")
+    command_timeout_s: float = sc.field(
+        0.05, unit="s", low=0.0, low_open=True, high=3600.0,
+        description="free_running: a command older than this (sim time) gives zero torque")
+    lockstep_timeout_s: float = sc.field(
+        1.0, unit="s", low=0.0, low_open=True, high=3600.0,
+        description="lockstep: wall time to wait for the answer to a state before stepping "
+                    "with zero torque")
+    republish_period_s: float = sc.field(
+        0.5, unit="s", low=0.0, low_open=True, high=60.0,
+        description="lockstep: re-publish a state not answered yet this often (wall): before "
+                    "the first command, and while waiting for an answer that may have been "
+                    "lost")
+    marker_period_s: float = marker_period_field()
+    trail_length: int = sc.field(300, unit="-", low=0, high=100000,
+                                 description="head trail points kept for the markers")
+    diagnostics_period_s: float = diagnostics_period_field()
+    max_lag_s: float = sc.field(
+        0.05, unit="s", low=0.0, high=10.0,
+        description="free_running: most lag behind wall time that is caught up by stepping "
+                    "several periods at once; a larger lag is dropped and counted")
+    latency_window: int = sc.field(
+        2000, unit="-", low=10, high=1000000,
+        description="state-to-command latencies kept for the statistics on /diagnostics")
+    executor: str = executor_field()
+
+    def __post_init__(self) -> None:
+        sc.check_fields(self)
