@@ -100,7 +100,7 @@ def test_generated_headers_say_how_they_are_generated(generated):
 
 
 def test_installed_share_config_is_the_source_tree_copy():
-    assert (ROOT / "src" / "snake_controller" / "config").resolve() == CONFIG.resolve()
+    assert (ROOT / "src" / "snake_bringup" / "config").resolve() == CONFIG.resolve()
 
 
 # ------------------------------------------------------------------ values load
