@@ -47,6 +47,13 @@ simulator:
                                     #   is dropped and counted
     latency_window: 2000            # [-] >= 10, <= 1000000; state-to-command latencies kept for the
                                     #   statistics on /diagnostics
+    start_joint_states_subscribers: 1  # [-] >= 0, <= 1000; hold t = 0 (publish no state, step
+                                       #   nothing) until this many subscribers of joint_states are
+                                       #   matched (controller, manipulability, recorder)
+    start_joint_commands_publishers: 1  # [-] >= 0, <= 1000; hold t = 0 until this many publishers
+                                        #   of joint_commands are matched (the controller)
+    start_timeout_s: 30.0           # [s] >= 0, <= 86400; start anyway, with a warning, after
+                                    #   waiting this long (wall) for the peers; 0 = wait indefinitely
     executor: events                # events | single_threaded; executor spinning the node: events =
                                     #   rclpy.experimental.EventsExecutor (lower latency),
                                     #   single_threaded = rclpy.executors.SingleThreadedExecutor

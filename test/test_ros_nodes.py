@@ -258,7 +258,8 @@ def test_absurd_torque_never_gives_nan(h):
 
 def test_state_that_diverges_even_without_torque_resets_the_robot(h):
     pose = h.record(PoseStamped, cv.TOPIC_HEAD_POSE)
-    sim = h.sim(**{"initial.head_xy_m": [2.0, 3.0]})
+    # nothing reads joint_states here: the simulator waits for the command publisher only
+    sim = h.sim(start_joint_states_subscribers=0, **{"initial.head_xy_m": [2.0, 3.0]})
     cmd = h.publisher(JointState, cv.TOPIC_JOINT_COMMANDS, cv.QOS_COMMAND)
     h.spin_until(lambda: pose, what="state 0")
     cmd.publish(command(0, np.zeros(N - 1)))
@@ -310,7 +311,8 @@ def test_free_running_holds_the_latest_command_until_it_is_too_old(h):
 def test_pause_stops_and_resumes_and_reset_returns_to_the_start(h):
     js = h.record(JointState, cv.TOPIC_JOINT_STATES)
     pose = h.record(PoseStamped, cv.TOPIC_HEAD_POSE)
-    sim = h.sim(mode="free_running", real_time_factor=2.0,
+    # no controller here: the simulator starts without a joint_commands publisher
+    sim = h.sim(mode="free_running", real_time_factor=2.0, start_joint_commands_publishers=0,
                 **{"initial.head_xy_m": [0.5, -0.25]})
     h.spin_until(lambda: len(js) >= 5, what="free-running states")
 

@@ -12,6 +12,12 @@ reaches ``--duration`` or Ctrl-C; then stops every node with SIGINT (SIGKILL
 after a grace period) and exits 0. If a node dies, or the simulator's clock
 does not start, it stops the rest and exits 1 naming the node. Each node's
 output goes to ``LOG_DIR/<node>.log``.
+
+The simulator holds t = 0 until its peers are matched: it is told how many subscribers of
+``joint_states`` (controller, manipulability and, when recording, the recorder) and publishers
+of ``joint_commands`` (the controller) to wait for. With a goal, the simulator is started once
+the goal publisher is matched by the controller and the manipulability node, so the first
+state is answered with the goal in force.
 """
 
 from __future__ import annotations
@@ -34,6 +40,8 @@ PROG = "snake-bringup"
 
 STARTUP_TIMEOUT_S = 60.0
 STOP_GRACE_S = 10.0
+#: Nodes subscribing to the goal before the simulator is started (controller, manipulability).
+GOAL_SUBSCRIBERS = 2
 
 
 def default_config_path() -> Path:
@@ -155,6 +163,11 @@ def main(argv: list[str] | None = None) -> int:
 
     # node-qualified: a plain "-p mode:=..." loses against the file's "simulator:" entry
     sim_extra = [] if args.mode is None else ["-p", f"simulator:mode:={args.mode}"]
+    # the simulator starts stepping once these are matched: controller + manipulability
+    # (+ recorder) read joint_states, the controller writes joint_commands
+    state_readers = 2 + (record_dir is not None)
+    sim_extra += ["-p", f"simulator:start_joint_states_subscribers:={state_readers}",
+                  "-p", "simulator:start_joint_commands_publishers:=1"]
     nodes = [
         NodeProcess("simulator", _node_argv("snake_sim.node", config, sim_time=False,
                                             extra=sim_extra), log_dir / "simulator.log"),
@@ -212,8 +225,20 @@ def main(argv: list[str] | None = None) -> int:
             goal_pub = node.create_publisher(PathMsg, cv.TOPIC_GOAL_PATH, cv.QOS_LATCHED)
             goal_pub.publish(path_msg(0, [[0.0, 0.0], [1.0, 0.0]]))
 
+        def first_dead() -> list[str]:
+            return [f"{n.name} (exit code {n.poll()})" for n in nodes if n.poll() is not None]
+
+        simulator = next(n for n in nodes if n.name == "simulator")
         for n in nodes:
-            n.start(env)
+            if n is not simulator:
+                n.start(env)
+        if not args.no_goal:
+            # the goal is latched: once matched, controller and manipulability have it
+            deadline = time.monotonic() + STARTUP_TIMEOUT_S
+            while (goal_pub.get_subscription_count() < GOAL_SUBSCRIBERS and not interrupted
+                   and not first_dead() and time.monotonic() < deadline):
+                executor.spin_once(timeout_sec=0.01)
+        simulator.start(env)
         started = ", ".join(f"{n.name} (pid {n.proc.pid})" for n in nodes)
         print(f"snake-bringup: started {started}; logs in {log_dir}", flush=True)
         if record_dir is not None:
@@ -225,9 +250,9 @@ def main(argv: list[str] | None = None) -> int:
             if interrupted:
                 stop_reason = "interrupted"
                 break
-            dead = [n for n in nodes if n.poll() is not None]
+            dead = first_dead()
             if dead:
-                failed = [f"{n.name} (exit code {n.poll()})" for n in dead]
+                failed = dead
                 stop_reason = "failure"
                 break
             t_sim = sim_time["ns"] * 1e-9

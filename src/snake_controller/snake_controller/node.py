@@ -17,6 +17,9 @@ as soon as the state is in: about 0.1-0.2 ms of compute at n = 10.
   command is sent for it.
 * A state older than the last one answered (the simulator restarted) is taken
   as a new start.
+* Before its endpoints exist, the node computes one throwaway command (loading the
+  compiled kernels takes about a second), so the simulator, which waits for the
+  ``joint_commands`` publisher, finds a controller that answers its first state at once.
 
 Counters are published on ``/diagnostics`` once per second of wall time.
 """
@@ -42,7 +45,7 @@ from snake_msgs_py.sync import StateAssembler
 from .errors import PathError
 from .factory import make_controller
 from .node_config import ControllerNodeConfig
-from .paths import path_from_points
+from .paths import LinePath, path_from_points
 
 __all__ = ["ControllerNode", "controller_schema", "main"]
 
@@ -71,6 +74,7 @@ class ControllerNode(Node):
         self.counters = dict(commands=0, rejected_states=0, rejected_goals=0, goals=0,
                              no_goal=0, restarts=0, saturated=0, singular=0, resent=0)
         self._last_status = "waiting for goal_path"
+        self._warm_up()
         self._pub_cmd = self.create_publisher(JointState, cv.TOPIC_JOINT_COMMANDS, cv.QOS_COMMAND)
         self._pub_diag = self.create_publisher(DiagnosticArray, cv.TOPIC_DIAGNOSTICS, cv.QOS_STATE)
         self.create_subscription(JointState, cv.TOPIC_JOINT_STATES,
@@ -83,6 +87,17 @@ class ControllerNode(Node):
         self.create_timer(cfg.diagnostics_period_s, self._publish_diagnostics,
                           clock=steady_clock())
         self.get_logger().info(f"controller: {self._kind}, {self._params.n_links} links")
+
+    def _warm_up(self) -> None:
+        """Compute one command on a generic posture with a throwaway controller (discarded)."""
+        n = self._params.n_links
+        path = None if self._kind == "serpenoid" else LinePath((0.0, 0.0), (1.0, 0.0))
+        ctl = make_controller(self._kind, self._params, self._config, path)
+        theta = 0.3 * np.sin(np.arange(n, dtype=np.float64))
+        try:
+            ctl.compute(0.0, theta, np.zeros(2), np.array([0.05, 0.0]))
+        except sm.StateError:
+            pass  # the kernels are loaded all the same
 
     def _on_goal(self, msg: Path) -> None:
         try:

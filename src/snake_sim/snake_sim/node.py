@@ -38,11 +38,26 @@ and counted (``late_periods``): an overloaded machine shows up as an achieved
 real-time factor below the requested one (``rtf`` on ``/diagnostics``)
 instead of a growing backlog.
 
+Start only when connected: the simulator holds t = 0 (publishes no state, steps nothing)
+until its own endpoints are matched with its peers: ``start_joint_states_subscribers``
+subscribers of ``joint_states`` (the controller; also manipulability and the recorder when
+they run) and ``start_joint_commands_publishers`` publishers of ``joint_commands`` (the
+controller), polled every 10 ms from a steady-clock timer (no callback blocks). Then it
+publishes state 0 and starts stepping; after ``start_timeout_s`` (wall, 0 = never) it starts
+anyway with an error message naming what is missing. ``/diagnostics`` are published while
+waiting (``connected`` false).
+
 Latency instrumentation: the wall time (``time.perf_counter``) from publishing
 a state to receiving the first command stamped with it is kept for the last
 ``latency_window`` answered states; its median, p99 and maximum are on
 ``/diagnostics`` (``latency_median_ms``, ``latency_p99_ms``, ...) and
-:meth:`SimulatorNode.latency_stats` returns them in-process.
+:meth:`SimulatorNode.latency_stats` returns them in-process. Deadline accounting: the
+first command answering a state is a deadline miss (``deadline_misses``) when a newer state
+was published before it arrived, or it came more than one control period (wall, /
+real_time_factor) after its state; the tick jitter of the free-running stepping timer,
+|actual - scheduled| tick time (wall), is kept over the same window (``jitter_p50_ms``,
+``jitter_p99_ms``, ``jitter_max_ms``, ``jitter_samples``; :meth:`SimulatorNode.jitter_stats`).
+See :mod:`snake_sim.timing`.
 
 A control period whose integration becomes non-finite (absurd but finite
 torques) is repeated with zero torque and counted (``unstable``); if even that
@@ -77,6 +92,7 @@ from snake_msgs_py.runner import run_node, steady_clock
 
 from .core import Simulator
 from .node_config import SimulatorNodeConfig
+from .timing import deadline_missed, peers_matched, tick_lateness_s, window_stats_ms
 
 __all__ = ["SimulatorNode", "simulator_schema", "main"]
 
@@ -90,6 +106,8 @@ def simulator_schema() -> list[ParamSpec]:
 _PUBLISHED_KEEP = 256
 #: Smallest wall timer period of free-running stepping [s] (faster rates catch up per tick).
 _MIN_TICK_S = 1e-3
+#: Poll period of the matched counts while waiting for the peers [s] (steady clock).
+_PEER_POLL_S = 0.01
 
 
 class SimulatorNode(Node):
@@ -107,7 +125,8 @@ class SimulatorNode(Node):
             integration; ``diverged`` periods in which even zero torque gave a
             non-finite state (the robot was then reset to its initial condition,
             sim time going on); ``slip_steps`` physics steps with |f_i| > f_max;
-            ``zero_torque_steps`` periods stepped with tau = 0.
+            ``zero_torque_steps`` periods stepped with tau = 0; ``deadline_misses``
+            states whose first answer arrived after the next state was published or due.
     """
 
     def __init__(self, **kwargs) -> None:
@@ -135,7 +154,7 @@ class SimulatorNode(Node):
         self._pub_f = self.create_publisher(Float64MultiArray, cv.TOPIC_SIDE_FORCES, cv.QOS_STATE)
         self._pub_markers = self.create_publisher(MarkerArray, cv.TOPIC_MARKERS, cv.QOS_MARKERS)
         self._pub_diag = self.create_publisher(DiagnosticArray, cv.TOPIC_DIAGNOSTICS, cv.QOS_STATE)
-        self.create_subscription(
+        self._sub_cmd = self.create_subscription(
             JointState, cv.TOPIC_JOINT_COMMANDS, self._on_command, cv.QOS_COMMAND
         )
         self.create_service(Trigger, cv.SERVICE_RESET, self._on_reset)
@@ -144,6 +163,7 @@ class SimulatorNode(Node):
         self.counters = dict(
             steps=0, commands=0, rejected=0, future=0, stale=0, timeouts=0, late_periods=0,
             unstable=0, diverged=0, slip_steps=0, zero_torque_steps=0, republished=0,
+            deadline_misses=0,
         )
         self._paused = False
         self._started = False  # lockstep: first command seen
@@ -155,6 +175,9 @@ class SimulatorNode(Node):
         # latency: publish wall time of recent states by stamp; samples [s]
         self._published: OrderedDict[int, float] = OrderedDict()
         self._latency_s: deque = deque(maxlen=cfg.latency_window)
+        self._jitter_s: deque = deque(maxlen=cfg.latency_window)
+        self._period_wall_s = self._config.control_period_s / (
+            self._rtf if self._mode == "free_running" else 1.0)
         self._report = self._sim.reset()
         # stamps are integer multiples of the control period, so they compare exactly
         self._state_ns = 0
@@ -163,18 +186,16 @@ class SimulatorNode(Node):
         self._wall_start = time.monotonic()
         self._diag_mark = (self._wall_start, 0)  # (wall, state_ns) at the last diagnostics
         self._rtf_achieved = float("nan")
-        self._publish_state()
-
-        if self._mode == "lockstep":
-            self.create_timer(0.02, self._lockstep_watchdog, clock=steady_clock())
-        else:
-            tick_s = max(self._config.control_period_s / self._rtf, _MIN_TICK_S)
-            per_tick = math.ceil(tick_s * self._rtf / self._config.control_period_s)
-            lag = math.ceil(cfg.max_lag_s * self._rtf / self._config.control_period_s)
-            self._max_catchup = per_tick + lag
-            self._anchor_wall = time.monotonic()
-            self._anchor_periods = 0  # periods stepped since the anchor
-            self.create_timer(tick_s, self._free_tick, clock=steady_clock())
+        self._max_lag_s = cfg.max_lag_s
+        # start only when connected: t = 0 is held until the peers are matched
+        self._wanted_peers = {
+            f"{self._pub_js.topic_name} subscribers": cfg.start_joint_states_subscribers,
+            f"{self._sub_cmd.topic_name} publishers": cfg.start_joint_commands_publishers,
+        }
+        self._start_timeout_s = cfg.start_timeout_s
+        self._connected = False
+        self._peer_timer = self.create_timer(_PEER_POLL_S, self._wait_for_peers,
+                                             clock=steady_clock())
         self.create_timer(cfg.diagnostics_period_s, self._publish_diagnostics,
                           clock=steady_clock())
         self.get_logger().info(
@@ -183,6 +204,57 @@ class SimulatorNode(Node):
             + (f" x{self._rtf:g}" if self._mode == "free_running" else "")
             + f", executor {cfg.executor}"
         )
+
+    # ------------------------------------------------------------------ start
+    def matched_peers(self) -> dict[str, int]:
+        """Matched counts now: ``"<joint_states> subscribers"`` and ``"<joint_commands>
+        publishers"`` (resolved topic names)."""
+        return {
+            f"{self._pub_js.topic_name} subscribers": self._pub_js.get_subscription_count(),
+            f"{self._sub_cmd.topic_name} publishers": self._sub_cmd.get_publisher_count(),
+        }
+
+    def _wait_for_peers(self) -> None:
+        matched = self.matched_peers()
+        waited = time.monotonic() - self._wall_start
+        if peers_matched(matched, self._wanted_peers):
+            self.get_logger().info(
+                f"peers matched after {waited:.3f} s ("
+                + ", ".join(f"{k}: {v}" for k, v in matched.items()) + "): starting at t = 0")
+        elif self._start_timeout_s > 0.0 and waited >= self._start_timeout_s:
+            missing = ", ".join(f"{k}: {matched[k]} of {n}"
+                                for k, n in self._wanted_peers.items() if matched[k] < n)
+            self.get_logger().error(
+                f"STARTING WITHOUT ALL PEERS: after start_timeout_s = {self._start_timeout_s:g} "
+                f"s only {missing} are matched; the first periods may run with zero torque "
+                "and a recorder may miss the first states")
+        else:
+            return
+        self._peer_timer.cancel()
+        self.destroy_timer(self._peer_timer)
+        self._start()
+
+    def _start(self) -> None:
+        """Publish state 0 and start the stepping timers (once the peers are matched)."""
+        self._connected = True
+        self._diag_mark = (time.monotonic(), self._state_ns)
+        self._publish_state()
+        if self._mode == "lockstep":
+            self.create_timer(0.02, self._lockstep_watchdog, clock=steady_clock())
+        else:
+            period_s = self._config.control_period_s
+            tick_s = max(period_s / self._rtf, _MIN_TICK_S)
+            per_tick = math.ceil(tick_s * self._rtf / period_s)
+            lag = math.ceil(self._max_lag_s * self._rtf / period_s)
+            self._max_catchup = per_tick + lag
+            self._free_timer = self.create_timer(tick_s, self._free_tick, clock=steady_clock())
+            self._anchor_wall = time.monotonic()  # the timer's first tick is one tick from now
+            self._anchor_periods = 0  # periods stepped since the anchor
+
+    @property
+    def connected(self) -> bool:
+        """Whether the peers were matched (or start_timeout_s passed) and stepping started."""
+        return self._connected
 
     # ------------------------------------------------------------------ access
     @property
@@ -200,12 +272,14 @@ class SimulatorNode(Node):
         Returns ``samples`` (count) and ``median_ms``, ``p99_ms``, ``max_ms`` (NaN
         without samples).
         """
-        a = np.asarray(self._latency_s, dtype=np.float64) * 1e3
-        if a.size == 0:
-            nan = float("nan")
-            return dict(samples=0, median_ms=nan, p99_ms=nan, max_ms=nan)
-        return dict(samples=int(a.size), median_ms=float(np.median(a)),
-                    p99_ms=float(np.percentile(a, 99.0)), max_ms=float(a.max()))
+        return window_stats_ms(self._latency_s)
+
+    def jitter_stats(self) -> dict[str, float]:
+        """|actual - scheduled| tick time of the free-running stepping timer, over the window.
+
+        Same keys as :meth:`latency_stats` (``median_ms`` is the p50); no samples in lockstep.
+        """
+        return window_stats_ms(self._jitter_s)
 
     # ------------------------------------------------------------------ helpers
     def _publish_state(self, again: bool = False) -> None:
@@ -274,9 +348,14 @@ class SimulatorNode(Node):
     def _on_command(self, msg: JointState) -> None:
         wall = time.perf_counter()
         stamp = cx.time_ns(msg.header.stamp)
+        if not self._connected:
+            self.counters["stale"] += 1  # no state is published yet: it answers none
+            return
         sent = self._published.pop(stamp, None)
         if sent is not None:
             self._latency_s.append(wall - sent)
+            if deadline_missed(stamp, self._state_ns, wall - sent, self._period_wall_s):
+                self.counters["deadline_misses"] += 1
         if stamp > self._state_ns:
             self.counters["future"] += 1
             self.get_logger().warn(
@@ -311,7 +390,7 @@ class SimulatorNode(Node):
             self.counters["stale"] += 1
 
     def _lockstep_watchdog(self) -> None:
-        if self._paused:
+        if self._paused or not self._connected:
             return
         if self._pending is not None:
             tau, self._pending = self._pending, None
@@ -342,8 +421,11 @@ class SimulatorNode(Node):
     def _free_tick(self) -> None:
         if self._paused:
             return
-        period_wall = self._config.control_period_s / self._rtf
-        due = round((time.monotonic() - self._anchor_wall) / period_wall) - self._anchor_periods
+        period_wall = self._period_wall_s
+        now = time.monotonic()
+        self._jitter_s.append(
+            tick_lateness_s(now, self._anchor_wall, self._anchor_periods, period_wall))
+        due = round((now - self._anchor_wall) / period_wall) - self._anchor_periods
         if due <= 0:
             return
         if due > self._max_catchup:
@@ -379,7 +461,8 @@ class SimulatorNode(Node):
         self._latest_tau = self._zero_tau
         self._latest_tau_stamp_ns = -1
         self._pending = None
-        self._publish_state()
+        if self._connected:
+            self._publish_state()
         response.success = True
         response.message = (
             f"reset to the initial condition at sim time {self._state_ns * 1e-9:.3f} s"
@@ -388,7 +471,7 @@ class SimulatorNode(Node):
 
     def _on_pause(self, request, response):
         pause = bool(request.data)
-        if self._paused and not pause and self._mode == "free_running":
+        if self._paused and not pause and self._mode == "free_running" and self._connected:
             self._anchor_wall = time.monotonic()  # resume from now, no catch-up burst
             self._anchor_periods = 0
         self._paused = pause
@@ -407,12 +490,20 @@ class SimulatorNode(Node):
         level = "error" if c["diverged"] else ("warn" if warn else "ok")
         t_s = self._state_ns * 1e-9
         text = "paused" if self._paused else f"{self._mode}, t = {t_s:.2f} s"
+        if not self._connected:
+            text = "waiting for peers (" + ", ".join(
+                f"{k}: {v} of {self._wanted_peers[k]}" for k, v in self.matched_peers().items()
+            ) + ")"
         lat = self.latency_stats()
+        jit = self.jitter_stats()
         extra = dict(
             pid=os.getpid(), mode=self._mode, paused=self._paused, sim_time_s=f"{t_s:.6f}",
             rtf=f"{self._rtf_achieved:.4f}", wall_s=f"{now - self._wall_start:.3f}",
             latency_samples=lat["samples"], latency_median_ms=f"{lat['median_ms']:.4f}",
             latency_p99_ms=f"{lat['p99_ms']:.4f}", latency_max_ms=f"{lat['max_ms']:.4f}",
+            jitter_samples=jit["samples"], jitter_p50_ms=f"{jit['median_ms']:.4f}",
+            jitter_p99_ms=f"{jit['p99_ms']:.4f}", jitter_max_ms=f"{jit['max_ms']:.4f}",
+            connected=self._connected,
         )
         self._pub_diag.publish(cx.diagnostics_msg(
             cx.time_msg(self._state_ns), f"{self.get_name()}: simulator", "snake_sim", level,

@@ -55,6 +55,18 @@ class SimulatorNodeConfig:
     latency_window: int = sc.field(
         2000, unit="-", low=10, high=1000000,
         description="state-to-command latencies kept for the statistics on /diagnostics")
+    start_joint_states_subscribers: int = sc.field(
+        1, unit="-", low=0, high=1000,
+        description="hold t = 0 (publish no state, step nothing) until this many subscribers "
+                    "of joint_states are matched (controller, manipulability, recorder)")
+    start_joint_commands_publishers: int = sc.field(
+        1, unit="-", low=0, high=1000,
+        description="hold t = 0 until this many publishers of joint_commands are matched "
+                    "(the controller)")
+    start_timeout_s: float = sc.field(
+        30.0, unit="s", low=0.0, high=86400.0,
+        description="start anyway, with a warning, after waiting this long (wall) for the "
+                    "peers; 0 = wait indefinitely")
     executor: str = executor_field()
 
     def __post_init__(self) -> None:

@@ -1,0 +1,72 @@
+"""Real-time accounting of the simulator node, as pure functions (no rclpy, no clock reads).
+
+* :func:`peers_matched`: whether the matched counts of the simulator's endpoints reach the
+  counts it waits for before it starts (``start_*`` parameters).
+* :func:`deadline_missed`: whether the first command answering a state came too late: after a
+  newer state was published, or more than one control period (wall) after its state.
+* :func:`tick_lateness_s`: |actual - scheduled| of one tick of the free-running stepping timer.
+* :func:`window_stats_ms`: median (p50), p99 and maximum of a window of durations, in ms.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+
+import numpy as np
+
+__all__ = ["peers_matched", "deadline_missed", "tick_lateness_s", "window_stats_ms"]
+
+
+def peers_matched(matched: dict[str, int], wanted: dict[str, int]) -> bool:
+    """True when ``matched[k] >= wanted[k]`` for every key of ``wanted``.
+
+    ``matched``: endpoint name -> matched count now (a missing key counts as 0);
+    ``wanted``: endpoint name -> count to wait for (0 = do not wait). Raises ValueError for a
+    negative wanted count (names the key).
+    """
+    for key, n in wanted.items():
+        if n < 0:
+            raise ValueError(f"wanted count of {key!r} must be >= 0, got {n}")
+        if matched.get(key, 0) < n:
+            return False
+    return True
+
+
+def deadline_missed(stamp_ns: int, latest_state_ns: int, latency_s: float,
+                    period_wall_s: float) -> bool:
+    """Whether the first command answering the state ``stamp_ns`` missed its deadline.
+
+    The deadline of a state's answer is the next state: the command misses it when a newer
+    state had been published already when it arrived (``stamp_ns < latest_state_ns``), or when
+    it arrived more than one control period of wall time (``period_wall_s`` = control period /
+    real-time factor) after its state was published (``latency_s``), i.e. after the next state
+    was due. Raises ValueError for a period <= 0.
+    """
+    if not period_wall_s > 0.0:
+        raise ValueError(f"period_wall_s must be > 0, got {period_wall_s!r}")
+    return stamp_ns < latest_state_ns or latency_s > period_wall_s
+
+
+def tick_lateness_s(now_s: float, anchor_s: float, periods_done: int,
+                    period_wall_s: float) -> float:
+    """|actual - scheduled| time [s] of a free-running stepping tick.
+
+    Period ``k`` (1, 2, ...) of free running is due at ``anchor_s + k * period_wall_s``; a tick
+    at ``now_s`` after ``periods_done`` periods is scheduled for the next one,
+    ``anchor_s + (periods_done + 1) * period_wall_s``. A stall shows in full (a tick three
+    periods late gives 3 x period), an early tick as a positive value too.
+    """
+    return abs(now_s - (anchor_s + (periods_done + 1) * period_wall_s))
+
+
+def window_stats_ms(samples_s: Iterable[float]) -> dict[str, float]:
+    """``samples`` (count), ``median_ms`` (p50), ``p99_ms``, ``max_ms`` of durations [s].
+
+    NaN statistics without samples.
+    """
+    a = np.asarray(list(samples_s), dtype=np.float64) * 1e3
+    if a.size == 0:
+        nan = float("nan")
+        return dict(samples=0, median_ms=nan, p99_ms=nan, max_ms=nan)
+    return dict(samples=int(a.size), median_ms=float(np.median(a)),
+                p99_ms=float(np.percentile(a, 99.0)), max_ms=float(a.max()))
