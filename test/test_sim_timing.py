@@ -1,0 +1,75 @@
+"""The simulator's real-time accounting (snake_sim.timing): pure functions, no DDS timing."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from snake_sim.timing import deadline_missed, peers_matched, tick_lateness_s, window_stats_ms
+
+PERIOD_NS = 10_000_000
+
+
+def test_peers_matched_needs_every_wanted_count():
+    wanted = {"js subscribers": 3, "cmd publishers": 1}
+    assert not peers_matched({}, wanted)
+    assert not peers_matched({"js subscribers": 3, "cmd publishers": 0}, wanted)
+    assert not peers_matched({"js subscribers": 2, "cmd publishers": 1}, wanted)
+    assert peers_matched({"js subscribers": 3, "cmd publishers": 1}, wanted)
+    assert peers_matched({"js subscribers": 5, "cmd publishers": 2}, wanted)
+    assert peers_matched({}, {"js subscribers": 0, "cmd publishers": 0})  # wait for nobody
+
+
+def test_peers_matched_rejects_a_negative_count():
+    with pytest.raises(ValueError, match="'cmd publishers' must be >= 0"):
+        peers_matched({}, {"cmd publishers": -1})
+
+
+@pytest.mark.parametrize(
+    "stamp, latest, latency_s, missed",
+    [
+        (5 * PERIOD_NS, 5 * PERIOD_NS, 0.002, False),   # in time, next state not out yet
+        (5 * PERIOD_NS, 5 * PERIOD_NS, 0.010, False),   # exactly at the deadline
+        (5 * PERIOD_NS, 5 * PERIOD_NS, 0.0101, True),   # after the next state was due
+        (5 * PERIOD_NS, 6 * PERIOD_NS, 0.002, True),    # the next state was published first
+        (5 * PERIOD_NS, 9 * PERIOD_NS, 0.050, True),
+    ],
+)
+def test_deadline_missed(stamp, latest, latency_s, missed):
+    assert deadline_missed(stamp, latest, latency_s, 0.010) is missed
+
+
+def test_deadline_scales_with_the_real_time_factor():
+    # rtf 2: the next state is due after half a control period of wall time
+    assert deadline_missed(0, 0, 0.006, 0.010 / 2.0)
+    assert not deadline_missed(0, 0, 0.004, 0.010 / 2.0)
+
+
+def test_deadline_rejects_a_non_positive_period():
+    with pytest.raises(ValueError, match="period_wall_s must be > 0"):
+        deadline_missed(0, 0, 0.001, 0.0)
+
+
+def test_tick_lateness_is_the_distance_to_the_next_due_period():
+    anchor, period = 100.0, 0.01
+    # period 1 due at 100.01: a tick 0.3 ms late
+    assert tick_lateness_s(100.0103, anchor, 0, period) == pytest.approx(3e-4)
+    # on time after 41 periods
+    assert tick_lateness_s(100.42, anchor, 41, period) == pytest.approx(0.0, abs=1e-12)
+    # a stall shows in full: three periods late
+    assert tick_lateness_s(100.04, anchor, 0, period) == pytest.approx(0.03)
+    # an early tick counts by its distance too
+    assert tick_lateness_s(100.0095, anchor, 0, period) == pytest.approx(5e-4)
+
+
+def test_window_stats_ms():
+    s = window_stats_ms([0.001] * 98 + [0.010, 0.020])
+    assert s["samples"] == 100
+    assert s["median_ms"] == pytest.approx(1.0)
+    assert s["max_ms"] == pytest.approx(20.0)
+    assert s["p99_ms"] == pytest.approx(np.percentile([1.0] * 98 + [10.0, 20.0], 99.0))
+    empty = window_stats_ms([])
+    assert empty["samples"] == 0 and all(math.isnan(empty[k])
+                                         for k in ("median_ms", "p99_ms", "max_ms"))
