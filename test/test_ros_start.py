@@ -98,7 +98,9 @@ def test_simulator_starts_anyway_after_start_timeout(tmp_path):
         obs.wait_until(lambda: len(js) >= 5, 60.0, "states after the start timeout")
         sim.wait_for_output(r"STARTING WITHOUT ALL PEERS: .*joint_commands publishers: 0 of 1",
                             10.0)
-        assert cx.time_ns(js.snapshot()[0].header.stamp) == 0
+        # (the observer may be matched after the start: no claim on the first stamp)
+        st = [cx.time_ns(m.header.stamp) for m in js.snapshot()]
+        assert np.all(np.diff(st) == PERIOD_NS)
         assert sim.stop() == 0
     finally:
         _close(suite)
