@@ -16,6 +16,10 @@ load to the loop):
   window x control rate).
 * ``answered``: commands received / periods stepped in the window; ``stale``: periods stepped
   with zero torque because the newest command was older than command_timeout_s (0.05 s).
+* ``deadline misses``: states of the window whose first answer arrived after the next state
+  was published or due (one control period of wall time after the state); ``jitter``: p50 and
+  p99 of |actual - scheduled| tick time of the simulator's free-running stepping timer (wall,
+  over the same window as the latency).
 * ``cpu``: CPU time of each process over the window / wall time (100 % = one core), and the
   machine's total busy share over the window from /proc/stat (includes foreign load).
 
@@ -73,6 +77,9 @@ class Result:
     answered: float
     stale: int
     late: int
+    deadline_misses: int
+    jitter_p50_ms: float
+    jitter_p99_ms: float
     steps: int
     cpu_sim: float
     cpu_controller: float
@@ -162,6 +169,7 @@ def run_world(*, n: int = 10, control_hz: float = 100.0, mode: str = "free_runni
         commands = int(d1["commands"]) - int(d0["commands"])
         stale = int(d1["timeouts"]) - int(d0["timeouts"])
         late = int(d1["late_periods"]) - int(d0["late_periods"])
+        misses = int(d1.get("deadline_misses", -1)) - int(d0.get("deadline_misses", 0))
         span = w1 - w0
         cpu = {k: (c1[k] - c0[k]) / span for k in procs}
         rtf = sim / wall if wall > 0 else float("nan")
@@ -174,7 +182,9 @@ def run_world(*, n: int = 10, control_hz: float = 100.0, mode: str = "free_runni
             latency_median_ms=float(d1["latency_median_ms"]),
             latency_p99_ms=float(d1["latency_p99_ms"]),
             latency_samples=int(d1["latency_samples"]),
-            answered=answered, stale=stale, late=late,
+            answered=answered, stale=stale, late=late, deadline_misses=misses,
+            jitter_p50_ms=float(d1.get("jitter_p50_ms", "nan")),
+            jitter_p99_ms=float(d1.get("jitter_p99_ms", "nan")),
             steps=steps, cpu_sim=cpu["sim"], cpu_controller=cpu["controller"],
             cpu_manipulability=cpu.get("manipulability", float("nan")),
             machine_busy=(m1[0] - m0[0]) / max(1, m1[1] - m0[1]), holds=holds,
@@ -197,7 +207,8 @@ def run_safely(**kwargs) -> Result:
                    n=kwargs.get("n", 10), control_hz=hz, dt_ms=physics_dt_s(1.0 / hz) * 1e3,
                    executor=kwargs.get("executor", "events"), window_s=nan, rtf=nan,
                    latency_median_ms=nan, latency_p99_ms=nan, latency_samples=0, answered=nan,
-                   stale=-1, late=-1, steps=0, cpu_sim=nan, cpu_controller=nan,
+                   stale=-1, late=-1, deadline_misses=-1, jitter_p50_ms=nan,
+                   jitter_p99_ms=nan, steps=0, cpu_sim=nan, cpu_controller=nan,
                    cpu_manipulability=nan, machine_busy=nan, holds=False,
                    note=str(exc).splitlines()[0])
     print(f"bench_ros: {r.label}: {time.monotonic() - t0:.0f} s"
@@ -207,8 +218,9 @@ def run_safely(**kwargs) -> Result:
 
 def table(results: list[Result], title: str) -> str:
     head = ("| n | control | dt | executor | mode | RTF | latency median / p99 [ms] | answered "
-            "| stale / late | CPU sim / ctl / manip | machine busy | holds RT |")
-    rule = "|" + "---|" * 12
+            "| stale / late | deadline misses | tick jitter p50 / p99 [ms] "
+            "| CPU sim / ctl / manip | machine busy | holds RT |")
+    rule = "|" + "---|" * 14
     lines = [f"**{title}**", "", head, rule]
     for r in results:
         lat = f"{r.latency_median_ms:.2f} / {r.latency_p99_ms:.2f}"
@@ -223,6 +235,7 @@ def table(results: list[Result], title: str) -> str:
         lines.append(
             f"| {r.n} | {r.control_hz:g} Hz | {r.dt_ms:.3g} ms | {r.executor} | {r.mode} "
             f"| {r.rtf:.3f} | {lat} | {100 * r.answered:.1f} % | {r.stale} / {r.late} "
+            f"| {r.deadline_misses} | {r.jitter_p50_ms:.2f} / {r.jitter_p99_ms:.2f} "
             f"| {cpu} | {100 * r.machine_busy:.0f} % | {holds} |"
         )
     return "\n".join(lines)
