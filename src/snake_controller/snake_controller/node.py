@@ -75,7 +75,6 @@ class ControllerNode(Node):
                              no_goal=0, restarts=0, saturated=0, singular=0, resent=0)
         self._last_status = "waiting for goal_path"
         self._warm_up()
-        self._pub_cmd = self.create_publisher(JointState, cv.TOPIC_JOINT_COMMANDS, cv.QOS_COMMAND)
         self._pub_diag = self.create_publisher(DiagnosticArray, cv.TOPIC_DIAGNOSTICS, cv.QOS_STATE)
         self.create_subscription(JointState, cv.TOPIC_JOINT_STATES,
                                  lambda m: self._on_part("joints", m), cv.QOS_STATE)
@@ -86,6 +85,9 @@ class ControllerNode(Node):
         self.create_subscription(Path, cv.TOPIC_GOAL_PATH, self._on_goal, cv.QOS_LATCHED)
         self.create_timer(cfg.diagnostics_period_s, self._publish_diagnostics,
                           clock=steady_clock())
+        # last: the simulator starts once this publisher is matched, so everything else of
+        # the node exists by then
+        self._pub_cmd = self.create_publisher(JointState, cv.TOPIC_JOINT_COMMANDS, cv.QOS_COMMAND)
         self.get_logger().info(f"controller: {self._kind}, {self._params.n_links} links")
 
     def _warm_up(self) -> None:
