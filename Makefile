@@ -20,6 +20,10 @@ INSTALL_STAMP := $(VENV)/.snake-installed
 SRC_DEPS := $(shell find src \( -path 'src/*/build' -o -name '*.egg-info' -o -name __pycache__ \
 	-o -name '*.pyc' \) -prune -o -print 2>/dev/null)
 
+# The shipped parameter files: installed with snake_bringup through a symlink, which the find
+# above does not follow.
+CONFIG_DEPS := $(wildcard config/*.yaml)
+
 # Environment for anything that runs ROS code from the venv: our prefix, loopback only.
 ROS_ENV := AMENT_PREFIX_PATH=$(CURDIR)/$(VENV) ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
 
@@ -42,7 +46,8 @@ $(REQ_STAMP): requirements.txt | $(PY)
 # Non-editable installs (pip install -e installs no data files, so the ament index would not
 # see the packages). Uninstall first and drop the install folders and in-tree build/ copies so
 # that removed modules and stale caches (numba's, bytecode) do not survive a reinstall.
-$(INSTALL_STAMP): $(REQ_STAMP) $(SRC_DEPS) scripts/link-ros-executables.sh scripts/warm_kernels.py
+$(INSTALL_STAMP): $(REQ_STAMP) $(SRC_DEPS) $(CONFIG_DEPS) scripts/link-ros-executables.sh \
+		scripts/warm_kernels.py
 	$(PIP) uninstall --yes $(PKGS) >/dev/null 2>&1 || true
 	site=$$($(PY) -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])'); \
 	for p in $(PKGS); do rm -rf "$$site/$$p" "$(VENV)/lib/$$p" "$(VENV)/share/$$p"; done
