@@ -104,6 +104,23 @@ def executable(pkg: str, exe: str) -> Path:
     return path
 
 
+def require_executables(*pairs: tuple[str, str]) -> None:
+    """Skip the calling test (pytest.skip) when ``ros2 run PKG EXE`` would not find one."""
+    import pytest
+
+    try:
+        for pkg, exe in pairs:
+            executable(pkg, exe)
+    except RosUnavailable as exc:
+        pytest.skip(str(exc))
+
+
+def close_suite(suite: Suite) -> None:
+    """Close ``suite`` and fail when it left a process behind."""
+    left = suite.close()
+    assert not left, f"processes left behind: {left}"
+
+
 # ------------------------------------------------------------------------- isolation
 
 

@@ -43,17 +43,6 @@ NAMES = cv.joint_names(N)
 PERIOD_NS = 10_000_000
 
 
-def _require(*pairs) -> None:
-    try:
-        for pkg, exe in pairs:
-            rp.executable(pkg, exe)
-    except rp.RosUnavailable as exc:
-        pytest.skip(str(exc))
-
-
-def _close(suite: rp.Suite) -> None:
-    left = suite.close()
-    assert not left, f"processes left behind: {left}"
 
 
 def _cmd(stamp_ns: int, tau, names=NAMES) -> JointState:
@@ -95,7 +84,7 @@ def _answer(k: int, stamp: int) -> JointState | None:
 
 @pytest.fixture(scope="module")
 def bad_commands(tmp_path_factory):
-    _require(("snake_sim", "simulator"))
+    rp.require_executables(("snake_sim", "simulator"))
     suite = rp.Suite(f"{__name__}.commands", tmp_path_factory.mktemp("commands"))
     try:
         obs = suite.observer
@@ -131,7 +120,7 @@ def bad_commands(tmp_path_factory):
                        "the diagnostics after the run")
         yield sim, js, pose, obs
     finally:
-        _close(suite)
+        rp.close_suite(suite)
 
 
 def test_malformed_commands_give_zero_torque_and_are_counted(bad_commands):
@@ -168,7 +157,7 @@ def test_nothing_published_is_nan(bad_commands):
 @pytest.fixture(scope="module")
 def loop(tmp_path_factory):
     """Lockstep simulator + controller with a latched x-axis goal from the test."""
-    _require(("snake_sim", "simulator"), ("snake_controller", "controller"))
+    rp.require_executables(("snake_sim", "simulator"), ("snake_controller", "controller"))
     suite = rp.Suite(f"{__name__}.loop", tmp_path_factory.mktemp("loop"))
     try:
         obs = suite.observer
@@ -189,7 +178,7 @@ def loop(tmp_path_factory):
         obs.wait_until(lambda: _sim(rec, "commands") >= 100, 60.0, "100 lockstep commands")
         yield suite, rec
     finally:
-        _close(suite)
+        rp.close_suite(suite)
 
 
 def _sim(rec, key: str) -> float:
@@ -320,7 +309,7 @@ def bad_yaml(path: Path, *, simulator: bool = True) -> Path:
 @pytest.fixture(scope="module")
 def rejected(tmp_path_factory):
     """Every BAD_PARAMS case started at once; {case: (exit code, output)}."""
-    _require(("snake_sim", "simulator"), ("snake_controller", "controller"))
+    rp.require_executables(("snake_sim", "simulator"), ("snake_controller", "controller"))
     tmp = tmp_path_factory.mktemp("params")
     yaml_path = str(bad_yaml(tmp / "bad.yaml"))
     suite = rp.Suite(f"{__name__}.params", tmp)
@@ -331,7 +320,7 @@ def rejected(tmp_path_factory):
             procs[case] = suite.start(pkg, exe, "--ros-args", *args, name=f"case{i}")
         yield {case: (p.wait(60.0), p.output()) for case, p in procs.items()}
     finally:
-        _close(suite)
+        rp.close_suite(suite)
 
 
 @pytest.mark.parametrize("case", list(BAD_PARAMS))
@@ -351,7 +340,7 @@ STARTED = re.compile(r"started (.*); logs in")
 @pytest.fixture(scope="module")
 def bringups(tmp_path_factory):
     """A good 3 s bring-up and one with a broken controller config, run side by side."""
-    _require(("snake_bringup", "snake-bringup"))
+    rp.require_executables(("snake_bringup", "snake-bringup"))
     tmp = tmp_path_factory.mktemp("bringup")
     good = rp.Suite(f"{__name__}.bringup-ok", tmp / "ok")
     bad = rp.Suite(f"{__name__}.bringup-bad", tmp / "bad")
@@ -374,7 +363,7 @@ def bringups(tmp_path_factory):
                    free=(rc_free, p_free.output(), tmp / "free" / "nodes"))
     finally:
         for s in (good, bad, free):
-            _close(s)
+            rp.close_suite(s)
 
 
 def test_bringup_runs_to_the_duration_and_stops_every_node(bringups):

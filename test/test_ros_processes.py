@@ -46,18 +46,9 @@ HEAD_Y0_M = 1.0
 
 
 def _require_executables() -> None:
-    try:
-        for pkg, exe in (("snake_sim", "simulator"), ("snake_controller", "controller"),
-                         ("snake_controller", "manipulability"),
-                         ("snake_bringup", "snake-goal")):
-            rp.executable(pkg, exe)
-    except rp.RosUnavailable as exc:
-        pytest.skip(str(exc))
+    rp.require_executables(("snake_sim", "simulator"), ("snake_controller", "controller"),
+                           ("snake_controller", "manipulability"), ("snake_bringup", "snake-goal"))
 
-
-def _close(suite: rp.Suite) -> None:
-    left = suite.close()
-    assert not left, f"processes left behind: {left}"
 
 
 def namespaced_params(path: Path, overrides: dict[str, dict]) -> Path:
@@ -164,7 +155,7 @@ def lockstep(tmp_path_factory):
                            20.0, f"the {node}'s diagnostics")
         yield suite, rec
     finally:
-        _close(suite)
+        rp.close_suite(suite)
 
 
 def test_lockstep_reproduces_the_offline_experiment(lockstep):
@@ -240,7 +231,7 @@ def free(tmp_path_factory):
     try:
         yield suite
     finally:
-        _close(suite)
+        rp.close_suite(suite)
 
 
 def test_free_running_with_goal_cli_then_controller_loss(free):
@@ -294,7 +285,7 @@ def cli(tmp_path_factory):
     try:
         yield suite
     finally:
-        _close(suite)
+        rp.close_suite(suite)
 
 
 @pytest.mark.parametrize(

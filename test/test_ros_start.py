@@ -33,22 +33,11 @@ PERIOD_NS = 10_000_000
 HELD_DIAGNOSTICS = 8
 
 
-def _require(*pairs) -> None:
-    try:
-        for pkg, exe in pairs:
-            rp.executable(pkg, exe)
-    except rp.RosUnavailable as exc:
-        pytest.skip(str(exc))
-
-
-def _close(suite: rp.Suite) -> None:
-    left = suite.close()
-    assert not left, f"processes left behind: {left}"
 
 
 @pytest.mark.parametrize("mode", ["free_running", "lockstep"])
 def test_simulator_holds_t0_until_a_controller_is_matched(tmp_path, mode):
-    _require(("snake_sim", "simulator"), ("snake_controller", "controller"))
+    rp.require_executables(("snake_sim", "simulator"), ("snake_controller", "controller"))
     suite = rp.Suite(f"{__name__}.hold-{mode}", tmp_path)
     try:
         obs = suite.observer
@@ -84,11 +73,11 @@ def test_simulator_holds_t0_until_a_controller_is_matched(tmp_path, mode):
         assert "STARTING WITHOUT ALL PEERS" not in sim.output()
         assert sim.stop() == 0 and ctl.stop() == 0
     finally:
-        _close(suite)
+        rp.close_suite(suite)
 
 
 def test_simulator_starts_anyway_after_start_timeout(tmp_path):
-    _require(("snake_sim", "simulator"))
+    rp.require_executables(("snake_sim", "simulator"))
     suite = rp.Suite(f"{__name__}.timeout", tmp_path)
     try:
         obs = suite.observer
@@ -103,7 +92,7 @@ def test_simulator_starts_anyway_after_start_timeout(tmp_path):
         assert np.all(np.diff(st) == PERIOD_NS)
         assert sim.stop() == 0
     finally:
-        _close(suite)
+        rp.close_suite(suite)
 
 
 def _bag_messages(folder: Path, topic: str, msg_type) -> list[tuple[int, object]]:
@@ -114,7 +103,7 @@ def _bag_messages(folder: Path, topic: str, msg_type) -> list[tuple[int, object]
 
 
 def test_free_running_bringup_records_from_t0_and_answers_the_first_state(tmp_path):
-    _require(("snake_bringup", "snake-bringup"), ("snake_sim", "simulator"))
+    rp.require_executables(("snake_bringup", "snake-bringup"), ("snake_sim", "simulator"))
     suite = rp.Suite(f"{__name__}.bringup", tmp_path)
     bag = tmp_path / "bag"
     try:
@@ -124,7 +113,7 @@ def test_free_running_bringup_records_from_t0_and_answers_the_first_state(tmp_pa
         rc = p.wait(180.0)
         assert rc == 0, p.output()
     finally:
-        _close(suite)
+        rp.close_suite(suite)
     states = _bag_messages(bag, "/" + cv.TOPIC_JOINT_STATES, JointState)
     st = [cx.time_ns(m.header.stamp) for _, m in states]
     assert st[0] == 0, f"the bag starts at {st[0] * 1e-9:g} s"
