@@ -47,41 +47,35 @@ def finite_float(text: str) -> float:
     return value
 
 
+def _float_at_least(bound: str, accept: Callable[[float], bool],
+                    unit: str | None) -> Callable[[str], float]:
+    """An argument type for a finite float with ``accept(value)``; ``bound`` is "> 0" or ">= 0"."""
+
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(
+                f"must be a number {bound}{_unit_suffix(unit)}, got {text!r}") from None
+        if not math.isfinite(value) or not accept(value):
+            raise argparse.ArgumentTypeError(
+                f"must be a finite number {bound}{_unit_suffix(unit)}, got {text!r}")
+        return value
+
+    return parse
+
+
 def positive_float(unit: str | None = None) -> Callable[[str], float]:
     """An argument type for a finite float > 0; ``unit`` (e.g. ``"s"``) is named in the error.
 
     The returned function raises ``argparse.ArgumentTypeError`` naming the rule and the text.
     """
-
-    def parse(text: str) -> float:
-        try:
-            value = float(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(
-                f"must be a number > 0{_unit_suffix(unit)}, got {text!r}") from None
-        if not math.isfinite(value) or value <= 0.0:
-            raise argparse.ArgumentTypeError(
-                f"must be a finite number > 0{_unit_suffix(unit)}, got {text!r}")
-        return value
-
-    return parse
+    return _float_at_least("> 0", lambda v: v > 0.0, unit)
 
 
 def non_negative_float(unit: str | None = None) -> Callable[[str], float]:
     """An argument type for a finite float >= 0; ``unit`` is named in the error."""
-
-    def parse(text: str) -> float:
-        try:
-            value = float(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(
-                f"must be a number >= 0{_unit_suffix(unit)}, got {text!r}") from None
-        if not math.isfinite(value) or value < 0.0:
-            raise argparse.ArgumentTypeError(
-                f"must be a finite number >= 0{_unit_suffix(unit)}, got {text!r}")
-        return value
-
-    return parse
+    return _float_at_least(">= 0", lambda v: v >= 0.0, unit)
 
 
 def int_at_least(minimum: int) -> Callable[[str], int]:
