@@ -87,6 +87,21 @@ class Result:
     machine_busy: float
     holds: bool
     note: str = ""
+    composed: bool = False
+    transport: str = "UDPv4"
+    # CPU per control period [us]: whole process; the node's own work (physics, control law,
+    # sigma2 search) from its cpu meter; transport + executor = the rest
+    us_sim: float = float("nan")
+    us_sim_work: float = float("nan")
+    us_controller: float = float("nan")
+    us_controller_work: float = float("nan")
+    us_manipulability: float = float("nan")
+    us_manipulability_work: float = float("nan")
+    us_recorder: float = float("nan")
+    manip_share: float = float("nan")  # manipulability states / simulator steps
+    bag_states: int = -1  # joint_states in the bag
+    bag_expected: int = -1  # states the simulator published (stamps 0 .. last)
+    bag_gaps: int = -1  # published stamps missing from the bag
 
 
 def physics_dt_s(period_s: float) -> float:
@@ -109,13 +124,50 @@ def machine_ticks() -> tuple[int, int]:
     return sum(v) - idle, sum(v)
 
 
+def node_rates(d0: dict | None, d1: dict | None, count_key: str) -> tuple[float, float, float]:
+    """(periods counted, CPU us per count, own-work CPU us per count) between two
+    diagnostics snapshots of one node (its cpu meter: cpu_s, work_cpu_s)."""
+    nan = float("nan")
+    if not d0 or not d1 or "cpu_s" not in d1 or "cpu_s" not in d0:
+        return nan, nan, nan
+    count = float(d1[count_key]) - float(d0[count_key])
+    if count <= 0:
+        return count, nan, nan
+    cpu = float(d1["cpu_s"]) - float(d0["cpu_s"])
+    work = float(d1["work_cpu_s"]) - float(d0["work_cpu_s"])
+    return count, 1e6 * cpu / count, 1e6 * work / count
+
+
+def bag_completeness(bag_dir: Path, period_ns: int) -> tuple[int, int, int]:
+    """(joint_states in the bag, stamps 0 .. the last one, stamps missing) of a bag."""
+    from rclpy.serialization import deserialize_message
+    from sensor_msgs.msg import JointState
+
+    from snake_msgs_py.bag import read_bag
+    from snake_msgs_py.conversions import time_ns
+
+    stamps = set()
+    n = 0
+    for m in read_bag(bag_dir, topics=["/joint_states"]):
+        stamps.add(time_ns(deserialize_message(m.data, JointState).header.stamp))
+        n += 1
+    if not stamps:
+        return 0, -1, -1
+    expected = max(stamps) // period_ns + 1
+    return n, expected, expected - len(stamps)
+
+
 def run_world(*, n: int = 10, control_hz: float = 100.0, mode: str = "free_running",
               executor: str = "events", window_s: float = 20.0, warmup_s: float = 3.0,
-              manipulability: bool = True, label: str = "") -> Result:
+              manipulability: bool = True, label: str = "", composed: bool = False,
+              record: bool = False, transport: str = "UDPv4",
+              recorder_executor: str = "events") -> Result:
     period_s = 1.0 / control_hz
     dt_s = physics_dt_s(period_s)
     log_dir = Path(tempfile.mkdtemp(prefix="bench_ros-"))
+    bag_dir = log_dir / "bag"
     suite = rp.Suite(f"bench_ros.{label}", log_dir)
+    env = {"FASTDDS_BUILTIN_TRANSPORTS": transport}
     try:
         obs = suite.observer
         obs.diagnostics()
@@ -128,22 +180,30 @@ def run_world(*, n: int = 10, control_hz: float = 100.0, mode: str = "free_runni
         goal.publish(path_msg(0, [[0.0, 0.0], [1.0, 0.0]]))
         robot = ["-p", f"robot.n_links:={n}", "-p", f"executor:={executor}"]
         window_samples = max(10, round(window_s * control_hz))
-        procs = {
-            "sim": suite.start(
-                "snake_sim", "simulator", "--ros-args", *robot, "-p", f"mode:={mode}",
-                "-p", f"control_period_s:={period_s!r}", "-p", f"dt_s:={dt_s!r}",
-                "-p", "diagnostics_period_s:=0.5", "-p", f"latency_window:={window_samples}",
-            ),
-            "controller": suite.start(
+        sim_args = ["-p", f"mode:={mode}", "-p", f"control_period_s:={period_s!r}",
+                    "-p", f"dt_s:={dt_s!r}", "-p", "diagnostics_period_s:=0.5",
+                    "-p", f"latency_window:={window_samples}",
+                    "-p", f"start_joint_states_subscribers:={1 + manipulability + record}"]
+        procs = {}
+        if composed:
+            args = ["--wait-for-goal", "30"] + (["--record", str(bag_dir)] if record else [])
+            args += [] if manipulability else ["--no-manipulability"]
+            procs["sim"] = suite.start("snake_bringup", "snake-composed", *args, "--ros-args",
+                                       *robot, *sim_args, name="composed", **env)
+        else:
+            if record:
+                procs["recorder"] = suite.start(
+                    "snake_msgs_py", "snake-record", "-o", str(bag_dir), "--ros-args",
+                    "-p", "use_sim_time:=true", "-p", f"executor:={recorder_executor}", **env)
+            procs["controller"] = suite.start(
                 "snake_controller", "controller", "--ros-args", *robot,
-                "-p", "use_sim_time:=true", "-p", "diagnostics_period_s:=0.5",
-            ),
-        }
-        if manipulability:
-            procs["manipulability"] = suite.start(
-                "snake_controller", "manipulability", "--ros-args", *robot,
-                "-p", "use_sim_time:=true",
-            )
+                "-p", "use_sim_time:=true", "-p", "diagnostics_period_s:=0.5", **env)
+            if manipulability:
+                procs["manipulability"] = suite.start(
+                    "snake_controller", "manipulability", "--ros-args", *robot,
+                    "-p", "use_sim_time:=true", "-p", "diagnostics_period_s:=0.5", **env)
+            procs["sim"] = suite.start("snake_sim", "simulator", "--ros-args", *robot,
+                                       *sim_args, **env)
         obs.wait_until(lambda: obs.counter("controller", "commands") > 0, 60.0,
                        "the first command")
         time.sleep(warmup_s)  # a measurement window, not a discovery wait
@@ -153,7 +213,8 @@ def run_world(*, n: int = 10, control_hz: float = 100.0, mode: str = "free_runni
             obs.wait_until(lambda: len(obs.diagnostics()) > wait_from
                            and obs.latest_diagnostics("simulator") is not None, 10.0,
                            "fresh diagnostics")
-            d = obs.latest_diagnostics("simulator")
+            d = {k: obs.latest_diagnostics(k) for k in ("simulator", "controller: ",
+                                                        "manipulability: ")}
             cpu = {k: proc_cpu_s(p.pid) for k, p in procs.items()}
             return d, cpu, machine_ticks(), time.monotonic()
 
@@ -163,31 +224,50 @@ def run_world(*, n: int = 10, control_hz: float = 100.0, mode: str = "free_runni
         for name, p in procs.items():
             if not p.running:
                 raise RuntimeError(f"{name} died:\n{p.output()}")
-        wall = float(d1["wall_s"]) - float(d0["wall_s"])
-        sim = float(d1["sim_time_s"]) - float(d0["sim_time_s"])
-        steps = int(d1["steps"]) - int(d0["steps"])
-        commands = int(d1["commands"]) - int(d0["commands"])
-        stale = int(d1["timeouts"]) - int(d0["timeouts"])
-        late = int(d1["late_periods"]) - int(d0["late_periods"])
-        misses = int(d1.get("deadline_misses", -1)) - int(d0.get("deadline_misses", 0))
+        s0, s1 = d0["simulator"], d1["simulator"]
+        wall = float(s1["wall_s"]) - float(s0["wall_s"])
+        sim = float(s1["sim_time_s"]) - float(s0["sim_time_s"])
+        steps = int(s1["steps"]) - int(s0["steps"])
+        commands = int(s1["commands"]) - int(s0["commands"])
+        stale = int(s1["timeouts"]) - int(s0["timeouts"])
+        late = int(s1["late_periods"]) - int(s0["late_periods"])
+        misses = int(s1.get("deadline_misses", -1)) - int(s0.get("deadline_misses", 0))
         span = w1 - w0
         cpu = {k: (c1[k] - c0[k]) / span for k in procs}
         rtf = sim / wall if wall > 0 else float("nan")
         answered = commands / steps if steps else float("nan")
+        _, us_sim, us_sim_work = node_rates(s0, s1, "steps")
+        _, us_ctl, us_ctl_work = node_rates(d0["controller: "], d1["controller: "], "commands")
+        n_manip, us_man, us_man_work = node_rates(d0["manipulability: "],
+                                                  d1["manipulability: "], "states")
+        rec_cpu = (c1["recorder"] - c0["recorder"]) if "recorder" in procs else float("nan")
+        bag = (-1, -1, -1)
+        if record:
+            procs["sim"].stop()  # composed: stops all, the recorder drains and closes
+            for k in ("controller", "manipulability", "recorder"):
+                if k in procs:
+                    procs[k].stop()
+            bag = bag_completeness(bag_dir, int(round(period_s * 1e9)))
         holds = (rtf >= 0.99 and late == 0 and answered >= 0.99
                  and stale < 0.01 * max(steps, 1)) if mode == "free_running" else False
         return Result(
             label=label, mode=mode, n=n, control_hz=control_hz, dt_ms=dt_s * 1e3,
             executor=executor, window_s=round(wall, 2), rtf=rtf,
-            latency_median_ms=float(d1["latency_median_ms"]),
-            latency_p99_ms=float(d1["latency_p99_ms"]),
-            latency_samples=int(d1["latency_samples"]),
+            latency_median_ms=float(s1["latency_median_ms"]),
+            latency_p99_ms=float(s1["latency_p99_ms"]),
+            latency_samples=int(s1["latency_samples"]),
             answered=answered, stale=stale, late=late, deadline_misses=misses,
-            jitter_p50_ms=float(d1.get("jitter_p50_ms", "nan")),
-            jitter_p99_ms=float(d1.get("jitter_p99_ms", "nan")),
-            steps=steps, cpu_sim=cpu["sim"], cpu_controller=cpu["controller"],
+            jitter_p50_ms=float(s1.get("jitter_p50_ms", "nan")),
+            jitter_p99_ms=float(s1.get("jitter_p99_ms", "nan")),
+            steps=steps, cpu_sim=cpu["sim"], cpu_controller=cpu.get("controller", float("nan")),
             cpu_manipulability=cpu.get("manipulability", float("nan")),
             machine_busy=(m1[0] - m0[0]) / max(1, m1[1] - m0[1]), holds=holds,
+            composed=composed, transport=transport, us_sim=us_sim, us_sim_work=us_sim_work,
+            us_controller=us_ctl, us_controller_work=us_ctl_work, us_manipulability=us_man,
+            us_manipulability_work=us_man_work,
+            us_recorder=1e6 * rec_cpu / steps if steps else float("nan"),
+            manip_share=n_manip / steps if steps and manipulability else float("nan"),
+            bag_states=bag[0], bag_expected=bag[1], bag_gaps=bag[2],
         )
     finally:
         left = suite.close()
@@ -210,30 +290,36 @@ def run_safely(**kwargs) -> Result:
                    stale=-1, late=-1, deadline_misses=-1, jitter_p50_ms=nan,
                    jitter_p99_ms=nan, steps=0, cpu_sim=nan, cpu_controller=nan,
                    cpu_manipulability=nan, machine_busy=nan, holds=False,
-                   note=str(exc).splitlines()[0])
+                   note=str(exc).splitlines()[0], composed=kwargs.get("composed", False),
+                   transport=kwargs.get("transport", "UDPv4"))
     print(f"bench_ros: {r.label}: {time.monotonic() - t0:.0f} s"
           + (f" FAILED: {r.note}" if r.note else ""), file=sys.stderr, flush=True)
     return r
 
 
+def _f(x: float, fmt: str = ".0f") -> str:
+    return "-" if x is None or (isinstance(x, float) and math.isnan(x)) else format(x, fmt)
+
+
 def table(results: list[Result], title: str) -> str:
-    head = ("| n | control | dt | executor | mode | RTF | latency median / p99 [ms] | answered "
-            "| stale / late | deadline misses | tick jitter p50 / p99 [ms] "
+    head = ("| n | control | dt | processes | transport | mode | RTF | latency median / p99 [ms] "
+            "| answered | stale / late | deadline misses | tick jitter p50 / p99 [ms] "
             "| CPU sim / ctl / manip | machine busy | holds RT |")
-    rule = "|" + "---|" * 14
+    rule = "|" + "---|" * 15
     lines = [f"**{title}**", "", head, rule]
     for r in results:
         lat = f"{r.latency_median_ms:.2f} / {r.latency_p99_ms:.2f}"
-        cpu = (f"{100 * r.cpu_sim:.0f} / {100 * r.cpu_controller:.0f} / "
-               f"{'-' if math.isnan(r.cpu_manipulability) else f'{100 * r.cpu_manipulability:.0f}'}"
-               " %")
+        cpu = ("one process " + f"{100 * r.cpu_sim:.0f} %" if r.composed else
+               f"{100 * r.cpu_sim:.0f} / {_f(100 * r.cpu_controller)} / "
+               f"{_f(100 * r.cpu_manipulability)} %")
         holds = "-" if r.mode == "lockstep" else ("yes" if r.holds else "**no**")
         if r.note and r.note != "retry":
             holds = f"**no** ({r.note})"
         elif r.note == "retry":
             holds += " (retry)"
         lines.append(
-            f"| {r.n} | {r.control_hz:g} Hz | {r.dt_ms:.3g} ms | {r.executor} | {r.mode} "
+            f"| {r.n} | {r.control_hz:g} Hz | {r.dt_ms:.3g} ms "
+            f"| {'composed' if r.composed else 'separate'} | {r.transport} | {r.mode} "
             f"| {r.rtf:.3f} | {lat} | {100 * r.answered:.1f} % | {r.stale} / {r.late} "
             f"| {r.deadline_misses} | {r.jitter_p50_ms:.2f} / {r.jitter_p99_ms:.2f} "
             f"| {cpu} | {100 * r.machine_busy:.0f} % | {holds} |"
@@ -241,15 +327,47 @@ def table(results: list[Result], title: str) -> str:
     return "\n".join(lines)
 
 
+def cpu_table(results: list[Result], title: str) -> str:
+    """CPU us per control period per node: total, own work, transport + executor."""
+    head = ("| n | control | processes | transport | simulator total / work / rest "
+            "| controller total / work / rest | manipulability total / work / rest "
+            "| recorder total | manipulability states / steps | bag states / published "
+            "(missing) |")
+    lines = [f"**{title}**", "", head, "|" + "---|" * 10]
+
+    def split(total: float, work: float) -> str:
+        return f"{_f(total)} / {_f(work)} / {_f(total - work)}"
+
+    for r in results:
+        bag = ("-" if r.bag_states < 0 else
+               f"{r.bag_states} / {r.bag_expected} ({r.bag_gaps})")
+        lines.append(
+            f"| {r.n} | {r.control_hz:g} Hz | {'composed' if r.composed else 'separate'} "
+            f"| {r.transport} | {split(r.us_sim, r.us_sim_work)} "
+            f"| {split(r.us_controller, r.us_controller_work)} "
+            f"| {split(r.us_manipulability, r.us_manipulability_work)} "
+            f"| {_f(r.us_recorder)} | {_f(100 * r.manip_share, '.1f')} % | {bag} |")
+    lines.append("")
+    lines.append("CPU in us per control period. A composed process reports its whole CPU "
+                 "under simulator total; each node's work is its own (cpu meter).")
+    return "\n".join(lines)
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    sections = ["executors", "rates", "sizes", "ratemap", "lockstep"]
+    sections = ["loop", "executors", "rates", "sizes", "ratemap", "lockstep"]
     p.add_argument("--only", nargs="+", default=sections, choices=sections)
     p.add_argument("--window-s", type=float, default=None,
                    help="measurement window per run [s wall] (default 20 for the n = 10 "
                    "100 Hz runs, 10 for the sweeps)")
     p.add_argument("--rates", nargs="+", type=float, default=[100, 200, 400, 800, 1000])
     p.add_argument("--sizes", nargs="+", type=int, default=[4, 10, 30, 100])
+    p.add_argument("--transports", nargs="+", default=["UDPv4", "DEFAULT"],
+                   help="FASTDDS_BUILTIN_TRANSPORTS values of the loop section (DEFAULT = "
+                        "shared memory + UDPv4, Fast DDS's own default; UDPv4 = sockets only, "
+                        "what the tests use)")
+    p.add_argument("--map-transport", default="DEFAULT",
+                   help="FASTDDS_BUILTIN_TRANSPORTS of the ratemap section")
     p.add_argument("--quick", action="store_true", help="4 s windows, 1 s warm-up")
     p.add_argument("--json", type=Path, default=None)
     args = p.parse_args(argv)
@@ -272,6 +390,14 @@ def main(argv: list[str] | None = None) -> int:
         out[key] = results
         print(table(results, title) + "\n", flush=True)
 
+    if "loop" in args.only:
+        res = [run_safely(control_hz=hz, window_s=sweep_w, warmup_s=warm, record=True,
+                          composed=comp, transport=tr,
+                          label=f"loop-{hz:g}-{'composed' if comp else 'separate'}-{tr}")
+               for hz in (1000.0, 100.0) for comp in (False, True) for tr in args.transports]
+        report("loop", "The loop, n = 10, free running, physics dt = 1 ms, simulator + "
+               "controller + manipulability + recorder", res)
+        print(cpu_table(res, "CPU per control period of the loop runs") + "\n", flush=True)
     if "executors" in args.only:
         report("executors", "n = 10, 100 Hz control, 1 kHz physics, free running, all nodes",
                [run_safely(executor=ex, window_s=main_w, warmup_s=warm, label=f"exec-{ex}")
@@ -286,24 +412,29 @@ def main(argv: list[str] | None = None) -> int:
                 for n in args.sizes])
     if "ratemap" in args.only:
         res = []
-        for n in args.sizes:
-            for hz in sorted(args.rates):
-                r = run_safely(n=n, control_hz=hz, window_s=sweep_w, warmup_s=warm,
-                               label=f"map-{n}-{hz:g}")
-                res.append(r)
-                if not r.holds:  # one retry: a single foreign stall > max_lag_s fails a run
-                    r = run_safely(n=n, control_hz=hz, window_s=sweep_w, warmup_s=warm,
-                                   label=f"map-{n}-{hz:g}-retry")
-                    r.note = r.note or "retry"
+        tr = args.map_transport
+        for comp in (False, True):
+            for n in args.sizes:
+                for hz in sorted(args.rates):
+                    kw = dict(n=n, control_hz=hz, window_s=sweep_w, warmup_s=warm,
+                              composed=comp, transport=tr)
+                    tag = f"map-{'composed' if comp else 'separate'}-{n}-{hz:g}"
+                    r = run_safely(**kw, label=tag)
                     res.append(r)
-                if not r.holds:
-                    break
-        report("ratemap", "Highest control rate per n (rates tried upward; a failed rate is "
-               "retried once)", res)
-        for n in args.sizes:
-            ok = [r.control_hz for r in res if r.n == n and r.holds]
-            print(f"n = {n}: highest control rate holding real time "
-                  + (f"{max(ok):g} Hz" if ok else "none of those tried"))
+                    if not r.holds:  # one retry: a single foreign stall fails a run
+                        r = run_safely(**kw, label=f"{tag}-retry")
+                        r.note = r.note or "retry"
+                        res.append(r)
+                    if not r.holds:
+                        break
+        report("ratemap", "Highest control rate per n, simulator + controller + "
+               f"manipulability, {tr} (rates tried upward; a failed rate is retried once)", res)
+        print(cpu_table(res, "CPU per control period of the ratemap runs") + "\n")
+        for comp in (False, True):
+            for n in args.sizes:
+                ok = [r.control_hz for r in res if r.n == n and r.holds and r.composed == comp]
+                print(f"{'composed' if comp else 'separate'}, n = {n}: highest control rate "
+                      "holding real time " + (f"{max(ok):g} Hz" if ok else "none of those tried"))
         print()
     if "lockstep" in args.only:
         res = [run_safely(mode="lockstep", executor=ex, window_s=sweep_w, warmup_s=warm,

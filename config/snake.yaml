@@ -40,6 +40,11 @@ simulator:
                                     #   this often (wall): before the first command, and while waiting
                                     #   for an answer that may have been lost
     marker_period_s: 0.1            # [s] >= 0, <= 3600; markers every this much sim time; 0 = none
+    clock_period_s: 0.01            # [s] >= 0, <= 3600; publish /clock with the first state at or
+                                    #   after every this much sim time (the time of use_sim_time nodes
+                                    #   advances in these steps); 0 = with every state
+    side_forces_period_s: 0.01      # [s] >= 0, <= 3600; publish side_forces with the first state at
+                                    #   or after every this much sim time; 0 = with every state
     trail_length: 300               # [-] >= 0, <= 100000; head trail points kept for the markers
     diagnostics_period_s: 1.0       # [s] > 0, <= 3600; diagnostics every this much wall time
     max_lag_s: 0.05                 # [s] >= 0, <= 10; free_running: most lag behind wall time that
@@ -105,6 +110,9 @@ manipulability:
     lookahead_m: 2.0                # [m] > 0; look-ahead distance L of the guidance law
     pinv_rcond: 1.0e-10             # [-] >= 0, < 1; relative cut-off of X^+ in eq. (19)
     marker_period_s: 0.1            # [s] >= 0, <= 3600; markers every this much sim time; 0 = none
+    detail_period_s: 0.01           # [s] >= 0, <= 3600; publish manipulability_detail (both
+                                    #   measures) for the first state at or after every this much sim
+                                    #   time; 0 = for every state
     ellipse_scale_m: 0.5            # [m] > 0; drawn length of the ellipse's major semi-axis
     diagnostics_period_s: 1.0       # [s] > 0, <= 3600; diagnostics every this much wall time
     executor: events                # events | single_threaded; executor spinning the node: events =
@@ -137,3 +145,8 @@ recorder:
                                     #   more than this (log time); 0 = no split by duration
     discovery_period_s: 0.5         # [s] > 0, <= 60; look for publishers of wanted topics this
                                     #   often (wall)
+    executor: single_threaded       # single_threaded | events; executor spinning the recorder:
+                                    #   single_threaded stores the DDS source timestamp as
+                                    #   publish_time; events (rclpy.experimental.EventsExecutor,
+                                    #   several times the message rate) cannot pass message info in
+                                    #   this rclpy, so publish_time is the wall time of reception

@@ -406,8 +406,12 @@ def test_recorded_bag_opens_in_independent_readers(tmp_path, procs, ros_side_fac
             cls = message_class(schema.name)
             decoded.setdefault(channel.topic, []).append(deserialize_message(message.data, cls))
             log_times.append(message.log_time)
-            # publish time = the DDS source timestamp (wall clock), close to the log time here
-            assert abs(message.publish_time - message.log_time) < 5e9
+            # publish time = the DDS source timestamp (wall clock): close to the log time here,
+            # but the latched goal was published before the recorder started (any time before)
+            if channel.topic == "/goal_path":
+                assert message.publish_time <= message.log_time
+            else:
+                assert abs(message.publish_time - message.log_time) < 5e9
     assert {k: len(v) for k, v in decoded.items()} == expected
     assert decoded["/joint_states"] == sent["/joint_states"]
     assert decoded["/head_pose"] == sent["/head_pose"]

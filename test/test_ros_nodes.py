@@ -525,3 +525,124 @@ def test_lockstep_loop_runs_on_each_executor(domain_id, kind):
         assert sim.counters["commands"] == sim.counters["steps"]
     finally:
         h.close()
+
+
+# ------------------------------------------------------------------------ rates and decimation
+
+
+def _run_lockstep_then_hold(h, steps: int, **sim_params):
+    """Simulator (lockstep, 1 ms period) + controller until ``steps`` periods, then the
+    controller leaves and the simulator waits; returns the simulator."""
+    sim = h.sim(control_period_s=0.001, dt_s=0.001, republish_period_s=60.0,
+                lockstep_timeout_s=60.0, **sim_params)
+    ctl = h.controller()
+    goals = h.publisher(Path, cv.TOPIC_GOAL_PATH, cv.QOS_LATCHED)
+    goals.publish(goal([[0.0, 0.0], [1.0, 0.0]]))
+    h.spin_until(lambda: sim.counters["steps"] >= steps, what=f"{steps} lockstep steps")
+    h.executor.remove_node(ctl)
+    h.nodes.remove(ctl)
+    ctl.destroy_node()
+    return sim
+
+
+def test_clock_and_side_forces_follow_their_sim_time_periods(h):
+    js = h.record(JointState, cv.TOPIC_JOINT_STATES)
+    clock = h.record(Clock, cv.TOPIC_CLOCK)
+    forces = h.record(Float64MultiArray, cv.TOPIC_SIDE_FORCES)
+    sim = _run_lockstep_then_hold(h, 30, clock_period_s=0.005, side_forces_period_s=0.003)
+    last_ms = sim.state_stamp_ns // 1_000_000
+    h.spin_until(lambda: js and cx.time_ns(js[-1].header.stamp) == sim.state_stamp_ns,
+                 what="the last state")
+    assert stamps(js) == [k * 1_000_000 for k in range(last_ms + 1)]
+    want_clock = [k * 1_000_000 for k in range(0, last_ms + 1, 5)]
+    h.spin_until(lambda: len(clock) >= len(want_clock), what="the /clock messages")
+    h.spin_until(lambda: len(forces) >= last_ms // 3 + 1, what="the side_forces messages")
+    h.spin_for(0.1)  # nothing more comes
+    assert [cx.time_ns(c.clock) for c in clock] == want_clock
+    assert len(forces) == last_ms // 3 + 1
+    assert all(len(f.data) == N and np.isfinite(f.data).all() for f in forces)
+
+
+def test_zero_periods_publish_clock_and_side_forces_with_every_state(h):
+    js = h.record(JointState, cv.TOPIC_JOINT_STATES)
+    clock = h.record(Clock, cv.TOPIC_CLOCK)
+    forces = h.record(Float64MultiArray, cv.TOPIC_SIDE_FORCES)
+    sim = _run_lockstep_then_hold(h, 12, clock_period_s=0.0, side_forces_period_s=0.0)
+    n_states = sim.state_stamp_ns // 1_000_000 + 1
+    h.spin_until(lambda: len(js) == n_states and len(clock) == n_states
+                 and len(forces) == n_states, what="one of each per state")
+    assert [cx.time_ns(c.clock) for c in clock] == stamps(js)
+
+
+def test_reused_messages_carry_each_state_own_values(h):
+    """The simulator rewrites one message per topic: every received state is its own."""
+    js = h.record(JointState, cv.TOPIC_JOINT_STATES)
+    pose = h.record(PoseStamped, cv.TOPIC_HEAD_POSE)
+    sim = _run_lockstep_then_hold(h, 20)
+    h.spin_until(lambda: len(pose) == sim.state_stamp_ns // 1_000_000 + 1, what="the poses")
+    positions = [tuple(m.position) for m in js]
+    assert len(set(positions)) == len(positions), "two states carry the same joint angles"
+    assert all(m.name == NAMES for m in js)
+    xs = [m.pose.position.x for m in pose]
+    assert len(set(xs)) == len(xs)
+    np.testing.assert_array_equal(js[-1].position, sim.sim.last_report.phi)
+
+
+def test_manipulability_detail_follows_its_period_and_matches_sigma2(h):
+    s2 = h.record(Float64, cv.TOPIC_MANIPULABILITY)
+    detail = h.record(Float64MultiArray, cv.TOPIC_MANIPULABILITY_DETAIL)
+    am = h.record(Vector3Stamped, cv.TOPIC_ALPHA_M)
+    node = h.add(ManipulabilityNode(context=h.context,
+                                    parameter_overrides=overrides({"detail_period_s": 0.003})))
+    feed = StateFeeder(h)
+    for k in range(10):
+        feed.publish(k * 1_000_000)
+        h.spin_until(lambda k=k: node.counters["states"] == k + 1, what=f"state {k}")
+    h.spin_until(lambda: len(s2) == 10 and len(am) == 10 and len(detail) == 4,
+                 what="sigma2 and alpha_m for every state, detail for 0, 3, 6, 9 ms")
+    assert stamps(am) == [k * 1_000_000 for k in range(10)]
+    label = cv.MANIPULABILITY_DETAIL_LABELS.index("sigma2_proposed")
+    for i, k in enumerate((0, 3, 6, 9)):
+        assert detail[i].data[label] == s2[k].data
+
+
+@pytest.fixture
+def h_events(domain_id):
+    harness = Harness(domain_id, executor="events")
+    yield harness
+    harness.close()
+
+
+def test_free_running_at_1_khz_rejects_bad_commands_with_zero_torque(h_events):
+    """A NaN answer to every state at 1 kHz: each is counted, zero torque, no NaN out."""
+    h = h_events
+    js = h.record(JointState, cv.TOPIC_JOINT_STATES)
+    sim = h.sim(mode="free_running", control_period_s=0.001, dt_s=0.001)
+    cmd = h.publisher(JointState, cv.TOPIC_JOINT_COMMANDS, cv.QOS_COMMAND)
+    bad = np.where(np.arange(N - 1) == 2, np.nan, 0.5)
+    h.probe.create_subscription(
+        JointState, cv.TOPIC_JOINT_STATES,
+        lambda m: cmd.publish(command(cx.time_ns(m.header.stamp), bad)), cv.QOS_STATE)
+    h.spin_until(lambda: sim.counters["rejected"] >= 100, timeout_s=60.0,
+                 what="100 rejected commands")
+    assert sim.counters["rejected"] == sim.counters["commands"]
+    assert finite_state_msgs(js)
+    assert all(list(m.effort) == [0.0] * (N - 1) for m in js)
+    assert sim.counters["zero_torque_steps"] == sim.counters["steps"]
+
+
+def test_cpu_meter_counts_the_wrapped_work_only():
+    from snake_msgs_py.cpu import CpuMeter
+
+    meter = CpuMeter()
+    t_end = time.thread_time() + 0.02
+    while time.thread_time() < t_end:  # 20 ms of CPU outside the meter
+        pass
+    meter.start()
+    t_end = time.thread_time() + 0.03
+    while time.thread_time() < t_end:  # 30 ms inside
+        pass
+    meter.stop()
+    values = {k: float(v) for k, v in meter.values().items()}
+    assert 0.03 <= values["work_cpu_s"] < 0.045
+    assert values["cpu_s"] >= values["work_cpu_s"] + 0.02

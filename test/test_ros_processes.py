@@ -239,8 +239,9 @@ def test_free_running_with_goal_cli_then_controller_loss(free):
     js = obs.subscribe(JointState, cv.TOPIC_JOINT_STATES)
     obs.diagnostics()
     ns = ["--ros-args", "-r", "__ns:=/free"]
+    # command_timeout_s generous: on a loaded machine a round trip can take 0.1 s and more
     sim = free.start("snake_sim", "simulator", *ns, "-p", "mode:=free_running",
-                     "-p", "diagnostics_period_s:=0.2", "-p", "command_timeout_s:=0.05")
+                     "-p", "diagnostics_period_s:=0.2", "-p", "command_timeout_s:=0.5")
     ctl = free.start("snake_controller", "controller", *ns, "-p", "use_sim_time:=true")
     obs.wait_publishers(js, 1, timeout_s=30.0)
     obs.wait_graph(lambda n: n.count_subscribers("/free/goal_path") >= 1, "the controller")

@@ -34,6 +34,7 @@ setup(
     entry_points={
         "console_scripts": [
             "snake-bringup = snake_bringup.bringup:main",
+            "snake-composed = snake_bringup.composed:main",
             "snake-experiment = snake_bringup.experiment:main",
             "snake-goal = snake_bringup.goal_cli:main",
             "snake-maps = snake_bringup.maps_cli:main",

@@ -1,7 +1,7 @@
 """``snake-bringup``: start the whole suite, one process per node, and stop it cleanly.
 
     snake-bringup [--config FILE] [--duration SIM_SECONDS] [--record DIR | --no-record]
-                  [--no-goal] [--mode lockstep|free_running] [--log-dir DIR]
+                  [--no-goal] [--mode lockstep|free_running] [--composed] [--log-dir DIR]
 
 Starts ``simulator``, ``manipulability`` and ``controller`` (and the recorder
 unless ``--no-record``) as child processes of this Python, with the ROS
@@ -18,6 +18,10 @@ The simulator holds t = 0 until its peers are matched: it is told how many subsc
 of ``joint_commands`` (the controller) to wait for. With a goal, the simulator is started once
 the goal publisher is matched by the controller and the manipulability node, so the first
 state is answered with the goal in force.
+
+With ``--composed`` the nodes run in one child process on one executor
+(:mod:`snake_bringup.composed`, log ``suite.log``): the simulator is made there once the goal
+is in; everything else is the same. docs/ros.md says when to pick which.
 """
 
 from __future__ import annotations
@@ -113,6 +117,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--no-goal", action="store_true", help="do not send the default goal")
     p.add_argument("--mode", choices=("lockstep", "free_running"), default=None,
                    help="override the simulator's mode parameter")
+    p.add_argument("--composed", action="store_true",
+                   help="run every node in one process on one executor (see docs/ros.md)")
     p.add_argument("--log-dir", type=Path, default=None,
                    help="folder for the nodes' logs (default: next to the bag, or runs/)")
     return p
@@ -184,6 +190,14 @@ def main(argv: list[str] | None = None) -> int:
                        extra=["-p", f"output:={record_dir}"]),
             log_dir / "recorder.log",
         ))
+    if args.composed:
+        argv = [sys.executable, "-m", "snake_bringup.composed"]
+        if record_dir is not None:
+            argv += ["--record", str(record_dir)]
+        if not args.no_goal:
+            argv += ["--wait-for-goal", f"{STARTUP_TIMEOUT_S:g}"]
+        argv += ["--ros-args", "--params-file", str(config), *sim_extra]
+        nodes = [NodeProcess("suite", argv, log_dir / "suite.log")]
 
     env = dict(os.environ)
     env.setdefault("PYTHONUNBUFFERED", "1")
@@ -228,11 +242,12 @@ def main(argv: list[str] | None = None) -> int:
         def first_dead() -> list[str]:
             return [f"{n.name} (exit code {n.poll()})" for n in nodes if n.poll() is not None]
 
-        simulator = next(n for n in nodes if n.name == "simulator")
+        # the process that holds the simulator starts last
+        simulator = next(n for n in nodes if n.name in ("simulator", "suite"))
         for n in nodes:
             if n is not simulator:
                 n.start(env)
-        if not args.no_goal:
+        if not args.no_goal and not args.composed:
             # the goal is latched: once matched, controller and manipulability have it
             deadline = time.monotonic() + STARTUP_TIMEOUT_S
             while (goal_pub.get_subscription_count() < GOAL_SUBSCRIBERS and not interrupted

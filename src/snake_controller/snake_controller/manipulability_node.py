@@ -6,7 +6,10 @@ with one stamp) it publishes
 * ``manipulability`` (std_msgs/Float64): sigma2 of the configured ``measure``;
 * ``manipulability_detail`` (std_msgs/Float64MultiArray): sigma1, sigma2 of both
   measures, alpha_m, the number of clamped side-force margins and the X
-  rank-loss flag (labels in ``snake_msgs_py.conventions.MANIPULABILITY_DETAIL_LABELS``);
+  rank-loss flag (labels in ``snake_msgs_py.conventions.MANIPULABILITY_DETAIL_LABELS``),
+  for the first state at or after every ``detail_period_s`` of sim time (default 0.01 s:
+  every state at 100 Hz; 0 = every state); between them only the configured measure's
+  ellipse is computed;
 * ``alpha_m`` (geometry_msgs/Vector3Stamped, frame odom): the constant-norm head
   acceleration that improves ``measure``, found by the controller core's
   search. The search holds the head acceleration at w_t alpha_t + w_m alpha_m;
@@ -36,6 +39,7 @@ from visualization_msgs.msg import MarkerArray
 import snake_model as sm
 from snake_msgs_py import conventions as cv
 from snake_msgs_py import conversions as cx
+from snake_msgs_py.cpu import CpuMeter
 from snake_msgs_py.markers import manipulability_markers
 from snake_msgs_py.params import ParamSpec, declare, parameter_specs
 from snake_msgs_py.runner import run_node, steady_clock
@@ -67,14 +71,22 @@ class ManipulabilityNode(Node):
         self._assembler = StateAssembler()
         self._next_marker_ns = 0
         self._marker_period_ns = int(round(cfg.marker_period_s * 1e9))
+        self._detail_period_ns = int(round(cfg.detail_period_s * 1e9))
+        self._next_detail_ns = 0
         self._last_stamp = -1
         self.counters = dict(states=0, rejected_states=0, rejected_goals=0, goals=0, restarts=0)
         self._sig = np.empty(cfg.search.n_directions)
-        self._pub_s2 = self.create_publisher(Float64, cv.TOPIC_MANIPULABILITY, cv.QOS_STATE)
+        # messages published for every state: allocated once, rewritten in place
+        self._msg_s2 = Float64()
+        self._msg_detail = Float64MultiArray()
+        self._msg_am = Vector3Stamped()
+        self.cpu = CpuMeter()
+        stream = cv.QOS_STREAM_PUBLISHER
+        self._pub_s2 = self.create_publisher(Float64, cv.TOPIC_MANIPULABILITY, stream)
         self._pub_detail = self.create_publisher(
-            Float64MultiArray, cv.TOPIC_MANIPULABILITY_DETAIL, cv.QOS_STATE
+            Float64MultiArray, cv.TOPIC_MANIPULABILITY_DETAIL, stream
         )
-        self._pub_am = self.create_publisher(Vector3Stamped, cv.TOPIC_ALPHA_M, cv.QOS_STATE)
+        self._pub_am = self.create_publisher(Vector3Stamped, cv.TOPIC_ALPHA_M, stream)
         self._pub_markers = self.create_publisher(MarkerArray, cv.TOPIC_MARKERS, cv.QOS_MARKERS)
         self._pub_diag = self.create_publisher(DiagnosticArray, cv.TOPIC_DIAGNOSTICS, cv.QOS_STATE)
         self.create_timer(cfg.diagnostics_period_s, self._publish_diagnostics,
@@ -111,6 +123,7 @@ class ManipulabilityNode(Node):
         if stamp < self._last_stamp:  # the simulator restarted: its time went back
             self.counters["restarts"] += 1
             self._next_marker_ns = 0
+            self._next_detail_ns = 0
         self._last_stamp = stamp
         p = self._params
         try:
@@ -119,6 +132,7 @@ class ManipulabilityNode(Node):
             self.counters["rejected_states"] += 1
             self.get_logger().warn(f"rejected state: {exc}", throttle_duration_sec=1.0)
             return
+        self.cpu.start()
         s = self._cfg.search
         measure = self._cfg.measure
         alpha_t = self._alpha_t(r, r_dot)
@@ -130,20 +144,27 @@ class ManipulabilityNode(Node):
             p.m, p.l, p.J, p.D_xy, p.D_theta, p.D_phi, p.f_max, 1e-10, s.pinv_rcond,
             FAST_PATH_TOL, code, 0.0, self._sig,
         )
+        detail_due = stamp >= self._next_detail_ns
         ells = {
             name: sm.manipulability_ellipse(p, theta, r_dot, name, rcond=s.pinv_rcond)
-            for name in ("proposed", "ordinary")
+            for name in ("proposed", "ordinary") if detail_due or name == measure
         }
         ell = ells[measure]
-        detail = [
-            ells["proposed"].sigma1, ells["proposed"].sigma2,
-            ells["ordinary"].sigma1, ells["ordinary"].sigma2,
-            amx, amy, ells["proposed"].n_clamped, float(ells["proposed"].near_x_rank_loss),
-        ]
-        detail = [x if np.isfinite(x) else 0.0 for x in detail]
-        self._pub_s2.publish(Float64(data=float(detail[1] if measure == "proposed" else detail[3])))
-        self._pub_detail.publish(cx.labelled_array_msg(detail, "manipulability"))
-        self._pub_am.publish(cx.vector_msg(stamp, amx, amy))
+        self.cpu.stop()
+        sigma2 = ell.sigma2 if np.isfinite(ell.sigma2) else 0.0
+        self._pub_s2.publish(self._set_s2(float(sigma2)))
+        if detail_due:
+            self._next_detail_ns = stamp + self._detail_period_ns
+            detail = [
+                ells["proposed"].sigma1, ells["proposed"].sigma2,
+                ells["ordinary"].sigma1, ells["ordinary"].sigma2,
+                amx, amy, ells["proposed"].n_clamped,
+                float(ells["proposed"].near_x_rank_loss),
+            ]
+            detail = [x if np.isfinite(x) else 0.0 for x in detail]
+            self._pub_detail.publish(
+                cx.fill_labelled_array(self._msg_detail, detail, "manipulability"))
+        self._pub_am.publish(cx.fill_vector(self._msg_am, stamp, amx, amy))
         self.counters["states"] += 1
         if self._marker_period_ns > 0 and stamp >= self._next_marker_ns:
             self._next_marker_ns = stamp + self._marker_period_ns
@@ -153,13 +174,17 @@ class ManipulabilityNode(Node):
             ))
 
 
+    def _set_s2(self, sigma2: float) -> Float64:
+        self._msg_s2.data = sigma2
+        return self._msg_s2
+
     def _publish_diagnostics(self) -> None:
         bad = self.counters["rejected_states"] + self.counters["rejected_goals"]
         self._pub_diag.publish(cx.diagnostics_msg(
             self.get_clock().now().to_msg(), f"{self.get_name()}: manipulability",
             "snake_controller", "warn" if bad else "ok",
             f"{self._cfg.measure}, {self.counters['states']} states",
-            self.counters | {"pid": os.getpid()}))
+            self.counters | {"pid": os.getpid()} | self.cpu.values()))
 
 
 def main(args=None) -> int:

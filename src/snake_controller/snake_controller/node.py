@@ -38,6 +38,7 @@ from sensor_msgs.msg import JointState
 import snake_model as sm
 from snake_msgs_py import conventions as cv
 from snake_msgs_py import conversions as cx
+from snake_msgs_py.cpu import CpuMeter
 from snake_msgs_py.params import ParamSpec, declare, parameter_specs
 from snake_msgs_py.runner import run_node, steady_clock
 from snake_msgs_py.sync import StateAssembler
@@ -71,6 +72,8 @@ class ControllerNode(Node):
         self._assembler = StateAssembler()
         self._last_stamp = -1
         self._last_command = None
+        self._msg_cmd = JointState(name=list(self._names))  # rewritten for every command
+        self.cpu = CpuMeter()
         self.counters = dict(commands=0, rejected_states=0, rejected_goals=0, goals=0,
                              no_goal=0, restarts=0, saturated=0, singular=0, resent=0)
         self._last_status = "waiting for goal_path"
@@ -87,7 +90,8 @@ class ControllerNode(Node):
                           clock=steady_clock())
         # last: the simulator starts once this publisher is matched, so everything else of
         # the node exists by then
-        self._pub_cmd = self.create_publisher(JointState, cv.TOPIC_JOINT_COMMANDS, cv.QOS_COMMAND)
+        self._pub_cmd = self.create_publisher(JointState, cv.TOPIC_JOINT_COMMANDS,
+                                              cv.QOS_STREAM_PUBLISHER)
         self.get_logger().info(f"controller: {self._kind}, {self._params.n_links} links")
 
     def _warm_up(self) -> None:
@@ -139,12 +143,15 @@ class ControllerNode(Node):
             self.get_logger().warn("no goal_path yet: sending no command",
                                    throttle_duration_sec=2.0)
             return
+        self.cpu.start()
         try:
             out = self._controller.compute(stamp * 1e-9, theta, r, r_dot)
         except sm.StateError as exc:
+            self.cpu.stop()
             self.counters["rejected_states"] += 1
             self.get_logger().warn(f"rejected state: {exc}", throttle_duration_sec=1.0)
             return
+        self.cpu.stop()
         self._last_stamp = stamp
         if out.n_saturated:
             self.counters["saturated"] += 1
@@ -152,7 +159,7 @@ class ControllerNode(Node):
             self.counters["singular"] += 1
         self._last_status = out.status
         tau = out.tau_Nm if np.isfinite(out.tau_Nm).all() else np.zeros(self._params.n_joints)
-        self._last_command = cx.command_msg(stamp, self._names, tau)
+        self._last_command = cx.fill_command(self._msg_cmd, stamp, tau)
         self._pub_cmd.publish(self._last_command)
         self.counters["commands"] += 1
 
@@ -161,7 +168,8 @@ class ControllerNode(Node):
         self._pub_diag.publish(cx.diagnostics_msg(
             self.get_clock().now().to_msg(), f"{self.get_name()}: controller",
             "snake_controller", "warn" if bad or self._controller is None else "ok",
-            f"{self._kind}: {self._last_status}", self.counters | {"pid": os.getpid()}))
+            f"{self._kind}: {self._last_status}",
+            self.counters | {"pid": os.getpid()} | self.cpu.values()))
 
 
 def main(args=None) -> int:

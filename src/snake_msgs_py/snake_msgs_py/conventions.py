@@ -38,6 +38,7 @@ __all__ = [
     "QOS_COMMAND",
     "QOS_LATCHED",
     "QOS_CLOCK",
+    "QOS_STREAM_PUBLISHER",
     "QOS_MARKERS",
     "reliable_qos",
     "SUITE_TOPICS",
@@ -91,15 +92,21 @@ def reliable_qos(depth: int, *, latched: bool = False) -> QoSProfile:
     )
 
 
-#: State topics: every message matters in lockstep, so reliable; a short queue.
+#: State topics: every message matters in lockstep, so reliable; a short queue (a control
+#: loop that falls behind wants the newest state, not a backlog).
 QOS_STATE = reliable_qos(10)
+#: Publishers of the per-period streams (states, side forces, manipulability, commands,
+#: /clock): the same but keeping the last 1000 samples (1 s at 1 kHz), so that a reliable
+#: reader that stalls for less than that (the recorder on a loaded machine) still gets every
+#: message by retransmission. Readers keep their own depth; the depth does not affect matching.
+QOS_STREAM_PUBLISHER = reliable_qos(1000)
 #: Commands: reliable, only the newest matters.
 QOS_COMMAND = reliable_qos(10)
 #: Goals: latched, so a controller that starts after the goal was sent still gets it.
 QOS_LATCHED = reliable_qos(1, latched=True)
 #: /clock as rclpy's time source subscribes to it (best effort, depth 1) accepts a
 #: reliable publisher; the recorder subscribes reliable to lose no tick.
-QOS_CLOCK = reliable_qos(10)
+QOS_CLOCK = reliable_qos(1000)
 #: Markers: visualisation only.
 QOS_MARKERS = reliable_qos(5)
 

@@ -24,6 +24,13 @@ __all__ = [
     "MessageError",
     "time_msg",
     "time_ns",
+    "set_stamp",
+    "fill_joint_state",
+    "fill_command",
+    "fill_pose",
+    "fill_twist",
+    "fill_vector",
+    "fill_labelled_array",
     "joint_state_msg",
     "command_msg",
     "command_torques",
@@ -58,24 +65,54 @@ def time_ns(stamp: Time) -> int:
     return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
 
 
+def set_stamp(stamp: Time, t_ns: int) -> None:
+    """Write integer nanoseconds into an existing builtin_interfaces/Time (no allocation)."""
+    t_ns = int(t_ns)
+    stamp.sec = t_ns // 1_000_000_000
+    stamp.nanosec = t_ns % 1_000_000_000
+
+
+def _float_array(values) -> np.ndarray:
+    """Values as a float64 array: an array field takes it without a per-element Python loop."""
+    return np.asarray(values, dtype=np.float64)
+
+
+# The fill_* functions write into a message that a node allocated once and publishes every
+# period (rclpy serializes in publish(), so the object may be reused at once); the *_msg
+# builders are the same functions applied to a new message.
+
+
+def fill_joint_state(msg: JointState, t_ns: int, position, velocity, effort) -> JointState:
+    """Write stamp, phi [rad], rates [rad/s] and torques [N m] into a JointState; returns it.
+
+    The joint names are left as they are (set them once).
+    """
+    set_stamp(msg.header.stamp, t_ns)
+    msg.position = _float_array(position)
+    msg.velocity = _float_array(velocity)
+    msg.effort = _float_array(effort)
+    return msg
+
+
+def fill_command(msg: JointState, state_stamp_ns: int, tau_Nm) -> JointState:
+    """Write the stamp of the answered state and the torques [N m] into a joint command."""
+    set_stamp(msg.header.stamp, state_stamp_ns)
+    msg.effort = _float_array(tau_Nm)
+    return msg
+
+
 def joint_state_msg(t_ns: int, names: Sequence[str], position, velocity, effort) -> JointState:
     """sensor_msgs/JointState with the joint angles phi [rad], rates [rad/s] and torques [N m]."""
     msg = JointState()
-    msg.header.stamp = time_msg(t_ns)
     msg.name = list(names)
-    msg.position = [float(v) for v in position]
-    msg.velocity = [float(v) for v in velocity]
-    msg.effort = [float(v) for v in effort]
-    return msg
+    return fill_joint_state(msg, t_ns, position, velocity, effort)
 
 
 def command_msg(state_stamp_ns: int, names: Sequence[str], tau_Nm) -> JointState:
     """Joint torque command: names + effort; stamp = stamp of the state it was computed from."""
     msg = JointState()
-    msg.header.stamp = time_msg(state_stamp_ns)
     msg.name = list(names)
-    msg.effort = [float(v) for v in tau_Nm]
-    return msg
+    return fill_command(msg, state_stamp_ns, tau_Nm)
 
 
 def command_torques(msg: JointState, names: Sequence[str]) -> np.ndarray:
@@ -99,10 +136,10 @@ def command_torques(msg: JointState, names: Sequence[str]) -> np.ndarray:
     return tau
 
 
-def pose_msg(t_ns: int, x_m: float, y_m: float, yaw_rad: float) -> PoseStamped:
-    """geometry_msgs/PoseStamped in frame odom: head point and heading theta_1."""
-    msg = PoseStamped()
-    msg.header.stamp = time_msg(t_ns)
+def fill_pose(msg: PoseStamped, t_ns: int, x_m: float, y_m: float,
+              yaw_rad: float) -> PoseStamped:
+    """Write stamp, head point [m] and heading theta_1 [rad] into a PoseStamped (frame odom)."""
+    set_stamp(msg.header.stamp, t_ns)
     msg.header.frame_id = FRAME_ODOM
     msg.pose.position.x = float(x_m)
     msg.pose.position.y = float(y_m)
@@ -111,15 +148,20 @@ def pose_msg(t_ns: int, x_m: float, y_m: float, yaw_rad: float) -> PoseStamped:
     return msg
 
 
+def pose_msg(t_ns: int, x_m: float, y_m: float, yaw_rad: float) -> PoseStamped:
+    """geometry_msgs/PoseStamped in frame odom: head point and heading theta_1."""
+    return fill_pose(PoseStamped(), t_ns, x_m, y_m, yaw_rad)
+
+
 def yaw_from_quaternion(q) -> float:
     """Yaw [rad] of a quaternion (rotation about z), in (-pi, pi]."""
     return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
 
 
-def twist_msg(t_ns: int, vx_mps: float, vy_mps: float, yaw_rate_radps: float) -> TwistStamped:
-    """geometry_msgs/TwistStamped in frame odom: head velocity r_dot and theta_1_dot."""
-    msg = TwistStamped()
-    msg.header.stamp = time_msg(t_ns)
+def fill_twist(msg: TwistStamped, t_ns: int, vx_mps: float, vy_mps: float,
+               yaw_rate_radps: float) -> TwistStamped:
+    """Write stamp, head velocity r_dot [m/s] and theta_1_dot [rad/s] into a TwistStamped."""
+    set_stamp(msg.header.stamp, t_ns)
     msg.header.frame_id = FRAME_ODOM
     msg.twist.linear.x = float(vx_mps)
     msg.twist.linear.y = float(vy_mps)
@@ -127,10 +169,15 @@ def twist_msg(t_ns: int, vx_mps: float, vy_mps: float, yaw_rate_radps: float) ->
     return msg
 
 
-def vector_msg(t_ns: int, x: float, y: float, z: float = 0.0) -> Vector3Stamped:
-    """geometry_msgs/Vector3Stamped in frame odom."""
-    msg = Vector3Stamped()
-    msg.header.stamp = time_msg(t_ns)
+def twist_msg(t_ns: int, vx_mps: float, vy_mps: float, yaw_rate_radps: float) -> TwistStamped:
+    """geometry_msgs/TwistStamped in frame odom: head velocity r_dot and theta_1_dot."""
+    return fill_twist(TwistStamped(), t_ns, vx_mps, vy_mps, yaw_rate_radps)
+
+
+def fill_vector(msg: Vector3Stamped, t_ns: int, x: float, y: float,
+                z: float = 0.0) -> Vector3Stamped:
+    """Write stamp and components into a Vector3Stamped (frame odom)."""
+    set_stamp(msg.header.stamp, t_ns)
     msg.header.frame_id = FRAME_ODOM
     msg.vector.x = float(x)
     msg.vector.y = float(y)
@@ -138,14 +185,27 @@ def vector_msg(t_ns: int, x: float, y: float, z: float = 0.0) -> Vector3Stamped:
     return msg
 
 
-def labelled_array_msg(values, label: str) -> Float64MultiArray:
-    """std_msgs/Float64MultiArray with one labelled dimension (size = stride = len)."""
-    data = [float(v) for v in values]
-    msg = Float64MultiArray()
-    msg.layout.dim = [MultiArrayDimension(label=label, size=len(data), stride=len(data))]
-    msg.layout.data_offset = 0
+def vector_msg(t_ns: int, x: float, y: float, z: float = 0.0) -> Vector3Stamped:
+    """geometry_msgs/Vector3Stamped in frame odom."""
+    return fill_vector(Vector3Stamped(), t_ns, x, y, z)
+
+
+def fill_labelled_array(msg: Float64MultiArray, values, label: str) -> Float64MultiArray:
+    """Write values into a Float64MultiArray with one labelled dimension (size = stride =
+    len); the layout is rewritten only when the length or label changes."""
+    data = _float_array(values)
+    dims = msg.layout.dim
+    size = int(data.size)
+    if len(dims) != 1 or dims[0].size != size or dims[0].label != label:
+        msg.layout.dim = [MultiArrayDimension(label=label, size=size, stride=size)]
+        msg.layout.data_offset = 0
     msg.data = data
     return msg
+
+
+def labelled_array_msg(values, label: str) -> Float64MultiArray:
+    """std_msgs/Float64MultiArray with one labelled dimension (size = stride = len)."""
+    return fill_labelled_array(Float64MultiArray(), values, label)
 
 
 def labelled_array_values(msg: Float64MultiArray) -> np.ndarray:

@@ -24,8 +24,11 @@ that writes what it receives, byte for byte, with :class:`snake_msgs_py.bag.BagW
   publisher.
 * **Bytes and times.** Raw subscriptions: the CDR bytes stored are exactly those received.
   ``log_time`` = the node clock's ``now()`` when the callback runs (sim time with
-  ``use_sim_time:=true``, 0 before the first ``/clock``, as rosbag2 does); ``publish_time`` =
-  the DDS source timestamp of the sample (the publisher's wall clock).
+  ``use_sim_time:=true``, 0 before the first ``/clock``, as rosbag2 does; it advances in
+  the simulator's ``clock_period_s`` steps); ``publish_time`` = the DDS source timestamp of
+  the sample (the publisher's wall clock) with the default ``executor:=single_threaded``, the
+  wall time of reception with ``executor:=events`` (this rclpy's EventsExecutor crashes on
+  callbacks that take the message info; it handles several times more messages per second).
 * **Crash safety.** The bag's flush thread closes the open chunk every ``flush_period_s``
   (default 0.2 s): after a SIGKILL everything but the last flush period is on disk, and
   :func:`snake_msgs_py.bag.read_bag` / ``snake-bag recover`` read or repair it.
@@ -270,25 +273,30 @@ class RecorderNode(Node):
                 return entry
         return None
 
-    def _callback(self, wanted: _Wanted) -> Callable[[bytes, dict], None]:
+    def _callback(self, wanted: _Wanted) -> Callable[..., None]:
         writer = self._writer
         clock = self._clock
         name = wanted.name
 
-        def on_message(data: bytes, info: dict) -> None:
-            now_ns = clock.now().nanoseconds
+        def record(data: bytes, now_ns: int, publish_ns: int) -> None:
             if not wanted.added:
                 self._add_topic(wanted)
-            source_ns = info.get("source_timestamp") or now_ns
             try:
-                writer.write(name, data, now_ns, source_ns)
+                writer.write(name, data, now_ns, publish_ns)
             except BagError as err:
                 if writer.closed:
                     return  # a callback racing with close(): the message is dropped
                 raise RecorderError(f"cannot record a message of {name}: {err}") from err
             wanted.count += 1
 
-        return on_message
+        def on_message(data: bytes, info: dict) -> None:
+            now_ns = clock.now().nanoseconds
+            record(data, now_ns, info.get("source_timestamp") or now_ns)
+
+        def on_bytes(data: bytes) -> None:  # EventsExecutor: no message info
+            record(data, clock.now().nanoseconds, time.time_ns())
+
+        return on_bytes if self._config.executor == "events" else on_message
 
     def _subscribe(self, wanted: _Wanted, qos: QoSProfile) -> None:
         if wanted.subscription is not None:
@@ -440,13 +448,13 @@ def main(argv: Sequence[str] | None = None) -> int:
             f"in {time.monotonic() - t0:.2f} s"
         )
 
-    # The single-threaded executor: the raw subscriptions' callbacks and the discovery timer
-    # share the bag writer. Every signal only asks to stop, so a second Ctrl-C cannot cut
-    # the bag's summary short.
+    # One executor thread (either kind): the raw subscriptions' callbacks and the discovery
+    # timer share the bag writer. Every signal only asks to stop, so a second Ctrl-C cannot
+    # cut the bag's summary short.
     return run_node(
         lambda: RecorderNode(output=args.output, topics=args.topics,
                              parameter_overrides=overrides),
-        "snake-record", argv, executor="single_threaded",
+        "snake-record", argv,
         drain=lambda node, executor: node.drain(executor), finish=finish,
         errors=(RecorderError,), repeat_signal_exits=False,
     )

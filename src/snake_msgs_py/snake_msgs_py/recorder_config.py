@@ -67,6 +67,12 @@ class RecorderNodeConfig:
     discovery_period_s: float = sc.field(
         0.5, unit="s", low=0.0, low_open=True, high=60.0,
         description="look for publishers of wanted topics this often (wall)")
+    executor: str = sc.field(
+        "single_threaded", choices=("single_threaded", "events"),
+        description="executor spinning the recorder: single_threaded stores the DDS source "
+                    "timestamp as publish_time; events (rclpy.experimental.EventsExecutor, "
+                    "several times the message rate) cannot pass message info in this rclpy, "
+                    "so publish_time is the wall time of reception")
 
     def __post_init__(self) -> None:
         sc.check_fields(self)

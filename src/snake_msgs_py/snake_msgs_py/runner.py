@@ -43,8 +43,8 @@ from contextlib import contextmanager
 from .cli import print_error
 from .node_fields import DEFAULT_EXECUTOR, EXECUTORS
 
-__all__ = ["EXECUTORS", "DEFAULT_EXECUTOR", "make_executor", "ros_process",
-           "run_node", "steady_clock"]
+__all__ = ["EXECUTORS", "DEFAULT_EXECUTOR", "bad_input_errors", "make_executor",
+           "ros_process", "run_node", "spin_until", "steady_clock"]
 
 #: Longest wait of one spin turn [s]: bounds the reaction time to a signal when idle.
 _SPIN_TIMEOUT_S = 0.1
@@ -73,6 +73,22 @@ def make_executor(kind: str, context=None):
 
         return SingleThreadedExecutor(context=context)
     raise ValueError(f"parameter 'executor' must be one of {list(EXECUTORS)}, got {kind!r}")
+
+
+def bad_input_errors(*extra: type[BaseException]) -> tuple[type[BaseException], ...]:
+    """Exception types that mean a bad parameter or argument (exit 2 with one line), not a
+    crash: rclpy's ParameterException, ValueError (our schemas), snake_model errors, ``extra``."""
+    from rclpy.exceptions import ParameterException
+
+    import snake_model as sm
+
+    return (ValueError, sm.SnakeModelError, ParameterException, *extra)
+
+
+def spin_until(executor, stop: threading.Event, context) -> None:
+    """Spin ``executor`` with short turns until ``stop`` is set or ``context`` shuts down."""
+    while not stop.is_set() and context.ok():
+        executor.spin_once(timeout_sec=_SPIN_TIMEOUT_S)
 
 
 @contextmanager
@@ -130,12 +146,9 @@ def run_node(factory: Callable[[], object], prog: str, args: list[str] | None = 
     Returns 0 after a signal, 2 for bad input (one line on stderr).
     """
     import rclpy
-    from rclpy.exceptions import ParameterException
     from rclpy.executors import ExternalShutdownException
 
-    import snake_model as sm
-
-    bad_input = (ValueError, sm.SnakeModelError, ParameterException, *errors)
+    bad_input = bad_input_errors(*errors)
     with ros_process(args, repeat_signal_exits=repeat_signal_exits) as stop:
         context = rclpy.get_default_context()
         node = None
@@ -148,8 +161,7 @@ def run_node(factory: Callable[[], object], prog: str, args: list[str] | None = 
                     else DEFAULT_EXECUTOR
             spinner = make_executor(kind, context)
             spinner.add_node(node)
-            while not stop.is_set() and context.ok():
-                spinner.spin_once(timeout_sec=_SPIN_TIMEOUT_S)
+            spin_until(spinner, stop, context)
             if drain is not None:
                 drain(node, spinner)
         except (KeyboardInterrupt, ExternalShutdownException):

@@ -1,9 +1,11 @@
 """ROS 2 simulator node: a thin shell around :class:`snake_sim.core.Simulator`.
 
-Publishes, once per control period, ``/clock`` (the simulator owns time),
-``joint_states``, ``head_pose``, ``head_twist`` and ``side_forces``, and
-``markers`` every ``marker_period_s`` of sim time; applies the torques of
-``joint_commands``.
+Publishes, once per control period, ``joint_states``, ``head_pose`` and ``head_twist``;
+``/clock`` (the simulator owns time) every ``clock_period_s`` and ``side_forces`` every
+``side_forces_period_s`` of sim time (default 0.01 s: every state at the default 100 Hz
+control rate, every tenth at 1 kHz; 0 = every state), and ``markers`` every
+``marker_period_s``; applies the torques of ``joint_commands``. The messages are allocated
+once and rewritten in place for every state.
 
 Modes (parameter ``mode``):
 
@@ -86,6 +88,7 @@ from visualization_msgs.msg import MarkerArray
 import snake_model as sm
 from snake_msgs_py import conventions as cv
 from snake_msgs_py import conversions as cx
+from snake_msgs_py.cpu import CpuMeter
 from snake_msgs_py.markers import robot_markers
 from snake_msgs_py.params import ParamSpec, declare, parameter_specs
 from snake_msgs_py.runner import run_node, steady_clock
@@ -146,12 +149,25 @@ class SimulatorNode(Node):
         self._period_ns = int(round(self._config.control_period_s * 1e9))
         self._zero_tau = np.zeros(n - 1)
         self._zero_tau.flags.writeable = False
+        # messages published every period: allocated once, rewritten in place
+        self._msg_js = JointState(name=list(self._names))
+        self._msg_pose = PoseStamped()
+        self._msg_twist = TwistStamped()
+        self._msg_clock = Clock()
+        self._msg_f = Float64MultiArray()
+        self._clock_period_ns = int(round(cfg.clock_period_s * 1e9))
+        self._f_period_ns = int(round(cfg.side_forces_period_s * 1e9))
+        self._next_clock_ns = 0
+        self._next_f_ns = 0
+        self._last_f_ns = -1
+        self.cpu = CpuMeter()
 
         self._pub_clock = self.create_publisher(Clock, cv.TOPIC_CLOCK, cv.QOS_CLOCK)
-        self._pub_js = self.create_publisher(JointState, cv.TOPIC_JOINT_STATES, cv.QOS_STATE)
-        self._pub_pose = self.create_publisher(PoseStamped, cv.TOPIC_HEAD_POSE, cv.QOS_STATE)
-        self._pub_twist = self.create_publisher(TwistStamped, cv.TOPIC_HEAD_TWIST, cv.QOS_STATE)
-        self._pub_f = self.create_publisher(Float64MultiArray, cv.TOPIC_SIDE_FORCES, cv.QOS_STATE)
+        stream = cv.QOS_STREAM_PUBLISHER
+        self._pub_js = self.create_publisher(JointState, cv.TOPIC_JOINT_STATES, stream)
+        self._pub_pose = self.create_publisher(PoseStamped, cv.TOPIC_HEAD_POSE, stream)
+        self._pub_twist = self.create_publisher(TwistStamped, cv.TOPIC_HEAD_TWIST, stream)
+        self._pub_f = self.create_publisher(Float64MultiArray, cv.TOPIC_SIDE_FORCES, stream)
         self._pub_markers = self.create_publisher(MarkerArray, cv.TOPIC_MARKERS, cv.QOS_MARKERS)
         self._pub_diag = self.create_publisher(DiagnosticArray, cv.TOPIC_DIAGNOSTICS, cv.QOS_STATE)
         self._sub_cmd = self.create_subscription(
@@ -290,17 +306,23 @@ class SimulatorNode(Node):
         while len(self._published) > _PUBLISHED_KEEP:
             self._published.popitem(last=False)
         self._pub_js.publish(
-            cx.joint_state_msg(t_ns, self._names, rep.phi, rep.phi_dot, rep.tau_Nm)
-        )
-        self._pub_pose.publish(cx.pose_msg(t_ns, rep.r[0], rep.r[1], rep.yaw_rad))
-        self._pub_twist.publish(
-            cx.twist_msg(t_ns, rep.r_dot[0], rep.r_dot[1], rep.yaw_rate_radps)
-        )
-        # /clock after the state: the controller's answer does not wait for its time source
-        clock = Clock()
-        clock.clock = cx.time_msg(t_ns)
-        self._pub_clock.publish(clock)
-        self._pub_f.publish(cx.labelled_array_msg(rep.side_force_N, "wheel"))
+            cx.fill_joint_state(self._msg_js, t_ns, rep.phi, rep.phi_dot, rep.tau_Nm))
+        self._pub_pose.publish(cx.fill_pose(self._msg_pose, t_ns, rep.r[0], rep.r[1],
+                                            rep.yaw_rad))
+        self._pub_twist.publish(cx.fill_twist(self._msg_twist, t_ns, rep.r_dot[0],
+                                              rep.r_dot[1], rep.yaw_rate_radps))
+        # /clock after the state: the controller's answer does not wait for its time source.
+        # A re-published state re-publishes the clock (a late subscriber gets its time).
+        if again or t_ns >= self._next_clock_ns:
+            if not again:
+                self._next_clock_ns = t_ns + self._clock_period_ns
+            cx.set_stamp(self._msg_clock.clock, t_ns)
+            self._pub_clock.publish(self._msg_clock)
+        if t_ns >= self._next_f_ns or (again and t_ns == self._last_f_ns):
+            if not again:
+                self._next_f_ns = t_ns + self._f_period_ns
+                self._last_f_ns = t_ns
+            self._pub_f.publish(cx.fill_labelled_array(self._msg_f, rep.side_force_N, "wheel"))
         now = time.monotonic()
         self._last_publish_wall = now
         if again:
@@ -314,6 +336,7 @@ class SimulatorNode(Node):
             )
 
     def _advance(self, tau: np.ndarray) -> None:
+        self.cpu.start()
         try:
             self._report = self._sim.step(tau)
         except sm.StateError as exc:
@@ -332,6 +355,7 @@ class SimulatorNode(Node):
                     "initial condition (sim time goes on)", throttle_duration_sec=1.0)
                 self._report = self._sim.reset()
                 self._trail.clear()
+        self.cpu.stop()
         if not np.any(tau):
             self.counters["zero_torque_steps"] += 1
         self._state_ns += self._period_ns
@@ -503,7 +527,7 @@ class SimulatorNode(Node):
             latency_p99_ms=f"{lat['p99_ms']:.4f}", latency_max_ms=f"{lat['max_ms']:.4f}",
             jitter_samples=jit["samples"], jitter_p50_ms=f"{jit['median_ms']:.4f}",
             jitter_p99_ms=f"{jit['p99_ms']:.4f}", jitter_max_ms=f"{jit['max_ms']:.4f}",
-            connected=self._connected,
+            connected=self._connected, **self.cpu.values(),
         )
         self._pub_diag.publish(cx.diagnostics_msg(
             cx.time_msg(self._state_ns), f"{self.get_name()}: simulator", "snake_sim", level,
