@@ -29,21 +29,21 @@ import os
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
-from geometry_msgs.msg import PoseStamped, TwistStamped, Vector3Stamped
+from geometry_msgs.msg import Vector3Stamped
 from nav_msgs.msg import Path
 from rclpy.node import Node
-from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, Float64MultiArray
 from visualization_msgs.msg import MarkerArray
 
 import snake_model as sm
+from snake_msgs_py import cdr
 from snake_msgs_py import conventions as cv
 from snake_msgs_py import conversions as cx
 from snake_msgs_py.cpu import CpuMeter
 from snake_msgs_py.markers import manipulability_markers
 from snake_msgs_py.params import ParamSpec, declare, parameter_specs
 from snake_msgs_py.runner import run_node, steady_clock
-from snake_msgs_py.sync import StateAssembler
+from snake_msgs_py.sync import StateAssembler, subscribe_state
 
 from .core import FAST_PATH_TOL
 from .errors import PathError
@@ -77,9 +77,9 @@ class ManipulabilityNode(Node):
         self.counters = dict(states=0, rejected_states=0, rejected_goals=0, goals=0, restarts=0)
         self._sig = np.empty(cfg.search.n_directions)
         # messages published for every state: allocated once, rewritten in place
-        self._msg_s2 = Float64()
+        self._s2_encoder = cdr.Float64Encoder()
         self._msg_detail = Float64MultiArray()
-        self._msg_am = Vector3Stamped()
+        self._am_encoder = cdr.VectorEncoder()
         self.cpu = CpuMeter()
         stream = cv.QOS_STREAM_PUBLISHER
         self._pub_s2 = self.create_publisher(Float64, cv.TOPIC_MANIPULABILITY, stream)
@@ -91,12 +91,7 @@ class ManipulabilityNode(Node):
         self._pub_diag = self.create_publisher(DiagnosticArray, cv.TOPIC_DIAGNOSTICS, cv.QOS_STATE)
         self.create_timer(cfg.diagnostics_period_s, self._publish_diagnostics,
                           clock=steady_clock())
-        self.create_subscription(JointState, cv.TOPIC_JOINT_STATES,
-                                 lambda m: self._on_part("joints", m), cv.QOS_STATE)
-        self.create_subscription(PoseStamped, cv.TOPIC_HEAD_POSE,
-                                 lambda m: self._on_part("pose", m), cv.QOS_STATE)
-        self.create_subscription(TwistStamped, cv.TOPIC_HEAD_TWIST,
-                                 lambda m: self._on_part("twist", m), cv.QOS_STATE)
+        subscribe_state(self, self._on_part, cv.QOS_STATE)
         self.create_subscription(Path, cv.TOPIC_GOAL_PATH, self._on_goal, cv.QOS_LATCHED)
 
     def _on_goal(self, msg: Path) -> None:
@@ -115,8 +110,14 @@ class ManipulabilityNode(Node):
         v_t = search.v_mps * self._path.guidance(r, search.lookahead_m)
         return search.k_per_s * (v_t - r_dot)
 
-    def _on_part(self, key: str, msg) -> None:
-        done = self._assembler.add(key, msg)
+    def _on_part(self, key: str, data: bytes) -> None:
+        try:
+            part = cdr.decode_state_part(key, data)
+        except cx.MessageError as exc:
+            self.counters["rejected_states"] += 1
+            self.get_logger().warn(f"rejected state: {exc}", throttle_duration_sec=1.0)
+            return
+        done = self._assembler.add_stamped(key, part.stamp_ns, part)
         if done is None:
             return
         stamp, joints, pose, twist = done
@@ -127,7 +128,7 @@ class ManipulabilityNode(Node):
         self._last_stamp = stamp
         p = self._params
         try:
-            theta, r, r_dot = cx.state_from_messages(joints, pose, twist, p.n_links)
+            theta, r, r_dot = cdr.state_from_decoded(joints, pose, twist, p.n_links)
         except cx.MessageError as exc:
             self.counters["rejected_states"] += 1
             self.get_logger().warn(f"rejected state: {exc}", throttle_duration_sec=1.0)
@@ -152,7 +153,7 @@ class ManipulabilityNode(Node):
         ell = ells[measure]
         self.cpu.stop()
         sigma2 = ell.sigma2 if np.isfinite(ell.sigma2) else 0.0
-        self._pub_s2.publish(self._set_s2(float(sigma2)))
+        self._pub_s2.publish(self._s2_encoder.encode(float(sigma2)))
         if detail_due:
             self._next_detail_ns = stamp + self._detail_period_ns
             detail = [
@@ -164,7 +165,7 @@ class ManipulabilityNode(Node):
             detail = [x if np.isfinite(x) else 0.0 for x in detail]
             self._pub_detail.publish(
                 cx.fill_labelled_array(self._msg_detail, detail, "manipulability"))
-        self._pub_am.publish(cx.fill_vector(self._msg_am, stamp, amx, amy))
+        self._pub_am.publish(self._am_encoder.encode(stamp, amx, amy))
         self.counters["states"] += 1
         if self._marker_period_ns > 0 and stamp >= self._next_marker_ns:
             self._next_marker_ns = stamp + self._marker_period_ns
@@ -173,10 +174,6 @@ class ManipulabilityNode(Node):
                 ellipse_scale_m=self._cfg.ellipse_scale_m,
             ))
 
-
-    def _set_s2(self, sigma2: float) -> Float64:
-        self._msg_s2.data = sigma2
-        return self._msg_s2
 
     def _publish_diagnostics(self) -> None:
         bad = self.counters["rejected_states"] + self.counters["rejected_goals"]

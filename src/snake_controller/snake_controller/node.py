@@ -1,7 +1,8 @@
 """ROS 2 controller node: a thin shell around :mod:`snake_controller.core`.
 
 Subscribes ``joint_states``, ``head_pose`` and ``head_twist`` (one state, three
-messages with the same stamp) and the latched ``goal_path``; for every
+messages with the same stamp; raw subscriptions read by :mod:`snake_msgs_py.cdr`, so no
+message object is built per sample) and the latched ``goal_path``; for every
 complete state it computes the joint torques of the configured controller and
 publishes them on ``joint_commands`` stamped with the state's stamp, which is
 what the simulator's lockstep mode waits for. The computation runs in the
@@ -30,18 +31,18 @@ import os
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
-from geometry_msgs.msg import PoseStamped, TwistStamped
 from nav_msgs.msg import Path
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
 import snake_model as sm
+from snake_msgs_py import cdr
 from snake_msgs_py import conventions as cv
 from snake_msgs_py import conversions as cx
 from snake_msgs_py.cpu import CpuMeter
 from snake_msgs_py.params import ParamSpec, declare, parameter_specs
 from snake_msgs_py.runner import run_node, steady_clock
-from snake_msgs_py.sync import StateAssembler
+from snake_msgs_py.sync import StateAssembler, subscribe_state
 
 from .errors import PathError
 from .factory import make_controller
@@ -72,19 +73,15 @@ class ControllerNode(Node):
         self._assembler = StateAssembler()
         self._last_stamp = -1
         self._last_command = None
-        self._msg_cmd = JointState(name=list(self._names))  # rewritten for every command
+        # the command, serialized once and rewritten for every state (snake_msgs_py.cdr)
+        self._cmd_encoder = cdr.JointStateEncoder(self._names, command=True)
         self.cpu = CpuMeter()
         self.counters = dict(commands=0, rejected_states=0, rejected_goals=0, goals=0,
                              no_goal=0, restarts=0, saturated=0, singular=0, resent=0)
         self._last_status = "waiting for goal_path"
         self._warm_up()
         self._pub_diag = self.create_publisher(DiagnosticArray, cv.TOPIC_DIAGNOSTICS, cv.QOS_STATE)
-        self.create_subscription(JointState, cv.TOPIC_JOINT_STATES,
-                                 lambda m: self._on_part("joints", m), cv.QOS_STATE)
-        self.create_subscription(PoseStamped, cv.TOPIC_HEAD_POSE,
-                                 lambda m: self._on_part("pose", m), cv.QOS_STATE)
-        self.create_subscription(TwistStamped, cv.TOPIC_HEAD_TWIST,
-                                 lambda m: self._on_part("twist", m), cv.QOS_STATE)
+        subscribe_state(self, self._on_part, cv.QOS_STATE)
         self.create_subscription(Path, cv.TOPIC_GOAL_PATH, self._on_goal, cv.QOS_LATCHED)
         self.create_timer(cfg.diagnostics_period_s, self._publish_diagnostics,
                           clock=steady_clock())
@@ -117,8 +114,14 @@ class ControllerNode(Node):
             self._controller = make_controller(self._kind, self._params, self._config, path)
         self.get_logger().info(f"new goal: {type(path).__name__} of {len(msg.poses)} poses")
 
-    def _on_part(self, key: str, msg) -> None:
-        done = self._assembler.add(key, msg)
+    def _on_part(self, key: str, data: bytes) -> None:
+        try:
+            part = cdr.decode_state_part(key, data)
+        except cx.MessageError as exc:
+            self.counters["rejected_states"] += 1
+            self.get_logger().warn(f"rejected state: {exc}", throttle_duration_sec=1.0)
+            return
+        done = self._assembler.add_stamped(key, part.stamp_ns, part)
         if done is None:
             return
         stamp, joints, pose, twist = done
@@ -133,7 +136,7 @@ class ControllerNode(Node):
                 self.counters["resent"] += 1
             return
         try:
-            theta, r, r_dot = cx.state_from_messages(joints, pose, twist, self._params.n_links)
+            theta, r, r_dot = cdr.state_from_decoded(joints, pose, twist, self._params.n_links)
         except cx.MessageError as exc:
             self.counters["rejected_states"] += 1
             self.get_logger().warn(f"rejected state: {exc}", throttle_duration_sec=1.0)
@@ -159,7 +162,7 @@ class ControllerNode(Node):
             self.counters["singular"] += 1
         self._last_status = out.status
         tau = out.tau_Nm if np.isfinite(out.tau_Nm).all() else np.zeros(self._params.n_joints)
-        self._last_command = cx.fill_command(self._msg_cmd, stamp, tau)
+        self._last_command = self._cmd_encoder.encode_command(stamp, tau)
         self._pub_cmd.publish(self._last_command)
         self.counters["commands"] += 1
 

@@ -43,6 +43,7 @@ __all__ = [
     "path_points",
     "yaw_from_quaternion",
     "state_from_messages",
+    "state_from_parts",
     "DIAGNOSTIC_LEVELS",
     "diagnostics_msg",
     "joint_efforts",
@@ -118,10 +119,16 @@ def command_msg(state_stamp_ns: int, names: Sequence[str], tau_Nm) -> JointState
 def command_torques(msg: JointState, names: Sequence[str]) -> np.ndarray:
     """Torques (n-1,) [N m] of a joint command, in the order of ``names``.
 
-    The command must name every joint exactly once (any order) and carry one
-    finite effort per name.
+    ``msg`` is a JointState or anything with ``name`` and ``effort`` (a decoded
+    :class:`snake_msgs_py.cdr.JointStateData`). The command must name every joint exactly
+    once (any order) and carry one finite effort per name.
     """
     n = len(names)
+    if len(msg.effort) == n and list(msg.name) == list(names):  # the usual order
+        tau = np.array(msg.effort, dtype=np.float64)
+        if not np.isfinite(tau).all():
+            raise MessageError("command effort holds NaN or inf")
+        return tau
     if len(msg.effort) != len(msg.name):
         raise MessageError(f"command has {len(msg.name)} names but {len(msg.effort)} efforts")
     if len(msg.name) != n:
@@ -249,25 +256,38 @@ def path_points(msg: Path) -> np.ndarray:
     return pts
 
 
-def state_from_messages(
-    joints: JointState, pose: PoseStamped, twist: TwistStamped, n_links: int
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Robot state (theta (n,), r (2,), r_dot (2,)) from the three sim state messages.
+def state_from_parts(phi_rad, head_xy_m, quaternion_xyzw, r_dot_mps,
+                     n_links: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Robot state (theta (n,), r (2,), r_dot (2,)) from the joint angles phi (n-1,), the head
+    point, the head orientation as a quaternion (x, y, z, w) and the head velocity.
 
-    theta_1 is the yaw of the head pose, theta_{j+1} = theta_j + phi_j.
+    theta_1 is the yaw of the quaternion, theta_{j+1} = theta_j + phi_j.
+
+    Raises:
+        MessageError: phi has not n-1 entries, or anything is NaN/inf.
     """
-    if len(joints.position) != n_links - 1:
-        raise MessageError(
-            f"joint_states has {len(joints.position)} positions, expected {n_links - 1}"
-        )
-    phi = np.asarray(joints.position, dtype=np.float64)
-    yaw = yaw_from_quaternion(pose.pose.orientation)
-    r = np.array([pose.pose.position.x, pose.pose.position.y])
-    r_dot = np.array([twist.twist.linear.x, twist.twist.linear.y])
+    if len(phi_rad) != n_links - 1:
+        raise MessageError(f"joint_states has {len(phi_rad)} positions, expected {n_links - 1}")
+    phi = np.asarray(phi_rad, dtype=np.float64)
+    qx, qy, qz, qw = (float(v) for v in quaternion_xyzw)
+    yaw = math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
+    r = np.array([float(head_xy_m[0]), float(head_xy_m[1])])
+    r_dot = np.array([float(r_dot_mps[0]), float(r_dot_mps[1])])
     theta = yaw + np.concatenate(([0.0], np.cumsum(phi)))
     if not (np.isfinite(theta).all() and np.isfinite(r).all() and np.isfinite(r_dot).all()):
         raise MessageError("state messages hold NaN or inf")
     return theta, r, r_dot
+
+
+def state_from_messages(
+    joints: JointState, pose: PoseStamped, twist: TwistStamped, n_links: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Robot state (theta (n,), r (2,), r_dot (2,)) from the three sim state messages
+    (:func:`state_from_parts` of their fields)."""
+    q = pose.pose.orientation
+    return state_from_parts(joints.position, (pose.pose.position.x, pose.pose.position.y),
+                            (q.x, q.y, q.z, q.w), (twist.twist.linear.x, twist.twist.linear.y),
+                            n_links)
 
 
 #: Levels of :func:`diagnostics_msg`, by name.

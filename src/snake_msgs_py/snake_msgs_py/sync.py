@@ -12,7 +12,7 @@ from collections import OrderedDict
 
 from .conversions import time_ns
 
-__all__ = ["StateAssembler"]
+__all__ = ["StateAssembler", "subscribe_state"]
 
 _KEYS = ("joints", "pose", "twist")
 
@@ -27,9 +27,12 @@ class StateAssembler:
 
     def add(self, key: str, msg):
         """Store one message; ``(stamp_ns, joints, pose, twist)`` once complete, else None."""
+        return self.add_stamped(key, time_ns(msg.header.stamp), msg)
+
+    def add_stamped(self, key: str, stamp: int, msg):
+        """:meth:`add` with the stamp [ns] given (a decoded message of any form)."""
         if key not in _KEYS:
             raise KeyError(key)
-        stamp = time_ns(msg.header.stamp)
         parts = self._parts.get(stamp)
         if parts is None:
             parts = self._parts[stamp] = {}
@@ -44,3 +47,21 @@ class StateAssembler:
 
     def clear(self) -> None:
         self._parts.clear()
+
+
+def subscribe_state(node, callback, qos) -> list:
+    """Raw subscriptions of ``joint_states``, ``head_pose`` and ``head_twist`` on ``node``:
+    ``callback(key, cdr_bytes)`` with key "joints", "pose" or "twist" (decode with
+    :func:`snake_msgs_py.cdr.decode_state_part`). Returns the subscriptions."""
+    from geometry_msgs.msg import PoseStamped, TwistStamped
+    from sensor_msgs.msg import JointState
+
+    from .conventions import TOPIC_HEAD_POSE, TOPIC_HEAD_TWIST, TOPIC_JOINT_STATES
+
+    return [
+        node.create_subscription(msg_type, topic, lambda data, key=key: callback(key, data),
+                                 qos, raw=True)
+        for key, msg_type, topic in (("joints", JointState, TOPIC_JOINT_STATES),
+                                     ("pose", PoseStamped, TOPIC_HEAD_POSE),
+                                     ("twist", TwistStamped, TOPIC_HEAD_TWIST))
+    ]

@@ -86,6 +86,7 @@ from std_srvs.srv import SetBool, Trigger
 from visualization_msgs.msg import MarkerArray
 
 import snake_model as sm
+from snake_msgs_py import cdr
 from snake_msgs_py import conventions as cv
 from snake_msgs_py import conversions as cx
 from snake_msgs_py.cpu import CpuMeter
@@ -149,10 +150,11 @@ class SimulatorNode(Node):
         self._period_ns = int(round(self._config.control_period_s * 1e9))
         self._zero_tau = np.zeros(n - 1)
         self._zero_tau.flags.writeable = False
-        # messages published every period: allocated once, rewritten in place
-        self._msg_js = JointState(name=list(self._names))
-        self._msg_pose = PoseStamped()
-        self._msg_twist = TwistStamped()
+        # the state messages, serialized once and rewritten in place for every period
+        # (snake_msgs_py.cdr); /clock and side_forces as message objects, reused
+        self._js_encoder = cdr.JointStateEncoder(self._names)
+        self._pose_encoder = cdr.PoseEncoder()
+        self._twist_encoder = cdr.TwistEncoder()
         self._msg_clock = Clock()
         self._msg_f = Float64MultiArray()
         self._clock_period_ns = int(round(cfg.clock_period_s * 1e9))
@@ -171,7 +173,7 @@ class SimulatorNode(Node):
         self._pub_markers = self.create_publisher(MarkerArray, cv.TOPIC_MARKERS, cv.QOS_MARKERS)
         self._pub_diag = self.create_publisher(DiagnosticArray, cv.TOPIC_DIAGNOSTICS, cv.QOS_STATE)
         self._sub_cmd = self.create_subscription(
-            JointState, cv.TOPIC_JOINT_COMMANDS, self._on_command, cv.QOS_COMMAND
+            JointState, cv.TOPIC_JOINT_COMMANDS, self._on_command, cv.QOS_COMMAND, raw=True
         )
         self.create_service(Trigger, cv.SERVICE_RESET, self._on_reset)
         self.create_service(SetBool, cv.SERVICE_PAUSE, self._on_pause)
@@ -305,12 +307,11 @@ class SimulatorNode(Node):
         self._published[t_ns] = time.perf_counter()  # latency is timed from here
         while len(self._published) > _PUBLISHED_KEEP:
             self._published.popitem(last=False)
-        self._pub_js.publish(
-            cx.fill_joint_state(self._msg_js, t_ns, rep.phi, rep.phi_dot, rep.tau_Nm))
-        self._pub_pose.publish(cx.fill_pose(self._msg_pose, t_ns, rep.r[0], rep.r[1],
-                                            rep.yaw_rad))
-        self._pub_twist.publish(cx.fill_twist(self._msg_twist, t_ns, rep.r_dot[0],
-                                              rep.r_dot[1], rep.yaw_rate_radps))
+        self._pub_js.publish(self._js_encoder.encode(t_ns, rep.phi, rep.phi_dot, rep.tau_Nm))
+        r, r_dot = rep.r, rep.r_dot
+        self._pub_pose.publish(self._pose_encoder.encode(t_ns, r[0], r[1], rep.yaw_rad))
+        self._pub_twist.publish(self._twist_encoder.encode(t_ns, r_dot[0], r_dot[1],
+                                                           rep.yaw_rate_radps))
         # /clock after the state: the controller's answer does not wait for its time source.
         # A re-published state re-publishes the clock (a late subscriber gets its time).
         if again or t_ns >= self._next_clock_ns:
@@ -369,9 +370,15 @@ class SimulatorNode(Node):
         self._publish_state()
 
     # ---------------------------------------------------------------- callbacks
-    def _on_command(self, msg: JointState) -> None:
+    def _on_command(self, data: bytes) -> None:
         wall = time.perf_counter()
-        stamp = cx.time_ns(msg.header.stamp)
+        try:
+            msg = cdr.decode_joint_state(data)
+        except cx.MessageError as exc:  # not even a stamp to answer: counted, ignored
+            self.counters["rejected"] += 1
+            self.get_logger().warn(f"rejected joint command: {exc}", throttle_duration_sec=1.0)
+            return
+        stamp = msg.stamp_ns
         if not self._connected:
             self.counters["stale"] += 1  # no state is published yet: it answers none
             return

@@ -1,0 +1,387 @@
+"""The per-period messages as serialized CDR bytes: written in place, read without objects.
+
+At 1 kHz the cost of a message in rclpy is mostly Python objects: publishing a
+``sensor_msgs/JointState`` converts the message object into C and serializes it, and a
+subscription builds a new message object (a ``PoseStamped`` is six nested objects) for every
+sample. The loop's own messages have a fixed layout for a given robot (the joint names, the
+frame ``odom`` and the array lengths never change), so:
+
+* the encoders hold one serialized message (a template made once) and write the stamp and the
+  numpy values into it at fixed offsets; ``Publisher.publish`` takes the bytes as they are;
+* the decoders read a raw subscription's bytes with ``struct`` and ``numpy.frombuffer`` and
+  check every length against the buffer (a short or inconsistent message raises
+  :class:`snake_msgs_py.conversions.MessageError`, like any unusable message).
+
+The format is what rclpy's ``serialize_message`` writes (test_cdr.py compares byte for byte
+and decodes rclpy's own bytes): a 4-byte encapsulation header ``00 01 00 00`` (plain CDR,
+little endian), then the fields in order, each primitive aligned to its size counted from the
+end of the header; a string is a uint32 length (with the terminating NUL) and its bytes; a
+sequence a uint32 count and its elements.
+"""
+
+from __future__ import annotations
+
+import math
+import struct
+from collections.abc import Sequence
+from typing import NamedTuple
+
+import numpy as np
+
+from .conventions import FRAME_ODOM
+from .conversions import MessageError, state_from_parts
+
+__all__ = [
+    "CDR_LE_HEADER",
+    "JointStateEncoder",
+    "PoseEncoder",
+    "TwistEncoder",
+    "VectorEncoder",
+    "Float64Encoder",
+    "JointStateData",
+    "PoseData",
+    "TwistData",
+    "decode_joint_state",
+    "decode_pose",
+    "decode_twist",
+    "decode_state_part",
+    "state_from_decoded",
+]
+
+#: Encapsulation header of plain little-endian CDR (what Fast DDS writes on x86 and ARM).
+CDR_LE_HEADER = b"\x00\x01\x00\x00"
+_HDR = len(CDR_LE_HEADER)
+_U32 = struct.Struct("<I")
+_STAMP = struct.Struct("<iI")
+
+
+class _Layout:
+    """Builds a serialized message field by field and remembers where the values go."""
+
+    def __init__(self) -> None:
+        self.payload = bytearray()
+
+    def align(self, size: int) -> None:
+        self.payload += b"\x00" * (-len(self.payload) % size)
+
+    def u32(self, value: int) -> None:
+        self.align(4)
+        self.payload += _U32.pack(value)
+
+    def stamp(self) -> int:
+        """A zero builtin_interfaces/Time; returns its offset (payload)."""
+        self.align(4)
+        at = len(self.payload)
+        self.payload += _STAMP.pack(0, 0)
+        return at
+
+    def string(self, text: str) -> None:
+        raw = text.encode()
+        self.u32(len(raw) + 1)
+        self.payload += raw + b"\x00"
+
+    def doubles(self, count: int) -> int:
+        """``count`` zero float64 (aligned); returns the offset of the first."""
+        self.align(8)
+        at = len(self.payload)
+        self.payload += bytes(8 * count)
+        return at
+
+    def double_sequence(self, count: int) -> int:
+        self.u32(count)
+        return self.doubles(count) if count else len(self.payload)
+
+    def message(self) -> bytearray:
+        return bytearray(CDR_LE_HEADER) + self.payload
+
+
+class _Encoder:
+    """A serialized message with a stamp and float64 fields written in place."""
+
+    __slots__ = ("_buf", "_stamp_at")
+
+    def _write_stamp(self, t_ns: int) -> None:
+        t_ns = int(t_ns)
+        _STAMP.pack_into(self._buf, self._stamp_at, t_ns // 1_000_000_000, t_ns % 1_000_000_000)
+
+    def view(self, at: int, count: int) -> np.ndarray:
+        return np.frombuffer(self._buf, dtype="<f8", count=count, offset=at)
+
+    def bytes(self) -> bytes:
+        """The serialized message as it is now."""
+        return bytes(self._buf)
+
+
+class JointStateEncoder(_Encoder):
+    """sensor_msgs/JointState with fixed ``names`` (frame ''): ``encode`` writes stamp and
+    values. With ``command=True`` only ``effort`` is carried (a joint command)."""
+
+    __slots__ = ("_position", "_velocity", "_effort", "_n")
+
+    def __init__(self, names: Sequence[str], *, command: bool = False) -> None:
+        n = len(names)
+        lay = _Layout()
+        stamp = lay.stamp()
+        lay.string("")
+        lay.u32(n)
+        for name in names:
+            lay.string(name)
+        pos = lay.double_sequence(0 if command else n)
+        vel = lay.double_sequence(0 if command else n)
+        eff = lay.double_sequence(n)
+        self._buf = lay.message()
+        self._stamp_at = _HDR + stamp
+        self._n = n
+        self._position = None if command else self.view(_HDR + pos, n)
+        self._velocity = None if command else self.view(_HDR + vel, n)
+        self._effort = self.view(_HDR + eff, n)
+
+    def encode(self, t_ns: int, position, velocity, effort) -> bytes:
+        """A state: phi [rad], phi_dot [rad/s], tau [N m], each of length len(names)."""
+        self._write_stamp(t_ns)
+        self._position[:] = position
+        self._velocity[:] = velocity
+        self._effort[:] = effort
+        return bytes(self._buf)
+
+    def encode_command(self, state_stamp_ns: int, tau_Nm) -> bytes:
+        """A command (``command=True``): the answered state's stamp and the torques [N m]."""
+        self._write_stamp(state_stamp_ns)
+        self._effort[:] = tau_Nm
+        return bytes(self._buf)
+
+
+class PoseEncoder(_Encoder):
+    """geometry_msgs/PoseStamped in frame odom: head point and heading (yaw about z)."""
+
+    __slots__ = ("_values",)
+
+    def __init__(self) -> None:
+        lay = _Layout()
+        stamp = lay.stamp()
+        lay.string(FRAME_ODOM)
+        at = lay.doubles(7)  # position x y z, orientation x y z w
+        self._buf = lay.message()
+        self._stamp_at = _HDR + stamp
+        self._values = self.view(_HDR + at, 7)
+
+    def encode(self, t_ns: int, x_m: float, y_m: float, yaw_rad: float) -> bytes:
+        self._write_stamp(t_ns)
+        v = self._values
+        v[0] = x_m
+        v[1] = y_m
+        v[5] = math.sin(0.5 * yaw_rad)
+        v[6] = math.cos(0.5 * yaw_rad)
+        return bytes(self._buf)
+
+
+class TwistEncoder(_Encoder):
+    """geometry_msgs/TwistStamped in frame odom: head velocity and yaw rate."""
+
+    __slots__ = ("_values",)
+
+    def __init__(self) -> None:
+        lay = _Layout()
+        stamp = lay.stamp()
+        lay.string(FRAME_ODOM)
+        at = lay.doubles(6)  # linear x y z, angular x y z
+        self._buf = lay.message()
+        self._stamp_at = _HDR + stamp
+        self._values = self.view(_HDR + at, 6)
+
+    def encode(self, t_ns: int, vx_mps: float, vy_mps: float, yaw_rate_radps: float) -> bytes:
+        self._write_stamp(t_ns)
+        v = self._values
+        v[0] = vx_mps
+        v[1] = vy_mps
+        v[5] = yaw_rate_radps
+        return bytes(self._buf)
+
+
+class VectorEncoder(_Encoder):
+    """geometry_msgs/Vector3Stamped in frame odom."""
+
+    __slots__ = ("_values",)
+
+    def __init__(self) -> None:
+        lay = _Layout()
+        stamp = lay.stamp()
+        lay.string(FRAME_ODOM)
+        at = lay.doubles(3)
+        self._buf = lay.message()
+        self._stamp_at = _HDR + stamp
+        self._values = self.view(_HDR + at, 3)
+
+    def encode(self, t_ns: int, x: float, y: float, z: float = 0.0) -> bytes:
+        self._write_stamp(t_ns)
+        v = self._values
+        v[0] = x
+        v[1] = y
+        v[2] = z
+        return bytes(self._buf)
+
+
+class Float64Encoder(_Encoder):
+    """std_msgs/Float64 (no stamp)."""
+
+    __slots__ = ("_values",)
+
+    def __init__(self) -> None:
+        lay = _Layout()
+        at = lay.doubles(1)
+        self._buf = lay.message()
+        self._stamp_at = -1
+        self._values = self.view(_HDR + at, 1)
+
+    def encode(self, value: float) -> bytes:
+        self._values[0] = value
+        return bytes(self._buf)
+
+
+# ------------------------------------------------------------------------------ decoding
+
+
+class JointStateData(NamedTuple):
+    """A decoded sensor_msgs/JointState: stamp [ns], names, and the three arrays (copies)."""
+
+    stamp_ns: int
+    name: tuple[str, ...]
+    position: np.ndarray
+    velocity: np.ndarray
+    effort: np.ndarray
+
+
+class PoseData(NamedTuple):
+    """A decoded geometry_msgs/PoseStamped: stamp [ns], frame, position (3,), orientation
+    (x, y, z, w)."""
+
+    stamp_ns: int
+    frame_id: str
+    position: np.ndarray
+    orientation: np.ndarray
+
+
+class TwistData(NamedTuple):
+    """A decoded geometry_msgs/TwistStamped: stamp [ns], frame, linear (3,), angular (3,)."""
+
+    stamp_ns: int
+    frame_id: str
+    linear: np.ndarray
+    angular: np.ndarray
+
+
+def _check_header(data: bytes) -> None:
+    if len(data) < _HDR + 8 or data[:2] != CDR_LE_HEADER[:2]:
+        raise MessageError(f"not a little-endian CDR message ({bytes(data[:4])!r}, "
+                           f"{len(data)} bytes)")
+
+
+def _aligned(at: int, size: int) -> int:
+    """``at`` (absolute offset) moved up to a multiple of ``size`` counted from the payload."""
+    return at + (-(at - _HDR) % size)
+
+
+def _string(data: bytes, at: int, keep: bool) -> tuple[str | None, int]:
+    """The string whose uint32 length is at ``at`` (aligned already); (text, next offset)."""
+    size = _U32.unpack_from(data, at)[0]
+    end = at + 4 + size
+    if size == 0 or end > len(data) or data[end - 1] != 0:
+        raise MessageError(f"malformed string at byte {at}")
+    return (bytes(data[at + 4:end - 1]).decode(errors="replace") if keep else None), end
+
+
+def _doubles(data: bytes, at: int, count: int) -> tuple[np.ndarray, int]:
+    """``count`` float64 at ``at`` (aligned here when count > 0); (copy, next offset)."""
+    if count == 0:
+        return np.empty(0), at
+    at = _aligned(at, 8)
+    end = at + 8 * count
+    if end > len(data):
+        raise MessageError(f"{count} float64 at byte {at} run past the end ({len(data)} bytes)")
+    return np.frombuffer(data, dtype="<f8", count=count, offset=at).astype(np.float64), end
+
+
+def _sequence(data: bytes, at: int) -> tuple[np.ndarray, int]:
+    at = _aligned(at, 4)
+    return _doubles(data, at + 4, _U32.unpack_from(data, at)[0])
+
+
+def _stamp_frame(data: bytes) -> tuple[int, str, int]:
+    _check_header(data)
+    sec, nanosec = _STAMP.unpack_from(data, _HDR)
+    frame, at = _string(data, _HDR + 8, True)
+    return sec * 1_000_000_000 + nanosec, frame, at
+
+
+def decode_joint_state(data: bytes, *, names: bool = True) -> JointStateData:
+    """Decode a serialized sensor_msgs/JointState (arrays copied; ``names=False`` skips the
+    names, which a state reader does not need: ``name`` is then empty)."""
+    try:
+        stamp, _, at = _stamp_frame(data)
+        at = _aligned(at, 4)
+        count = _U32.unpack_from(data, at)[0]
+        if 5 * count > len(data):
+            raise MessageError(f"{count} names cannot fit in {len(data)} bytes")
+        at += 4
+        found = []
+        if names:
+            for _ in range(count):
+                text, at = _string(data, _aligned(at, 4), True)
+                found.append(text)
+        else:  # skip them: lengths only
+            unpack = _U32.unpack_from
+            for _ in range(count):
+                at += -(at - _HDR) % 4
+                at += 4 + unpack(data, at)[0]
+        position, at = _sequence(data, at)
+        velocity, at = _sequence(data, at)
+        effort, at = _sequence(data, at)
+    except struct.error as exc:
+        raise MessageError(f"joint_states: truncated message ({len(data)} bytes): {exc}") from None
+    except MessageError as exc:
+        raise MessageError(f"joint_states: {exc}") from None
+    return JointStateData(stamp, tuple(found) if names else (), position, velocity, effort)
+
+
+def decode_pose(data: bytes) -> PoseData:
+    """Decode a serialized geometry_msgs/PoseStamped."""
+    try:
+        stamp, frame, at = _stamp_frame(data)
+        values, _ = _doubles(data, at, 7)
+    except struct.error as exc:
+        raise MessageError(f"head_pose: truncated message ({len(data)} bytes): {exc}") from None
+    except MessageError as exc:
+        raise MessageError(f"head_pose: {exc}") from None
+    return PoseData(stamp, frame, values[:3], values[3:])
+
+
+def decode_twist(data: bytes) -> TwistData:
+    """Decode a serialized geometry_msgs/TwistStamped."""
+    try:
+        stamp, frame, at = _stamp_frame(data)
+        values, _ = _doubles(data, at, 6)
+    except struct.error as exc:
+        raise MessageError(f"head_twist: truncated message ({len(data)} bytes): {exc}") from None
+    except MessageError as exc:
+        raise MessageError(f"head_twist: {exc}") from None
+    return TwistData(stamp, frame, values[:3], values[3:])
+
+
+def decode_state_part(key: str, data: bytes):
+    """One of the simulator's three state messages, by ``key`` of
+    :class:`snake_msgs_py.sync.StateAssembler` ("joints" without names, "pose", "twist")."""
+    if key == "joints":
+        return decode_joint_state(data, names=False)
+    if key == "pose":
+        return decode_pose(data)
+    if key == "twist":
+        return decode_twist(data)
+    raise KeyError(key)
+
+
+def state_from_decoded(joints: JointStateData, pose: PoseData, twist: TwistData,
+                       n_links: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Robot state (theta, r, r_dot) from the three decoded state messages
+    (:func:`snake_msgs_py.conversions.state_from_parts`)."""
+    return state_from_parts(joints.position, pose.position, pose.orientation, twist.linear,
+                            n_links)
