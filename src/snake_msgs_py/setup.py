@@ -24,7 +24,7 @@ setup(
     packages=find_packages(exclude=["test"]),
     data_files=data_files,
     # zstandard and lz4 come with mcap; rosbags gives the QoS policy table (bag/qos.py).
-    install_requires=["mcap>=1.6", "PyYAML", "rosbags"],
+    install_requires=["mcap>=1.6", "PyYAML", "rosbags", "foxglove-sdk"],
     python_requires=">=3.10",
     zip_safe=False,
     maintainer="Snake suite maintainers",
@@ -35,6 +35,7 @@ setup(
         "console_scripts": [
             # "exe-name = module.path:function",
             "snake-bag = snake_msgs_py.bag_cli:main",
+            "snake-foxglove = snake_msgs_py.foxglove_bridge:main",
             "snake-record = snake_msgs_py.recorder:main",
             "snake-replay = snake_msgs_py.replay:main",
         ],

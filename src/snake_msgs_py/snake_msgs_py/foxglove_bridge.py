@@ -1,0 +1,423 @@
+"""``snake-foxglove``: the suite live in Foxglove, through a Foxglove WebSocket server.
+
+    snake-foxglove [--ros-args -p port:=8765 -p use_sim_time:=true ...]
+
+also ``python -m snake_msgs_py.foxglove_bridge`` and ``ros2 run snake_msgs_py snake-foxglove``;
+``snake-bringup --foxglove [PORT]`` starts it with the suite. A ROS node named ``foxglove``
+(parameters: :class:`snake_msgs_py.foxglove_config.FoxgloveNodeConfig`) that runs a
+foxglove-sdk WebSocket server (subprotocol ``foxglove.sdk.v1``) on ``host:port``
+(default ``127.0.0.1:8765``; **the server is unauthenticated**: bind another address only on
+a network you trust) and
+
+* **forwards every suite topic** (:data:`snake_msgs_py.conventions.SUITE_TOPICS`) byte for
+  byte: a raw subscription per topic (resolved against the node's namespace and remaps) and a
+  Foxglove channel of the same resolved name, message encoding ``cdr``, schema encoding
+  ``ros2msg`` with the full definition text the recorder stores in bags
+  (:func:`snake_msgs_py.msgdefs.full_definition`). Each topic is forwarded at most
+  ``rate_hz.<topic>`` times a second of wall time (0 = every message). A message's log time
+  is the node clock's ``now()`` on arrival (sim time with ``use_sim_time:=true``), and the
+  server broadcasts the latest ``/clock`` as its time (capability ``time``);
+* **publishes a 3D scene** on the channel ``scene`` (``foxglove.SceneUpdate``, protobuf,
+  frame ``odom``) every ``scene_period_s`` of wall time after a new state: links and wheels,
+  side-force arrows (red beyond ``force_warn_fraction`` f_max), the manipulability ellipse
+  (from the manipulability node's ``markers``), alpha_m and sigma2 at the head, the goal path
+  and the head trail (:mod:`snake_msgs_py.foxglove_scene`);
+* **accepts goals from Foxglove clients** (capability ``clientPublish``): a client channel
+  on the node's resolved ``goal_path`` topic, encoding ``cdr`` (schema
+  ``nav_msgs/msg/Path``) or ``json`` (the same fields as JSON), is decoded, checked by
+  :func:`snake_msgs_py.conversions.path_points` (the same check as every goal the
+  controller receives: frame ``odom``, >= 2 finite poses, not all equal) and published on
+  ``goal_path`` (latched). Anything else a client sends (another topic, another encoding,
+  bytes that do not decode, a goal that fails the check, more than
+  :data:`CLIENT_QUEUE` messages waiting) is ignored, counted (``client_rejected``), logged
+  (throttled) and reported to the clients as a server status. The controller still applies
+  its own path contract (e.g. no two equal consecutive waypoints) and counts what it rejects.
+
+Diagnostics (``/diagnostics``, status ``foxglove: bridge``) every ``diagnostics_period_s``:
+``forwarded``, ``skipped`` (over the rate bound), ``scenes``, ``client_messages``,
+``client_goals``, ``client_rejected``, ``rejected_states``, ``port`` and ``pid``. Exit code 0
+after SIGINT or SIGTERM; 2 for a bad parameter or a port that cannot be bound (one line on
+stderr).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+import threading
+import time
+from collections import deque
+from typing import Any
+
+import foxglove
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray
+from foxglove.channels import SceneUpdateChannel
+from foxglove.websocket import Capability, StatusLevel
+from geometry_msgs.msg import PoseStamped
+from nav_msgs.msg import Path
+from rclpy.node import Node
+from rclpy.serialization import deserialize_message
+
+from . import conventions as cv
+from . import conversions as cx
+from .foxglove_config import FoxgloveConfigError, FoxgloveNodeConfig
+from .foxglove_scene import SceneInput, SceneStyle, scene_update
+from .msgdefs import full_definition
+from .params import ParamSpec, declare, parameter_specs
+from .recorder import message_class
+from .runner import run_node, steady_clock
+
+__all__ = [
+    "CLIENT_ENCODINGS",
+    "CLIENT_QUEUE",
+    "MAX_CLIENT_MESSAGE_BYTES",
+    "SCENE_TOPIC",
+    "FoxgloveBridgeNode",
+    "foxglove_schema",
+    "goal_from_client",
+    "path_from_json",
+    "main",
+]
+
+#: The scene channel (a Foxglove channel, not a ROS topic), resolved like a topic name.
+SCENE_TOPIC = "scene"
+#: Message encodings a client may publish goals in.
+CLIENT_ENCODINGS = ("cdr", "json")
+#: Client messages waiting to be handled at most; beyond that they are rejected.
+CLIENT_QUEUE = 100
+#: Largest client message accepted [bytes].
+MAX_CLIENT_MESSAGE_BYTES = 1 << 20
+#: Handle waiting client messages this often (wall) [s].
+CLIENT_PERIOD_S = 0.05
+#: Topics the scene is drawn from (their latest bytes are kept).
+_SCENE_TOPICS = (cv.TOPIC_JOINT_STATES, cv.TOPIC_HEAD_POSE, cv.TOPIC_HEAD_TWIST,
+                 cv.TOPIC_SIDE_FORCES, cv.TOPIC_ALPHA_M, cv.TOPIC_MANIPULABILITY,
+                 cv.TOPIC_MARKERS, cv.TOPIC_CLOCK)
+
+
+def foxglove_schema() -> list[ParamSpec]:
+    """Every parameter of the bridge node (the fields of FoxgloveNodeConfig)."""
+    return parameter_specs(FoxgloveNodeConfig)
+
+
+def path_from_json(data: bytes) -> Path:
+    """A nav_msgs/Path from its JSON form (``header.frame_id``, ``poses[].pose.position``,
+    optionally ``poses[].header.frame_id``; other fields are ignored).
+
+    Raises:
+        cx.MessageError: not JSON, or a field has the wrong type.
+    """
+    try:
+        obj = json.loads(data.decode("utf-8"))
+    except (UnicodeDecodeError, ValueError) as exc:
+        raise cx.MessageError(f"goal_path is not JSON: {exc}") from None
+    try:
+        frame = obj.get("header", {}).get("frame_id", "")
+        poses = obj["poses"]
+        if not isinstance(frame, str) or not isinstance(poses, list):
+            raise TypeError("header.frame_id must be a string and poses a list")
+        points = []
+        for pose in poses:
+            pose_frame = pose.get("header", {}).get("frame_id", "")
+            pos = pose["pose"]["position"]
+            xy = (pos.get("x", 0.0), pos.get("y", 0.0))
+            if not isinstance(pose_frame, str) or not all(
+                    isinstance(v, (int, float)) and not isinstance(v, bool) for v in xy):
+                raise TypeError("poses[].pose.position.x/y must be numbers")
+            points.append((pose_frame, float(xy[0]), float(xy[1])))
+    except (AttributeError, KeyError, TypeError) as exc:
+        raise cx.MessageError(f"goal_path JSON is not a nav_msgs/Path: {exc}") from None
+    msg = Path()
+    msg.header.frame_id = frame
+    for pose_frame, x, y in points:
+        pose = PoseStamped()
+        pose.header.frame_id = pose_frame
+        pose.pose.position.x = x
+        pose.pose.position.y = y
+        pose.pose.orientation.w = 1.0
+        msg.poses.append(pose)
+    return msg
+
+
+def goal_from_client(topic: str, encoding: str, schema_name: str, data: bytes,
+                     goal_topic: str) -> tuple[Path, np.ndarray]:
+    """The goal a client sent and its points (k, 2) [m], checked like every goal.
+
+    ``topic``, ``encoding`` and ``schema_name`` are those of the client's advertised channel;
+    ``goal_topic`` is the bridge's resolved ``goal_path`` topic.
+
+    Raises:
+        cx.MessageError: another topic, encoding or schema, too large, undecodable bytes, or a
+            goal that :func:`snake_msgs_py.conversions.path_points` rejects.
+    """
+    if topic != goal_topic:
+        raise cx.MessageError(f"clients may only publish on {goal_topic!r}, not {topic!r}")
+    if encoding not in CLIENT_ENCODINGS:
+        raise cx.MessageError(f"client encoding {encoding!r} is not one of {CLIENT_ENCODINGS}")
+    if len(data) > MAX_CLIENT_MESSAGE_BYTES:
+        raise cx.MessageError(f"client message of {len(data)} bytes is over "
+                              f"{MAX_CLIENT_MESSAGE_BYTES}")
+    if encoding == "json":
+        msg = path_from_json(data)
+    else:
+        if schema_name not in ("nav_msgs/msg/Path", "nav_msgs/Path"):
+            raise cx.MessageError(f"goal_path schema must be nav_msgs/msg/Path, got "
+                                  f"{schema_name!r}")
+        try:
+            msg = deserialize_message(data, Path)
+        except RuntimeError as exc:  # rclpy's RMWError: the bytes are not a Path
+            raise cx.MessageError(f"goal_path bytes do not decode: {exc}") from None
+    return msg, cx.path_points(msg)
+
+
+class _ClientInbox:
+    """The server listener: client channels and messages, handed over to the node's timer.
+
+    The server calls these methods from its own threads; they only store (under a lock).
+    """
+
+    def __init__(self) -> None:
+        self.lock = threading.Lock()
+        self.channels: dict[tuple[int, int], tuple[str, str, str]] = {}
+        self.messages: deque[tuple[int, int, bytes]] = deque()
+        self.overflow = 0
+
+    def on_client_advertise(self, client, channel) -> None:
+        with self.lock:
+            self.channels[(client.id, channel.id)] = (channel.topic, channel.encoding,
+                                                      channel.schema_name)
+
+    def on_client_unadvertise(self, client, client_channel_id: int) -> None:
+        with self.lock:
+            self.channels.pop((client.id, client_channel_id), None)
+
+    def on_message_data(self, client, client_channel_id: int, data: bytes) -> None:
+        with self.lock:
+            if len(self.messages) >= CLIENT_QUEUE:
+                self.overflow += 1
+                return
+            self.messages.append((client.id, client_channel_id, bytes(data)))
+
+    def take(self) -> tuple[list[tuple[tuple[str, str, str] | None, bytes]], int]:
+        """The waiting messages with their channel (None: not advertised) and the overflow."""
+        with self.lock:
+            out = [(self.channels.get((c, ch)), data) for c, ch, data in self.messages]
+            self.messages.clear()
+            overflow, self.overflow = self.overflow, 0
+        return out, overflow
+
+
+class FoxgloveBridgeNode(Node):
+    """The bridge (see the module docstring). ``close()`` stops the server."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__("foxglove", **kwargs)
+        cfg: FoxgloveNodeConfig = declare(self, FoxgloveNodeConfig)
+        self._cfg = cfg
+        self._params = cfg.robot
+        self._style = SceneStyle(force_scale_m_per_N=cfg.force_scale_m_per_N,
+                                 force_warn_fraction=cfg.force_warn_fraction,
+                                 alpha_m_scale_m_per_mps2=cfg.alpha_m_scale_m_per_mps2,
+                                 goal_ray_m=cfg.goal_ray_m)
+        self.counters = dict(forwarded=0, skipped=0, scenes=0, rejected_states=0,
+                             client_messages=0, client_goals=0, client_rejected=0)
+        self._fox = foxglove.Context()
+        self._inbox = _ClientInbox()
+        self._latest: dict[str, bytes] = {}
+        self._fresh = False
+        self._trail: deque[tuple[float, float]] = deque(maxlen=cfg.trail_points)
+        self._trail_next_ns: int | None = None
+        self._trail_last_ns: int | None = None
+        self._goal_xy: np.ndarray | None = None
+        self._goal_topic = self.resolve_topic_name(cv.TOPIC_GOAL_PATH)
+        self._server = None
+        self._channels: dict[str, Any] = {}
+        for topic, (type_name, qos) in cv.SUITE_TOPICS.items():
+            resolved = self.resolve_topic_name(topic)
+            schema = foxglove.Schema(name=type_name, encoding="ros2msg",
+                                     data=full_definition(type_name).encode())
+            channel = foxglove.Channel(resolved, schema=schema, message_encoding="cdr",
+                                       context=self._fox)
+            self._channels[topic] = channel
+            rate = cfg.rate_hz.for_topic(topic)
+            self.create_subscription(message_class(type_name), topic,
+                                     self._forwarder(topic, channel, rate), qos, raw=True)
+        self._scene = SceneUpdateChannel(self.resolve_topic_name(SCENE_TOPIC),
+                                         context=self._fox)
+        self._pub_goal = self.create_publisher(Path, cv.TOPIC_GOAL_PATH, cv.QOS_LATCHED)
+        self._pub_diag = self.create_publisher(DiagnosticArray, cv.TOPIC_DIAGNOSTICS,
+                                               cv.QOS_STATE)
+        try:
+            self._server = foxglove.start_server(
+                name="snake-foxglove", host=cfg.host, port=cfg.port,
+                capabilities=[Capability.ClientPublish, Capability.Time],
+                server_listener=self._inbox, supported_encodings=list(CLIENT_ENCODINGS),
+                context=self._fox)
+        except RuntimeError as exc:
+            raise FoxgloveConfigError(
+                f"cannot start the Foxglove server on {cfg.host}:{cfg.port} (parameters "
+                f"'host', 'port'): {exc}") from None
+        self.port = int(self._server.port)
+        clock = steady_clock()
+        self.create_timer(cfg.scene_period_s, self._publish_scene, clock=clock)
+        self.create_timer(CLIENT_PERIOD_S, self._handle_clients, clock=clock)
+        self.create_timer(cfg.diagnostics_period_s, self._publish_diagnostics, clock=clock)
+        exposed = "" if cfg.host in ("127.0.0.1", "::1") else \
+            " (not loopback: the server is unauthenticated)"
+        self.get_logger().info(f"listening on ws://{cfg.host}:{self.port}{exposed}; "
+                               f"{len(self._channels)} topics, scene on "
+                               f"{self._scene.topic()}")
+
+    # ------------------------------------------------------------------ forwarding
+
+    def _forwarder(self, topic: str, channel, rate_hz: float):
+        min_gap_s = 1.0 / rate_hz if rate_hz > 0.0 else 0.0
+        last = [-float("inf")]
+        keep = topic in _SCENE_TOPICS
+        trail = topic == cv.TOPIC_HEAD_POSE
+        goal = topic == cv.TOPIC_GOAL_PATH
+
+        def on_bytes(data: bytes) -> None:
+            if keep:
+                self._latest[topic] = data
+                self._fresh = self._fresh or topic == cv.TOPIC_JOINT_STATES
+            if trail:
+                self._add_trail(data)
+            if goal:
+                self._set_goal(data)
+            now = time.monotonic()
+            if now - last[0] < min_gap_s:
+                self.counters["skipped"] += 1
+                return
+            last[0] = now
+            channel.log(data, log_time=self.get_clock().now().nanoseconds)
+            self.counters["forwarded"] += 1
+
+        return on_bytes
+
+    def _add_trail(self, data: bytes) -> None:
+        msg = deserialize_message(data, PoseStamped)
+        t_ns = cx.time_ns(msg.header.stamp)
+        if self._trail_last_ns is not None and t_ns < self._trail_last_ns:
+            self._trail.clear()  # time went back (a reset): a new trail
+            self._trail_next_ns = None
+        self._trail_last_ns = t_ns
+        if self._trail_next_ns is not None and t_ns < self._trail_next_ns:
+            return
+        x, y = msg.pose.position.x, msg.pose.position.y
+        if np.isfinite(x) and np.isfinite(y):
+            self._trail.append((float(x), float(y)))
+        self._trail_next_ns = t_ns + round(self._cfg.trail_period_s * 1e9)
+
+    def _set_goal(self, data: bytes) -> None:
+        try:
+            self._goal_xy = cx.path_points(deserialize_message(data, Path))
+        except cx.MessageError:
+            pass  # the controller rejects it too; the drawn goal stays the previous one
+
+    # ------------------------------------------------------------------ scene
+
+    def _message(self, topic: str):
+        data = self._latest.get(topic)
+        if data is None:
+            return None
+        return deserialize_message(data, message_class(cv.SUITE_TOPICS[topic][0]))
+
+    def _publish_scene(self) -> None:
+        clock = self._message(cv.TOPIC_CLOCK)
+        if clock is not None and self._server is not None:
+            self._server.broadcast_time(cx.time_ns(clock.clock))
+        if not self._fresh:
+            return
+        self._fresh = False
+        joints = self._message(cv.TOPIC_JOINT_STATES)
+        pose = self._message(cv.TOPIC_HEAD_POSE)
+        twist = self._message(cv.TOPIC_HEAD_TWIST)
+        if joints is None or pose is None or twist is None:
+            return
+        try:
+            theta, r, _ = cx.state_from_messages(joints, pose, twist, self._params.n_links)
+        except cx.MessageError as exc:
+            self.counters["rejected_states"] += 1
+            self.get_logger().warn(f"no scene: {exc}", throttle_duration_sec=1.0)
+            return
+        forces = self._message(cv.TOPIC_SIDE_FORCES)
+        alpha = self._message(cv.TOPIC_ALPHA_M)
+        sigma = self._message(cv.TOPIC_MANIPULABILITY)
+        markers = self._message(cv.TOPIC_MARKERS)
+        ellipse = None
+        if markers is not None:
+            for m in markers.markers:
+                if m.ns == "ellipse":
+                    ellipse = np.array([(p.x, p.y) for p in m.points], dtype=np.float64)
+        t_ns = cx.time_ns(joints.header.stamp)
+        scene = SceneInput(
+            t_ns=t_ns, theta=theta, r=r,
+            side_forces=None if forces is None else cx.labelled_array_values(forces),
+            ellipse_xy=ellipse,
+            alpha_m=None if alpha is None else np.array([alpha.vector.x, alpha.vector.y]),
+            sigma2=None if sigma is None else float(sigma.data),
+            goal_xy=self._goal_xy, trail_xy=list(self._trail))
+        self._scene.log(scene_update(self._params, scene, self._style), log_time=t_ns)
+        self.counters["scenes"] += 1
+
+    # ------------------------------------------------------------------ clients
+
+    def _reject(self, reason: str) -> None:
+        self.counters["client_rejected"] += 1
+        self.get_logger().warn(f"ignored a client message: {reason}",
+                               throttle_duration_sec=1.0)
+        if self._server is not None:
+            self._server.publish_status(f"snake-foxglove ignored a message: {reason}",
+                                        StatusLevel.Warning, id="snake-foxglove-client")
+
+    def _handle_clients(self) -> None:
+        messages, overflow = self._inbox.take()
+        for _ in range(overflow):
+            self.counters["client_messages"] += 1
+            self._reject(f"more than {CLIENT_QUEUE} client messages waiting")
+        for channel, data in messages:
+            self.counters["client_messages"] += 1
+            if channel is None:
+                self._reject("message on a channel the client did not advertise")
+                continue
+            topic, encoding, schema_name = channel
+            try:
+                msg, points = goal_from_client(topic, encoding, schema_name, data,
+                                               self._goal_topic)
+            except cx.MessageError as exc:
+                self._reject(str(exc))
+                continue
+            self._pub_goal.publish(msg)
+            self.counters["client_goals"] += 1
+            self.get_logger().info(f"goal from a Foxglove client: {len(points)} points")
+
+    def _publish_diagnostics(self) -> None:
+        bad = self.counters["client_rejected"] + self.counters["rejected_states"]
+        self._pub_diag.publish(cx.diagnostics_msg(
+            self.get_clock().now().to_msg(), f"{self.get_name()}: bridge", "snake_msgs_py",
+            "warn" if bad else "ok", f"ws://{self._cfg.host}:{self.port}",
+            self.counters | {"port": self.port, "pid": os.getpid()}))
+
+    def close(self) -> None:
+        """Stop the WebSocket server (idempotent)."""
+        if self._server is not None:
+            self._server.stop()
+            self._server = None
+
+
+def _finish(node: FoxgloveBridgeNode) -> None:
+    node.close()
+
+
+def main(args: list[str] | None = None) -> int:
+    """Entry point of ``snake-foxglove``: 0 after a signal, 2 for a bad parameter."""
+    return run_node(FoxgloveBridgeNode, "snake-foxglove",
+                    sys.argv if args is None else args, finish=_finish,
+                    errors=(FoxgloveConfigError,))
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
