@@ -137,3 +137,52 @@ recorder:
                                     #   more than this (log time); 0 = no split by duration
     discovery_period_s: 0.5         # [s] > 0, <= 60; look for publishers of wanted topics this
                                     #   often (wall)
+
+foxglove:
+  ros__parameters:
+    host: 127.0.0.1                 # address the WebSocket server binds (an IP address; the server
+                                    #   is unauthenticated, so anything but loopback exposes the suite
+                                    #   to the network)
+    port: 8765                      # [-] >= 0, <= 65535; TCP port of the WebSocket server; 0 = any
+                                    #   free port (the log line 'listening on ws://...' names it)
+    rate_hz:
+      clock: 10.0                   # [Hz] >= 0, <= 1000000; forward /clock at most this often
+                                    #   (wall); 0 = every message
+      joint_states: 50.0            # [Hz] >= 0, <= 1000000; forward joint_states at most this often
+                                    #   (wall); 0 = every message
+      head_pose: 50.0               # [Hz] >= 0, <= 1000000; forward head_pose at most this often
+                                    #   (wall); 0 = every message
+      head_twist: 50.0              # [Hz] >= 0, <= 1000000; forward head_twist at most this often
+                                    #   (wall); 0 = every message
+      side_forces: 50.0             # [Hz] >= 0, <= 1000000; forward side_forces at most this often
+                                    #   (wall); 0 = every message
+      markers: 0.0                  # [Hz] >= 0, <= 1000000; forward markers at most this often
+                                    #   (wall); 0 = every message
+      manipulability: 50.0          # [Hz] >= 0, <= 1000000; forward manipulability at most this
+                                    #   often (wall); 0 = every message
+      manipulability_detail: 50.0   # [Hz] >= 0, <= 1000000; forward manipulability_detail at most
+                                    #   this often (wall); 0 = every message
+      alpha_m: 50.0                 # [Hz] >= 0, <= 1000000; forward alpha_m at most this often
+                                    #   (wall); 0 = every message
+      goal_path: 0.0                # [Hz] >= 0, <= 1000000; forward goal_path at most this often
+                                    #   (wall); 0 = every message
+      joint_commands: 50.0          # [Hz] >= 0, <= 1000000; forward joint_commands at most this
+                                    #   often (wall); 0 = every message
+      diagnostics: 0.0              # [Hz] >= 0, <= 1000000; forward /diagnostics at most this often
+                                    #   (wall); 0 = every message
+    scene_period_s: 0.1             # [s] > 0, <= 60; publish the 3D scene this often (wall), when a
+                                    #   new state arrived
+    trail_period_s: 0.05            # [s] >= 0, <= 60; add a head position to the trail every this
+                                    #   much sim time (0 = every head_pose)
+    trail_points: 2000              # [-] >= 2, <= 1000000; head positions kept in the trail
+    force_scale_m_per_N: 0.2        # [m/N] > 0; drawn length of a side-force arrow per newton
+    force_warn_fraction: 0.8        # [-] > 0, <= 1; a side-force arrow turns red when |f_i| exceeds
+                                    #   this fraction of f_max
+    alpha_m_scale_m_per_mps2: 0.5   # [m/(m/s^2)] > 0; drawn length of the alpha_m arrow per m/s^2
+    goal_ray_m: 50.0                # [m] >= 0, <= 1000000; the goal's first and last segments are
+                                    #   drawn extended by this much (the controller follows them as
+                                    #   rays)
+    diagnostics_period_s: 1.0       # [s] > 0, <= 3600; diagnostics every this much wall time
+    executor: events                # events | single_threaded; executor spinning the node: events =
+                                    #   rclpy.experimental.EventsExecutor (lower latency),
+                                    #   single_threaded = rclpy.executors.SingleThreadedExecutor

@@ -2,6 +2,7 @@
 
     snake-bringup [--config FILE] [--duration SIM_SECONDS] [--record DIR | --no-record]
                   [--no-goal] [--mode lockstep|free_running] [--log-dir DIR]
+                  [--foxglove [PORT]]
 
 Starts ``simulator``, ``manipulability`` and ``controller`` (and the recorder
 unless ``--no-record``) as child processes of this Python, with the ROS
@@ -11,11 +12,12 @@ x axis toward +x, latched) unless ``--no-goal``; runs until the sim time
 reaches ``--duration`` or Ctrl-C; then stops every node with SIGINT (SIGKILL
 after a grace period) and exits 0. If a node dies, or the simulator's clock
 does not start, it stops the rest and exits 1 naming the node. Each node's
-output goes to ``LOG_DIR/<node>.log``.
+output goes to ``LOG_DIR/<node>.log``. ``--foxglove [PORT]`` also starts the Foxglove bridge
+(``snake-foxglove``, node ``foxglove``, on 127.0.0.1:PORT, default 8765).
 
 The simulator holds t = 0 until its peers are matched: it is told how many subscribers of
-``joint_states`` (controller, manipulability and, when recording, the recorder) and publishers
-of ``joint_commands`` (the controller) to wait for. With a goal, the simulator is started once
+``joint_states`` (controller, manipulability and, when recording, the recorder, with
+``--foxglove`` the bridge) and publishers of ``joint_commands`` (the controller) to wait for. With a goal, the simulator is started once
 the goal publisher is matched by the controller and the manipulability node, so the first
 state is answered with the goal in force.
 """
@@ -115,6 +117,9 @@ def _parser() -> argparse.ArgumentParser:
                    help="override the simulator's mode parameter")
     p.add_argument("--log-dir", type=Path, default=None,
                    help="folder for the nodes' logs (default: next to the bag, or runs/)")
+    p.add_argument("--foxglove", type=int, nargs="?", const=8765, default=None, metavar="PORT",
+                   help="also start the Foxglove bridge on ws://127.0.0.1:PORT (default 8765; "
+                        "unauthenticated, loopback only)")
     return p
 
 
@@ -138,6 +143,9 @@ def main(argv: list[str] | None = None) -> int:
     """Entry point of ``snake-bringup``: 0 stopped cleanly, 1 a node failed, 2 bad input."""
     args = _parser().parse_args(argv)
     config = args.config or default_config_path()
+    if args.foxglove is not None and not 0 <= args.foxglove <= 65535:
+        print_error(PROG, f"--foxglove PORT must be in 0..65535, got {args.foxglove}")
+        return 2
     if not config.is_file():
         print_error(PROG, f"parameter file {str(config)!r} not found")
         return 2
@@ -165,7 +173,7 @@ def main(argv: list[str] | None = None) -> int:
     sim_extra = [] if args.mode is None else ["-p", f"simulator:mode:={args.mode}"]
     # the simulator starts stepping once these are matched: controller + manipulability
     # (+ recorder) read joint_states, the controller writes joint_commands
-    state_readers = 2 + (record_dir is not None)
+    state_readers = 2 + (record_dir is not None) + (args.foxglove is not None)
     sim_extra += ["-p", f"simulator:start_joint_states_subscribers:={state_readers}",
                   "-p", "simulator:start_joint_commands_publishers:=1"]
     nodes = [
@@ -177,6 +185,13 @@ def main(argv: list[str] | None = None) -> int:
         NodeProcess("controller", _node_argv("snake_controller.node", config, sim_time=True,
                                              extra=[]), log_dir / "controller.log"),
     ]
+    if args.foxglove is not None:
+        nodes.append(NodeProcess(
+            "foxglove",
+            _node_argv("snake_msgs_py.foxglove_bridge", config, sim_time=True,
+                       extra=["-p", f"foxglove:port:={args.foxglove}"]),
+            log_dir / "foxglove.log",
+        ))
     if record_dir is not None:
         nodes.insert(0, NodeProcess(
             "recorder",
