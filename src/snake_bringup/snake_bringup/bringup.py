@@ -17,9 +17,9 @@ output goes to ``LOG_DIR/<node>.log``. ``--foxglove [PORT]`` also starts the Fox
 
 The simulator holds t = 0 until its peers are matched: it is told how many subscribers of
 ``joint_states`` (controller, manipulability and, when recording, the recorder, with
-``--foxglove`` the bridge) and publishers of ``joint_commands`` (the controller) to wait for. With a goal, the simulator is started once
-the goal publisher is matched by the controller and the manipulability node, so the first
-state is answered with the goal in force.
+``--foxglove`` the bridge) and publishers of ``joint_commands`` (the controller) to wait for.
+With a goal, the simulator is started once the goal publisher is matched by the controller and
+the manipulability node, so the first state is answered with the goal in force.
 """
 
 from __future__ import annotations

@@ -54,7 +54,7 @@ import foxglove
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from foxglove.channels import SceneUpdateChannel
-from foxglove.websocket import Capability, StatusLevel
+from foxglove.websocket import Capability, ServerListener, StatusLevel
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path
 from rclpy.node import Node
@@ -172,10 +172,11 @@ def goal_from_client(topic: str, encoding: str, schema_name: str, data: bytes,
     return msg, cx.path_points(msg)
 
 
-class _ClientInbox:
+class _ClientInbox(ServerListener):
     """The server listener: client channels and messages, handed over to the node's timer.
 
-    The server calls these methods from its own threads; they only store (under a lock).
+    The server calls these methods from its own threads; they only store (under a lock). The
+    other callbacks of the protocol keep its do-nothing defaults.
     """
 
     def __init__(self) -> None:
