@@ -148,6 +148,27 @@ def test_client_goals_are_checked_like_every_goal() -> None:
             goal_from_client(*args, goal)
 
 
+def test_the_shipped_layout_is_the_generators_output() -> None:
+    import importlib.util
+    import sys
+
+    script = Path(__file__).resolve().parents[1] / "scripts" / "gen_foxglove_layout.py"
+    spec = importlib.util.spec_from_file_location("gen_foxglove_layout", script)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module  # dataclasses look their module up here
+    try:
+        spec.loader.exec_module(module)
+        text = module.layout_json()
+    finally:
+        sys.modules.pop(spec.name, None)
+    assert module.LAYOUT_PATH.read_text() == text, "run scripts/gen_foxglove_layout.py"
+    layout = json.loads(text)
+    panels = json.dumps(layout["content"])
+    for needle in ('"ThreeDee"', '"/scene"', "/manipulability.data", "/joint_states.position",
+                   "/head_pose.pose.position.x", "f_norm_N", "tau_norm_Nm"):
+        assert needle in panels, needle
+
+
 # ------------------------------------------------------------------------ the process
 
 
