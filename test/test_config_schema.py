@@ -24,6 +24,8 @@ from snake_controller.manipulability_node import manipulability_schema
 from snake_controller.node import controller_schema
 from snake_controller.node_config import ControllerNodeConfig, ManipulabilityNodeConfig
 from snake_model import schema as sc
+from snake_msgs_py.foxglove_bridge import foxglove_schema
+from snake_msgs_py.foxglove_config import FoxgloveNodeConfig
 from snake_msgs_py.params import ParameterValueError, ParamSpec, parameter_values, schema_defaults
 from snake_msgs_py.recorder import recorder_config_schema
 from snake_msgs_py.recorder_config import RecorderNodeConfig
@@ -38,12 +40,14 @@ SCHEMAS = {
     "controller": controller_schema,
     "manipulability": manipulability_schema,
     "recorder": recorder_config_schema,
+    "foxglove": foxglove_schema,
 }
 NODE_CONFIGS = {
     "simulator": SimulatorNodeConfig,
     "controller": ControllerNodeConfig,
     "manipulability": ManipulabilityNodeConfig,
     "recorder": RecorderNodeConfig,
+    "foxglove": FoxgloveNodeConfig,
 }
 
 
