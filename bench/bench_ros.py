@@ -22,15 +22,32 @@ load to the loop):
   over the same window as the latency).
 * ``cpu``: CPU time of each process over the window / wall time (100 % = one core), and the
   machine's total busy share over the window from /proc/stat (includes foreign load).
+* CPU per control period (second table of the ``loop`` and ``ratemap`` sections): each node's
+  own ``cpu_s`` and ``work_cpu_s`` from its ``/diagnostics`` (snake_msgs_py.cpu) over the
+  window, divided by the periods it handled (simulator steps, controller commands,
+  manipulability states): total, the node's own work (physics / control law / sigma2 search)
+  and the rest (transport, executor, message handling); the recorder's process CPU per
+  simulator step; the manipulability node's states / simulator steps; and, for recorded
+  runs, the ``joint_states`` in the bag against the stamps 0 .. last the simulator published.
+  A composed process reports the process total under the simulator.
+* ``processes``: ``separate`` (one process per node, like ``ros2 run``) or ``composed``
+  (``snake-composed``: all nodes on one executor); ``transport``: FASTDDS_BUILTIN_TRANSPORTS of
+  the nodes (UDPv4 as in the tests, DEFAULT = Fast DDS's shared memory + UDPv4).
 
 "holds real time" = rtf >= 0.99, no late periods, answered >= 99 % and stale < 1 % of the
 periods.
 
-Sections (``--only``): ``executors`` (n = 10, 100 Hz, both executor kinds), ``rates``
-(100-1000 Hz control, physics dt = the largest step <= 1 ms dividing the period), ``sizes``
-(n = 4, 10, 30, 100 at 100 Hz), ``ratemap`` (for each n, the rates of ``--rates`` in
-increasing order until one fails to hold real time twice in a row: the highest rate per n),
-``lockstep`` (sim seconds per wall second, n = 10).
+Sections (``--only``):
+
+* ``loop``: the target runs: n = 10, free running, 1 kHz and 100 Hz control with 1 ms physics,
+  simulator + controller + manipulability + recorder, separate and composed, for each of
+  ``--transports``;
+* ``executors``: n = 10, 100 Hz, both executor kinds;
+* ``rates``: 100-1000 Hz control, physics dt = the largest step <= 1 ms dividing the period;
+* ``sizes``: n = 4, 10, 30, 100 at 100 Hz;
+* ``ratemap``: for each n, separate and composed, the rates of ``--rates`` in increasing order
+  until one fails to hold real time twice in a row: the highest rate per n;
+* ``lockstep``: sim seconds per wall second, n = 10.
 
     PYTHONPATH=src/snake_model:src/snake_sim:src/snake_controller:src/snake_msgs_py:test \\
         AMENT_PREFIX_PATH=$PWD/.venv .venv/bin/python bench/bench_ros.py     # ~5 min
