@@ -11,7 +11,6 @@
   <exec_depend>snake_sim</exec_depend>
   <exec_depend>snake_controller</exec_depend>
   <exec_depend>snake_msgs_py</exec_depend>
-  <exec_depend>ament_index_python</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>nav_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>

@@ -13,7 +13,7 @@ data_files = [
     ("share/" + package_name, ["package.xml"]),
 ]
 # Data folders of the package itself, installed into share/<pkg>/<folder> when present.
-for folder in ("config",):
+for folder in ("config", "launch"):
     files = sorted(f for f in glob(os.path.join(folder, "*")) if os.path.isfile(f))
     if files:
         data_files.append((os.path.join("share", package_name, folder), files))

@@ -32,6 +32,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from snake_msgs_py import share
 from snake_msgs_py.cli import positive_float, print_error
 
 __all__ = ["PROG", "main", "default_config_path", "NodeProcess", "recorder_available"]
@@ -42,19 +43,28 @@ STARTUP_TIMEOUT_S = 60.0
 STOP_GRACE_S = 10.0
 #: Nodes subscribing to the goal before the simulator is started (controller, manipulability).
 GOAL_SUBSCRIBERS = 2
+#: Packages whose install prefixes the children get in AMENT_PREFIX_PATH.
+SUITE_PACKAGES = ("snake_model", "snake_sim", "snake_controller", "snake_msgs_py", "snake_bringup")
 
 
 def default_config_path() -> Path:
-    """The shipped ``config/snake.yaml``: installed share dir first, then the source tree."""
-    try:
-        from ament_index_python.packages import get_package_share_directory
+    """The shipped ``config/snake.yaml`` of the installed snake_bringup.
 
-        p = Path(get_package_share_directory("snake_bringup")) / "config" / "snake.yaml"
-        if p.is_file():
-            return p
-    except Exception:  # noqa: BLE001 - package index absent: fall back to the source tree
-        pass
-    return Path(__file__).resolve().parents[3] / "config" / "snake.yaml"
+    Looked up in the package's share folder (``AMENT_PREFIX_PATH`` first, then where the
+    package is installed: see :mod:`snake_msgs_py.share`), else in the source tree next to this
+    module (``src/snake_bringup/config/``).
+
+    Raises:
+        ShareNotFoundError: neither has the file; the message says what was searched and how
+            to install the suite.
+    """
+    try:
+        return share.share_file("snake_bringup", Path("config") / "snake.yaml")
+    except share.ShareNotFoundError:
+        source = Path(__file__).resolve().parents[1] / "config" / "snake.yaml"
+        if source.is_file():
+            return source
+        raise
 
 
 @dataclass
@@ -137,7 +147,15 @@ def recorder_available() -> bool:
 def main(argv: list[str] | None = None) -> int:
     """Entry point of ``snake-bringup``: 0 stopped cleanly, 1 a node failed, 2 bad input."""
     args = _parser().parse_args(argv)
-    config = args.config or default_config_path()
+    if args.config is not None:
+        config = args.config
+    else:
+        try:
+            config = default_config_path()
+        except share.ShareNotFoundError as exc:
+            print_error(PROG, f"no --config FILE given, and the shipped parameter file is "
+                              f"not found: {exc}")
+            return 2
     if not config.is_file():
         print_error(PROG, f"parameter file {str(config)!r} not found")
         return 2
@@ -185,7 +203,8 @@ def main(argv: list[str] | None = None) -> int:
             log_dir / "recorder.log",
         ))
 
-    env = dict(os.environ)
+    # the children find the suite's share through the ament index even without an export
+    env = share.ros_environment(SUITE_PACKAGES)
     env.setdefault("PYTHONUNBUFFERED", "1")
 
     import rclpy
