@@ -20,17 +20,17 @@ INSTALL_STAMP := $(VENV)/.snake-installed
 SRC_DEPS := $(shell find src \( -path 'src/*/build' -o -name '*.egg-info' -o -name __pycache__ \
 	-o -name '*.pyc' \) -prune -o -print 2>/dev/null)
 
-# The shipped parameter files: installed with snake_bringup through a symlink, which the find
-# above does not follow.
-CONFIG_DEPS := $(wildcard config/*.yaml)
+# The shipped parameter and launch files: installed with snake_bringup through symlinks, which
+# the find above does not follow.
+CONFIG_DEPS := $(wildcard config/*.yaml launch/*.py)
 
 # Environment for anything that runs ROS code from the venv: our prefix, loopback only.
 ROS_ENV := AMENT_PREFIX_PATH=$(CURDIR)/$(VENV) ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
 
-LINT_PATHS := $(wildcard src test bench)
+LINT_PATHS := $(wildcard src test bench launch)
 DEMO_CMD ?= bash scripts/demo.sh
 
-.PHONY: venv test lint demo bench clean distclean
+.PHONY: venv test lint demo bench colcon clean distclean
 
 venv: $(INSTALL_STAMP)
 
@@ -82,6 +82,12 @@ bench: $(INSTALL_STAMP)
 		echo "+ $(PY) $$f"; \
 		$(ROS_ENV) $(PY) "$$f"; \
 	done
+
+# `colcon build --merge-install` of src/ in a new temporary workspace (COLCON_WS=DIR: there
+# instead; it must not exist), with the venv's colcon; prints how to source it.
+colcon: $(INSTALL_STAMP)
+	ws="$${COLCON_WS:-$$(mktemp -d -t snake-colcon-XXXXXX)}"; \
+	bash scripts/colcon-build.sh $(VENV) "$$ws"
 
 clean:
 	rm -rf build install log .pytest_cache .ruff_cache $(foreach p,$(PKGS),src/$(p)/build)
