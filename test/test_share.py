@@ -5,7 +5,7 @@
   executables; with the variable set, its entries come first, as for ``ros2 run``.
 * A missing package, share folder or file raises :class:`ShareNotFoundError` naming what was
   searched and the fix (``make venv``, ``source install/setup.bash``, ``AMENT_PREFIX_PATH``).
-* ``.venv/bin/snake-bringup`` runs a short recorded session with ``AMENT_PREFIX_PATH`` removed
+* ``.venv/bin/snake-bringup`` runs a short (3 s) recorded session with ``AMENT_PREFIX_PATH`` removed
   from its environment, and without any installed share it fails with that message, exit 2.
 """
 
@@ -119,7 +119,7 @@ def test_bringup_from_the_venv_runs_without_ament_prefix_path(tmp_path: Path) ->
     env = suite.env()
     env.pop("AMENT_PREFIX_PATH")
     bag = tmp_path / "bag"
-    p = rp.RosProcess([exe, "--duration", "1", "--record", str(bag),
+    p = rp.RosProcess([exe, "--duration", "3", "--record", str(bag),
                        "--log-dir", str(tmp_path / "nodes")],
                       tmp_path / "bringup.log", env, "snake-bringup")
     suite.procs.append(p)
