@@ -42,6 +42,8 @@ Sections (``--only``):
 * ``loop``: the target runs: n = 10, free running, 1 kHz and 100 Hz control with 1 ms physics,
   simulator + controller + manipulability + recorder, separate and composed, for each of
   ``--transports``;
+* ``profile``: 1 kHz and 400 Hz, separate with the recorder, each transport with and without
+  the shipped Fast DDS profile (config/fastdds.xml; ``SNAKE_FASTDDS_PROFILE=0``);
 * ``executors``: n = 10, 100 Hz, both executor kinds;
 * ``rates``: 100-1000 Hz control, physics dt = the largest step <= 1 ms dividing the period;
 * ``sizes``: n = 4, 10, 30, 100 at 100 Hz;
@@ -106,6 +108,7 @@ class Result:
     note: str = ""
     composed: bool = False
     transport: str = "UDPv4"
+    profile: bool = True  # config/fastdds.xml selected (else Fast DDS's defaults)
     # CPU per control period [us]: whole process; the node's own work (physics, control law,
     # sigma2 search) from its cpu meter; transport + executor = the rest
     us_sim: float = float("nan")
@@ -178,13 +181,14 @@ def run_world(*, n: int = 10, control_hz: float = 100.0, mode: str = "free_runni
               executor: str = "events", window_s: float = 20.0, warmup_s: float = 3.0,
               manipulability: bool = True, label: str = "", composed: bool = False,
               record: bool = False, transport: str = "UDPv4",
-              recorder_executor: str = "events") -> Result:
+              recorder_executor: str = "events", profile: bool = True) -> Result:
     period_s = 1.0 / control_hz
     dt_s = physics_dt_s(period_s)
     log_dir = Path(tempfile.mkdtemp(prefix="bench_ros-"))
     bag_dir = log_dir / "bag"
     suite = rp.Suite(f"bench_ros.{label}", log_dir)
-    env = {"FASTDDS_BUILTIN_TRANSPORTS": transport}
+    env = {"FASTDDS_BUILTIN_TRANSPORTS": transport,
+           "SNAKE_FASTDDS_PROFILE": "1" if profile else "0"}
     try:
         obs = suite.observer
         obs.diagnostics()
@@ -279,7 +283,8 @@ def run_world(*, n: int = 10, control_hz: float = 100.0, mode: str = "free_runni
             steps=steps, cpu_sim=cpu["sim"], cpu_controller=cpu.get("controller", float("nan")),
             cpu_manipulability=cpu.get("manipulability", float("nan")),
             machine_busy=(m1[0] - m0[0]) / max(1, m1[1] - m0[1]), holds=holds,
-            composed=composed, transport=transport, us_sim=us_sim, us_sim_work=us_sim_work,
+            composed=composed, transport=transport, profile=profile, us_sim=us_sim,
+            us_sim_work=us_sim_work,
             us_controller=us_ctl, us_controller_work=us_ctl_work, us_manipulability=us_man,
             us_manipulability_work=us_man_work,
             us_recorder=1e6 * rec_cpu / steps if steps else float("nan"),
@@ -308,7 +313,8 @@ def run_safely(**kwargs) -> Result:
                    jitter_p99_ms=nan, steps=0, cpu_sim=nan, cpu_controller=nan,
                    cpu_manipulability=nan, machine_busy=nan, holds=False,
                    note=str(exc).splitlines()[0], composed=kwargs.get("composed", False),
-                   transport=kwargs.get("transport", "UDPv4"))
+                   transport=kwargs.get("transport", "UDPv4"),
+                   profile=kwargs.get("profile", True))
     print(f"bench_ros: {r.label}: {time.monotonic() - t0:.0f} s"
           + (f" FAILED: {r.note}" if r.note else ""), file=sys.stderr, flush=True)
     return r
@@ -336,7 +342,8 @@ def table(results: list[Result], title: str) -> str:
             holds += " (retry)"
         lines.append(
             f"| {r.n} | {r.control_hz:g} Hz | {r.dt_ms:.3g} ms "
-            f"| {'composed' if r.composed else 'separate'} | {r.transport} | {r.mode} "
+            f"| {'composed' if r.composed else 'separate'} "
+            f"| {r.transport}{'' if r.profile else ' (no profile)'} | {r.mode} "
             f"| {r.rtf:.3f} | {lat} | {100 * r.answered:.1f} % | {r.stale} / {r.late} "
             f"| {r.deadline_misses} | {r.jitter_p50_ms:.2f} / {r.jitter_p99_ms:.2f} "
             f"| {cpu} | {100 * r.machine_busy:.0f} % | {holds} |"
@@ -360,7 +367,8 @@ def cpu_table(results: list[Result], title: str) -> str:
                f"{r.bag_states} / {r.bag_expected} ({r.bag_gaps})")
         lines.append(
             f"| {r.n} | {r.control_hz:g} Hz | {'composed' if r.composed else 'separate'} "
-            f"| {r.transport} | {split(r.us_sim, r.us_sim_work)} "
+            f"| {r.transport}{'' if r.profile else ' (no profile)'} "
+            f"| {split(r.us_sim, r.us_sim_work)} "
             f"| {split(r.us_controller, r.us_controller_work)} "
             f"| {split(r.us_manipulability, r.us_manipulability_work)} "
             f"| {_f(r.us_recorder)} | {_f(100 * r.manip_share, '.1f')} % | {bag} |")
@@ -372,7 +380,7 @@ def cpu_table(results: list[Result], title: str) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    sections = ["loop", "executors", "rates", "sizes", "ratemap", "lockstep"]
+    sections = ["loop", "profile", "executors", "rates", "sizes", "ratemap", "lockstep"]
     p.add_argument("--only", nargs="+", default=sections, choices=sections)
     p.add_argument("--window-s", type=float, default=None,
                    help="measurement window per run [s wall] (default 20 for the n = 10 "
@@ -415,6 +423,14 @@ def main(argv: list[str] | None = None) -> int:
         report("loop", "The loop, n = 10, free running, physics dt = 1 ms, simulator + "
                "controller + manipulability + recorder", res)
         print(cpu_table(res, "CPU per control period of the loop runs") + "\n", flush=True)
+    if "profile" in args.only:
+        res = [run_safely(control_hz=hz, window_s=sweep_w, warmup_s=warm, record=True,
+                          transport=tr, profile=prof,
+                          label=f"profile-{hz:g}-{tr}-{'xml' if prof else 'none'}")
+               for hz in (1000.0, 400.0) for tr in args.transports for prof in (False, True)]
+        report("profile", "config/fastdds.xml against Fast DDS's defaults, n = 10, separate "
+               "processes with the recorder", res)
+        print(cpu_table(res, "CPU per control period of the profile runs") + "\n", flush=True)
     if "executors" in args.only:
         report("executors", "n = 10, 100 Hz control, 1 kHz physics, free running, all nodes",
                [run_safely(executor=ex, window_s=main_w, warmup_s=warm, label=f"exec-{ex}")

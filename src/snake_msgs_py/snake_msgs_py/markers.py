@@ -38,11 +38,15 @@ def _marker(t_ns: int, ns: str, mid: int, kind: int, rgba) -> Marker:
 
 
 def _points(xy) -> list[Point]:
-    return [Point(x=float(x), y=float(y), z=0.0) for x, y in xy]
+    """Points from (x, y) pairs; Point objects are taken as they are (a caller that keeps
+    them across messages, like the simulator's trail, makes each only once)."""
+    return [p if isinstance(p, Point) else Point(x=float(p[0]), y=float(p[1]), z=0.0)
+            for p in xy]
 
 
 def robot_markers(params: SnakeParams, theta, r, t_ns: int, trail_xy=()) -> MarkerArray:
-    """Links, wheels and head trail of the robot at (theta, r)."""
+    """Links, wheels and head trail of the robot at (theta, r); ``trail_xy``: (x, y) pairs
+    or geometry_msgs/Point."""
     links = _marker(t_ns, "links", 0, Marker.LINE_STRIP, (0.2, 0.4, 0.9, 1.0))
     links.scale.x = 0.1 * params.l
     links.points = _points(joint_positions(params, theta, r))

@@ -33,7 +33,7 @@ that writes what it receives, byte for byte, with :class:`snake_msgs_py.bag.BagW
   (default 0.2 s): after a SIGKILL everything but the last flush period is on disk, and
   :func:`snake_msgs_py.bag.read_bag` / ``snake-bag recover`` read or repair it.
 * **Stopping.** SIGINT and SIGTERM (handlers of our own: ``rclpy.init`` without rclpy's
-  signal handlers) stop spinning, take what DDS has already delivered (up to 1 s, until the
+  signal handlers) stop spinning, take what DDS has already delivered (up to 5 s, until the
   queues are empty), destroy the subscriptions, then close the bag (summary section and
   ``metadata.yaml``). Exit code 0; 2 for a bad parameter or an unusable output
   folder (one line on stderr).
@@ -360,7 +360,7 @@ class RecorderNode(Node):
             if not wanted.added:
                 self._add_topic(wanted)
 
-    def drain(self, executor, max_s: float = 1.0) -> int:
+    def drain(self, executor, max_s: float = 5.0) -> int:
         """Spin ``executor`` until no message arrives for a few turns (at most ``max_s``).
 
         Called before :meth:`close` on a stop request, so that messages DDS has already

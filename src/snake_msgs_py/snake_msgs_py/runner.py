@@ -31,6 +31,10 @@ nodes, the recorder); the replay tool, which publishes from its own loop, uses
   (Jazzy 7.1) never dispatches anything from ``spin()`` and ignores SIGINT
   there, while ``spin_once`` works with timers (also on sim time),
   subscriptions and services.
+* Fast DDS profile: before rclpy is initialised, :func:`select_fastdds_profile` points
+  ``FASTRTPS_DEFAULT_PROFILES_FILE`` (the name Fast DDS 2.14 reads) at the shipped ``share/snake_msgs_py/config/fastdds.xml``
+  (heartbeats every 50 ms, 4 MiB socket buffers; see the file) unless a profile file is set
+  already or ``SNAKE_FASTDDS_PROFILE=0``.
 """
 
 from __future__ import annotations
@@ -44,7 +48,10 @@ from .cli import print_error
 from .node_fields import DEFAULT_EXECUTOR, EXECUTORS
 
 __all__ = ["EXECUTORS", "DEFAULT_EXECUTOR", "bad_input_errors", "make_executor",
-           "ros_process", "run_node", "spin_until", "steady_clock"]
+           "ros_process", "run_node", "select_fastdds_profile", "spin_until", "steady_clock"]
+
+#: Environment variables through which Fast DDS reads an XML profile file.
+PROFILE_VARS = ("FASTDDS_DEFAULT_PROFILES_FILE", "FASTRTPS_DEFAULT_PROFILES_FILE")
 
 #: Longest wait of one spin turn [s]: bounds the reaction time to a signal when idle.
 _SPIN_TIMEOUT_S = 0.1
@@ -73,6 +80,29 @@ def make_executor(kind: str, context=None):
 
         return SingleThreadedExecutor(context=context)
     raise ValueError(f"parameter 'executor' must be one of {list(EXECUTORS)}, got {kind!r}")
+
+
+def select_fastdds_profile(env=None) -> str | None:
+    """Point Fast DDS at the suite's profile (config/fastdds.xml) in ``env`` (default
+    ``os.environ``) unless a profile file is set there already or ``SNAKE_FASTDDS_PROFILE`` is
+    ``0``; returns the profile file in force (None: Fast DDS's defaults). Must run before the
+    process's first DDS participant is made (before ``rclpy.init``)."""
+    import os
+
+    from .share import ShareNotFoundError, share_file
+
+    env = os.environ if env is None else env
+    for var in PROFILE_VARS:
+        if env.get(var):
+            return env[var]
+    if env.get("SNAKE_FASTDDS_PROFILE", "1") == "0":
+        return None
+    try:
+        path = str(share_file("snake_msgs_py", "config/fastdds.xml", env))
+    except ShareNotFoundError:
+        return None  # an install without it (a source tree): Fast DDS's defaults
+    env["FASTRTPS_DEFAULT_PROFILES_FILE"] = path  # the variable Fast DDS 2.14 (Jazzy) reads
+    return path
 
 
 def bad_input_errors(*extra: type[BaseException]) -> tuple[type[BaseException], ...]:
@@ -115,6 +145,7 @@ def ros_process(args: list[str] | None = None, *,
 
     for sig in previous:
         signal.signal(sig, on_signal)
+    select_fastdds_profile()
     try:
         rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
         yield stop

@@ -77,7 +77,7 @@ from collections import OrderedDict, deque
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
-from geometry_msgs.msg import PoseStamped, TwistStamped
+from geometry_msgs.msg import Point, PoseStamped, TwistStamped
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
@@ -329,9 +329,11 @@ class SimulatorNode(Node):
         if again:
             return
         self._state_wall = now
-        self._trail.append((float(rep.r[0]), float(rep.r[1])))
         if self._marker_period_s > 0.0 and rep.t_s + 1e-12 >= self._next_marker_s:
             self._next_marker_s = rep.t_s + self._marker_period_s
+            # one trail point per marker: the trail spans trail_length x marker_period_s at any
+            # control rate, and each point is made once (a Point per state cost ~1 ms/period)
+            self._trail.append(Point(x=float(rep.r[0]), y=float(rep.r[1]), z=0.0))
             self._pub_markers.publish(
                 robot_markers(self._params, rep.theta, rep.r, t_ns, list(self._trail))
             )

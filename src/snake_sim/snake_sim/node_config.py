@@ -55,7 +55,8 @@ class SimulatorNodeConfig:
         description="publish side_forces with the first state at or after every this much "
                     "sim time; 0 = with every state")
     trail_length: int = sc.field(300, unit="-", low=0, high=100000,
-                                 description="head trail points kept for the markers")
+                                 description="head trail points kept for the markers, one per "
+                                             "marker_period_s of sim time")
     diagnostics_period_s: float = diagnostics_period_field()
     max_lag_s: float = sc.field(
         0.05, unit="s", low=0.0, high=10.0,
