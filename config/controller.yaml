@@ -17,6 +17,8 @@ controller:
   measure: proposed             # proposed | ordinary | none; manipulability measure: proposed (side
                                 #   force, eq. 20), ordinary (eq. 13), none (alpha_m = 0)
   n_directions: 16              # [-] >= 2, <= 360; candidate directions K of alpha_m
+  alpha_m_frame: velocity       # velocity | world; frame of the alpha_m candidate directions:
+                                #   velocity (start at r_dot), world (start at +x)
   horizon_s: 0.5                # [s] > 0, <= 60; rollout horizon H of the alpha_m search
   rollout_steps: 5              # [-] >= 1, <= 10000; RK4 steps over the horizon
   alpha_m_norm_mps2: 1.0        # [m/s^2] > 0; |alpha_m|

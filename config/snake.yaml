@@ -68,6 +68,8 @@ controller:
     w_t: 1.0                        # [-] >= 0; weight of alpha_t in eq. (23)
     c_wm: 0.3                       # [-] >= 0; c in w_m = c |r_dot| / v
     n_directions: 16                # [-] >= 2, <= 360; candidate directions K of alpha_m
+    alpha_m_frame: velocity         # velocity | world; frame of the alpha_m candidate directions:
+                                    #   velocity (start at r_dot), world (start at +x)
     horizon_s: 0.5                  # [s] > 0, <= 60; rollout horizon H of the alpha_m search
     rollout_steps: 5                # [-] >= 1, <= 10000; RK4 steps over the horizon
     alpha_m_norm_mps2: 1.0          # [m/s^2] > 0; |alpha_m|
@@ -99,6 +101,8 @@ manipulability:
     w_t: 1.0                        # [-] >= 0; weight of alpha_t in eq. (23)
     c_wm: 0.3                       # [-] >= 0; c in w_m = c |r_dot| / v
     n_directions: 16                # [-] >= 2, <= 360; candidate directions K of alpha_m
+    alpha_m_frame: velocity         # velocity | world; frame of the alpha_m candidate directions:
+                                    #   velocity (start at r_dot), world (start at +x)
     horizon_s: 0.5                  # [s] > 0, <= 60; rollout horizon H of the alpha_m search
     rollout_steps: 5                # [-] >= 1, <= 10000; RK4 steps over the horizon
     alpha_m_norm_mps2: 1.0          # [m/s^2] > 0; |alpha_m|

@@ -516,3 +516,44 @@ def test_tracking_without_the_manipulability_term_ends_in_the_singular_posture(c
     assert s2["none"][:500].mean() > 10.0  # it starts from the same winding posture
     assert s2["none"][4000:].mean() < 0.02 * s2["proposed"][4000:].mean()
     assert s2["proposed"][4000:].min() > 10.0
+
+
+# ----------------------------------------------------------- open choices as parameters
+
+
+def test_alpha_m_frame_world_fixes_the_candidates_and_velocity_is_the_default(rng):
+    """world: candidate c at 2 pi c / K whatever r_dot; velocity (the default): from r_dot."""
+    assert ControllerConfig().alpha_m_frame == "velocity"
+    with pytest.raises(ControllerConfigError, match="controller.alpha_m_frame"):
+        ControllerConfig(alpha_m_frame="body")
+    K = 16
+    np.testing.assert_array_equal(candidate_angles(0.1, 0.2, K, True),
+                                  2.0 * math.pi * np.arange(K) / K)
+    np.testing.assert_array_equal(candidate_angles(0.1, 0.2, K),
+                                  math.atan2(0.2, 0.1) + 2.0 * math.pi * np.arange(K) / K)
+    world = make_controller("proposed", PARAMS, ControllerConfig(alpha_m_frame="world"))
+    default = make_controller("proposed", PARAMS)
+    explicit = make_controller("proposed", PARAMS, ControllerConfig(alpha_m_frame="velocity"))
+    for _ in range(3):
+        theta, r, r_dot = generic_state(rng)
+        out_w = world.compute(0.0, theta, r, r_dot)
+        ang = 2.0 * math.pi * out_w.best_index / K
+        np.testing.assert_allclose(out_w.alpha_m, [math.cos(ang), math.sin(ang)], atol=1e-15)
+        a, b = default.compute(0.0, theta, r, r_dot), explicit.compute(0.0, theta, r, r_dot)
+        np.testing.assert_array_equal(a.tau_Nm, b.tau_Nm)
+        np.testing.assert_array_equal(a.candidate_sigma2, b.candidate_sigma2)
+        # with r_dot exactly along +x both frames give the same candidates, bit for bit
+        rx = np.array([np.linalg.norm(r_dot), 0.0])
+        np.testing.assert_array_equal(world.compute(0.0, theta, r, rx).tau_Nm,
+                                      default.compute(0.0, theta, r, rx).tau_Nm)
+
+
+def test_near_straight_start_is_the_serpenoid_with_a_eps_and_one_wave():
+    """phi_i = eps sin(2 pi (i-1)/n) (the open choice 'the start') is serpenoid a = eps, T = 1;
+    the head at rest is head_velocity_mps = (0, 0)."""
+    n, eps = 10, 0.1
+    ic = InitialCondition(serpenoid_a_rad=eps, head_velocity_mps=(0.0, 0.0))
+    i = np.arange(1, n)
+    np.testing.assert_allclose(ic.joint_angles(n), eps * np.sin(2.0 * math.pi * (i - 1) / n),
+                               atol=1e-15)
+    np.testing.assert_array_equal(ic.state(n)[-2:], [0.0, 0.0])

@@ -20,6 +20,7 @@ from .errors import ControllerConfigError, PathError
 from .paths import DEFAULT_LOOKAHEAD_M, CirclePath, DesiredPath, LinePath, PolylinePath
 
 __all__ = [
+    "ALPHA_M_FRAMES",
     "MEASURES",
     "PATH_KINDS",
     "ControllerConfig",
@@ -33,6 +34,8 @@ __all__ = [
 MEASURES = ("proposed", "ordinary", "none")
 #: Kinds of desired path.
 PATH_KINDS = ("line", "polyline", "circle")
+#: Frames of the alpha_m candidate directions: relative to the head velocity, or world-fixed.
+ALPHA_M_FRAMES = ("velocity", "world")
 
 
 @sc.config(key="controller.serpenoid", error=ControllerConfigError, title="controller config")
@@ -130,6 +133,8 @@ class ControllerConfig:
     spaced directions, each scored by sigma2 of ``measure`` at the posture
     predicted ``horizon_s`` ahead by ``rollout_steps`` RK4 steps of
     theta_dot = F(theta) r_dot with r_ddot held at w_t alpha_t + w_m alpha_m.
+    The directions start at the head velocity's direction (``alpha_m_frame``
+    "velocity") or at the world +x axis ("world").
 
     Attributes:
         k_per_s: velocity gain k of eq. (22) [1/s].
@@ -138,6 +143,7 @@ class ControllerConfig:
         c_wm: c in w_m = c |r_dot| / v [-].
         measure: "proposed" (side force, eq. 20), "ordinary" (eq. 13) or "none" (alpha_m = 0).
         n_directions: number K of candidate directions of alpha_m [-].
+        alpha_m_frame: "velocity" (candidates relative to r_dot) or "world" (world-fixed).
         horizon_s: rollout horizon H [s].
         rollout_steps: RK4 steps over the horizon [-].
         alpha_m_norm_mps2: |alpha_m| [m/s^2].
@@ -162,6 +168,9 @@ class ControllerConfig:
                                         "eq. 20), ordinary (eq. 13), none (alpha_m = 0)")
     n_directions: int = sc.field(16, unit="-", low=2, high=360,
                                  description="candidate directions K of alpha_m")
+    alpha_m_frame: str = sc.field("velocity", choices=ALPHA_M_FRAMES,
+                                  description="frame of the alpha_m candidate directions: "
+                                              "velocity (start at r_dot), world (start at +x)")
     horizon_s: float = sc.field(0.5, unit="s", low=0.0, low_open=True, high=60.0,
                                 description="rollout horizon H of the alpha_m search")
     rollout_steps: int = sc.field(5, unit="-", low=1, high=10000,

@@ -39,6 +39,7 @@ import numpy as np
 from snake_model import SnakeParams
 
 from .config import (
+    ALPHA_M_FRAMES,
     MEASURES,
     ControllerConfig,
     PathConfig,
@@ -72,6 +73,7 @@ __all__ = [
     "STATUS_INVALID_TORQUE",
     "ControlOutput",
     "check_state",
+    "ALPHA_M_FRAMES",
     "MEASURES",
     "ControllerConfig",
     "SerpenoidConfig",
@@ -109,6 +111,7 @@ class HeadTrackingController:
         self.kind = config.measure
         self._code = _MEASURE_CODE[config.measure]
         self._tau_max = math.inf if config.tau_max_Nm is None else config.tau_max_Nm
+        self._world_frame = config.alpha_m_frame == "world"
         p = params
         self._model = (p.m, p.l, p.J, p.D_xy, p.D_theta, p.D_phi, p.f_max)
 
@@ -134,7 +137,7 @@ class HeadTrackingController:
             theta, r_dot[0], r_dot[1], alpha_t[0], alpha_t[1], cfg.w_t, w_m,
             cfg.alpha_m_norm_mps2, cfg.n_directions, cfg.horizon_s, cfg.rollout_steps,
             m, l, J, D_xy, D_theta, D_phi, f_max, cfg.rcond, cfg.pinv_rcond, FAST_PATH_TOL,
-            self._code, self._tau_max, sig,
+            self._code, self._tau_max, sig, self._world_frame,
         )
         invalid = not np.isfinite(tau).all()
         if invalid:  # guarded, never observed: send no torque rather than NaN

@@ -4,12 +4,16 @@ The paper says only that alpha_m, the constant-norm head acceleration that
 "improves the manipulability", "is searched by a computing". The search used
 here (docs/model.md, open choice "the alpha_m search"):
 
-1. Candidates: K directions evenly spaced over the circle, starting at the
-   direction of the current head velocity r_dot (at rest: the world +x
-   axis), so candidate 0 means "speed up", K/2 "brake", K/4 "turn left":
+1. Candidates: K directions evenly spaced over the circle, starting at psi:
 
        alpha_m,c = A (cos(psi + 2 pi c / K), sin(psi + 2 pi c / K)),  c = 0 .. K-1,
-       psi = atan2(r_dot_y, r_dot_x),   A = |alpha_m| [m/s^2].
+       A = |alpha_m| [m/s^2].
+
+   In the velocity frame (the default) psi = atan2(r_dot_y, r_dot_x), the
+   direction of the current head velocity (at rest: the world +x axis), so
+   candidate 0 means "speed up", K/2 "brake", K/4 "turn left". In the world
+   frame (``world_frame`` true) psi = 0: the candidates are fixed world
+   directions, candidate 0 is +x whatever the head does.
 
 2. Rollout: with the head acceleration held at a_c = w_t alpha_t + w_m alpha_m,c
    over the horizon H, the head velocity is r_dot(t) = r_dot + a_c t and the
@@ -110,9 +114,12 @@ def rollout_kernel(theta0, rdx, rdy, ax, ay, horizon_s, steps, l):
 
 
 @njit(cache=True)
-def candidate_angles(rdx, rdy, n_dir):
-    """Directions psi + 2 pi c / K (K,) [rad] of the alpha_m candidates (psi = angle of r_dot)."""
-    if rdx * rdx + rdy * rdy > 0.0:
+def candidate_angles(rdx, rdy, n_dir, world_frame=False):
+    """Directions psi + 2 pi c / K (K,) [rad] of the alpha_m candidates.
+
+    psi is the angle of r_dot (0 at rest), or 0 when ``world_frame`` is true.
+    """
+    if not world_frame and rdx * rdx + rdy * rdy > 0.0:
         psi = math.atan2(rdy, rdx)
     else:
         psi = 0.0
@@ -125,18 +132,19 @@ def candidate_angles(rdx, rdy, n_dir):
 @njit(cache=True)
 def search_kernel(theta, rdx, rdy, bx, by, w_m, a_norm, n_dir, horizon_s, steps,
                   m, l, J, D_xy, D_theta, D_phi, f_max, pinv_rcond, fast_tol, proposed,
-                  sig2_out):
+                  sig2_out, world_frame=False):
     """Best candidate of the alpha_m search (module docstring).
 
     Args:
         bx, by: the tracking part w_t alpha_t of the held acceleration [m/s^2].
         w_m: weight of alpha_m [-]; a_norm: |alpha_m| [m/s^2].
         sig2_out: (K,) filled with each candidate's score (-inf when not finite).
+        world_frame: candidates at fixed world directions instead of relative to r_dot.
 
     Returns ``(index, alpha_m_x, alpha_m_y)``; index -1 and alpha_m = 0 when no
     score is finite.
     """
-    ang = candidate_angles(rdx, rdy, n_dir)
+    ang = candidate_angles(rdx, rdy, n_dir, world_frame)
     best = -1
     best_s = -np.inf
     for c in range(n_dir):
@@ -168,7 +176,7 @@ def search_kernel(theta, rdx, rdy, bx, by, w_m, a_norm, n_dir, horizon_s, steps,
 @njit(cache=True)
 def control_step_kernel(theta, rdx, rdy, atx, aty, w_t, w_m, a_norm, n_dir, horizon_s, steps,
                         m, l, J, D_xy, D_theta, D_phi, f_max, rcond, pinv_rcond, fast_tol,
-                        measure_code, tau_max, sig2_out):
+                        measure_code, tau_max, sig2_out, world_frame=False):
     """One control step: alpha_m search, eq. (23), eq. (24), torque limit, current sigma2.
 
     Args:
@@ -176,6 +184,7 @@ def control_step_kernel(theta, rdx, rdy, atx, aty, w_t, w_m, a_norm, n_dir, hori
         measure_code: 0 = none (no search, alpha_m = 0), 1 = ordinary, 2 = proposed.
         tau_max: per-joint torque limit [N m] (<= 0 or inf: no limit).
         sig2_out: (K,) candidate scores (untouched when measure_code == 0).
+        world_frame: alpha_m candidates in the world frame (default: relative to r_dot).
 
     Returns ``(tau (n-1,), alpha_m_x, alpha_m_y, index, rank, n_saturated, sigma2_now,
     n_clamped_now)``; sigma2_now is sigma2 at (theta, r_dot) of the searched measure (the
@@ -189,7 +198,7 @@ def control_step_kernel(theta, rdx, rdy, atx, aty, w_t, w_m, a_norm, n_dir, hori
     if measure_code != 0:
         idx, amx, amy = search_kernel(theta, rdx, rdy, bx, by, w_m, a_norm, n_dir, horizon_s,
                                       steps, m, l, J, D_xy, D_theta, D_phi, f_max, pinv_rcond,
-                                      fast_tol, measure_code == 2, sig2_out)
+                                      fast_tol, measure_code == 2, sig2_out, world_frame)
     ax = bx + w_m * amx
     ay = by + w_m * amy
     tau, rank = inverse_dynamics_kernel(theta, rdx, rdy, ax, ay, m, l, J, D_xy, D_theta, D_phi,
