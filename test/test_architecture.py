@@ -33,6 +33,7 @@ PYTHON_KEYS = {
     "zstandard": "python3-zstandard",
     "lz4": "python3-lz4",
     "rosbags": "python3-rosbags",
+    "distributed": "python3-distributed",
 }
 #: Imports that come with a ROS package under another name.
 ROS_MODULES = {"rclpy": "rclpy", "ament_index_python": "ament_index_python",

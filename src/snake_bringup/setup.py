@@ -38,6 +38,7 @@ setup(
             "snake-goal = snake_bringup.goal_cli:main",
             "snake-maps = snake_bringup.maps_cli:main",
             "snake-report = snake_bringup.report:main",
+            "snake-sweep = snake_bringup.sweep:main",
         ],
     },
 )

@@ -2,8 +2,17 @@
 
 :func:`load_experiment_setup` reads one YAML file with optional ``robot:``, ``sim:`` and
 ``controller:`` sections, each through its package's loader
-(:func:`snake_model.load_params`, :func:`snake_sim.core.load_sim_config`,
-:func:`snake_controller.config.load_controller_config`), into an :class:`ExperimentSetup`.
+(:func:`snake_model.params_from_mapping`, :func:`snake_sim.core.sim_config_from_mapping`,
+:func:`snake_controller.config.config_from_mapping`), into an :class:`ExperimentSetup`;
+:func:`setup_from_mapping` does the same for a document already in memory (a sweep point),
+with the same checks and messages.
+
+The open choices of the paper's Section 4 (docs/model.md) are all keys of that document:
+``controller.alpha_m_frame`` (candidates relative to r_dot or world-fixed),
+``controller.horizon_s``, ``lookahead_m``, ``alpha_m_norm_mps2``, ``n_directions``, and the
+start: ``sim.initial.serpenoid_a_rad`` / ``serpenoid_T`` (the near-straight start
+phi_i = eps sin(2 pi (i-1)/n) is a = eps, T = 1) and ``sim.initial.head_velocity_mps``
+(``[0.0, 0.0]``: the head at rest).
 """
 
 from __future__ import annotations
@@ -14,14 +23,20 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from snake_controller.config import ControllerConfig, load_controller_config
-from snake_model import SnakeParams, load_params
-from snake_sim.core import SimConfig, load_sim_config
+from snake_controller.config import ControllerConfig, config_from_mapping
+from snake_model import SnakeParams, params_from_mapping
+from snake_sim.core import SimConfig, sim_config_from_mapping
 
 from .errors import ExperimentError
 from .jsonutil import jsonable
 
-__all__ = ["CONFIG_SECTIONS", "RATE_RTOL", "ExperimentSetup", "load_experiment_setup"]
+__all__ = [
+    "CONFIG_SECTIONS",
+    "RATE_RTOL",
+    "ExperimentSetup",
+    "load_experiment_setup",
+    "setup_from_mapping",
+]
 
 #: Top-level sections a ``--config`` file may hold (each optional).
 CONFIG_SECTIONS = ("robot", "sim", "controller")
@@ -84,34 +99,55 @@ def load_experiment_setup(path: str | Path | None = None, *,
     an unknown top-level key, and the loaders' errors (ParameterError,
     SimConfigError, ControllerConfigError: all ValueError) for bad values.
     """
-    params, sim, ctl, source = SnakeParams(), SimConfig(), ControllerConfig(), None
-    if path is not None:
-        import yaml  # local import: only needed for files
+    if path is None:
+        return setup_from_mapping({}, source=None, n_links=n_links)
+    import yaml  # local import: only needed for files
 
-        source = str(path)
-        try:
-            data = yaml.safe_load(Path(path).read_text())
-        except OSError as exc:
-            raise ExperimentError(f"cannot read experiment config {source!r}: {exc}") from exc
-        except yaml.YAMLError as exc:
-            raise ExperimentError(f"experiment config {source!r} is not valid YAML: {exc}") from exc
-        data = {} if data is None else data
-        if not isinstance(data, Mapping):
-            raise ExperimentError(
-                f"experiment config {source!r} must hold a mapping with optional sections "
-                f"{list(CONFIG_SECTIONS)}, got {type(data).__name__}"
-            )
-        unknown = sorted(str(k) for k in set(data) - set(CONFIG_SECTIONS))
-        if unknown:
-            raise ExperimentError(
-                f"unknown top-level key(s) {unknown} in {source!r}; known: {list(CONFIG_SECTIONS)}"
-            )
-        if "robot" in data:
-            params = load_params(path, section="robot")
-        if "sim" in data:
-            sim = load_sim_config(path, section="sim")
-        if "controller" in data:
-            ctl = load_controller_config(path, section="controller")
+    source = str(path)
+    try:
+        data = yaml.safe_load(Path(path).read_text())
+    except OSError as exc:
+        raise ExperimentError(f"cannot read experiment config {source!r}: {exc}") from exc
+    except yaml.YAMLError as exc:
+        raise ExperimentError(f"experiment config {source!r} is not valid YAML: {exc}") from exc
+    return setup_from_mapping({} if data is None else data, source=source, n_links=n_links)
+
+
+def setup_from_mapping(data: Any, *, source: str | None = "mapping",
+                       n_links: int | None = None) -> ExperimentSetup:
+    """The setup from a document with optional ``robot:``, ``sim:``, ``controller:`` sections.
+
+    Each present section is read by its package's loader (a section that is null takes
+    the defaults, as in a file); ``n_links`` (when given) overrides ``robot.n_links``.
+    ``source`` names the document in messages and becomes ``ExperimentSetup.source``.
+    Raises :class:`ExperimentError` when ``data`` is not a mapping or holds an unknown
+    top-level key, and the loaders' errors (ParameterError, SimConfigError,
+    ControllerConfigError: all ValueError, naming the dotted key) for bad values.
+    """
+    where = "mapping" if source is None else source
+    if not isinstance(data, Mapping):
+        raise ExperimentError(
+            f"experiment config {where!r} must hold a mapping with optional sections "
+            f"{list(CONFIG_SECTIONS)}, got {type(data).__name__}"
+        )
+    unknown = sorted(str(k) for k in set(data) - set(CONFIG_SECTIONS))
+    if unknown:
+        raise ExperimentError(
+            f"unknown top-level key(s) {unknown} in {where!r}; known: {list(CONFIG_SECTIONS)}"
+        )
+    params, sim, ctl = SnakeParams(), SimConfig(), ControllerConfig()
+    quoted = repr(where)
+
+    def section(name: str) -> Any:
+        value = data[name]
+        return {} if value is None else value
+
+    if "robot" in data:
+        params = params_from_mapping(section("robot"), source=quoted)
+    if "sim" in data:
+        sim = sim_config_from_mapping(section("sim"), source=quoted)
+    if "controller" in data:
+        ctl = config_from_mapping(section("controller"), source=quoted)
     if n_links is not None:
         params = params.replace(n_links=n_links)
     setup = ExperimentSetup(params, sim, ctl, source)
