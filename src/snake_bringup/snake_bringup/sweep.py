@@ -9,7 +9,8 @@ can crash), then runs every controller at every point as one Dask task each
 (:func:`snake_bringup.sweep_task.run_point`):
 
 * without ``--scheduler`` (and without ``DASK_SCHEDULER_ADDRESS``) on a LocalCluster of
-  ``--workers`` processes (default: the CPU count), one thread each, on loopback only;
+  ``--workers`` processes (default: the CPU count), one thread each, on loopback only (its
+  HTTP endpoint too, on a free port);
 * with ``--scheduler tcp://HOST:PORT`` (or ``DASK_SCHEDULER_ADDRESS``) on that cluster, whose
   workers have the suite installed; an address that does not answer, or a scheduler that no
   worker joins, fails within ``--connect-timeout`` (20 s) + 30 s with a message naming it.
@@ -165,7 +166,7 @@ def connect(scheduler: str | None, workers: int, timeout_s: float):
     if scheduler is None:
         cluster = LocalCluster(
             n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
-            scheduler_port=0, dashboard_address=None, silence_logs=logging.ERROR,
+            scheduler_port=0, dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR,
             env={v: "1" for v in BLAS_VARIABLES},
         )
         return Client(cluster, timeout=timeout_s), cluster
