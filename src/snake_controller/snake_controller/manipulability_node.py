@@ -128,7 +128,7 @@ class ManipulabilityNode(Node):
             theta, r_dot[0], r_dot[1], alpha_t[0], alpha_t[1], s.w_t, w_m,
             s.alpha_m_norm_mps2, s.n_directions, s.horizon_s, s.rollout_steps,
             p.m, p.l, p.J, p.D_xy, p.D_theta, p.D_phi, p.f_max, 1e-10, s.pinv_rcond,
-            FAST_PATH_TOL, code, 0.0, self._sig,
+            FAST_PATH_TOL, code, 0.0, self._sig, s.alpha_m_frame == "world",
         )
         ells = {
             name: sm.manipulability_ellipse(p, theta, r_dot, name, rcond=s.pinv_rcond)
