@@ -34,6 +34,7 @@ PYTHON_KEYS = {
     "lz4": "python3-lz4",
     "rosbags": "python3-rosbags",
     "foxglove": "python3-foxglove-sdk",
+    "distributed": "python3-distributed",
 }
 #: Imports that come with a ROS package under another name.
 ROS_MODULES = {"rclpy": "rclpy", "ament_index_python": "ament_index_python",

@@ -32,9 +32,9 @@ nodes, the recorder); the replay tool, which publishes from its own loop, uses
   there, while ``spin_once`` works with timers (also on sim time),
   subscriptions and services.
 * Fast DDS profile: before rclpy is initialised, :func:`select_fastdds_profile` points
-  ``FASTRTPS_DEFAULT_PROFILES_FILE`` (the name Fast DDS 2.14 reads) at the shipped ``share/snake_msgs_py/config/fastdds.xml``
-  (heartbeats every 50 ms, 4 MiB socket buffers; see the file) unless a profile file is set
-  already or ``SNAKE_FASTDDS_PROFILE=0``.
+  ``FASTRTPS_DEFAULT_PROFILES_FILE`` (the name Fast DDS 2.14 reads) at the shipped
+  ``share/snake_msgs_py/config/fastdds.xml`` (heartbeats every 50 ms, 4 MiB socket buffers;
+  see the file) unless a profile file is set already or ``SNAKE_FASTDDS_PROFILE=0``.
 """
 
 from __future__ import annotations
