@@ -45,7 +45,8 @@ simulator:
                                     #   advances in these steps); 0 = with every state
     side_forces_period_s: 0.01      # [s] >= 0, <= 3600; publish side_forces with the first state at
                                     #   or after every this much sim time; 0 = with every state
-    trail_length: 300               # [-] >= 0, <= 100000; head trail points kept for the markers
+    trail_length: 300               # [-] >= 0, <= 100000; head trail points kept for the markers,
+                                    #   one per marker_period_s of sim time
     diagnostics_period_s: 1.0       # [s] > 0, <= 3600; diagnostics every this much wall time
     max_lag_s: 0.05                 # [s] >= 0, <= 10; free_running: most lag behind wall time that
                                     #   is caught up by stepping several periods at once; a larger lag
