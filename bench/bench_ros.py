@@ -78,6 +78,8 @@ sys.path.insert(0, str(REPO / "test"))
 import rosproc as rp  # noqa: E402
 
 CLK_TCK = os.sysconf("SC_CLK_TCK")
+#: Whether the nodes select config/fastdds.xml in sections that do not choose (--no-profile).
+USE_PROFILE = True
 
 
 @dataclass
@@ -181,7 +183,8 @@ def run_world(*, n: int = 10, control_hz: float = 100.0, mode: str = "free_runni
               executor: str = "events", window_s: float = 20.0, warmup_s: float = 3.0,
               manipulability: bool = True, label: str = "", composed: bool = False,
               record: bool = False, transport: str = "UDPv4",
-              recorder_executor: str = "events", profile: bool = True) -> Result:
+              recorder_executor: str = "events", profile: bool | None = None) -> Result:
+    profile = USE_PROFILE if profile is None else profile
     period_s = 1.0 / control_hz
     dt_s = physics_dt_s(period_s)
     log_dir = Path(tempfile.mkdtemp(prefix="bench_ros-"))
@@ -393,9 +396,14 @@ def main(argv: list[str] | None = None) -> int:
                         "what the tests use)")
     p.add_argument("--map-transport", default="DEFAULT",
                    help="FASTDDS_BUILTIN_TRANSPORTS of the ratemap section")
+    p.add_argument("--no-profile", action="store_true",
+                   help="nodes use Fast DDS's defaults, not config/fastdds.xml "
+                        "(SNAKE_FASTDDS_PROFILE=0), in the sections other than profile")
     p.add_argument("--quick", action="store_true", help="4 s windows, 1 s warm-up")
     p.add_argument("--json", type=Path, default=None)
     args = p.parse_args(argv)
+    global USE_PROFILE
+    USE_PROFILE = not args.no_profile
     main_w = args.window_s or (4.0 if args.quick else 20.0)
     sweep_w = args.window_s or (4.0 if args.quick else 10.0)
     warm = 1.0 if args.quick else 3.0
