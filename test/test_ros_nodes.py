@@ -646,3 +646,26 @@ def test_cpu_meter_counts_the_wrapped_work_only():
     values = {k: float(v) for k, v in meter.values().items()}
     assert 0.03 <= values["work_cpu_s"] < 0.045
     assert values["cpu_s"] >= values["work_cpu_s"] + 0.02
+
+
+def test_throttled_logger_decides_per_call_site_before_rclpy():
+    from snake_msgs_py.logs import ThrottledLogger
+
+    class Recorder:
+        def __init__(self):
+            self.lines = []
+
+        def warning(self, msg):
+            self.lines.append(("warn", msg))
+
+        def error(self, msg):
+            self.lines.append(("error", msg))
+
+    rec = Recorder()
+    log = ThrottledLogger(rec)
+    sent = [log.warn(f"a {k}", 60.0) for k in range(5)]  # one call site: only the first
+    assert sent == [True, False, False, False, False]
+    assert log.error("b", 60.0)  # another call site
+    assert [log.warn(f"c {k}", 0.0) for k in range(2)] == [True, True]  # no throttle
+    assert [m for _, m in rec.lines] == ["a 0", "b", "c 0", "c 1"]
+    assert [lv for lv, _ in rec.lines] == ["warn", "error", "warn", "warn"]

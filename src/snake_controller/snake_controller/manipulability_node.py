@@ -40,6 +40,7 @@ from snake_msgs_py import cdr
 from snake_msgs_py import conventions as cv
 from snake_msgs_py import conversions as cx
 from snake_msgs_py.cpu import CpuMeter
+from snake_msgs_py.logs import ThrottledLogger
 from snake_msgs_py.markers import manipulability_markers
 from snake_msgs_py.params import ParamSpec, declare, parameter_specs
 from snake_msgs_py.runner import run_node, steady_clock
@@ -64,6 +65,7 @@ class ManipulabilityNode(Node):
 
     def __init__(self, **kwargs) -> None:
         super().__init__("manipulability", **kwargs)
+        self.log = ThrottledLogger(self.get_logger())  # throttled warnings, cheap when dropped
         cfg: ManipulabilityNodeConfig = declare(self, ManipulabilityNodeConfig)
         self._params = cfg.robot
         self._cfg = cfg
@@ -99,7 +101,7 @@ class ManipulabilityNode(Node):
             self._path = path_from_points(cx.path_points(msg))
         except (cx.MessageError, PathError) as exc:
             self.counters["rejected_goals"] += 1
-            self.get_logger().warn(f"rejected goal_path: {exc}", throttle_duration_sec=1.0)
+            self.log.warn(f"rejected goal_path: {exc}", throttle_duration_sec=1.0)
             return
         self.counters["goals"] += 1
 
@@ -115,7 +117,7 @@ class ManipulabilityNode(Node):
             part = cdr.decode_state_part(key, data)
         except cx.MessageError as exc:
             self.counters["rejected_states"] += 1
-            self.get_logger().warn(f"rejected state: {exc}", throttle_duration_sec=1.0)
+            self.log.warn(f"rejected state: {exc}", throttle_duration_sec=1.0)
             return
         done = self._assembler.add_stamped(key, part.stamp_ns, part)
         if done is None:
@@ -131,7 +133,7 @@ class ManipulabilityNode(Node):
             theta, r, r_dot = cdr.state_from_decoded(joints, pose, twist, p.n_links)
         except cx.MessageError as exc:
             self.counters["rejected_states"] += 1
-            self.get_logger().warn(f"rejected state: {exc}", throttle_duration_sec=1.0)
+            self.log.warn(f"rejected state: {exc}", throttle_duration_sec=1.0)
             return
         self.cpu.start()
         s = self._cfg.search

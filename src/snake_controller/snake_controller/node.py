@@ -40,6 +40,7 @@ from snake_msgs_py import cdr
 from snake_msgs_py import conventions as cv
 from snake_msgs_py import conversions as cx
 from snake_msgs_py.cpu import CpuMeter
+from snake_msgs_py.logs import ThrottledLogger
 from snake_msgs_py.params import ParamSpec, declare, parameter_specs
 from snake_msgs_py.runner import run_node, steady_clock
 from snake_msgs_py.sync import StateAssembler, subscribe_state
@@ -62,6 +63,7 @@ class ControllerNode(Node):
 
     def __init__(self, **kwargs) -> None:
         super().__init__("controller", **kwargs)
+        self.log = ThrottledLogger(self.get_logger())  # throttled warnings, cheap when dropped
         cfg: ControllerNodeConfig = declare(self, ControllerNodeConfig)
         self._params = cfg.robot
         self._kind = cfg.kind
@@ -107,7 +109,7 @@ class ControllerNode(Node):
             path = path_from_points(cx.path_points(msg))
         except (cx.MessageError, PathError) as exc:
             self.counters["rejected_goals"] += 1
-            self.get_logger().warn(f"rejected goal_path: {exc}", throttle_duration_sec=1.0)
+            self.log.warn(f"rejected goal_path: {exc}", throttle_duration_sec=1.0)
             return
         self.counters["goals"] += 1
         if self._kind != "serpenoid":
@@ -119,7 +121,7 @@ class ControllerNode(Node):
             part = cdr.decode_state_part(key, data)
         except cx.MessageError as exc:
             self.counters["rejected_states"] += 1
-            self.get_logger().warn(f"rejected state: {exc}", throttle_duration_sec=1.0)
+            self.log.warn(f"rejected state: {exc}", throttle_duration_sec=1.0)
             return
         done = self._assembler.add_stamped(key, part.stamp_ns, part)
         if done is None:
@@ -139,12 +141,11 @@ class ControllerNode(Node):
             theta, r, r_dot = cdr.state_from_decoded(joints, pose, twist, self._params.n_links)
         except cx.MessageError as exc:
             self.counters["rejected_states"] += 1
-            self.get_logger().warn(f"rejected state: {exc}", throttle_duration_sec=1.0)
+            self.log.warn(f"rejected state: {exc}", throttle_duration_sec=1.0)
             return
         if self._controller is None:
             self.counters["no_goal"] += 1
-            self.get_logger().warn("no goal_path yet: sending no command",
-                                   throttle_duration_sec=2.0)
+            self.log.warn("no goal_path yet: sending no command", throttle_duration_sec=2.0)
             return
         self.cpu.start()
         try:
@@ -152,7 +153,7 @@ class ControllerNode(Node):
         except sm.StateError as exc:
             self.cpu.stop()
             self.counters["rejected_states"] += 1
-            self.get_logger().warn(f"rejected state: {exc}", throttle_duration_sec=1.0)
+            self.log.warn(f"rejected state: {exc}", throttle_duration_sec=1.0)
             return
         self.cpu.stop()
         self._last_stamp = stamp

@@ -64,6 +64,7 @@ from . import conventions as cv
 from . import conversions as cx
 from .foxglove_config import FoxgloveConfigError, FoxgloveNodeConfig
 from .foxglove_scene import SceneInput, SceneStyle, scene_update
+from .logs import ThrottledLogger
 from .msgdefs import full_definition
 from .params import ParamSpec, declare, parameter_specs
 from .recorder import message_class
@@ -215,6 +216,7 @@ class FoxgloveBridgeNode(Node):
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("foxglove", **kwargs)
+        self.log = ThrottledLogger(self.get_logger())
         cfg: FoxgloveNodeConfig = declare(self, FoxgloveNodeConfig)
         self._cfg = cfg
         self._params = cfg.robot
@@ -342,7 +344,7 @@ class FoxgloveBridgeNode(Node):
             theta, r, _ = cx.state_from_messages(joints, pose, twist, self._params.n_links)
         except cx.MessageError as exc:
             self.counters["rejected_states"] += 1
-            self.get_logger().warn(f"no scene: {exc}", throttle_duration_sec=1.0)
+            self.log.warn(f"no scene: {exc}", throttle_duration_sec=1.0)
             return
         forces = self._message(cv.TOPIC_SIDE_FORCES)
         alpha = self._message(cv.TOPIC_ALPHA_M)
@@ -368,8 +370,7 @@ class FoxgloveBridgeNode(Node):
 
     def _reject(self, reason: str) -> None:
         self.counters["client_rejected"] += 1
-        self.get_logger().warn(f"ignored a client message: {reason}",
-                               throttle_duration_sec=1.0)
+        self.log.warn(f"ignored a client message: {reason}", throttle_duration_sec=1.0)
         if self._server is not None:
             self._server.publish_status(f"snake-foxglove ignored a message: {reason}",
                                         StatusLevel.Warning, id="snake-foxglove-client")

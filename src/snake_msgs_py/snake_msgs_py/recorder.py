@@ -61,6 +61,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 
 from . import conventions as cv
 from .bag import DEFAULT_COMPRESSION, BagError, BagWriter
+from .logs import ThrottledLogger
 from .msgdefs import MsgDefinitionError, full_definition, normalize_type_name
 from .params import ParameterValueError, ParamSpec, declare, parameter_specs, parameter_values
 from .recorder_config import COMPRESSIONS, RecorderError, RecorderNodeConfig
@@ -189,6 +190,7 @@ class RecorderNode(Node):
         if topics is not None:
             overrides.append(Parameter("topics", Parameter.Type.STRING_ARRAY, list(topics)))
         super().__init__("recorder", parameter_overrides=overrides, **kwargs)
+        self.log = ThrottledLogger(self.get_logger())
         try:
             cfg: RecorderNodeConfig = declare(self, RecorderNodeConfig)
         except ParameterValueError as err:
@@ -330,7 +332,7 @@ class RecorderNode(Node):
             if wanted.type is None:
                 types = sorted({i.topic_type for i in infos})
                 if len(types) != 1:
-                    self.get_logger().warn(
+                    self.log.warn(
                         f"topic {wanted.name} is published with several types {types}; "
                         "not recorded", throttle_duration_sec=10.0,
                     )
@@ -339,7 +341,7 @@ class RecorderNode(Node):
                     message_class(types[0])
                     full_definition(types[0])
                 except (RecorderError, MsgDefinitionError) as err:
-                    self.get_logger().warn(
+                    self.log.warn(
                         f"topic {wanted.name}: {err}; not recorded", throttle_duration_sec=10.0
                     )
                     continue

@@ -90,6 +90,7 @@ from snake_msgs_py import cdr
 from snake_msgs_py import conventions as cv
 from snake_msgs_py import conversions as cx
 from snake_msgs_py.cpu import CpuMeter
+from snake_msgs_py.logs import ThrottledLogger
 from snake_msgs_py.markers import robot_markers
 from snake_msgs_py.params import ParamSpec, declare, parameter_specs
 from snake_msgs_py.runner import run_node, steady_clock
@@ -135,6 +136,7 @@ class SimulatorNode(Node):
 
     def __init__(self, **kwargs) -> None:
         super().__init__("simulator", **kwargs)
+        self.log = ThrottledLogger(self.get_logger())  # throttled warnings, cheap when dropped
         cfg: SimulatorNodeConfig = declare(self, SimulatorNodeConfig)
         self._params = cfg.robot
         n = self._params.n_links
@@ -345,15 +347,14 @@ class SimulatorNode(Node):
         except sm.StateError as exc:
             # the core restored the state; repeat the period with zero torque
             self.counters["unstable"] += 1
-            self.get_logger().error(f"{exc}: repeating the period with zero torque",
-                                    throttle_duration_sec=1.0)
+            self.log.error(f"{exc}: repeating the period with zero torque")
             tau = self._zero_tau
             try:
                 self._report = self._sim.step(tau)
             except sm.StateError:
                 # the state itself cannot be integrated any more: start the robot over
                 self.counters["diverged"] += 1
-                self.get_logger().error(
+                self.log.error(
                     "the state diverges even with zero torque: the robot is reset to its "
                     "initial condition (sim time goes on)", throttle_duration_sec=1.0)
                 self._report = self._sim.reset()
@@ -365,7 +366,7 @@ class SimulatorNode(Node):
         self.counters["steps"] += 1
         self.counters["slip_steps"] += int(self._report.slip_steps_in_period)
         if self._report.slip:
-            self.get_logger().warn(
+            self.log.warn(
                 f"side force above f_max = {self._params.f_max:g} N: the no-slip assumption "
                 "is violated", throttle_duration_sec=1.0,
             )
@@ -378,7 +379,7 @@ class SimulatorNode(Node):
             msg = cdr.decode_joint_state(data)
         except cx.MessageError as exc:  # not even a stamp to answer: counted, ignored
             self.counters["rejected"] += 1
-            self.get_logger().warn(f"rejected joint command: {exc}", throttle_duration_sec=1.0)
+            self.log.warn(f"rejected joint command: {exc}", throttle_duration_sec=1.0)
             return
         stamp = msg.stamp_ns
         if not self._connected:
@@ -391,7 +392,7 @@ class SimulatorNode(Node):
                 self.counters["deadline_misses"] += 1
         if stamp > self._state_ns:
             self.counters["future"] += 1
-            self.get_logger().warn(
+            self.log.warn(
                 f"rejected joint command stamped {stamp * 1e-9:.6f} s, after the latest state "
                 f"{self._state_ns * 1e-9:.6f} s", throttle_duration_sec=1.0,
             )
@@ -406,8 +407,7 @@ class SimulatorNode(Node):
             tau = cx.command_torques(msg, self._names)
         except cx.MessageError as exc:
             self.counters["rejected"] += 1
-            self.get_logger().warn(f"rejected joint command: {exc}; applying zero torque",
-                                   throttle_duration_sec=1.0)
+            self.log.warn(f"rejected joint command: {exc}; applying zero torque")
             tau = self._zero_tau
         self.counters["commands"] += 1
         if self._mode == "lockstep":
@@ -444,10 +444,9 @@ class SimulatorNode(Node):
             return
         if waited >= self._lockstep_timeout_s:
             self.counters["timeouts"] += 1
-            self.get_logger().warn(
+            self.log.warn(
                 f"no joint command for the state at {self._state_ns * 1e-9:.3f} s within "
                 f"{self._lockstep_timeout_s:g} s: stepping with zero torque",
-                throttle_duration_sec=1.0,
             )
             self._advance(self._zero_tau)
 
@@ -476,9 +475,8 @@ class SimulatorNode(Node):
         if self._latest_tau_stamp_ns < 0 or age > self._command_timeout_ns:
             if self._latest_tau_stamp_ns >= 0:
                 self.counters["timeouts"] += 1
-                self.get_logger().warn(
+                self.log.warn(
                     f"joint command is {age * 1e-9:.3f} s old (> command_timeout_s): zero torque",
-                    throttle_duration_sec=1.0,
                 )
             tau = self._zero_tau
         else:

@@ -1,0 +1,47 @@
+"""Throttled warnings that cost nothing while they are suppressed.
+
+rclpy's ``logger.warn(msg, throttle_duration_sec=...)`` looks up its caller's source file and
+line (``inspect.getframeinfo``, which reads the file) on every call, also when the throttle
+then drops the message: about half a millisecond per call on this suite's machines. A node
+that warns once per period while it is overloaded (a command timeout at 1 kHz) so spends
+half its period on warnings nobody sees, which overloads it further. :class:`ThrottledLogger`
+decides first, per call site (code object and line, from the calling frame), and only then
+calls rclpy, at most once per period.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+
+__all__ = ["ThrottledLogger"]
+
+
+class ThrottledLogger:
+    """``warn`` / ``error`` of an rclpy logger, throttled per call site (wall, monotonic)."""
+
+    __slots__ = ("_logger", "_last")
+
+    def __init__(self, logger) -> None:
+        self._logger = logger
+        self._last: dict[tuple, float] = {}
+
+    def _emit(self, level: str, message: str, throttle_duration_sec: float) -> bool:
+        frame = sys._getframe(2)
+        key = (frame.f_code, frame.f_lineno)
+        now = time.monotonic()
+        last = self._last.get(key)
+        if last is not None and now - last < throttle_duration_sec:
+            return False
+        self._last[key] = now
+        getattr(self._logger, level)(message)
+        return True
+
+    def warn(self, message: str, throttle_duration_sec: float = 1.0) -> bool:
+        """Log ``message`` as a warning unless this call site logged less than
+        ``throttle_duration_sec`` ago; returns whether it was logged."""
+        return self._emit("warning", message, throttle_duration_sec)
+
+    def error(self, message: str, throttle_duration_sec: float = 1.0) -> bool:
+        """As :meth:`warn`, at error severity."""
+        return self._emit("error", message, throttle_duration_sec)
