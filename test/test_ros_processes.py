@@ -144,6 +144,13 @@ def lockstep(tmp_path_factory):
         for key in ("pose", "js", "cmd", "s2"):
             obs.wait_publishers(rec[key], 1, timeout_s=30.0)
         obs.wait_subscribers(goal, 2, timeout_s=30.0)  # controller + manipulability
+        # Our readers seeing the publishers does not mean the simulator's writers see our
+        # readers yet (discovery is per direction), and a state published before that is not
+        # delivered to us. Without a goal the simulator re-publishes state 0 every
+        # republish_period_s, so wait until we have it on every recorded state topic.
+        obs.wait_until(lambda: all(0 in _by_stamp(rec[k].snapshot()) for k in ("pose", "js"))
+                       and any(cx.time_ns(m.clock) == 0 for m in rec["clock"].snapshot()),
+                       30.0, "state 0 at the observer")
         assert obs.counter("simulator", "steps") <= 0, "the loop started without a goal"
         goal.publish(cx.path_msg(0, [[0.0, 0.0], [1.0, 0.0]]))
         end_ns = round(LOCKSTEP_S * 1e9)
