@@ -54,8 +54,9 @@ simulator:
     latency_window: 2000            # [-] >= 10, <= 1000000; state-to-command latencies kept for the
                                     #   statistics on /diagnostics
     start_joint_states_subscribers: 1  # [-] >= 0, <= 1000; hold t = 0 (publish no state, step
-                                       #   nothing) until this many subscribers of joint_states are
-                                       #   matched (controller, manipulability, recorder)
+                                       #   nothing) until this many subscribers of each of
+                                       #   joint_states, head_pose and head_twist are matched
+                                       #   (controller, manipulability, recorder)
     start_joint_commands_publishers: 1  # [-] >= 0, <= 1000; hold t = 0 until this many publishers
                                         #   of joint_commands are matched (the controller)
     start_timeout_s: 30.0           # [s] >= 0, <= 86400; start anyway, with a warning, after

@@ -81,6 +81,11 @@ class Harness:
         return node
 
     def sim(self, **params) -> SimulatorNode:
+        # the simulator starts once each state topic has a reader: the probe reads them all
+        for msg_type, topic in ((PoseStamped, cv.TOPIC_HEAD_POSE),
+                                (TwistStamped, cv.TOPIC_HEAD_TWIST)):
+            if topic not in self.received:
+                self.record(msg_type, topic)
         return self.add(SimulatorNode(context=self.context, parameter_overrides=overrides(params)))
 
     def controller(self, **params) -> ControllerNode:
@@ -669,3 +674,16 @@ def test_throttled_logger_decides_per_call_site_before_rclpy():
     assert [log.warn(f"c {k}", 0.0) for k in range(2)] == [True, True]  # no throttle
     assert [m for _, m in rec.lines] == ["a 0", "b", "c 0", "c 1"]
     assert [lv for lv, _ in rec.lines] == ["warn", "error", "warn", "warn"]
+
+
+def test_throttled_logger_logs_warnings_and_errors_through_one_rclpy_logger():
+    # rclpy refuses a second severity from one calling line: warn and error must reach it
+    # from different lines
+    import rclpy.logging
+
+    from snake_msgs_py.logs import ThrottledLogger
+
+    log = ThrottledLogger(rclpy.logging.get_logger("throttled_logger_test"))
+    assert log.warn("first a warning", 0.0)
+    assert log.error("then an error", 0.0)
+    assert log.warn("a warning again", 0.0)

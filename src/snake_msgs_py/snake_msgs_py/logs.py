@@ -26,22 +26,29 @@ class ThrottledLogger:
         self._logger = logger
         self._last: dict[tuple, float] = {}
 
-    def _emit(self, level: str, message: str, throttle_duration_sec: float) -> bool:
-        frame = sys._getframe(2)
+    def _due(self, throttle_duration_sec: float) -> bool:
+        frame = sys._getframe(2)  # the caller of warn / error
         key = (frame.f_code, frame.f_lineno)
         now = time.monotonic()
         last = self._last.get(key)
         if last is not None and now - last < throttle_duration_sec:
             return False
         self._last[key] = now
-        getattr(self._logger, level)(message)
         return True
 
+    # rclpy keys a logger's state by the line that calls it and refuses a second severity
+    # from one line ("Logger severity cannot be changed between calls"): one line per level
     def warn(self, message: str, throttle_duration_sec: float = 1.0) -> bool:
         """Log ``message`` as a warning unless this call site logged less than
         ``throttle_duration_sec`` ago; returns whether it was logged."""
-        return self._emit("warning", message, throttle_duration_sec)
+        if not self._due(throttle_duration_sec):
+            return False
+        self._logger.warning(message)
+        return True
 
     def error(self, message: str, throttle_duration_sec: float = 1.0) -> bool:
         """As :meth:`warn`, at error severity."""
-        return self._emit("error", message, throttle_duration_sec)
+        if not self._due(throttle_duration_sec):
+            return False
+        self._logger.error(message)
+        return True

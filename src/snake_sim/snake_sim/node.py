@@ -42,8 +42,9 @@ instead of a growing backlog.
 
 Start only when connected: the simulator holds t = 0 (publishes no state, steps nothing)
 until its own endpoints are matched with its peers: ``start_joint_states_subscribers``
-subscribers of ``joint_states`` (the controller; also manipulability and the recorder when
-they run) and ``start_joint_commands_publishers`` publishers of ``joint_commands`` (the
+subscribers of each state topic, ``joint_states``, ``head_pose`` and ``head_twist`` (the
+controller; also manipulability and the recorder when they run: a reader assembles a state
+from all three) and ``start_joint_commands_publishers`` publishers of ``joint_commands`` (the
 controller), polled every 10 ms from a steady-clock timer (no callback blocks). Then it
 publishes state 0 and starts stepping; after ``start_timeout_s`` (wall, 0 = never) it starts
 anyway with an error message naming what is missing. ``/diagnostics`` are published while
@@ -208,10 +209,12 @@ class SimulatorNode(Node):
         self._rtf_achieved = float("nan")
         self._max_lag_s = cfg.max_lag_s
         # start only when connected: t = 0 is held until the peers are matched
+        # a state is three messages: a reader needs all three topics matched
         self._wanted_peers = {
-            f"{self._pub_js.topic_name} subscribers": cfg.start_joint_states_subscribers,
-            f"{self._sub_cmd.topic_name} publishers": cfg.start_joint_commands_publishers,
-        }
+            f"{pub.topic_name} subscribers": cfg.start_joint_states_subscribers
+            for pub in (self._pub_js, self._pub_pose, self._pub_twist)}
+        self._wanted_peers[f"{self._sub_cmd.topic_name} publishers"] = (
+            cfg.start_joint_commands_publishers)
         self._start_timeout_s = cfg.start_timeout_s
         self._connected = False
         self._peer_timer = self.create_timer(_PEER_POLL_S, self._wait_for_peers,
@@ -227,12 +230,12 @@ class SimulatorNode(Node):
 
     # ------------------------------------------------------------------ start
     def matched_peers(self) -> dict[str, int]:
-        """Matched counts now: ``"<joint_states> subscribers"`` and ``"<joint_commands>
-        publishers"`` (resolved topic names)."""
-        return {
-            f"{self._pub_js.topic_name} subscribers": self._pub_js.get_subscription_count(),
-            f"{self._sub_cmd.topic_name} publishers": self._sub_cmd.get_publisher_count(),
-        }
+        """Matched counts now: ``"<topic> subscribers"`` of joint_states, head_pose and
+        head_twist, and ``"<joint_commands> publishers"`` (resolved topic names)."""
+        matched = {f"{pub.topic_name} subscribers": pub.get_subscription_count()
+                   for pub in (self._pub_js, self._pub_pose, self._pub_twist)}
+        matched[f"{self._sub_cmd.topic_name} publishers"] = self._sub_cmd.get_publisher_count()
+        return matched
 
     def _wait_for_peers(self) -> None:
         matched = self.matched_peers()

@@ -68,7 +68,8 @@ class SimulatorNodeConfig:
     start_joint_states_subscribers: int = sc.field(
         1, unit="-", low=0, high=1000,
         description="hold t = 0 (publish no state, step nothing) until this many subscribers "
-                    "of joint_states are matched (controller, manipulability, recorder)")
+                    "of each of joint_states, head_pose and head_twist are matched "
+                    "(controller, manipulability, recorder)")
     start_joint_commands_publishers: int = sc.field(
         1, unit="-", low=0, high=1000,
         description="hold t = 0 until this many publishers of joint_commands are matched "
