@@ -109,6 +109,21 @@ def test_force_sweep_leaves_no_force_at_the_free_head(rng, n):
 
 
 @pytest.mark.parametrize("n", SIZES)
+def test_theta_dot_kernel_is_link_terms_rate_bit_for_bit(rng, n):
+    # the search's rollouts use theta_dot_into; the model's dynamics use link_terms: the two
+    # must give the same numbers exactly, or a lockstep run would depend on which one ran
+    p = sm.SnakeParams(n_links=n)
+    for _ in range(5):
+        theta, r_dot, _ = random_state(rng, n, spread=1.2)
+        out = np.full(n, np.nan)
+        kernels.theta_dot_into(theta, r_dot[0], r_dot[1], p.l, out)
+        lt = kernels.link_terms(theta, r_dot[0], r_dot[1], p.l)
+        assert np.array_equal(out, lt[:, kernels.C_THD])
+        # and it is eq. 3 of the dense derivation
+        np.testing.assert_allclose(out, dense.F_matrix(p, theta) @ r_dot, rtol=1e-9, atol=1e-12)
+
+
+@pytest.mark.parametrize("n", SIZES)
 def test_side_force_terms_are_affine_in_tau(rng, n):
     p = sm.SnakeParams(n_links=n)
     theta, r_dot, tau = random_state(rng, n)

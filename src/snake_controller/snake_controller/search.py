@@ -21,8 +21,8 @@ here (docs/model.md, open choice "the alpha_m search"):
 
        theta_dot = F(theta) r_dot(t),   theta(0) = theta,                  (eq. 3, erratum 2)
 
-   integrated with ``steps`` classical RK4 steps of h = H / steps (F from the
-   O(n) head-to-tail recursion, :func:`snake_model.kernels.link_terms`). The
+   integrated with ``steps`` classical RK4 steps of h = H / steps (theta_dot from the
+   O(n) head-to-tail recursion, :func:`snake_model.kernels.theta_dot_into`). The
    joint torques that would realise a_c are not needed: any head acceleration
    is realisable when F^T E has rank 2 (eq. 24), so the rollout is kinematic.
 
@@ -53,7 +53,7 @@ import math
 import numpy as np
 from numba import njit
 
-from snake_model.kernels import C_THD, inverse_dynamics_kernel, link_terms, sigma_kernel
+from snake_model.kernels import inverse_dynamics_kernel, sigma_kernel, theta_dot_into
 
 __all__ = [
     "FAST_PATH_TOL",
@@ -70,9 +70,7 @@ FAST_PATH_TOL = 1e-8
 @njit(cache=True)
 def _rates(theta, vx, vy, l, out):
     """out[:] = theta_dot = F(theta) (vx, vy) [rad/s]."""
-    lt = link_terms(theta, vx, vy, l)
-    for i in range(theta.shape[0]):
-        out[i] = lt[i, C_THD]
+    theta_dot_into(theta, vx, vy, l, out)
 
 
 @njit(cache=True)

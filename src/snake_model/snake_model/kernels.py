@@ -84,6 +84,7 @@ __all__ = [
     "state_derivative_kernel",
     "sv2",
     "sym2_eig",
+    "theta_dot_into",
 ]
 
 # Layout of the per-link work array returned by ``link_terms`` (columns).
@@ -142,6 +143,25 @@ def link_terms(theta, rdx, rdy, l):
         out[i, C_BS] = sdb
         out[i, C_BTH] = udb * inv_l
     return out
+
+
+@njit(cache=True)
+def theta_dot_into(theta, rdx, rdy, l, out):
+    """``out[:] = theta_dot = F(theta) r_dot`` [rad/s] (eq. 3), allocating nothing.
+
+    The actual-velocity part of :func:`link_terms` alone, with the same operations in the
+    same order, so ``out`` equals ``link_terms(theta, rdx, rdy, l)[:, C_THD]`` bit for bit
+    at a fraction of the cost: the alpha_m search's rollouts need nothing else.
+    """
+    vx, vy = rdx, rdy
+    inv_l = 1.0 / l
+    for i in range(theta.shape[0]):
+        c = math.cos(theta[i])
+        s = math.sin(theta[i])
+        sp = c * vx + s * vy
+        u = -s * vx + c * vy
+        out[i] = u * inv_l
+        vx, vy = sp * c + u * s, sp * s - u * c
 
 
 @njit(cache=True)
@@ -333,7 +353,10 @@ def ordinary_matrix(lt, m, J):
             FtE[0, i] = lt[i + 1, C_F0] - F0
             FtE[1, i] = lt[i + 1, C_F1] - F1
     M[1, 0] = M[0, 1]
-    return np.linalg.solve(M, FtE)
+    G = np.empty((2, n - 1))
+    for j in range(n - 1):
+        G[:, j] = solve2(M, FtE[:, j])
+    return G
 
 
 @njit(cache=True)
@@ -415,7 +438,11 @@ def proposed_matrix(theta, lt, Y, m, l, J, f_max, rcond, fast_tol):
     k[0] = a0[1] * a1[2] - a0[2] * a1[1]
     k[1] = a0[2] * a1[0] - a0[0] * a1[2]
     k[2] = a0[0] * a1[1] - a0[1] * a1[0]
-    LtL = L.T @ L
+    LtL = np.empty((2, 2))
+    LtL[0, 0] = L[0, 0] * L[0, 0] + L[1, 0] * L[1, 0] + L[2, 0] * L[2, 0]
+    LtL[0, 1] = L[0, 0] * L[0, 1] + L[1, 0] * L[1, 1] + L[2, 0] * L[2, 1]
+    LtL[1, 1] = L[0, 1] * L[0, 1] + L[1, 1] * L[1, 1] + L[2, 1] * L[2, 1]
+    LtL[1, 0] = LtL[0, 1]
     fro2 = LtL[0, 0] + LtL[1, 1]
     knorm = math.sqrt(k @ k)
     q = k[0] * Hn[0] + k[1] * Hn[1] + k[2] * Hn[2]
@@ -426,13 +453,29 @@ def proposed_matrix(theta, lt, Y, m, l, J, f_max, rcond, fast_tol):
         G = (Gt @ np.linalg.pinv(X, rcond)) * Nd
         return G, n_clamped, True
     q = q / nq
-    Lp = np.linalg.solve(LtL, L.T)  # (2, 3) = L^+
-    LpH = Lp @ Hn  # (2, n)
-    LpHq = LpH @ q  # (2,)
+    # L^+ = (L^T L)^-1 L^T (2, 3) in closed form: det(L^T L) = |a0 x a1|^2 = |k|^2, taken
+    # from the cross product (accurate where a d - b^2 would cancel)
+    inv_det = 1.0 / (knorm * knorm)
+    g00 = LtL[1, 1] * inv_det
+    g01 = -LtL[0, 1] * inv_det
+    g11 = LtL[0, 0] * inv_det
+    p00 = g00 * L[0, 0] + g01 * L[0, 1]
+    p01 = g00 * L[1, 0] + g01 * L[1, 1]
+    p02 = g00 * L[2, 0] + g01 * L[2, 1]
+    p10 = g01 * L[0, 0] + g11 * L[0, 1]
+    p11 = g01 * L[1, 0] + g11 * L[1, 1]
+    p12 = g01 * L[2, 0] + g11 * L[2, 1]
     G = np.empty((2, n))
+    h0q = 0.0
+    h1q = 0.0
+    for i in range(n):  # G = L^+ H (I - q q^T) N
+        G[0, i] = p00 * Hn[0, i] + p01 * Hn[1, i] + p02 * Hn[2, i]
+        G[1, i] = p10 * Hn[0, i] + p11 * Hn[1, i] + p12 * Hn[2, i]
+        h0q += G[0, i] * q[i]
+        h1q += G[1, i] * q[i]
     for i in range(n):
-        G[0, i] = (LpH[0, i] - LpHq[0] * q[i]) * Nd[i]
-        G[1, i] = (LpH[1, i] - LpHq[1] * q[i]) * Nd[i]
+        G[0, i] = (G[0, i] - h0q * q[i]) * Nd[i]
+        G[1, i] = (G[1, i] - h1q * q[i]) * Nd[i]
     return G, n_clamped, False
 
 
