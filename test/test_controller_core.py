@@ -199,6 +199,19 @@ def test_line_guidance_and_cross_track():
         path.guidance((np.nan, 0.0))
 
 
+@pytest.mark.parametrize("path", [LinePath((0.5, -1.0), (1.0, 2.0)),
+                                  PolylinePath([(0, 0), (4, 0), (4, 3), (10, 3)]),
+                                  CirclePath((1.0, 2.0), 3.0)], ids=repr)
+def test_guidance_and_cross_track_in_one_query_equal_the_two_queries(rng, path):
+    for _ in range(20):
+        r = rng.uniform(-5, 8, 2)
+        g, offset = path.guidance_and_cross_track(r, 1.5)
+        assert np.array_equal(g, path.guidance(r, 1.5))
+        assert offset == path.cross_track_error(r)
+    with pytest.raises(StateError, match="r .*head position"):
+        path.guidance_and_cross_track((0.0, np.inf))
+
+
 def test_polyline_geometry(rng):
     path = PolylinePath([(0, 0), (4, 0), (4, 3), (10, 3)])
     assert path.length_m == pytest.approx(13.0)

@@ -129,7 +129,9 @@ class HeadTrackingController:
         """
         _, theta, r, r_dot = check_state(self.params, t_s, theta, r, r_dot)
         cfg = self.config
-        v_t, alpha_t = self.tracking(r, r_dot)
+        direction, cross_track_m = self.path.guidance_and_cross_track(r, cfg.lookahead_m)
+        v_t = cfg.v_mps * direction
+        alpha_t = cfg.k_per_s * (v_t - r_dot)  # eq. (22), as tracking()
         w_m = cfg.c_wm * math.hypot(r_dot[0], r_dot[1]) / cfg.v_mps
         m, l, J, D_xy, D_theta, D_phi, f_max = self._model
         sig = np.empty(cfg.n_directions if self._code else 0)
@@ -154,7 +156,7 @@ class HeadTrackingController:
             sigma2_measure="proposed" if self._code == 0 else cfg.measure,
             candidate_sigma2=sig,
             best_index=int(idx),
-            cross_track_m=self.path.cross_track_error(r),
+            cross_track_m=cross_track_m,
             n_saturated=int(n_sat),
             rank=int(rank),
             status=control_status(invalid, self._code != 0 and idx < 0, int(rank), int(n_sat)),

@@ -131,14 +131,20 @@ class DesiredPath(ABC):
         Raises :class:`snake_model.StateError` for a malformed or non-finite r and
         :class:`PathError` for a look-ahead that is not a finite number > 0.
         """
+        return self.guidance_and_cross_track(r, lookahead_m)[0]
+
+    def guidance_and_cross_track(self, r, lookahead_m: float = DEFAULT_LOOKAHEAD_M
+                                 ) -> tuple[np.ndarray, float]:
+        """``(guidance(r, lookahead_m), cross_track_error(r))`` from one closest-point query
+        (what a control step needs; same errors as :meth:`guidance`)."""
         _check_lookahead(lookahead_m)
         r = _head(r)
         cp = self.closest(r)
         d = self.point_at(cp.s_m + lookahead_m) - r
         nd = math.hypot(d[0], d[1])
         if nd <= _TINY_M:
-            return cp.tangent.copy()
-        return d / nd
+            return cp.tangent.copy(), cp.offset_m
+        return d / nd, cp.offset_m
 
     def cross_track_error(self, r) -> float:
         """Signed distance [m] from the path to r, positive left of the direction of travel."""
