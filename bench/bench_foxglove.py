@@ -2,7 +2,7 @@
 """What the Foxglove bridge (snake-foxglove) costs: its CPU time with the shipped forwarding
 rates and with every topic at full rate.
 
-For each setting, real processes on their own ROS_DOMAIN_ID (140, loopback, UDPv4): the
+For each setting, real processes on their own ROS_DOMAIN_ID (140, loopback): the
 simulator (free_running at real-time factor 1, so the state topics run at the control rate,
 100 Hz), the controller and the manipulability node with config/snake.yaml, a latched goal,
 and the bridge; a WebSocket client in this process (subprotocol foxglove.sdk.v1) subscribes to
@@ -59,7 +59,7 @@ _GOAL = textwrap.dedent("""
 def env_for(domain: int) -> dict[str, str]:
     env = dict(os.environ)
     env.update(ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
-               FASTDDS_BUILTIN_TRANSPORTS="UDPv4", PYTHONUNBUFFERED="1")
+               PYTHONUNBUFFERED="1")
     return env
 
 

@@ -1,8 +1,8 @@
 #!/usr/bin/env python3
 """Throughput of the recorder (snake-record) and timing accuracy of snake-replay, over DDS.
 
-Three measurements, each with real processes on their own ROS_DOMAIN_ID (137-139, loopback,
-UDPv4); nothing is asserted, the tables are printed (and go into docs/bags.md):
+Three measurements, each with real processes on their own ROS_DOMAIN_ID (137-139, loopback);
+nothing is asserted, the tables are printed (and go into docs/bags.md):
 
 1. ``suite``: simulator (free_running, real-time factor 1), controller and manipulability
    nodes with config/snake.yaml, and the recorder, for ``--suite-s`` seconds of wall time.
@@ -55,7 +55,7 @@ PER_STATE = ("/clock", "/joint_states", "/head_pose", "/head_twist", "/side_forc
 def env_for(domain: int) -> dict[str, str]:
     env = dict(os.environ)
     env.update(ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
-               FASTDDS_BUILTIN_TRANSPORTS="UDPv4", PYTHONUNBUFFERED="1",
+               PYTHONUNBUFFERED="1",
                PYTHONPATH=os.pathsep.join(str(p) for p in SRC))
     return env
 

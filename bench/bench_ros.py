@@ -31,8 +31,12 @@ load to the loop):
   runs, the ``joint_states`` in the bag against the stamps 0 .. last the simulator published.
   A composed process reports the process total under the simulator.
 * ``processes``: ``separate`` (one process per node, like ``ros2 run``) or ``composed``
-  (``snake-composed``: all nodes on one executor); ``transport``: FASTDDS_BUILTIN_TRANSPORTS of
-  the nodes (UDPv4 as in the tests, DEFAULT = Fast DDS's shared memory + UDPv4).
+  (``snake-composed``: all nodes on one executor); ``transport``: ``builtin`` = what the nodes
+  get under ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST (rmw_fastrtps keeps Fast DDS's built-in
+  shared memory + UDPv4 on loopback; FASTDDS_BUILTIN_TRANSPORTS is not honoured there),
+  ``udp`` = UDPv4 only, through a profile XML written for the run (config/fastdds.xml plus
+  one UDPv4 transport and ``useBuiltinTransports`` false; without config/fastdds.xml's
+  settings when the profile is off).
 
 "holds real time" = rtf >= 0.99, no late periods, answered >= 99 % and stale < 1 % of the
 periods.
@@ -80,6 +84,27 @@ import rosproc as rp  # noqa: E402
 CLK_TCK = os.sysconf("SC_CLK_TCK")
 #: Whether the nodes select config/fastdds.xml in sections that do not choose (--no-profile).
 USE_PROFILE = True
+TRANSPORTS = ("builtin", "udp")
+
+
+def transport_env(transport: str, profile: bool, tmp: Path) -> dict[str, str]:
+    """Environment that gives the nodes ``transport`` with or without config/fastdds.xml."""
+    if transport == "builtin":
+        return {"SNAKE_FASTDDS_PROFILE": "1" if profile else "0"}
+    if transport != "udp":
+        raise ValueError(f"transport must be one of {TRANSPORTS}, got {transport!r}")
+    base = ((REPO / "config" / "fastdds.xml").read_text() if profile else
+            '<?xml version="1.0" encoding="UTF-8"?>\n<dds xmlns="http://www.eprosima.com">'
+            '<profiles><participant profile_name="bench" is_default_profile="true"><rtps>'
+            '</rtps></participant></profiles></dds>\n')
+    xml = base.replace("<profiles>", "<profiles><transport_descriptors><transport_descriptor>"
+                       "<transport_id>udp_only</transport_id><type>UDPv4</type>"
+                       "</transport_descriptor></transport_descriptors>", 1)
+    xml = xml.replace("<rtps>", "<rtps><userTransports><transport_id>udp_only</transport_id>"
+                      "</userTransports><useBuiltinTransports>false</useBuiltinTransports>", 1)
+    path = tmp / f"fastdds-udp{'-profile' if profile else ''}.xml"
+    path.write_text(xml)
+    return {"FASTRTPS_DEFAULT_PROFILES_FILE": str(path)}
 
 
 @dataclass
@@ -109,7 +134,7 @@ class Result:
     holds: bool
     note: str = ""
     composed: bool = False
-    transport: str = "UDPv4"
+    transport: str = "builtin"
     profile: bool = True  # config/fastdds.xml selected (else Fast DDS's defaults)
     # CPU per control period [us]: whole process; the node's own work (physics, control law,
     # sigma2 search) from its cpu meter; transport + executor = the rest
@@ -182,7 +207,7 @@ def bag_completeness(bag_dir: Path, period_ns: int) -> tuple[int, int, int]:
 def run_world(*, n: int = 10, control_hz: float = 100.0, mode: str = "free_running",
               executor: str = "events", window_s: float = 20.0, warmup_s: float = 3.0,
               manipulability: bool = True, label: str = "", composed: bool = False,
-              record: bool = False, transport: str = "UDPv4",
+              record: bool = False, transport: str = "builtin",
               recorder_executor: str = "events", profile: bool | None = None) -> Result:
     profile = USE_PROFILE if profile is None else profile
     period_s = 1.0 / control_hz
@@ -190,8 +215,7 @@ def run_world(*, n: int = 10, control_hz: float = 100.0, mode: str = "free_runni
     log_dir = Path(tempfile.mkdtemp(prefix="bench_ros-"))
     bag_dir = log_dir / "bag"
     suite = rp.Suite(f"bench_ros.{label}", log_dir)
-    env = {"FASTDDS_BUILTIN_TRANSPORTS": transport,
-           "SNAKE_FASTDDS_PROFILE": "1" if profile else "0"}
+    env = transport_env(transport, profile, log_dir)
     try:
         obs = suite.observer
         obs.diagnostics()
@@ -316,7 +340,7 @@ def run_safely(**kwargs) -> Result:
                    jitter_p99_ms=nan, steps=0, cpu_sim=nan, cpu_controller=nan,
                    cpu_manipulability=nan, machine_busy=nan, holds=False,
                    note=str(exc).splitlines()[0], composed=kwargs.get("composed", False),
-                   transport=kwargs.get("transport", "UDPv4"),
+                   transport=kwargs.get("transport", "builtin"),
                    profile=kwargs.get("profile", True))
     print(f"bench_ros: {r.label}: {time.monotonic() - t0:.0f} s"
           + (f" FAILED: {r.note}" if r.note else ""), file=sys.stderr, flush=True)
@@ -390,12 +414,11 @@ def main(argv: list[str] | None = None) -> int:
                    "100 Hz runs, 10 for the sweeps)")
     p.add_argument("--rates", nargs="+", type=float, default=[100, 200, 400, 800, 1000])
     p.add_argument("--sizes", nargs="+", type=int, default=[4, 10, 30, 100])
-    p.add_argument("--transports", nargs="+", default=["UDPv4", "DEFAULT"],
-                   help="FASTDDS_BUILTIN_TRANSPORTS values of the loop section (DEFAULT = "
-                        "shared memory + UDPv4, Fast DDS's own default; UDPv4 = sockets only, "
-                        "what the tests use)")
-    p.add_argument("--map-transport", default="DEFAULT",
-                   help="FASTDDS_BUILTIN_TRANSPORTS of the ratemap section")
+    p.add_argument("--transports", nargs="+", default=list(TRANSPORTS), choices=TRANSPORTS,
+                   help="transports of the loop and profile sections (builtin = shared "
+                        "memory + UDPv4, what the suite and the tests get; udp = UDPv4 only)")
+    p.add_argument("--map-transport", default="builtin", choices=TRANSPORTS,
+                   help="transport of the ratemap section")
     p.add_argument("--no-profile", action="store_true",
                    help="nodes use Fast DDS's defaults, not config/fastdds.xml "
                         "(SNAKE_FASTDDS_PROFILE=0), in the sections other than profile")

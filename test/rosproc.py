@@ -5,9 +5,11 @@
 * :class:`DomainLease` hands out a ``ROS_DOMAIN_ID`` that no other user of this module on the
   machine holds (an ``flock`` per id under the temp dir), so concurrent test runs never talk to
   each other; :func:`ros_env` builds the child environment: that domain, loopback-only
-  discovery (``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``), Fast DDS over UDPv4 only (a SIGKILLed
-  participant then leaves nothing in ``/dev/shm``), unbuffered Python output and a per-run
-  token, so :func:`processes_with_token` can find every process a run started (orphan checks).
+  discovery (``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``; rmw_fastrtps then keeps Fast DDS's
+  built-in transports, shared memory and UDPv4 on loopback, whatever FASTDDS_BUILTIN_TRANSPORTS
+  says, so a SIGKILLed participant leaves its segment in ``/dev/shm``), unbuffered Python
+  output and a per-run token, so :func:`processes_with_token` can find every process a run
+  started (orphan checks).
 * :class:`RosProcess` starts one executable in its own session with its output in a file, and
   stops it with SIGINT, then SIGKILL after a grace period.
 * :class:`Suite` bundles one isolated world for a test module: a leased domain, the processes
@@ -164,13 +166,12 @@ class DomainLease:
 
 
 def ros_env(domain_id: int, token: str | None = None, **extra: str) -> dict[str, str]:
-    """Environment of a child process: the domain, loopback only, UDPv4, unbuffered, token."""
+    """Environment of a child process: the domain, loopback only, unbuffered, token."""
     env = dict(os.environ)
     env.update(
         AMENT_PREFIX_PATH=ament_prefix(),
         ROS_DOMAIN_ID=str(domain_id),
         ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
-        FASTDDS_BUILTIN_TRANSPORTS="UDPv4",
         PYTHONUNBUFFERED="1",
         RCUTILS_COLORIZED_OUTPUT="0",
     )
@@ -432,8 +433,7 @@ def diagnostic_values(msg, name_contains: str) -> dict[str, str] | None:
     return None
 
 
-_OBSERVER_ENV = {"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
-                 "FASTDDS_BUILTIN_TRANSPORTS": "UDPv4"}
+_OBSERVER_ENV = {"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
 
 
 class Observer:

@@ -1,9 +1,8 @@
 """Tests of the recorder (snake_msgs_py.recorder): bags of real DDS traffic, read independently.
 
 The recorder runs as a process (``python -m snake_msgs_py.recorder``, as snake-bringup starts
-it) on its own leased ROS_DOMAIN_ID (the ``lease`` fixture), loopback only, UDPv4 (no
-shared-memory files left by a SIGKILL). Test publishers live in this process, in a private
-rclpy Context on the same domain.
+it) on its own leased ROS_DOMAIN_ID (the ``lease`` fixture), loopback only. Test publishers
+live in this process, in a private rclpy Context on the same domain.
 Discovery is awaited by polling subscription counts with deadlines, never by sleeping.
 
 Independent checks: ``rosbags`` opens the folder through metadata.yaml and deserializes every
@@ -79,7 +78,7 @@ QOS_DEEP = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 
 
 def ros_env(domain: int) -> dict[str, str]:
-    """Environment of a child ROS process: its own domain, loopback only, UDPv4.
+    """Environment of a child ROS process: its own domain, loopback only.
 
     The child imports the suite from the venv, as this process does (``make venv`` installs
     it and warms numba's cache there). Not from ``src/``: a fresh clone has no numba cache in
@@ -91,7 +90,6 @@ def ros_env(domain: int) -> dict[str, str]:
     env.update(
         ROS_DOMAIN_ID=str(domain),
         ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
-        FASTDDS_BUILTIN_TRANSPORTS="UDPv4",
         PYTHONUNBUFFERED="1",
     )
     env.pop("ROS_LOCALHOST_ONLY", None)
@@ -137,9 +135,8 @@ class RosSide:
     """A private rclpy Context on ``domain`` with one node and an executor (this process)."""
 
     def __init__(self, domain: int, name: str = "test_side") -> None:
-        # Read by Fast DDS when the participant is created: loopback only, no shared memory.
+        # Read by rmw_fastrtps when the participant is created: loopback only.
         os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-        os.environ["FASTDDS_BUILTIN_TRANSPORTS"] = "UDPv4"
         self.context = Context()
         rclpy.init(context=self.context, domain_id=domain,
                    signal_handler_options=SignalHandlerOptions.NO)

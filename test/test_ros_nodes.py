@@ -48,10 +48,8 @@ PERIOD_NS = 10_000_000
 @pytest.fixture(scope="module")
 def domain_id():
     with DomainLease(__name__) as lease:
-        old = {k: os.environ.get(k) for k in ("ROS_AUTOMATIC_DISCOVERY_RANGE",
-                                              "FASTDDS_BUILTIN_TRANSPORTS")}
+        old = {k: os.environ.get(k) for k in ("ROS_AUTOMATIC_DISCOVERY_RANGE",)}
         os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-        os.environ["FASTDDS_BUILTIN_TRANSPORTS"] = "UDPv4"
         yield lease.domain_id
         for k, v in old.items():
             if v is None:
