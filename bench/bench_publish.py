@@ -155,11 +155,9 @@ def run_publisher(cfg: dict, domain_id: int, args) -> dict:
         pub.publish(data)
         times.append(time.perf_counter() - t0)
         t_next += period
-        while True:
-            left = t_next - time.perf_counter()
-            if left <= 0:
-                break
-            time.sleep(min(left, 0.0005) if left > 0.0002 else 0)
+        left = t_next - time.perf_counter()
+        if left > 0.0:
+            time.sleep(left)  # no spinning: the process CPU is the messages' own
     cpu = time.process_time() - cpu0
     times.sort()
     node.destroy_node()
