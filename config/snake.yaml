@@ -117,8 +117,8 @@ manipulability:
     pinv_rcond: 1.0e-10             # [-] >= 0, < 1; relative cut-off of X^+ in eq. (19)
     marker_period_s: 0.1            # [s] >= 0, <= 3600; markers every this much sim time; 0 = none
     detail_period_s: 0.01           # [s] >= 0, <= 3600; publish manipulability_detail (both
-                                    #   measures) for the first state at or after every this much sim
-                                    #   time; 0 = for every state
+                                    #   measures) with the first state at or after every this much sim
+                                    #   time; 0 = with every state
     ellipse_scale_m: 0.5            # [m] > 0; drawn length of the ellipse's major semi-axis
     diagnostics_period_s: 1.0       # [s] > 0, <= 3600; diagnostics every this much wall time
     executor: events                # events | single_threaded; executor spinning the node: events =

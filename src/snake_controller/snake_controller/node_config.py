@@ -14,7 +14,12 @@ import dataclasses
 
 from snake_model import SnakeParams
 from snake_model import schema as sc
-from snake_msgs_py.node_fields import diagnostics_period_field, executor_field, marker_period_field
+from snake_msgs_py.node_fields import (
+    diagnostics_period_field,
+    executor_field,
+    marker_period_field,
+    stream_period_field,
+)
 
 from .config import MEASURES, ControllerConfig
 from .errors import ControllerConfigError
@@ -71,10 +76,7 @@ class ManipulabilityNodeConfig:
         ros_skip=("measure", "tau_max_Nm", "rcond", "serpenoid", "path"),
         description="the alpha_m search")
     marker_period_s: float = marker_period_field()
-    detail_period_s: float = sc.field(
-        0.01, unit="s", low=0.0, high=3600.0,
-        description="publish manipulability_detail (both measures) for the first state at or "
-                    "after every this much sim time; 0 = for every state")
+    detail_period_s: float = stream_period_field("manipulability_detail (both measures)")
     ellipse_scale_m: float = sc.field(0.5, unit="m", low=0.0, low_open=True,
                                       description="drawn length of the ellipse's major "
                                                   "semi-axis")

@@ -1,4 +1,5 @@
-"""Parameters every node of the suite declares: the executor and the diagnostics period.
+"""Parameters the nodes of the suite share: the executor, the diagnostics, marker and stream
+periods.
 
 Field declarations (:func:`snake_model.schema.field`) for the node configuration classes;
 pure Python, no rclpy.
@@ -11,7 +12,7 @@ from typing import Any
 from snake_model import schema as sc
 
 __all__ = ["DEFAULT_EXECUTOR", "EXECUTORS", "diagnostics_period_field", "executor_field",
-           "marker_period_field"]
+           "marker_period_field", "stream_period_field"]
 
 #: Executor kinds of the ``executor`` parameter.
 EXECUTORS = ("events", "single_threaded")
@@ -37,3 +38,11 @@ def marker_period_field() -> Any:
     """The ``marker_period_s`` parameter (sim time; 0 = no markers)."""
     return sc.field(0.1, unit="s", low=0.0, high=3600.0,
                     description="markers every this much sim time; 0 = none")
+
+
+def stream_period_field(what: str, note: str = "") -> Any:
+    """A per-state stream decimated by sim time (``clock_period_s``, ``side_forces_period_s``,
+    ``detail_period_s``): default 0.01 s, with every state at the default 100 Hz control."""
+    return sc.field(0.01, unit="s", low=0.0, high=3600.0,
+                    description=f"publish {what} with the first state at or after every this "
+                                f"much sim time{note}; 0 = with every state")

@@ -12,7 +12,12 @@ import dataclasses
 
 from snake_model import SnakeParams
 from snake_model import schema as sc
-from snake_msgs_py.node_fields import diagnostics_period_field, executor_field, marker_period_field
+from snake_msgs_py.node_fields import (
+    diagnostics_period_field,
+    executor_field,
+    marker_period_field,
+    stream_period_field,
+)
 
 from .core import SimConfig, SimConfigError
 
@@ -45,15 +50,9 @@ class SimulatorNodeConfig:
                     "the first command, and while waiting for an answer that may have been "
                     "lost")
     marker_period_s: float = marker_period_field()
-    clock_period_s: float = sc.field(
-        0.01, unit="s", low=0.0, high=3600.0,
-        description="publish /clock with the first state at or after every this much sim "
-                    "time (the time of use_sim_time nodes advances in these steps); 0 = with "
-                    "every state")
-    side_forces_period_s: float = sc.field(
-        0.01, unit="s", low=0.0, high=3600.0,
-        description="publish side_forces with the first state at or after every this much "
-                    "sim time; 0 = with every state")
+    clock_period_s: float = stream_period_field(
+        "/clock", " (the time of use_sim_time nodes advances in these steps)")
+    side_forces_period_s: float = stream_period_field("side_forces")
     trail_length: int = sc.field(300, unit="-", low=0, high=100000,
                                  description="head trail points kept for the markers, one per "
                                              "marker_period_s of sim time")
