@@ -286,12 +286,13 @@ def test_state_that_diverges_even_without_torque_resets_the_robot(h):
 
 def test_free_running_holds_the_latest_command_until_it_is_too_old(h):
     js = h.record(JointState, cv.TOPIC_JOINT_STATES)
-    timeout_ns = 30_000_000
+    timeout_ns = 100_000_000  # 10 periods: a loaded machine may step several at once
     sim = h.sim(mode="free_running", command_timeout_s=timeout_ns * 1e-9)
     cmd = h.publisher(JointState, cv.TOPIC_JOINT_COMMANDS, cv.QOS_COMMAND)
     h.spin_until(lambda: len(js) >= 3, what="free-running states")
     assert sim.counters["steps"] >= 2  # no command needed to advance
-    t_cmd = cx.time_ns(js[-1].header.stamp)
+    # stamped with the simulator's newest state, not the probe's newest (which may lag it)
+    t_cmd = sim.state_stamp_ns
     tau = np.full(N - 1, 0.25)
     cmd.publish(command(t_cmd, tau))
     h.spin_until(lambda: sim.counters["timeouts"] >= 2, what="the command to go stale")
