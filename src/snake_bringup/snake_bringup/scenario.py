@@ -25,6 +25,7 @@ from typing import Any
 
 from snake_controller.config import ControllerConfig, config_from_mapping
 from snake_model import SnakeParams, params_from_mapping
+from snake_model import schema as sc
 from snake_sim.core import SimConfig, sim_config_from_mapping
 
 from .errors import ExperimentError
@@ -101,16 +102,8 @@ def load_experiment_setup(path: str | Path | None = None, *,
     """
     if path is None:
         return setup_from_mapping({}, source=None, n_links=n_links)
-    import yaml  # local import: only needed for files
-
-    source = str(path)
-    try:
-        data = yaml.safe_load(Path(path).read_text())
-    except OSError as exc:
-        raise ExperimentError(f"cannot read experiment config {source!r}: {exc}") from exc
-    except yaml.YAMLError as exc:
-        raise ExperimentError(f"experiment config {source!r} is not valid YAML: {exc}") from exc
-    return setup_from_mapping({} if data is None else data, source=source, n_links=n_links)
+    data = sc.read_yaml(path, ExperimentError, "experiment config")
+    return setup_from_mapping(data, source=str(path), n_links=n_links)
 
 
 def setup_from_mapping(data: Any, *, source: str | None = "mapping",

@@ -316,14 +316,6 @@ def load_spec(path: str | Path) -> SweepSpec:
 
     Raises :class:`SweepSpecError` for an unreadable file, invalid YAML or a bad SPEC.
     """
-    import yaml  # local import: only needed for files
-
-    source = repr(str(path))
-    try:
-        data = yaml.safe_load(Path(path).read_text())
-    except OSError as exc:
-        raise SweepSpecError(f"cannot read SPEC {source}: {exc}") from exc
-    except yaml.YAMLError as exc:
-        raise SweepSpecError(f"SPEC {source} is not valid YAML: {exc}") from exc
-    return spec_from_mapping({} if data is None else data, source=source)
+    data = sc.read_yaml(path, SweepSpecError, "SPEC")
+    return spec_from_mapping(data, source=repr(str(path)))
 

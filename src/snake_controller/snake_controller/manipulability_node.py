@@ -114,12 +114,11 @@ class ManipulabilityNode(Node):
 
     def _on_part(self, key: str, data: bytes) -> None:
         try:
-            part = cdr.decode_state_part(key, data)
+            done = self._assembler.add_raw(key, data)
         except cx.MessageError as exc:
             self.counters["rejected_states"] += 1
             self.log.warn(f"rejected state: {exc}", throttle_duration_sec=1.0)
             return
-        done = self._assembler.add_stamped(key, part.stamp_ns, part)
         if done is None:
             return
         stamp, joints, pose, twist = done

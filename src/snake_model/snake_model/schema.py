@@ -52,6 +52,7 @@ __all__ = [
     "from_flat",
     "from_mapping",
     "load_section",
+    "read_yaml",
     "rule_text",
     "section",
     "to_mapping",
@@ -390,6 +391,27 @@ def to_mapping(obj: Any) -> dict[str, Any]:
     return out
 
 
+def read_yaml(path: str | Path, error: type[Exception], what: str) -> Any:
+    """The document of a YAML file, ``{}`` when it is empty.
+
+    Raises ``error`` naming ``what`` and the path when the file cannot be read
+    ("cannot read <what> '<path>': ...") or is not valid YAML ("<what> '<path>' is not valid
+    YAML: ...").
+    """
+    import yaml  # local import: only needed for files
+
+    where = repr(str(path))
+    try:
+        text = Path(path).read_text()
+    except OSError as exc:
+        raise error(f"cannot read {what} {where}: {exc}") from exc
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise error(f"{what} {where} is not valid YAML: {exc}") from exc
+    return {} if data is None else data
+
+
 def load_section(cls: type, path: str | Path, section: str, *, required: bool = True) -> Any:
     """Read the top-level key ``section`` of a YAML file as a ``cls`` (:func:`from_mapping`).
 
@@ -399,20 +421,9 @@ def load_section(cls: type, path: str | Path, section: str, *, required: bool = 
         the class's error: the file cannot be read or holds no mapping, the section is
         missing (``required``) or not a mapping, or a value breaks its rule.
     """
-    import yaml  # local import: only needed for files
-
     info = config_info(cls)
-    path = Path(path)
     where = repr(str(path))
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise info.error(f"cannot read {info.title} file {where}: {exc}") from exc
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise info.error(f"{info.title} file {where} is not valid YAML: {exc}") from exc
-    data = {} if data is None else data
+    data = read_yaml(path, info.error, f"{info.title} file")
     if not isinstance(data, Mapping):
         raise info.error(f"{info.title} file {where} must hold a mapping")
     if section in data:

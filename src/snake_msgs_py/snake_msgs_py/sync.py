@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from collections import OrderedDict
 
+from .cdr import decode_state_part
 from .conversions import time_ns
 
 __all__ = ["StateAssembler", "subscribe_state"]
@@ -44,6 +45,13 @@ class StateAssembler:
             del self._parts[stamp]
             return stamp, parts["joints"], parts["pose"], parts["twist"]
         return None
+
+    def add_raw(self, key: str, data: bytes):
+        """:meth:`add` for the CDR bytes of a raw subscription (:func:`subscribe_state`):
+        decoded with :func:`snake_msgs_py.cdr.decode_state_part`, which raises
+        :class:`snake_msgs_py.conversions.MessageError` for damaged bytes (nothing is stored)."""
+        part = decode_state_part(key, data)
+        return self.add_stamped(key, part.stamp_ns, part)
 
     def clear(self) -> None:
         self._parts.clear()
