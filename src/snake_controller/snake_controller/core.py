@@ -117,9 +117,15 @@ class HeadTrackingController:
 
     def tracking(self, r: np.ndarray, r_dot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``(v_t, alpha_t)``: desired velocity [m/s] and eq. (22) [m/s^2] (validated r, r_dot)."""
+        v_t, alpha_t, _ = self._tracking(r, r_dot)
+        return v_t, alpha_t
+
+    def _tracking(self, r, r_dot) -> tuple[np.ndarray, np.ndarray, float]:
+        """``(v_t, alpha_t, cross-track error [m])`` from one closest-point query."""
         cfg = self.config
-        v_t = cfg.v_mps * self.path.guidance(r, cfg.lookahead_m)
-        return v_t, cfg.k_per_s * (v_t - r_dot)
+        direction, cross_track_m = self.path.guidance_and_cross_track(r, cfg.lookahead_m)
+        v_t = cfg.v_mps * direction
+        return v_t, cfg.k_per_s * (v_t - r_dot), cross_track_m
 
     def compute(self, t_s, theta, r, r_dot) -> ControlOutput:
         """Joint torques for the state (theta (n,) [rad], r (2,) [m], r_dot (2,) [m/s]).
@@ -129,9 +135,7 @@ class HeadTrackingController:
         """
         _, theta, r, r_dot = check_state(self.params, t_s, theta, r, r_dot)
         cfg = self.config
-        direction, cross_track_m = self.path.guidance_and_cross_track(r, cfg.lookahead_m)
-        v_t = cfg.v_mps * direction
-        alpha_t = cfg.k_per_s * (v_t - r_dot)  # eq. (22), as tracking()
+        v_t, alpha_t, cross_track_m = self._tracking(r, r_dot)
         w_m = cfg.c_wm * math.hypot(r_dot[0], r_dot[1]) / cfg.v_mps
         m, l, J, D_xy, D_theta, D_phi, f_max = self._model
         sig = np.empty(cfg.n_directions if self._code else 0)

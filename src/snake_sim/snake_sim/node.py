@@ -172,6 +172,7 @@ class SimulatorNode(Node):
         self._pub_js = self.create_publisher(JointState, cv.TOPIC_JOINT_STATES, stream)
         self._pub_pose = self.create_publisher(PoseStamped, cv.TOPIC_HEAD_POSE, stream)
         self._pub_twist = self.create_publisher(TwistStamped, cv.TOPIC_HEAD_TWIST, stream)
+        self._state_pubs = (self._pub_js, self._pub_pose, self._pub_twist)  # one state
         self._pub_f = self.create_publisher(Float64MultiArray, cv.TOPIC_SIDE_FORCES, stream)
         self._pub_markers = self.create_publisher(MarkerArray, cv.TOPIC_MARKERS, cv.QOS_MARKERS)
         self._pub_diag = self.create_publisher(DiagnosticArray, cv.TOPIC_DIAGNOSTICS, cv.QOS_STATE)
@@ -212,7 +213,7 @@ class SimulatorNode(Node):
         # a state is three messages: a reader needs all three topics matched
         self._wanted_peers = {
             f"{pub.topic_name} subscribers": cfg.start_joint_states_subscribers
-            for pub in (self._pub_js, self._pub_pose, self._pub_twist)}
+            for pub in self._state_pubs}
         self._wanted_peers[f"{self._sub_cmd.topic_name} publishers"] = (
             cfg.start_joint_commands_publishers)
         self._start_timeout_s = cfg.start_timeout_s
@@ -233,7 +234,7 @@ class SimulatorNode(Node):
         """Matched counts now: ``"<topic> subscribers"`` of joint_states, head_pose and
         head_twist, and ``"<joint_commands> publishers"`` (resolved topic names)."""
         matched = {f"{pub.topic_name} subscribers": pub.get_subscription_count()
-                   for pub in (self._pub_js, self._pub_pose, self._pub_twist)}
+                   for pub in self._state_pubs}
         matched[f"{self._sub_cmd.topic_name} publishers"] = self._sub_cmd.get_publisher_count()
         return matched
 
