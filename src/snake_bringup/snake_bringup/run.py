@@ -1,8 +1,9 @@
 """The paper's locomotion experiment, closed loop, without ROS: :func:`run_experiment`.
 
 Runs a controller of :mod:`snake_controller` against the simulator of
-:mod:`snake_sim.core` (the same arithmetic the ROS nodes use, but in one
-process and without DDS) and writes a time series, a summary and the figures
+:mod:`snake_sim.core` through the suite's control loop (:class:`snake_sim.loop.ControlLoop`,
+lockstep, the controller called inside the period: the loop the ROS nodes and the real-time
+mode run, in one process and without DDS) and writes a time series, a summary and the figures
 of the paper's Figs. 8-11 (:mod:`snake_bringup.figures`).
 
 Default scenario (Section 4 of Date, Hoshi and Sampei): n = 10 links with the
@@ -52,6 +53,7 @@ from snake_controller.factory import CONTROLLER_KINDS, make_controller
 from snake_model import manipulability
 from snake_model import side_forces as model_side_forces
 from snake_sim.core import Simulator
+from snake_sim.loop import LOCKSTEP, ControlLoop
 
 from .errors import ExperimentError
 from .record import RunRecord
@@ -145,12 +147,16 @@ def run_experiment(kind: str, setup: ExperimentSetup | None = None,
     # Warm-up: load the compiled kernels before the clock starts (the output is discarded).
     ctl.compute(rep.t_s, rep.theta, rep.r, rep.r_dot)
     manipulability(params, rep.theta, rep.r_dot, "proposed", rcond=rcond)
+    # the suite's control loop, lockstep with the controller in the period; strict: a
+    # diverging state raises instead of falling back to zero torque
+    loop = ControlLoop(sim, mode=LOCKSTEP, controller=ctl, strict=True)
     every = max(1, round(progress_every_s / period))
     max_f_physics = 0.0
     wall0 = time.perf_counter()
     for k in range(rows):
-        out = ctl.compute(rep.t_s, rep.theta, rep.r, rep.r_dot)
-        t[k] = rep.t_s
+        rep = loop.report
+        out = loop.compute()
+        t[k] = loop.t_s
         theta[k] = rep.theta
         r[k] = rep.r
         r_dot[k] = rep.r_dot
@@ -161,7 +167,7 @@ def run_experiment(kind: str, setup: ExperimentSetup | None = None,
         cte[k] = out.cross_track_m
         status.append(out.status)
         if k < n_periods:
-            rep = sim.step(out.tau_Nm)
+            rep = loop.advance(out.tau_Nm)
             slip[k] = rep.slip_steps_in_period
             max_f_physics = max(max_f_physics, rep.max_abs_side_force_N)
             if progress is not None and (k + 1) % every == 0 and k + 1 < n_periods:

@@ -1,4 +1,9 @@
-"""ROS 2 simulator node: a thin shell around :class:`snake_sim.core.Simulator`.
+"""ROS 2 simulator node: a thin transport shell around :class:`snake_sim.loop.ControlLoop`.
+
+The loop (:mod:`snake_sim.loop`, no rclpy) owns the sim clock, the stepping policy, command
+acceptance, pause, reset and the counters; this node moves its states out on topics and the
+``joint_commands`` inbox in, and owns what belongs to the transport: waiting for the peers,
+re-publishing unanswered states, latency and deadline accounting.
 
 Publishes, once per control period, ``joint_states``, ``head_pose`` and ``head_twist``;
 ``/clock`` (the simulator owns time) every ``clock_period_s`` and ``side_forces`` every
@@ -71,7 +76,6 @@ never dies of it.
 
 from __future__ import annotations
 
-import math
 import os
 import time
 from collections import OrderedDict, deque
@@ -86,7 +90,6 @@ from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool, Trigger
 from visualization_msgs.msg import MarkerArray
 
-import snake_model as sm
 from snake_msgs_py import cdr
 from snake_msgs_py import conventions as cv
 from snake_msgs_py import conversions as cx
@@ -97,8 +100,9 @@ from snake_msgs_py.params import ParamSpec, declare, parameter_specs
 from snake_msgs_py.runner import run_node, steady_clock
 
 from .core import Simulator
+from .loop import FREE_RUNNING, LOCKSTEP, ControlLoop
 from .node_config import SimulatorNodeConfig
-from .timing import deadline_missed, peers_matched, tick_lateness_s, window_stats_ms
+from .timing import deadline_missed, peers_matched, window_stats_ms
 
 __all__ = ["SimulatorNode", "simulator_schema", "main"]
 
@@ -145,14 +149,18 @@ class SimulatorNode(Node):
         self._sim = Simulator(self._params, self._config)
         self._mode = cfg.mode
         self._rtf = cfg.real_time_factor
-        self._command_timeout_ns = int(round(cfg.command_timeout_s * 1e9))
-        self._lockstep_timeout_s = cfg.lockstep_timeout_s
+        period_wall_s = self._config.control_period_s / (
+            self._rtf if self._mode == FREE_RUNNING else 1.0)
+        self._loop = ControlLoop(
+            self._sim, mode=self._mode, clock=time.monotonic, real_time_factor=self._rtf,
+            command_timeout_s=cfg.command_timeout_s, lockstep_timeout_s=cfg.lockstep_timeout_s,
+            max_lag_s=cfg.max_lag_s, tick_s=max(period_wall_s, _MIN_TICK_S),
+            on_state=self._on_state, on_command=self._on_loop_command)
         self._republish_s = cfg.republish_period_s
-        self._marker_period_s = cfg.marker_period_s
+        self._marker_period_ns = int(round(cfg.marker_period_s * 1e9))
         self._names = cv.joint_names(n)
-        self._period_ns = int(round(self._config.control_period_s * 1e9))
-        self._zero_tau = np.zeros(n - 1)
-        self._zero_tau.flags.writeable = False
+        self._stepping = False  # the loop is in a period (CPU metering)
+        self._seen = dict(unstable=0, diverged=0)  # loop counters already logged
         # the state messages, serialized once and rewritten in place for every period
         # (snake_msgs_py.cdr); /clock and side_forces as message objects, reused
         self._js_encoder = cdr.JointStateEncoder(self._names)
@@ -182,33 +190,18 @@ class SimulatorNode(Node):
         self.create_service(Trigger, cv.SERVICE_RESET, self._on_reset)
         self.create_service(SetBool, cv.SERVICE_PAUSE, self._on_pause)
 
-        self.counters = dict(
-            steps=0, commands=0, rejected=0, future=0, stale=0, timeouts=0, late_periods=0,
-            unstable=0, diverged=0, slip_steps=0, zero_torque_steps=0, republished=0,
-            deadline_misses=0,
-        )
-        self._paused = False
-        self._started = False  # lockstep: first command seen
-        self._pending: np.ndarray | None = None  # lockstep: answer that arrived while paused
+        self._own_counters = dict(republished=0, deadline_misses=0)
         self._trail: deque = deque(maxlen=max(1, cfg.trail_length))
-        self._next_marker_s = 0.0
-        self._latest_tau = self._zero_tau
-        self._latest_tau_stamp_ns = -1
+        self._next_marker_ns = 0
         # latency: publish wall time of recent states by stamp; samples [s]
         self._published: OrderedDict[int, float] = OrderedDict()
         self._latency_s: deque = deque(maxlen=cfg.latency_window)
         self._jitter_s: deque = deque(maxlen=cfg.latency_window)
-        self._period_wall_s = self._config.control_period_s / (
-            self._rtf if self._mode == "free_running" else 1.0)
-        self._report = self._sim.reset()
-        # stamps are integer multiples of the control period, so they compare exactly
-        self._state_ns = 0
+        self._period_wall_s = period_wall_s
         self._last_publish_wall = 0.0
-        self._state_wall = 0.0
         self._wall_start = time.monotonic()
         self._diag_mark = (self._wall_start, 0)  # (wall, state_ns) at the last diagnostics
         self._rtf_achieved = float("nan")
-        self._max_lag_s = cfg.max_lag_s
         # start only when connected: t = 0 is held until the peers are matched
         # a state is three messages: a reader needs all three topics matched
         self._wanted_peers = {
@@ -261,19 +254,15 @@ class SimulatorNode(Node):
     def _start(self) -> None:
         """Publish state 0 and start the stepping timers (once the peers are matched)."""
         self._connected = True
-        self._diag_mark = (time.monotonic(), self._state_ns)
+        self._diag_mark = (time.monotonic(), self._loop.stamp_ns)
         self._publish_state()
-        if self._mode == "lockstep":
+        if self._mode == LOCKSTEP:
             self.create_timer(0.02, self._lockstep_watchdog, clock=steady_clock())
+            self._loop.start()
         else:
-            period_s = self._config.control_period_s
-            tick_s = max(period_s / self._rtf, _MIN_TICK_S)
-            per_tick = math.ceil(tick_s * self._rtf / period_s)
-            lag = math.ceil(self._max_lag_s * self._rtf / period_s)
-            self._max_catchup = per_tick + lag
+            tick_s = max(self._period_wall_s, _MIN_TICK_S)
             self._free_timer = self.create_timer(tick_s, self._free_tick, clock=steady_clock())
-            self._anchor_wall = time.monotonic()  # the timer's first tick is one tick from now
-            self._anchor_periods = 0  # periods stepped since the anchor
+            self._loop.start()  # anchored now: the timer's first tick is one tick from now
 
     @property
     def connected(self) -> bool:
@@ -286,9 +275,20 @@ class SimulatorNode(Node):
         return self._sim
 
     @property
+    def loop(self) -> ControlLoop:
+        """The control loop this node is the transport of."""
+        return self._loop
+
+    @property
+    def counters(self) -> dict[str, int]:
+        """Event counts (a new dict): the loop's (:data:`snake_sim.loop.LOOP_COUNTERS`) and
+        the node's own ``republished`` and ``deadline_misses``."""
+        return self._loop.counters | self._own_counters
+
+    @property
     def state_stamp_ns(self) -> int:
         """Stamp [ns] of the latest published state (= its sim time)."""
-        return self._state_ns
+        return self._loop.stamp_ns
 
     def latency_stats(self) -> dict[str, float]:
         """Wall time from publishing a state to receiving its command, over the window.
@@ -308,8 +308,8 @@ class SimulatorNode(Node):
     # ------------------------------------------------------------------ helpers
     def _publish_state(self, again: bool = False) -> None:
         """Publish the current state; ``again`` = a re-publication of the same stamp."""
-        rep = self._report
-        t_ns = self._state_ns
+        rep = self._loop.report
+        t_ns = self._loop.stamp_ns
         self._published[t_ns] = time.perf_counter()  # latency is timed from here
         while len(self._published) > _PUBLISHED_KEEP:
             self._published.popitem(last=False)
@@ -334,9 +334,9 @@ class SimulatorNode(Node):
         self._last_publish_wall = now
         if again:
             return
-        self._state_wall = now
-        if self._marker_period_s > 0.0 and rep.t_s + 1e-12 >= self._next_marker_s:
-            self._next_marker_s = rep.t_s + self._marker_period_s
+        # on the loop's clock (stamps), which never restarts: markers go on after a reset
+        if self._marker_period_ns > 0 and t_ns >= self._next_marker_ns:
+            self._next_marker_ns = t_ns + self._marker_period_ns
             # one trail point per marker: the trail spans trail_length x marker_period_s at any
             # control rate, and each point is made once (a Point per state cost ~1 ms/period)
             self._trail.append(Point(x=float(rep.r[0]), y=float(rep.r[1]), z=0.0))
@@ -344,187 +344,127 @@ class SimulatorNode(Node):
                 robot_markers(self._params, rep.theta, rep.r, t_ns, list(self._trail))
             )
 
-    def _advance(self, tau: np.ndarray) -> None:
+    def _on_loop_command(self, stamp_ns: int, tau: np.ndarray, output) -> None:
+        """Loop hook: a period with ``tau`` begins (its CPU time is the physics')."""
+        self._stepping = True
         self.cpu.start()
-        try:
-            self._report = self._sim.step(tau)
-        except sm.StateError as exc:
-            # the core restored the state; repeat the period with zero torque
-            self.counters["unstable"] += 1
-            self.log.error(f"{exc}: repeating the period with zero torque")
-            tau = self._zero_tau
-            try:
-                self._report = self._sim.step(tau)
-            except sm.StateError:
-                # the state itself cannot be integrated any more: start the robot over
-                self.counters["diverged"] += 1
-                self.log.error(
-                    "the state diverges even with zero torque: the robot is reset to its "
-                    "initial condition (sim time goes on)", throttle_duration_sec=1.0)
-                self._report = self._sim.reset()
-                self._trail.clear()
-        self.cpu.stop()
-        if not np.any(tau):
-            self.counters["zero_torque_steps"] += 1
-        self._state_ns += self._period_ns
-        self.counters["steps"] += 1
-        self.counters["slip_steps"] += int(self._report.slip_steps_in_period)
-        if self._report.slip:
+
+    def _on_state(self, loop: ControlLoop) -> None:
+        """Loop hook: a new state (a stepped period, or a reset): log what it counted, publish."""
+        if self._stepping:
+            self.cpu.stop()
+            self._stepping = False
+        c = loop.counters
+        if c["unstable"] > self._seen["unstable"]:
+            self._seen["unstable"] = c["unstable"]
+            self.log.error("the integration became non-finite: the period was repeated with "
+                           "zero torque")
+        if c["diverged"] > self._seen["diverged"]:
+            self._seen["diverged"] = c["diverged"]
+            self.log.error(
+                "the state diverges even with zero torque: the robot is reset to its "
+                "initial condition (sim time goes on)", throttle_duration_sec=1.0)
+            self._trail.clear()
+        if loop.report.slip:
             self.log.warn(
                 f"side force above f_max = {self._params.f_max:g} N: the no-slip assumption "
                 "is violated", throttle_duration_sec=1.0,
             )
-        self._publish_state()
+        if self._connected:
+            self._publish_state()
 
     # ---------------------------------------------------------------- callbacks
     def _on_command(self, data: bytes) -> None:
         wall = time.perf_counter()
+        loop = self._loop
         try:
             msg = cdr.decode_joint_state(data)
         except cx.MessageError as exc:  # not even a stamp to answer: counted, ignored
-            self.counters["rejected"] += 1
+            loop.reject_unreadable()
             self.log.warn(f"rejected joint command: {exc}", throttle_duration_sec=1.0)
             return
         stamp = msg.stamp_ns
-        if not self._connected:
-            self.counters["stale"] += 1  # no state is published yet: it answers none
-            return
-        sent = self._published.pop(stamp, None)
-        if sent is not None:
-            self._latency_s.append(wall - sent)
-            if deadline_missed(stamp, self._state_ns, wall - sent, self._period_wall_s):
-                self.counters["deadline_misses"] += 1
-        if stamp > self._state_ns:
-            self.counters["future"] += 1
+        if self._connected:
+            sent = self._published.pop(stamp, None)
+            if sent is not None:
+                self._latency_s.append(wall - sent)
+                if deadline_missed(stamp, loop.stamp_ns, wall - sent, self._period_wall_s):
+                    self._own_counters["deadline_misses"] += 1
+        try:
+            tau, problem = cx.command_torques(msg, self._names), None
+        except cx.MessageError as exc:
+            tau, problem = None, str(exc)
+        verdict = loop.submit(stamp, tau, problem)
+        if verdict == "future":
             self.log.warn(
                 f"rejected joint command stamped {stamp * 1e-9:.6f} s, after the latest state "
-                f"{self._state_ns * 1e-9:.6f} s", throttle_duration_sec=1.0,
+                f"{loop.stamp_ns * 1e-9:.6f} s", throttle_duration_sec=1.0,
             )
-            if self._mode != "lockstep":
-                self._latest_tau = self._zero_tau  # unusable: zero torque, as for a bad one
-                self._latest_tau_stamp_ns = self._state_ns
-            return
-        if self._mode == "lockstep" and stamp != self._state_ns:
-            self.counters["stale"] += 1
-            return
-        try:
-            tau = cx.command_torques(msg, self._names)
-        except cx.MessageError as exc:
-            self.counters["rejected"] += 1
-            self.log.warn(f"rejected joint command: {exc}; applying zero torque")
-            tau = self._zero_tau
-        self.counters["commands"] += 1
-        if self._mode == "lockstep":
-            self._started = True
-            if self._paused:
-                self._pending = tau
-                return
-            self._advance(tau)
-        elif stamp >= self._latest_tau_stamp_ns:
-            self._latest_tau = tau
-            self._latest_tau_stamp_ns = stamp
-        else:
-            self.counters["stale"] += 1
+        elif verdict == "rejected":
+            self.log.warn(f"rejected joint command: {problem}; applying zero torque",
+                          throttle_duration_sec=1.0)
+        if self._mode == LOCKSTEP:
+            loop.service()  # the answer steps the period at once (unless paused)
 
     def _lockstep_watchdog(self) -> None:
-        if self._paused or not self._connected:
+        loop = self._loop
+        if loop.paused or not self._connected:
             return
-        if self._pending is not None:
-            tau, self._pending = self._pending, None
-            self._advance(tau)
+        if loop.service():  # an answer that came while paused, or a lockstep timeout
+            if loop.counters["timeouts"] > self._seen.get("timeouts", 0):
+                self._seen["timeouts"] = loop.counters["timeouts"]
+                self.log.warn("no joint command for a state within lockstep_timeout_s: "
+                              "stepped with zero torque")
             return
-        now = time.monotonic()
-        since_publish = now - self._last_publish_wall
-        waited = now - self._state_wall
-        if not self._started:
-            if since_publish >= self._republish_s:
-                self._publish_state(again=True)
-            return
-        if waited < self._lockstep_timeout_s:
-            # a command lost before discovery completed both ways: ask again
-            if since_publish >= self._republish_s:
-                self.counters["republished"] += 1
-                self._publish_state(again=True)
-            return
-        if waited >= self._lockstep_timeout_s:
-            self.counters["timeouts"] += 1
-            self.log.warn(
-                f"no joint command for the state at {self._state_ns * 1e-9:.3f} s within "
-                f"{self._lockstep_timeout_s:g} s: stepping with zero torque",
-            )
-            self._advance(self._zero_tau)
+        since_publish = time.monotonic() - self._last_publish_wall
+        if since_publish >= self._republish_s:
+            # before the first command, or a command lost before discovery completed both
+            # ways: ask again
+            if loop.counters["commands"]:
+                self._own_counters["republished"] += 1
+            self._publish_state(again=True)
 
     def _free_tick(self) -> None:
-        if self._paused:
+        loop = self._loop
+        if loop.paused:
             return
-        period_wall = self._period_wall_s
-        now = time.monotonic()
-        self._jitter_s.append(
-            tick_lateness_s(now, self._anchor_wall, self._anchor_periods, period_wall))
-        due = round((now - self._anchor_wall) / period_wall) - self._anchor_periods
-        if due <= 0:
-            return
-        if due > self._max_catchup:
-            # too far behind wall time: drop the lag (the achieved RTF shows it)
-            dropped = due - self._max_catchup
-            self.counters["late_periods"] += dropped
-            self._anchor_wall += dropped * period_wall
-            due = self._max_catchup
-        for _ in range(due):
-            self._free_step()
-            self._anchor_periods += 1
-
-    def _free_step(self) -> None:
-        age = self._state_ns - self._latest_tau_stamp_ns
-        if self._latest_tau_stamp_ns < 0 or age > self._command_timeout_ns:
-            if self._latest_tau_stamp_ns >= 0:
-                self.counters["timeouts"] += 1
-                self.log.warn(
-                    f"joint command is {age * 1e-9:.3f} s old (> command_timeout_s): zero torque",
-                )
-            tau = self._zero_tau
-        else:
-            tau = self._latest_tau
-        self._advance(tau)
+        before = loop.counters["timeouts"]
+        loop.service()
+        self._jitter_s.append(loop.last_tick_lateness_s)
+        if loop.counters["timeouts"] > before:
+            stamp, _ = loop.held_command
+            self.log.warn(
+                f"joint command is {(loop.stamp_ns - stamp) * 1e-9:.3f} s old "
+                "(> command_timeout_s): zero torque", throttle_duration_sec=1.0,
+            )
 
     def _on_reset(self, request, response):
-        t_keep = self._state_ns
-        self._report = self._sim.reset()
-        # sim time keeps running forward: the reset state is stamped one period later
-        self._state_ns = t_keep + self._period_ns
         self._trail.clear()
-        self._latest_tau = self._zero_tau
-        self._latest_tau_stamp_ns = -1
-        self._pending = None
-        if self._connected:
-            self._publish_state()
+        self._loop.reset()  # publishes the reset state (on_state) once connected
         response.success = True
         response.message = (
-            f"reset to the initial condition at sim time {self._state_ns * 1e-9:.3f} s"
+            f"reset to the initial condition at sim time {self._loop.stamp_ns * 1e-9:.3f} s"
         )
         return response
 
     def _on_pause(self, request, response):
-        pause = bool(request.data)
-        if self._paused and not pause and self._mode == "free_running" and self._connected:
-            self._anchor_wall = time.monotonic()  # resume from now, no catch-up burst
-            self._anchor_periods = 0
-        self._paused = pause
+        self._loop.pause(bool(request.data))
         response.success = True
-        response.message = "paused" if self._paused else "running"
+        response.message = "paused" if self._loop.paused else "running"
         return response
 
     def _publish_diagnostics(self) -> None:
         now = time.monotonic()
         wall0, ns0 = self._diag_mark
         if now > wall0:
-            self._rtf_achieved = (self._state_ns - ns0) * 1e-9 / (now - wall0)
-        self._diag_mark = (now, self._state_ns)
+            self._rtf_achieved = (self._loop.stamp_ns - ns0) * 1e-9 / (now - wall0)
+        self._diag_mark = (now, self._loop.stamp_ns)
         c = self.counters
         warn = c["rejected"] + c["future"] + c["timeouts"] + c["unstable"] + c["slip_steps"]
         level = "error" if c["diverged"] else ("warn" if warn else "ok")
-        t_s = self._state_ns * 1e-9
-        text = "paused" if self._paused else f"{self._mode}, t = {t_s:.2f} s"
+        t_s = self._loop.stamp_ns * 1e-9
+        paused = self._loop.paused
+        text = "paused" if paused else f"{self._mode}, t = {t_s:.2f} s"
         if not self._connected:
             text = "waiting for peers (" + ", ".join(
                 f"{k}: {v} of {self._wanted_peers[k]}" for k, v in self.matched_peers().items()
@@ -532,7 +472,7 @@ class SimulatorNode(Node):
         lat = self.latency_stats()
         jit = self.jitter_stats()
         extra = dict(
-            pid=os.getpid(), mode=self._mode, paused=self._paused, sim_time_s=f"{t_s:.6f}",
+            pid=os.getpid(), mode=self._mode, paused=paused, sim_time_s=f"{t_s:.6f}",
             rtf=f"{self._rtf_achieved:.4f}", wall_s=f"{now - self._wall_start:.3f}",
             latency_samples=lat["samples"], latency_median_ms=f"{lat['median_ms']:.4f}",
             latency_p99_ms=f"{lat['p99_ms']:.4f}", latency_max_ms=f"{lat['max_ms']:.4f}",
@@ -541,7 +481,7 @@ class SimulatorNode(Node):
             connected=self._connected, **self.cpu.values(),
         )
         self._pub_diag.publish(cx.diagnostics_msg(
-            cx.time_msg(self._state_ns), f"{self.get_name()}: simulator", "snake_sim", level,
+            cx.time_msg(self._loop.stamp_ns), f"{self.get_name()}: simulator", "snake_sim", level,
             text, c | extra))
 
 
