@@ -45,6 +45,11 @@ simulator:
                                     #   advances in these steps); 0 = with every state
     side_forces_period_s: 0.01      # [s] >= 0, <= 3600; publish side_forces with the first state at
                                     #   or after every this much sim time; 0 = with every state
+    publish_period_s: 0.01          # [s] >= 0, <= 3600; real-time mode (snake-realtime) only:
+                                    #   publish joint_states, head_pose, head_twist, joint_commands,
+                                    #   manipulability and alpha_m every this much sim time (0 = every
+                                    #   period; the bag holds every period regardless); the separate
+                                    #   simulator publishes every state
     trail_length: 300               # [-] >= 0, <= 100000; head trail points kept for the markers,
                                     #   one per marker_period_s of sim time
     diagnostics_period_s: 1.0       # [s] > 0, <= 3600; diagnostics every this much wall time

@@ -35,6 +35,7 @@ PYTHON_KEYS = {
     "rosbags": "python3-rosbags",
     "foxglove": "python3-foxglove-sdk",
     "distributed": "python3-distributed",
+    "faster_fifo": "python3-faster-fifo",
 }
 #: Imports that come with a ROS package under another name.
 ROS_MODULES = {"rclpy": "rclpy", "ament_index_python": "ament_index_python",

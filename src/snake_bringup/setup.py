@@ -38,6 +38,7 @@ setup(
             "snake-experiment = snake_bringup.experiment:main",
             "snake-goal = snake_bringup.goal_cli:main",
             "snake-maps = snake_bringup.maps_cli:main",
+            "snake-realtime = snake_bringup.rt_edge:main",
             "snake-report = snake_bringup.report:main",
             "snake-sweep = snake_bringup.sweep:main",
         ],

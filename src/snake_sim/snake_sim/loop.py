@@ -346,6 +346,12 @@ class ControlLoop:
         return self._held
 
     # ----------------------------------------------------- in-process control
+    def set_controller(self, controller: InProcessController) -> None:
+        """Replace the in-process controller (a new goal), from the next period on."""
+        if self._controller is None:
+            raise RuntimeError("this loop takes its commands from the inbox, not a controller")
+        self._controller = controller
+
     def compute(self) -> Any:
         """The in-process controller's output at the current state (nothing is stepped).
 

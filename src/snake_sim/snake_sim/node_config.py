@@ -53,6 +53,12 @@ class SimulatorNodeConfig:
     clock_period_s: float = stream_period_field(
         "/clock", " (the time of use_sim_time nodes advances in these steps)")
     side_forces_period_s: float = stream_period_field("side_forces")
+    publish_period_s: float = sc.field(
+        0.01, unit="s", low=0.0, high=3600.0,
+        description="real-time mode (snake-realtime) only: publish joint_states, head_pose, "
+                    "head_twist, joint_commands, manipulability and alpha_m every this much "
+                    "sim time (0 = every period; the bag holds every period regardless); the "
+                    "separate simulator publishes every state")
     trail_length: int = sc.field(300, unit="-", low=0, high=100000,
                                  description="head trail points kept for the markers, one per "
                                              "marker_period_s of sim time")

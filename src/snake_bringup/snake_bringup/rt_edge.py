@@ -1,0 +1,592 @@
+"""``snake-realtime``: the control loop in a process of its own, ROS at its edge.
+
+    snake-realtime [--record DIR] [--duration S] [--rt-priority P] [--queue-mb MB]
+                   [--ros-args ...]
+
+also ``snake-bringup --loop in-process``. Two processes, as ros2_control splits its controller
+manager from the transport:
+
+* **the loop process** (:mod:`snake_bringup.rt_loop`, spawned, no rclpy): the simulator core and
+  the controller in one thread, paced to absolute deadlines, at ``SCHED_FIFO`` where allowed;
+* **this edge process**: the nodes ``simulator``, ``controller`` and ``manipulability`` with
+  their usual names, parameters (``--params-file`` / ``-p node:name:=value`` as for the
+  separate nodes) and topics, fed from the loop's records through a bounded queue
+  (faster-fifo: shared memory, a lock held only while bytes are copied). The loop never waits
+  on DDS: if the edge falls behind in free running, records are dropped and counted
+  (``record_overflows``, logged, written into the bag's metadata); in lockstep the loop waits.
+
+What the edge does with every period's record:
+
+* **Recording (``--record DIR``), by construction**: the bag is written from the records, not
+  from DDS: every period's ``joint_states``, ``head_pose``, ``head_twist``, ``joint_commands``
+  (the command applied over the period), ``manipulability`` (the controller's own sigma2) and
+  ``alpha_m`` (its alpha_m); ``side_forces`` and ``/clock`` at their periods; goals,
+  ``/diagnostics`` and the loop's counters. Same rosbag2 MCAP layout as ``snake-record``:
+  log time = the stamp (sim time), publish time = the wall time of the period.
+* **Publishing**: the same topics every ``publish_period_s`` of sim time (a simulator parameter,
+  default 0.01 s: 100 Hz; 0 = every period), ``/clock`` every ``clock_period_s``,
+  ``side_forces`` every ``side_forces_period_s``, ``markers`` every ``marker_period_s``.
+* **In**: ``goal_path`` (checked as the controller node checks it, handed to the loop, which
+  answers when the new path is in force), the ``reset`` and ``pause`` services.
+
+sigma2 and alpha_m come from the controller's output in the loop: the search runs once per
+period. Without a goal the loop follows the controller's configured path (``controller.path``,
+default the x axis), as ``snake-experiment`` does. For a controller of your own use the
+separate-process mode (``snake-bringup``), whose simulator takes ``joint_commands``.
+
+Stopping: SIGINT/SIGTERM stop the loop after its period; the edge writes every record still in
+the queue, then closes the bag (summary and ``metadata.yaml``). Exit 0; 2 for a bad parameter
+(one line); 1 when the loop process died.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import threading
+import time
+from collections import deque
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from snake_msgs_py.cli import non_negative_float
+
+from .rt_loop import STATUS_CODES, LoopSpec, RecordLayout
+
+__all__ = ["PROG", "RealtimeEdge", "main"]
+
+PROG = "snake-realtime"
+#: Wait this long for the loop process to come up (its first start compiles nothing: the
+#: numba cache is warm after ``make venv``, but a cold cache takes tens of seconds).
+START_TIMEOUT_S = 120.0
+#: Names of the controller status codes of a record.
+_STATUS_NAMES = {v: k for k, v in STATUS_CODES.items()}
+
+
+class RealtimeEdge:
+    """The ROS side of the real-time mode: nodes, publishing, the bag, commands in.
+
+    ``RealtimeEdge(context, record=DIR)`` makes the three nodes (their parameters are
+    declared and checked here: a bad value raises before anything runs) and, with ``record``,
+    the bag. :meth:`spec` is what the loop process is to run; :meth:`on_item` takes what it
+    sends; :attr:`inbox` (set by the caller) is where goals and service requests go.
+    """
+
+    def __init__(self, context=None, *, record: Path | None = None, duration_s: float = 0.0,
+                 rt_priority: int = 50, manipulability: bool = True) -> None:
+        from diagnostic_msgs.msg import DiagnosticArray
+        from geometry_msgs.msg import PoseStamped, TwistStamped, Vector3Stamped
+        from nav_msgs.msg import Path as PathMsg
+        from rclpy.node import Node
+        from rosgraph_msgs.msg import Clock
+        from sensor_msgs.msg import JointState
+        from std_msgs.msg import Float64, Float64MultiArray
+        from std_srvs.srv import SetBool, Trigger
+        from visualization_msgs.msg import MarkerArray
+
+        from snake_controller.node_config import ControllerNodeConfig, ManipulabilityNodeConfig
+        from snake_msgs_py import cdr
+        from snake_msgs_py import conventions as cv
+        from snake_msgs_py.params import declare
+        from snake_msgs_py.runner import steady_clock
+        from snake_sim.node_config import SimulatorNodeConfig
+
+        self._cv = cv
+        self.nodes: list = []
+        self.sim_node = Node("simulator", context=context)
+        self.nodes.append(self.sim_node)
+        sim_cfg: SimulatorNodeConfig = declare(self.sim_node, SimulatorNodeConfig)
+        self.ctl_node = Node("controller", context=context)
+        self.nodes.append(self.ctl_node)
+        ctl_cfg: ControllerNodeConfig = declare(self.ctl_node, ControllerNodeConfig)
+        self.man_node = None
+        if manipulability:
+            self.man_node = Node("manipulability", context=context)
+            self.nodes.append(self.man_node)
+            declare(self.man_node, ManipulabilityNodeConfig)
+        if ctl_cfg.robot != sim_cfg.robot:
+            raise ValueError(
+                "the controller's robot.* parameters differ from the simulator's: "
+                f"{ctl_cfg.robot} != {sim_cfg.robot}; the loop runs one robot")
+        self.config = sim_cfg
+        self.params = sim_cfg.robot
+        self.kind = ctl_cfg.kind
+        self.layout = RecordLayout(self.params.n_links)
+        self._spec = LoopSpec(
+            params=self.params, sim=sim_cfg.sim, controller_kind=ctl_cfg.kind,
+            controller=ctl_cfg.controller, mode=sim_cfg.mode,
+            real_time_factor=sim_cfg.real_time_factor,
+            command_timeout_s=sim_cfg.command_timeout_s,
+            lockstep_timeout_s=sim_cfg.lockstep_timeout_s, max_lag_s=sim_cfg.max_lag_s,
+            rt_priority=rt_priority, duration_s=duration_s)
+        names = cv.joint_names(self.params.n_links)
+        self._js = cdr.JointStateEncoder(names)
+        self._cmd = cdr.JointStateEncoder(names, command=True)
+        self._pose = cdr.PoseEncoder()
+        self._twist = cdr.TwistEncoder()
+        self._s2 = cdr.Float64Encoder()
+        self._am = cdr.VectorEncoder()
+        self._msg_f = Float64MultiArray()
+        self._msg_clock = Clock()
+        stream = cv.QOS_STREAM_PUBLISHER
+        sn, cn = self.sim_node, self.ctl_node
+        mn = self.man_node or self.ctl_node
+        self._pubs = {
+            "js": sn.create_publisher(JointState, cv.TOPIC_JOINT_STATES, stream),
+            "pose": sn.create_publisher(PoseStamped, cv.TOPIC_HEAD_POSE, stream),
+            "twist": sn.create_publisher(TwistStamped, cv.TOPIC_HEAD_TWIST, stream),
+            "f": sn.create_publisher(Float64MultiArray, cv.TOPIC_SIDE_FORCES, stream),
+            "clock": sn.create_publisher(Clock, cv.TOPIC_CLOCK, cv.QOS_CLOCK),
+            "cmd": cn.create_publisher(JointState, cv.TOPIC_JOINT_COMMANDS, stream),
+            "s2": mn.create_publisher(Float64, cv.TOPIC_MANIPULABILITY, stream),
+            "am": mn.create_publisher(Vector3Stamped, cv.TOPIC_ALPHA_M, stream),
+        }
+        self._pub_markers = sn.create_publisher(MarkerArray, cv.TOPIC_MARKERS, cv.QOS_MARKERS)
+        self._pub_diag = sn.create_publisher(DiagnosticArray, cv.TOPIC_DIAGNOSTICS, cv.QOS_STATE)
+        self._pub_goal_diag = cn.create_publisher(DiagnosticArray, cv.TOPIC_DIAGNOSTICS,
+                                                  cv.QOS_STATE)
+        cn.create_subscription(PathMsg, cv.TOPIC_GOAL_PATH, self._on_goal, cv.QOS_LATCHED)
+        sn.create_service(Trigger, cv.SERVICE_RESET, self._on_reset)
+        sn.create_service(SetBool, cv.SERVICE_PAUSE, self._on_pause)
+        sn.create_timer(sim_cfg.diagnostics_period_s, self._publish_diagnostics,
+                        clock=steady_clock())
+
+        self._period_ns = int(round(sim_cfg.sim.control_period_s * 1e9))
+        self._every = {  # sim-time periods [ns]: 0 = every record
+            "publish": int(round(sim_cfg.publish_period_s * 1e9)),
+            "clock": int(round(sim_cfg.clock_period_s * 1e9)),
+            "f": int(round(sim_cfg.side_forces_period_s * 1e9)),
+            "markers": int(round(sim_cfg.marker_period_s * 1e9)),
+        }
+        self._next = dict.fromkeys(self._every, 0)
+        self._next_record_f = 0
+        self._next_record_clock = 0
+        self._trail: deque = deque(maxlen=max(1, sim_cfg.trail_length))
+        self._lock = threading.Lock()  # the bag and the counters: drain thread and executor
+        self.inbox: Any = None
+        self.loop_values: dict[str, Any] = {}
+        self.started: dict[str, Any] = {}
+        self.stopped: dict[str, Any] | None = None
+        self.counts = dict(records=0, published_periods=0, goals=0, rejected_goals=0,
+                           record_gaps=0)
+        self._last_stamp = -1
+        self._latest_stamp = 0
+        self._wall_offset_s = time.time() - time.monotonic()
+        self.goals_taken: list[tuple[int, bool, str]] = []
+        self.lateness_s: list[float] = []  # per record: start - deadline of its period [s]
+        self.work_s: list[float] = []  # per record: its period's work before the step [s]
+        self.writer = None
+        if record is not None:
+            self.writer = self._open_bag(record)
+        self.sim_node.get_logger().info(
+            f"real-time edge: {self.params.n_links} links, control period "
+            f"{sim_cfg.sim.control_period_s * 1e3:g} ms, mode {sim_cfg.mode}, controller "
+            f"{ctl_cfg.kind} in the loop process, publishing every "
+            f"{sim_cfg.publish_period_s * 1e3:g} ms of sim time"
+            + (f", recording every period into {record}" if record is not None else ""))
+
+    # ------------------------------------------------------------------ set-up
+    def spec(self) -> LoopSpec:
+        return self._spec
+
+    def _open_bag(self, folder: Path):
+        from rclpy.serialization import serialize_message  # noqa: F401 - checked importable
+
+        from snake_msgs_py.bag import BagWriter
+        from snake_msgs_py.params import parameter_values
+
+        cv = self._cv
+        writer = BagWriter(folder, custom_data={
+            "recorded_by": "snake_bringup.rt_edge",
+            "recording": "every period, from the loop's own records",
+            "control_period_s": repr(self.config.sim.control_period_s),
+            "use_sim_time": "true",
+            **{k: repr(v) for k, v in parameter_values(self.config).items()
+               if k.startswith("robot.")},
+        })
+        self._topic = {}
+        for key, pub in self._pubs.items():
+            self._topic[key] = pub.topic_name
+            writer.add_topic(pub.topic_name, cv.SUITE_TOPICS[_base(pub.topic_name)][0],
+                             pub.qos_profile)
+        for key, name in (("goal", self.ctl_node.resolve_topic_name(cv.TOPIC_GOAL_PATH)),
+                          ("diag", self._pub_diag.topic_name)):
+            self._topic[key] = name
+            writer.add_topic(name, cv.SUITE_TOPICS[_base(name)][0],
+                             cv.SUITE_TOPICS[_base(name)][1])
+        return writer
+
+    # ------------------------------------------------------------ from the loop
+    def on_item(self, item: Any) -> None:
+        """Take one record (bytes) or event (tuple) from the loop process."""
+        if isinstance(item, bytes | bytearray | memoryview):
+            self._on_record(item)
+        else:
+            self._on_event(item)
+
+    def _on_record(self, data) -> None:
+        lay = self.layout
+        rec = lay.unpack(data)
+        sl = lay.slices
+        stamp = int(rec[sl["stamp_ns"]][0])
+        if self._last_stamp >= 0 and stamp != self._last_stamp + self._period_ns:
+            if stamp > self._last_stamp + self._period_ns and not self.loop_values.get(
+                    "resets", 0):
+                self.counts["record_gaps"] += 1
+        self._last_stamp = stamp
+        self._latest_stamp = stamp
+        self.counts["records"] += 1
+        self.lateness_s.append(float(rec[sl["lateness_s"]][0]))
+        self.work_s.append(float(rec[sl["work_s"]][0]))
+        theta = rec[sl["theta"]]
+        r = rec[sl["r"]]
+        r_dot = rec[sl["r_dot"]]
+        phi_dot = rec[sl["phi_dot"]]
+        thd0 = float(rec[sl["yaw_rate_radps"]][0])
+        js = self._js.encode(stamp, np.diff(theta), phi_dot, rec[sl["effort"]])
+        pose = self._pose.encode(stamp, r[0], r[1], theta[0])
+        twist = self._twist.encode(stamp, r_dot[0], r_dot[1], thd0)
+        cmd = self._cmd.encode_command(stamp, rec[sl["tau_Nm"]])
+        s2 = self._s2.encode(float(rec[sl["sigma2"]][0]))
+        am = rec[sl["alpha_m"]]
+        amsg = self._am.encode(stamp, am[0], am[1])
+        wall_ns = int((float(rec[sl["wall_s"]][0]) + self._wall_offset_s) * 1e9)
+        f_due = stamp >= self._next_record_f
+        if f_due:
+            self._next_record_f = stamp + self._every["f"]
+            from snake_msgs_py import conversions as cx
+
+            cx.fill_labelled_array(self._msg_f, rec[sl["side_force_N"]], "wheel")
+        clock_due = stamp >= self._next_record_clock
+        if clock_due:
+            self._next_record_clock = stamp + self._every["clock"]
+            from snake_msgs_py import conversions as cx
+
+            cx.set_stamp(self._msg_clock.clock, stamp)
+        if self.writer is not None:
+            from rclpy.serialization import serialize_message
+
+            t = self._topic
+            w = self.writer
+            with self._lock:
+                w.write(t["js"], js, stamp, wall_ns)
+                w.write(t["pose"], pose, stamp, wall_ns)
+                w.write(t["twist"], twist, stamp, wall_ns)
+                if f_due:
+                    w.write(t["f"], serialize_message(self._msg_f), stamp, wall_ns + 1)
+                if clock_due:
+                    w.write(t["clock"], serialize_message(self._msg_clock), stamp, wall_ns)
+                w.write(t["s2"], s2, stamp, wall_ns + 2)
+                w.write(t["am"], amsg, stamp, wall_ns + 3)
+                w.write(t["cmd"], cmd, stamp, wall_ns + 4)
+        p = self._pubs
+        if stamp >= self._next["publish"]:
+            self._next["publish"] = stamp + self._every["publish"]
+            self.counts["published_periods"] += 1
+            p["js"].publish(js)
+            p["pose"].publish(pose)
+            p["twist"].publish(twist)
+            p["cmd"].publish(cmd)
+            p["s2"].publish(s2)
+            p["am"].publish(amsg)
+        if f_due and stamp >= self._next["f"]:
+            self._next["f"] = stamp + self._every["f"]
+            p["f"].publish(self._msg_f)
+        if clock_due and stamp >= self._next["clock"]:
+            self._next["clock"] = stamp + self._every["clock"]
+            p["clock"].publish(self._msg_clock)
+        if self._every["markers"] > 0 and stamp >= self._next["markers"]:
+            from geometry_msgs.msg import Point
+
+            from snake_msgs_py.markers import robot_markers
+
+            self._next["markers"] = stamp + self._every["markers"]
+            self._trail.append(Point(x=float(r[0]), y=float(r[1]), z=0.0))
+            self._pub_markers.publish(robot_markers(self.params, theta, r, stamp,
+                                                    list(self._trail)))
+
+    def _on_event(self, event: tuple) -> None:
+        what = event[0]
+        log = self.sim_node.get_logger()
+        if what == "started":
+            self.started = dict(event[1])
+            log.info(f"loop process {event[1]['pid']} started at {event[1]['scheduling']}")
+        elif what == "stats":
+            self._take_values(event[1])
+        elif what == "stopped":
+            self._take_values(event[1])
+            self.stopped = dict(event[1])
+        elif what == "goal_taken":
+            _, stamp, ok, text = event
+            self.goals_taken.append((stamp, ok, text))
+            clog = self.ctl_node.get_logger()
+            if ok:
+                self.counts["goals"] += 1
+                clog.info(f"new goal in force in the loop: {text}")
+            else:
+                self.counts["rejected_goals"] += 1
+                clog.warn(f"rejected goal_path: {text}")
+
+    def _take_values(self, values: dict) -> None:
+        old = self.loop_values.get("record_overflows", 0)
+        self.loop_values = dict(values)
+        lost = values.get("record_overflows", 0) - old
+        if lost > 0:
+            self.sim_node.get_logger().error(
+                f"{lost} period records were dropped: the edge fell behind the loop (the bag "
+                "and the topics miss those periods; bag metadata record_overflows)")
+
+    # ------------------------------------------------------------------- into the loop
+    def _send(self, event: tuple) -> None:
+        if self.inbox is not None:
+            self.inbox.put(event, block=True, timeout=1.0)
+
+    def _on_goal(self, msg) -> None:
+        from snake_controller.errors import PathError
+        from snake_controller.paths import path_from_points
+        from snake_msgs_py import conversions as cx
+
+        try:
+            points = cx.path_points(msg)
+            path_from_points(points)
+        except (cx.MessageError, PathError) as exc:
+            self.counts["rejected_goals"] += 1
+            self.ctl_node.get_logger().warn(f"rejected goal_path: {exc}")
+            return
+        stamp = cx.time_ns(msg.header.stamp)
+        if self.writer is not None:
+            from rclpy.serialization import serialize_message
+
+            with self._lock:
+                self.writer.write(self._topic["goal"], serialize_message(msg),
+                                  self._latest_stamp, time.time_ns())
+        self._send(("goal", stamp, np.asarray(points, dtype=np.float64)))
+
+    def _on_reset(self, request, response):
+        self._trail.clear()
+        self._send(("reset",))
+        response.success = True
+        response.message = "reset requested: the loop resets at its next period"
+        return response
+
+    def _on_pause(self, request, response):
+        self._send(("pause", bool(request.data)))
+        response.success = True
+        response.message = "paused" if request.data else "running"
+        return response
+
+    # ------------------------------------------------------------------ diagnostics
+    def diagnostics_values(self) -> dict[str, Any]:
+        return self.loop_values | {f"edge_{k}": v for k, v in self.counts.items()}
+
+    def _publish_diagnostics(self) -> None:
+        from snake_msgs_py import conversions as cx
+
+        v = self.diagnostics_values()
+        bad = v.get("record_overflows", 0) or v.get("diverged", 0)
+        text = (f"real-time loop, {v.get('mode', '?')}, t = {v.get('sim_time_s', 0.0):.2f} s, "
+                f"{v.get('scheduling', '?')}")
+        msg = cx.diagnostics_msg(cx.time_msg(self._latest_stamp), "simulator: simulator",
+                                 "snake_sim", "error" if bad else "ok", text, v)
+        self._pub_diag.publish(msg)
+        ctl = cx.diagnostics_msg(cx.time_msg(self._latest_stamp), "controller: controller",
+                                 "snake_controller", "ok", f"{self.kind}: in the loop",
+                                 {"goals": self.counts["goals"],
+                                  "rejected_goals": self.counts["rejected_goals"]})
+        self._pub_goal_diag.publish(ctl)
+        if self.writer is not None:
+            from rclpy.serialization import serialize_message
+
+            with self._lock:
+                now = time.time_ns()
+                self.writer.write(self._topic["diag"], serialize_message(msg),
+                                  self._latest_stamp, now)
+                self.writer.write(self._topic["diag"], serialize_message(ctl),
+                                  self._latest_stamp, now + 1)
+
+    def summary(self) -> dict[str, Any]:
+        """The run in numbers: the loop's final counters, the edge's, the tick lateness."""
+        v = dict(self.stopped or self.loop_values)
+        lat = np.asarray(self.lateness_s) * 1e3
+        work = np.asarray(self.work_s) * 1e3
+        stats = {}
+        if lat.size:
+            stats = dict(lateness_p50_ms=float(np.median(lat)),
+                         lateness_p99_ms=float(np.percentile(lat, 99)),
+                         lateness_max_ms=float(lat.max()),
+                         control_p50_ms=float(np.median(work)),
+                         control_p99_ms=float(np.percentile(work, 99)))
+        return v | {f"edge_{k}": c for k, c in self.counts.items()} | stats | {
+            "loop_started": self.started}
+
+    # ------------------------------------------------------------------- closing
+    def close(self) -> Path | None:
+        """Write the final counters into the bag's metadata and close it (idempotent)."""
+        if self.writer is None or self.writer.closed:
+            return None if self.writer is None else self.writer.path
+        self._publish_diagnostics()
+        v = self.stopped or self.loop_values
+        extra = {
+            "record_overflows": str(v.get("record_overflows", "unknown")),
+            "periods_stepped": str(v.get("steps", "unknown")),
+            "records_written": str(self.counts["records"]),
+            "loop_scheduling": str(v.get("scheduling", "unknown")),
+            "loop_stopped_cleanly": "true" if self.stopped is not None else "false",
+        }
+        with self._lock:
+            self.writer.update_custom_data(extra)
+            self.writer.close()
+        return self.writer.path
+
+    def destroy(self) -> None:
+        for node in reversed(self.nodes):
+            node.destroy_node()
+
+
+def _base(topic: str) -> str:
+    """The suite's name of a resolved topic (``/ns/joint_states`` -> ``joint_states``)."""
+    if topic in ("/clock", "/diagnostics"):
+        return topic
+    return topic.rsplit("/", 1)[-1]
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog=PROG, description=__doc__.split("\n\n")[0])
+    p.add_argument("--record", type=Path, default=None, metavar="DIR",
+                   help="record every period into the bag folder DIR (must not exist)")
+    p.add_argument("--duration", type=non_negative_float("s"), default=0.0, metavar="S",
+                   help="stop after S seconds of sim time (default 0: until Ctrl-C)")
+    p.add_argument("--rt-priority", type=int, default=50, metavar="P",
+                   help="SCHED_FIFO priority of the loop thread where the OS allows it "
+                        "(1-99, default 50; 0: normal priority)")
+    p.add_argument("--queue-mb", type=non_negative_float("MiB"), default=16.0, metavar="MB",
+                   help="size of the loop -> edge queue (default 16 MiB: about 30 s of "
+                        "records at 1 kHz, n = 10)")
+    p.add_argument("--stats-json", type=Path, default=None, metavar="FILE",
+                   help="write the run's numbers (counters, late periods, tick lateness "
+                        "percentiles) to FILE at the end")
+    p.add_argument("--no-manipulability", action="store_true",
+                   help="no manipulability node (sigma2 and alpha_m go out from 'controller')")
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the real-time mode until SIGINT/SIGTERM or --duration; the exit code."""
+    import multiprocessing as mp
+
+    import faster_fifo
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.utilities import remove_ros_args
+
+    from snake_msgs_py.bag import BagError
+    from snake_msgs_py.cli import print_error
+    from snake_msgs_py.runner import bad_input_errors, ros_process
+
+    from .rt_loop import loop_process_main
+
+    argv = list(sys.argv if argv is None else argv)
+    args = _parser().parse_args(remove_ros_args(argv)[1:])
+    if not 0 <= args.rt_priority <= 99:
+        print_error(PROG, f"--rt-priority must be in 0..99, got {args.rt_priority}")
+        return 2
+    if args.record is not None and args.record.exists():
+        print_error(PROG, f"--record {str(args.record)!r} exists already")
+        return 2
+    bad_input = bad_input_errors(BagError)
+    with ros_process(argv, repeat_signal_exits=False) as stop:
+        context = rclpy.get_default_context()
+        edge = None
+        proc = None
+        code = 0
+        try:
+            edge = RealtimeEdge(context, record=args.record, duration_s=args.duration,
+                                rt_priority=args.rt_priority,
+                                manipulability=not args.no_manipulability)
+        except bad_input as exc:
+            print_error(PROG, exc)
+            return 2
+        executor = SingleThreadedExecutor(context=context)
+        for node in edge.nodes:
+            executor.add_node(node)
+        size = max(1, int(args.queue_mb * 1024 * 1024))
+        out_q = faster_fifo.Queue(max_size_bytes=size)
+        in_q = faster_fifo.Queue(max_size_bytes=1024 * 1024)
+        edge.inbox = in_q
+        ctx = mp.get_context("spawn")
+        import os
+
+        proc = ctx.Process(target=loop_process_main, name="snake-loop",
+                           args=(edge.spec(), out_q, in_q, os.getpid()), daemon=True)
+        proc.start()
+        log = edge.sim_node.get_logger()
+        done = threading.Event()
+
+        def drain() -> None:
+            import queue
+
+            while True:
+                try:
+                    items = out_q.get_many(block=True, timeout=0.05,
+                                           max_messages_to_get=1000)
+                except queue.Empty:
+                    items = ()
+                for item in items:
+                    edge.on_item(item)
+                if edge.stopped is not None:
+                    break
+                if not proc.is_alive():
+                    try:  # what it sent before it went
+                        for item in out_q.get_many_nowait(max_messages_to_get=100000):
+                            edge.on_item(item)
+                    except queue.Empty:
+                        pass
+                    break
+            done.set()
+
+        drainer = threading.Thread(target=drain, name="snake-edge-drain", daemon=True)
+        drainer.start()
+        try:
+            while not stop.is_set() and context.ok() and not done.is_set():
+                executor.spin_once(timeout_sec=0.05)
+        finally:
+            if proc.is_alive() and edge.stopped is None:
+                try:
+                    in_q.put(("stop",), block=True, timeout=1.0)
+                except Exception:  # noqa: BLE001 - the loop may be gone already
+                    pass
+            while not done.is_set() and drainer.is_alive():
+                executor.spin_once(timeout_sec=0.05)
+                if not proc.is_alive() and not drainer.is_alive():
+                    break
+            drainer.join(timeout=60.0)
+            proc.join(timeout=5.0)
+            if edge.stopped is None:
+                log.error(f"the loop process ended without stopping cleanly (exit code "
+                          f"{proc.exitcode}); the bag holds what it sent")
+                code = 1
+            path = edge.close()
+            summary = edge.summary()
+            log.info(
+                f"loop: {summary.get('steps', 0)} periods stepped, {summary.get('late', 0)} "
+                f"late, {summary.get('late_periods', 0)} dropped behind the clock, tick "
+                f"lateness p99 {summary.get('lateness_p99_ms', float('nan')):.3f} ms, "
+                f"{summary.get('record_overflows', 0)} records dropped by a full queue")
+            if path is not None:
+                log.info(f"bag closed: {path} ({edge.counts['records']} periods)")
+            if args.stats_json is not None:
+                import json
+
+                args.stats_json.write_text(json.dumps(summary, indent=2, default=str) + "\n")
+            executor.shutdown(timeout_sec=1.0)
+            edge.destroy()
+            if proc.is_alive():
+                proc.terminate()
+    return code
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
