@@ -1,0 +1,103 @@
+"""snake-realtime: the loop process and its ROS edge, as a user runs them (DDS on loopback)."""
+
+from __future__ import annotations
+
+import json
+import signal
+
+import numpy as np
+import pytest
+import rosproc as rp
+from nav_msgs.msg import Path as PathMsg
+from sensor_msgs.msg import JointState
+
+from snake_bringup.bag_record import load_run
+from snake_bringup.run import run_experiment
+from snake_bringup.scenario import ExperimentSetup
+from snake_msgs_py import conventions as cv
+from snake_msgs_py.bag import bag_info
+from snake_msgs_py.conversions import path_msg
+
+
+def _require():
+    rp.require_executables(("snake_bringup", "snake-realtime"))
+
+
+def _topic_counts(bag) -> dict[str, int]:
+    return {t["name"]: t["message_count"] for t in bag_info(bag)["topics"]}
+
+
+def test_lockstep_bag_holds_every_period_and_equals_the_offline_experiment(tmp_path):
+    _require()
+    suite = rp.Suite(f"{__name__}.lockstep", tmp_path)
+    try:
+        bag = tmp_path / "bag"
+        stats = tmp_path / "stats.json"
+        rc, out = suite.run("snake_bringup", "snake-realtime", "--record", str(bag),
+                            "--duration", "2", "--stats-json", str(stats), "--rt-priority", "0",
+                            timeout_s=120.0)
+        assert rc == 0, out
+        numbers = json.loads(stats.read_text())
+        assert numbers["steps"] == 200 and numbers["edge_records"] == 200
+        assert numbers["record_overflows"] == 0
+        assert numbers["loop_started"]["rclpy_loaded"] is False  # the loop process has no rclpy
+        counts = _topic_counts(bag)
+        for topic in ("/joint_states", "/head_pose", "/head_twist", "/joint_commands",
+                      "/manipulability", "/alpha_m"):
+            assert counts[topic] == 200, (topic, counts)
+        run = load_run(bag)
+        ref = run_experiment("proposed", ExperimentSetup(), 1.99)
+        np.testing.assert_array_equal(run.r, ref.r)  # head positions bit for bit
+        np.testing.assert_array_equal(run.r_dot, ref.r_dot)
+        np.testing.assert_array_equal(run.tau, ref.tau)
+    finally:
+        assert suite.close() == []
+
+
+def test_free_running_takes_a_goal_publishes_decimated_and_keeps_every_period_on_ctrl_c(
+        tmp_path):
+    _require()
+    suite = rp.Suite(f"{__name__}.free", tmp_path)
+    try:
+        obs = suite.observer
+        js = obs.subscribe(JointState, cv.TOPIC_JOINT_STATES)
+        goal = obs.publisher(PathMsg, cv.TOPIC_GOAL_PATH, cv.QOS_LATCHED)
+        goal.publish(path_msg(0, np.array([[0.0, 1.0], [10.0, 1.0]])))
+        bag = tmp_path / "bag"
+        stats = tmp_path / "stats.json"
+        p = suite.start("snake_bringup", "snake-realtime", "--record", str(bag),
+                        "--stats-json", str(stats), "--ros-args",
+                        "-p", "simulator:mode:=free_running",
+                        "-p", "simulator:control_period_s:=0.002")
+        p.wait_for_output(r"new goal in force in the loop: LinePath", timeout_s=60.0)
+        rp.wait_for(lambda: len(js) >= 100, 30.0, "100 published states")
+        p.signal(signal.SIGINT)
+        assert p.wait(30.0) == 0, p.output()
+        numbers = json.loads(stats.read_text())
+        steps = numbers["steps"]
+        assert steps > 100 and numbers["edge_records"] == steps
+        assert numbers["record_overflows"] == 0
+        counts = _topic_counts(bag)
+        assert counts["/joint_states"] == steps and counts["/joint_commands"] == steps
+        assert counts["/goal_path"] == 1
+        # published every publish_period_s = 10 ms of sim time: every fifth 2 ms period
+        stamps = sorted({m.header.stamp.sec * 10**9 + m.header.stamp.nanosec
+                         for m in js.snapshot()})
+        assert set(np.diff(stamps)) == {10_000_000}
+        run = load_run(bag)
+        assert run.cross_track_m[-1] == pytest.approx(run.r[-1, 1] - 1.0, abs=0.3)
+    finally:
+        assert suite.close() == []
+
+
+def test_a_bad_parameter_is_one_line_and_exit_2(tmp_path):
+    _require()
+    suite = rp.Suite(f"{__name__}.bad", tmp_path)
+    try:
+        rc, out = suite.run("snake_bringup", "snake-realtime", "--ros-args",
+                            "-p", "simulator:control_period_s:=0.0015", timeout_s=60.0)
+        assert rc == 2, out
+        assert "snake-realtime: error:" in out and "control_period_s" in out
+        assert "Traceback" not in out
+    finally:
+        assert suite.close() == []
