@@ -111,6 +111,12 @@ def compression_available(name: str) -> bool:
     return name in COMPRESSIONS
 
 
+def _check_custom_data(values: Mapping[str, str]) -> None:
+    bad = {k: v for k, v in values.items() if not isinstance(k, str) or not isinstance(v, str)}
+    if bad:
+        raise BagError(f"custom_data keys and values must be str, got {bad!r}")
+
+
 @dataclass
 class _Topic:
     name: str
@@ -192,10 +198,7 @@ class BagWriter:
         if split_duration_s is not None and not split_duration_s > 0:
             raise BagError(f"split_duration_s={split_duration_s!r} must be > 0 [s] or None")
         if custom_data is not None:
-            bad = {k: v for k, v in custom_data.items() if not isinstance(k, str)}
-            bad.update({k: v for k, v in custom_data.items() if not isinstance(v, str)})
-            if bad:
-                raise BagError(f"custom_data keys and values must be str, got {bad!r}")
+            _check_custom_data(custom_data)
         if self._folder.exists():
             if not self._folder.is_dir() or any(self._folder.iterdir()):
                 raise BagError(
@@ -369,6 +372,21 @@ class BagWriter:
                 self._note_growth(written)
             else:
                 self._pending_bytes += len(cdr_bytes) + 31 + 16  # record + index entry
+
+    def update_custom_data(self, values: Mapping[str, str]) -> None:
+        """Add (or replace) ``custom_data`` pairs; they are written when the bag is closed.
+
+        The record written when a file is opened keeps the pairs known then; the closing
+        record of the current file and metadata.yaml get all of them (a writer that is killed
+        before :meth:`close` loses the update).
+
+        Raises:
+            BagError: a key or value is not a str, or the writer is closed.
+        """
+        _check_custom_data(values)
+        with self._lock:
+            self._check_open()
+            self._custom_data = {**(self._custom_data or {}), **values} or None
 
     def flush(self) -> None:
         """Close the open chunk and hand everything written to the operating system.
