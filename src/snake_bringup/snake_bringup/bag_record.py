@@ -28,8 +28,12 @@ Rows (the experiment's convention, :mod:`snake_bringup.run`):
 
 Robot parameters: ``--config`` (a ROS parameter file such as config/snake.yaml, or a file
 with a ``robot:`` section), else the ``robot.*`` values the recorder stored in the bag's
-``custom_data``, else the defaults with the bag's number of links. The desired path is the
-last ``goal_path`` of the bag (default the x axis); the controller kind comes from the
+``custom_data``, else the defaults with the bag's number of links. Goals: every valid
+``goal_path`` of the bag takes effect at the first state the recorder logged at or after it
+(``RunRecord.goals``), and the cross-track error of a row is taken from the goal in force at
+its time; ``path`` is the last goal (default the x axis). Gaps in the state and command
+topics (``snake_msgs_py.bag.bag_info``) refuse the bag unless ``allow_gaps``; the controller
+kind comes from the
 controller's ``/diagnostics``; ``wall_s`` from the publish (DDS source) times of the first
 and last state (of a re-published state, its last publication); ``slip_steps`` from the
 simulator's last ``/diagnostics`` counters (published once per wall second, so it may miss
@@ -48,9 +52,9 @@ import numpy as np
 import snake_model as sm
 
 from .errors import ReportError
-from .record import RunRecord
+from .record import RunRecord, goal_in_force
 
-__all__ = ["CONVENTIONS", "STATE_TOPICS", "TOPIC_BASES", "load_run"]
+__all__ = ["CONVENTIONS", "STATE_TOPICS", "TOPIC_BASES", "gaps_text", "load_run", "topic_gaps"]
 
 STATE_TOPICS = ("joint_states", "head_pose", "head_twist")
 TOPIC_BASES = STATE_TOPICS + ("joint_commands", "side_forces", "manipulability_detail",
@@ -61,6 +65,8 @@ CONVENTIONS = {
     "tau": "torque computed from the state of the row (held over [t_k, t_k+1))",
     "f": "side forces eq. (16) at the state of the row under the tau of the row",
     "sigma2": "proposed measure (eqs. 18-20) at the state of the row",
+    "cross_track": "from the goal in force at the row (each goal_path from the first state "
+                   "logged at or after it)",
     "second_half": "rows with t >= t_0 + (t_N - t_0) / 2",
     "max_abs_side_force_physics_N": "max over the rows' f and the recorded "
                                     "side_forces (no per-physics-step forces in a bag)",
@@ -147,13 +153,47 @@ def _pair_by_publish_time(stamped: list[tuple[int, int]], unstamped: list[tuple[
     return out
 
 
+def topic_gaps(info: dict[str, Any], topics: Sequence[str]) -> list[dict[str, Any]]:
+    """The gaps of ``topics`` in a :func:`snake_msgs_py.bag.bag_info` dict, in sim time.
+
+    One dict per gap: ``topic``, ``after_s`` (the last stamp before it), ``next_s`` (the
+    first after it), ``length_s`` (the time without messages, ``next - after - period``) and
+    ``missing`` (messages), ordered by topic, then time.
+    """
+    by_name = {t["name"]: t for t in info["topics"]}
+    out = []
+    for name in topics:
+        entry = by_name.get(name) or {}
+        period = entry.get("period_ns") or 0
+        for g in entry.get("gaps") or []:
+            out.append({"topic": name, "after_s": g["start_ns"] * 1e-9,
+                        "next_s": g["end_ns"] * 1e-9,
+                        "length_s": (g["end_ns"] - g["start_ns"] - period) * 1e-9,
+                        "missing": int(g["missing"])})
+    return out
+
+
+def gaps_text(gaps: Sequence[dict[str, Any]], limit: int = 3) -> str:
+    """``/joint_states: 4 missing after 0.190 s (0.040 s), ...`` (the first ``limit``)."""
+    shown = [f"{g['topic']}: {g['missing']} missing after {g['after_s']:.3f} s "
+             f"({g['length_s']:.3f} s)" for g in gaps[:limit]]
+    more = len(gaps) - limit
+    return ", ".join(shown) + (f" and {more} more gaps" if more > 0 else "")
+
+
 def load_run(bag: str | Path, *, config: str | Path | None = None,
-             namespace: str | None = None) -> RunRecord:
+             namespace: str | None = None, allow_gaps: bool = False) -> RunRecord:
     """The arrays of the run recorded in ``bag`` (module docstring).
+
+    ``allow_gaps``: build the record even when the state or command topics have gaps (their
+    stamps skip periods, :func:`snake_msgs_py.bag.bag_info`); the gaps are then named in
+    ``problems`` and in ``provenance["gaps"]``. Without it such a bag raises ReportError:
+    a summary over the rows that are left would look like a complete run.
 
     Raises:
         snake_msgs_py.bag.BagError: not a readable ROS 2 bag.
-        ReportError: no complete state, a malformed state or command, unusable parameters.
+        ReportError: no complete state, a malformed state or command, unusable parameters,
+            gaps in the state or command topics (unless ``allow_gaps``).
     """
     from rclpy.serialization import deserialize_message
 
@@ -173,8 +213,25 @@ def load_run(bag: str | Path, *, config: str | Path | None = None,
         raise ReportError(f"{bag}: no {', '.join(missing)} topic in the bag "
                           f"(topics: {sorted(types)})")
     classes = {topic: message_class(types[topic]) for topic in wanted}
+    checked = [names[b] for b in (*STATE_TOPICS, "joint_commands") if names[b]]
+    gaps = topic_gaps(info, checked)
+    missing = {t["name"]: t["missing_count"] for t in info["topics"]
+               if t["name"] in checked and t["missing_count"]}
+    if gaps and not allow_gaps:
+        raise ReportError(
+            f"{bag}: {sum(g['missing'] for g in gaps)} messages are missing in the state/command "
+            f"topics ({gaps_text(gaps)}); a summary would hide the loss (--allow-gaps reports "
+            "anyway, naming the gaps)")
+    for name, count in missing.items():
+        own = [g for g in gaps if g["topic"] == name]
+        problems.append(f"{name}: {count} messages missing in {len(own)} gaps "
+                        f"({gaps_text(own)})")
+    for reason in info.get("cut_short_reasons") or []:
+        problems.append(f"the recording was cut short: {reason}")
 
     by_base: dict[str, list[tuple[Any, int]]] = {b: [] for b in TOPIC_BASES}
+    goal_logs: list[int] = []  # log time of each goal_path message [ns]
+    state_logs: list[tuple[int, int]] = []  # (log time, stamp) of each joint_states [ns]
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", BagWarning)
         for m in read_bag(bag, topics=set(wanted)):
@@ -183,7 +240,12 @@ def load_run(bag: str | Path, *, config: str | Path | None = None,
             except Exception as exc:  # noqa: BLE001 - rclpy raises plain exceptions here
                 problems.append(f"{m.topic}: a message does not deserialize ({exc}); skipped")
                 continue
-            by_base[wanted[m.topic]].append((msg, m.publish_time_ns))
+            base = wanted[m.topic]
+            by_base[base].append((msg, m.publish_time_ns))
+            if base == "goal_path":
+                goal_logs.append(m.log_time_ns)
+            elif base == "joint_states":
+                state_logs.append((m.log_time_ns, cx.time_ns(msg.header.stamp)))
     problems += [str(w.message) for w in caught if str(w.message) not in problems]
 
     # States: first message of each stamp, complete triples only.
@@ -257,16 +319,30 @@ def load_run(bag: str | Path, *, config: str | Path | None = None,
     recorded_f = [(cx.labelled_array_values(m), pub) for m, pub in by_base["side_forces"]]
     recorded_max = max((float(np.abs(x).max()) for x, _ in recorded_f if x.size), default=None)
     js_pub = [(pub, cx.time_ns(m.header.stamp)) for m, pub in by_base["joint_states"]]
+    # A joint_states missing after stamp s leaves the side_forces of the missing state next to
+    # s; if the side_forces of s is missing too, the pairing would be wrong: such pairs are
+    # not checked.
+    js_gap_starts = {int(round(g["after_s"] * 1e9)) for g in gaps
+                     if g["topic"] == names["joint_states"]}
     diffs = []
     for stamp, fr in _pair_by_publish_time(js_pub, recorded_f, after=False).items():
+        if stamp in js_gap_starts:
+            continue
         if stamp in states and fr.shape == (n,) and states[stamp][3].shape == (n - 1,):
             theta_s, _, rd_s, effort, _ = states[stamp]
             diffs.append(float(np.abs(sm.side_forces(params, theta_s, rd_s, effort) - fr).max()))
     check = max(diffs) if diffs else None
     if check is not None and check > 1e-6 * max(1.0, recorded_max or 0.0):
-        problems.append(
-            f"the recorded side_forces differ from the model's by up to {check:.3g} N: the "
-            f"robot parameters ({params_source}) are not the simulator's; use --config")
+        if missing:
+            problems.append(
+                f"the recorded side_forces differ from the model's by up to {check:.3g} N, "
+                f"but data is missing ({', '.join(f'{k}: {v}' for k, v in missing.items())} "
+                "messages), so states and side_forces may be mispaired: this does not show "
+                f"that the robot parameters ({params_source}) are wrong")
+        else:
+            problems.append(
+                f"the recorded side_forces differ from the model's by up to {check:.3g} N: the "
+                f"robot parameters ({params_source}) are not the simulator's; use --config")
 
     # sigma2: manipulability_detail has no header either; the manipulability node publishes
     # it just before the alpha_m (stamped) of the same state.
@@ -296,13 +372,29 @@ def load_run(bag: str | Path, *, config: str | Path | None = None,
     from snake_controller.errors import PathError
     from snake_controller.paths import LinePath, path_from_points
 
-    path, path_source = LinePath((0.0, 0.0), (1.0, 0.0)), "default (x axis)"
-    for msg, _ in reversed(by_base["goal_path"]):
+    # Goals: each valid goal_path takes effect at the first state the recorder logged at or
+    # after it (log times of one clock, so this holds for sim-time and wall-time recordings);
+    # a rejected goal leaves the previous one in force, as in the controller.
+    state_logs.sort()
+    log_ns = np.array([lg for lg, _ in state_logs], dtype=np.int64)
+    goals: list[tuple[float, Any]] = []
+    for (msg, _), logged in zip(by_base["goal_path"], goal_logs, strict=True):
         try:
-            path, path_source = path_from_points(cx.path_points(msg)), "goal_path"
-            break
+            goal = path_from_points(cx.path_points(msg))
         except (cx.MessageError, PathError) as exc:
-            problems.append(f"goal_path: {exc}; ignored")
+            problems.append(f"goal_path logged at {logged * 1e-9:.3f} s: {exc}; ignored")
+            continue
+        k = int(np.searchsorted(log_ns, logged, side="left"))
+        start_ns = state_logs[k][1] if k < len(state_logs) else stamps[-1] + 1
+        if goals and start_ns * 1e-9 < goals[-1][0]:
+            start_ns = int(round(goals[-1][0] * 1e9))  # log order is arrival order
+        goals.append((start_ns * 1e-9, goal))
+    if goals:
+        path, path_source = goals[-1][1], "goal_path"
+        if len(goals) > 1:
+            path_source = f"goal_path ({len(goals)} goals, each from its arrival)"
+    else:
+        path, path_source = LinePath((0.0, 0.0), (1.0, 0.0)), "default (x axis)"
     kind = slip = None
     for msg, _ in by_base["diagnostics"]:
         for st in msg.status:
@@ -312,7 +404,11 @@ def load_run(bag: str | Path, *, config: str | Path | None = None,
                 values = cx.diagnostic_values(st)
                 if values.get("slip_steps", "").isdigit():
                     slip = int(values["slip_steps"])
-    cte = np.array([path.cross_track_error(p) for p in r])
+    if goals:
+        which = goal_in_force(t, [g[0] for g in goals])
+        cte = np.array([goals[i][1].cross_track_error(p) for i, p in zip(which, r, strict=True)])
+    else:
+        cte = np.array([path.cross_track_error(p) for p in r])
     pub = [states[s][4] for s in rows]
     wall = (pub[-1] - pub[0]) * 1e-9 if pub[-1] > pub[0] else None
 
@@ -340,6 +436,12 @@ def load_run(bag: str | Path, *, config: str | Path | None = None,
             "side_force_check_max_abs_N": check,
             "use_sim_time": info["custom_data"].get("use_sim_time"),
             "damaged": info["damaged"],
+            "gaps": gaps,
+            "missing_messages": missing,
+            "cut_short": info.get("cut_short", False),
+            "data_duration_s": (None if info.get("data_duration_ns") is None
+                                else info["data_duration_ns"] * 1e-9),
+            "goals": [{"from_s": t0, "path": repr(g)} for t0, g in goals],
         },
-        problems=tuple(problems),
+        problems=tuple(problems), goals=tuple(goals),
     )

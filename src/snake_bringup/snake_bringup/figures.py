@@ -33,6 +33,7 @@ from .record import RunRecord
 __all__ = [
     "HeadTrace",
     "RunSeries",
+    "goal_pieces",
     "body_points",
     "head_trace_figure",
     "time_series_figure",
@@ -66,6 +67,8 @@ class HeadTrace(NamedTuple):
         snapshot_theta: (k, n) link angles of the snapshots [rad].
         snapshot_head_xy: (k, 2) head positions of the snapshots [m].
         snapshot_t_s: (k,) times of the snapshots [s].
+        goal_xy: ((m_i, 2) points [m], ...): the part of each goal that was in force, as
+            drawn (:func:`goal_pieces`); empty: the x axis is drawn.
     """
 
     label: str
@@ -73,6 +76,7 @@ class HeadTrace(NamedTuple):
     snapshot_theta: np.ndarray
     snapshot_head_xy: np.ndarray
     snapshot_t_s: np.ndarray
+    goal_xy: tuple[np.ndarray, ...] = ()
 
 
 class RunSeries(NamedTuple):
@@ -143,7 +147,12 @@ def head_trace_figure(traces: Sequence[HeadTrace], link_half_length_m: float, *,
             ax.plot(b[0, 0], b[0, 1], "s", color=col, ms=5 if last else 3.5, zorder=4)
             ax.annotate(f"{ts:.0f} s", (b[0, 0], b[0, 1]), textcoords="offset points",
                         xytext=(3, 4), fontsize=7, color="0.2")
-        ax.axhline(0.0, color="0.6", lw=0.6, ls="--", zorder=0)
+        if tr.goal_xy:
+            for j, g in enumerate(tr.goal_xy):
+                ax.plot(g[:, 0], g[:, 1], color="0.45", lw=0.8, ls="--", zorder=0,
+                        label="goal in force" if j == 0 else None)
+        else:
+            ax.axhline(0.0, color="0.6", lw=0.6, ls="--", zorder=0)
         ax.set_aspect(y_magnification, adjustable="box")
         ax.set_xlim(*xlim)
         ax.set_ylim(*ylim)
@@ -261,10 +270,34 @@ def write_compare_figures(out_dir: str | Path, traces: Sequence[HeadTrace],
                       y_magnification, what)
 
 
+def goal_pieces(record: RunRecord, n_points: int = 200) -> tuple[np.ndarray, ...]:
+    """The part of each goal of ``record`` that was in force, as (m, 2) points [m].
+
+    For goal i (:meth:`RunRecord.goal_schedule`) and the rows it was in force at, the arc
+    lengths s of the head's closest points span [s_lo, s_hi]; the piece drawn is the path
+    from s_lo - L to s_hi + L (L = one link length, 2 l), so each goal is drawn where the head
+    was tracking it. Goals in force at no row are left out.
+    """
+    schedule = record.goal_schedule()
+    rows = record.goal_rows()
+    margin = 2.0 * record.params.l
+    pieces = []
+    for i, (_, path) in enumerate(schedule):
+        heads = record.r[rows == i]
+        if not len(heads):
+            continue
+        s = np.array([path.closest(p).s_m for p in heads])
+        arc = np.linspace(float(s.min()) - margin, float(s.max()) + margin, n_points)
+        pieces.append(np.array([path.point_at(a) for a in arc]))
+    return tuple(pieces)
+
+
 def head_trace(record: RunRecord, n_snapshots: int) -> HeadTrace:
-    """The head trace of ``record`` with ``n_snapshots`` body snapshots evenly spread."""
+    """The head trace of ``record`` with ``n_snapshots`` body snapshots evenly spread and the
+    goals in force (:func:`goal_pieces`)."""
     idx = record.snapshot_indices(n_snapshots)
-    return HeadTrace(record.label, record.r, record.theta[idx], record.r[idx], record.t[idx])
+    return HeadTrace(record.label, record.r, record.theta[idx], record.r[idx], record.t[idx],
+                     goal_pieces(record))
 
 
 def run_series(record: RunRecord) -> RunSeries:

@@ -3,7 +3,7 @@ summary.json) and :func:`compare_summaries` (two runs side by side)."""
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -12,14 +12,15 @@ from snake_controller.paths import DesiredPath, LinePath
 
 from .errors import ExperimentError
 from .jsonutil import jsonable
-from .record import RunRecord
+from .record import RunRecord, goal_in_force
 
 __all__ = ["as_array", "compare_summaries", "run_summary", "summarize"]
 
 
 def summarize(t, r, r_dot, tau, f, *, sigma2=None, path: DesiredPath | None = None,
               f_max_N: float | None = None, slip_steps=None,
-              wall_s: float | None = None) -> dict[str, Any]:
+              wall_s: float | None = None,
+              goals: Sequence[tuple[float, DesiredPath]] | None = None) -> dict[str, Any]:
     """Metrics of a run from plain arrays (every :class:`RunRecord` goes through it).
 
     Args:
@@ -34,6 +35,9 @@ def summarize(t, r, r_dot, tau, f, *, sigma2=None, path: DesiredPath | None = No
         slip_steps: optional slipping physics steps (an int, or per-sample counts
             that are summed); ``None`` gives ``slip_steps = None``.
         wall_s: optional wall-clock time of the run [s].
+        goals: optional ((t_s, path), ...), the goals and when each took effect [s]
+            (:func:`snake_bringup.record.goal_in_force`): the cross-track error of each
+            sample is then taken from the goal in force at its time, and ``path`` is ignored.
 
     "Second half" = the samples with t >= t_0 + (t_end - t_0)/2; "first half" the others.
     With c(t) the signed cross-track error of the head (= y for the x-axis path):
@@ -61,8 +65,13 @@ def summarize(t, r, r_dot, tau, f, *, sigma2=None, path: DesiredPath | None = No
     r_dot = as_array("r_dot", r_dot, 2, rows=n_samples, cols=2)
     tau = as_array("tau", tau, 2, rows=n_samples)
     f = as_array("f", f, 2, rows=n_samples)
-    path = LinePath((0.0, 0.0), (1.0, 0.0)) if path is None else path
-    c = np.array([path.cross_track_error(p) for p in r])
+    if goals:
+        paths = [g for _, g in goals]
+        which = goal_in_force(t, [t0 for t0, _ in goals])
+        c = np.array([paths[i].cross_track_error(p) for i, p in zip(which, r, strict=True)])
+    else:
+        path = LinePath((0.0, 0.0), (1.0, 0.0)) if path is None else path
+        c = np.array([path.cross_track_error(p) for p in r])
     tau_n = np.linalg.norm(tau, axis=1)
     f_n = np.linalg.norm(f, axis=1)
     speed = np.linalg.norm(r_dot, axis=1)
@@ -154,7 +163,7 @@ def run_summary(record: RunRecord) -> dict[str, Any]:
     metrics = summarize(
         record.t, record.r, record.r_dot, record.tau, record.f, sigma2=record.sigma2,
         path=record.path, f_max_N=record.params.f_max, slip_steps=record.total_slip_steps,
-        wall_s=record.wall_s,
+        wall_s=record.wall_s, goals=record.goals or None,
     )
     if record.status is None:
         counts = None

@@ -27,7 +27,24 @@ from snake_model import SnakeParams
 if TYPE_CHECKING:  # the setup's module imports the simulator; a bag's record does not need it
     from .scenario import ExperimentSetup
 
-__all__ = ["RunRecord"]
+__all__ = ["RunRecord", "goal_in_force"]
+
+
+def goal_in_force(t_s: np.ndarray, starts_s) -> np.ndarray:
+    """(N,) index of the goal in force at each time of ``t_s`` [s].
+
+    ``starts_s``: the times the goals took effect [s], non-decreasing. Goal i is in force from
+    ``starts_s[i]`` until the next one takes effect; times before the first goal take the
+    first one (a head-tracking controller sends nothing before it has a goal, so such rows
+    only occur in a bag without commands).
+    """
+    starts = np.asarray(starts_s, dtype=np.float64)
+    if starts.ndim != 1 or starts.size == 0:
+        raise ValueError(f"starts_s must be a non-empty 1-D sequence, got {starts_s!r}")
+    if np.any(np.diff(starts) < 0.0):
+        raise ValueError(f"starts_s must be non-decreasing, got {starts_s!r}")
+    idx = np.searchsorted(starts, np.asarray(t_s, dtype=np.float64), side="right") - 1
+    return np.clip(idx, 0, starts.size - 1)
 
 
 @dataclass(frozen=True, eq=False)
@@ -43,14 +60,17 @@ class RunRecord:
         f: (N, n) side forces f(theta_k, r_dot_k, tau_k), eq. (16), physical sign [N].
         sigma2: (N,) sigma2 of the proposed measure (eqs. 18-20) at the state [m/s^2].
         sigma2_ordinary: (N,) sigma2 of the ordinary measure (eq. 13) [m/s^2 per N m].
-        cross_track_m: (N,) signed cross-track error of the head from ``path`` [m], left
-            positive.
+        cross_track_m: (N,) signed cross-track error of the head from the goal in force at
+            each row (:meth:`goal_schedule`) [m], left positive.
 
     Identity (every source):
         kind: the controller kind; None when a bag does not say (no controller
             ``/diagnostics`` recorded).
         params: the robot parameters the arrays were computed with.
         path: the desired path (a bag's last ``goal_path``, else the x axis).
+        goals: ((t_s, path), ...): each goal and the time [s] it took effect, in order (a
+            bag's ``goal_path`` messages); empty: ``path`` was in force all the run (a
+            simulated run). :meth:`goal_schedule` gives both cases as one sequence.
         duration_s: the requested duration [s] of a simulated run (t[-1] <= duration_s);
             for a bag, t[-1] - t[0].
         max_abs_side_force_physics_N: largest |f_i| the run saw [N]: over every physics step
@@ -104,6 +124,7 @@ class RunRecord:
     source: Path | None = None
     provenance: Mapping[str, Any] | None = None
     problems: tuple[str, ...] = field(default_factory=tuple)
+    goals: tuple[tuple[float, DesiredPath], ...] = ()
 
     @property
     def n_links(self) -> int:
@@ -126,6 +147,15 @@ class RunRecord:
         if self.slip_steps is not None:
             return int(np.asarray(self.slip_steps).sum())
         return self.slip_steps_counter
+
+    def goal_schedule(self) -> tuple[tuple[float, DesiredPath], ...]:
+        """((t_s, path), ...): the goals and when they took effect; ``((t[0], path),)`` for a
+        run with one fixed path."""
+        return self.goals or ((float(self.t[0]), self.path),)
+
+    def goal_rows(self) -> np.ndarray:
+        """(N,) index into :meth:`goal_schedule` of the goal in force at each row."""
+        return goal_in_force(self.t, [t for t, _ in self.goal_schedule()])
 
     def snapshot_indices(self, count: int = 2) -> np.ndarray:
         """Row indices of ``count`` body snapshots evenly spread over the run (first and last)."""

@@ -1,6 +1,7 @@
 """``snake-report``: the experiment's summary.json, time series and figures from a recorded bag.
 
     snake-report BAG [--out DIR] [--config FILE] [--namespace NS] [--snapshots K] [--no-figures]
+                     [--allow-gaps]
 
 Reads a rosbag2 MCAP bag recorded from the ROS suite (``snake-record`` / ``snake-bringup``)
 with :func:`snake_msgs_py.bag.read_bag` (a killed recording is read up to the last flush),
@@ -15,9 +16,16 @@ snapshots, ||tau||(t), ||f||(t), sigma2(t)).
 How the rows, the robot parameters, the path and the controller kind are taken from the
 bag: :mod:`snake_bringup.bag_record`.
 
-Exit codes: 0 written; 2 bad input (no bag, not a ROS 2 bag, no complete state): one line on
-stderr, no traceback. Damaged files give one warning line each and the report of what was
-readable.
+Loss is never silent: a bag whose state or command topics (``joint_states``, ``head_pose``,
+``head_twist``, ``joint_commands``) have gaps (their header stamps skip control periods, see
+``snake-bag info``) is refused, with one line naming the gaps (topic, sim time, length),
+unless ``--allow-gaps`` is given; then every gap is a warning line and is listed in
+``summary.json`` (``bag.gaps``, ``bag.missing_messages``, ``problems``). A recording cut short
+(``snake-bag info``) is reported the same way.
+
+Exit codes: 0 written; 2 bad input (no bag, not a ROS 2 bag, no complete state, gaps without
+``--allow-gaps``): one line on stderr, no traceback. Damaged files give one warning line each
+and the report of what was readable.
 """
 
 from __future__ import annotations
@@ -77,6 +85,9 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--snapshots", type=int, default=3, metavar="K",
                     help="body snapshots in the head-trace figure (default 3)")
     ap.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    ap.add_argument("--allow-gaps", action="store_true",
+                    help="report a bag whose state/command topics have gaps (named as "
+                         "warnings and in summary.json) instead of refusing it")
     return ap
 
 
@@ -91,7 +102,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     bag = Path(args.bag)
     out = args.out if args.out is not None else bag.parent / f"{bag.name}-report"
     try:
-        run = load_run(bag, config=args.config, namespace=args.namespace)
+        run = load_run(bag, config=args.config, namespace=args.namespace,
+                       allow_gaps=args.allow_gaps)
         for problem in run.problems:
             print_warning(PROG, problem)
         summary = write_report(run, out, figures=not args.no_figures,

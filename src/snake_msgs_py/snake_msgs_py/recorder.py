@@ -37,6 +37,14 @@ that writes what it receives, byte for byte, with :class:`snake_msgs_py.bag.BagW
   queues are empty), destroy the subscriptions, then close the bag (summary section and
   ``metadata.yaml``). Exit code 0; 2 for a bad parameter or an unusable output
   folder (one line on stderr).
+* **Cut short.** On close the recorder compares the newest sim time it knows of (its clock,
+  which with ``use_sim_time`` is the newest ``/clock`` its time source took, and the newest
+  stamp it wrote on ``/clock``, the states, ``joint_commands`` and ``alpha_m``) with the
+  newest state it wrote (:class:`StopCheck`). When the states lag by more than 1.5 state
+  periods (messages left in DDS queues when the drain gave up, or states never delivered),
+  it logs a warning naming the seconds missing and writes ``cut_short: "true"``,
+  ``newest_sim_time_ns``, ``last_state_stamp_ns`` and ``missing_s`` into the bag's
+  ``custom_data`` (``cut_short: "false"`` otherwise); ``snake-bag info`` reports it.
 * **Cost.** A subscription callback reads the clock and appends the bytes to the open chunk
   (the lock-protected writer compresses a chunk per flush), about 10-20 us per message; a
   single-threaded Python subscriber itself tops out at a few thousand messages per second
@@ -61,6 +69,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 
 from . import conventions as cv
 from .bag import DEFAULT_COMPRESSION, BagError, BagWriter
+from .bag.stamps import CONTROL_BASENAMES, GAP_FACTOR, header_stamp_ns
 from .logs import ThrottledLogger
 from .msgdefs import MsgDefinitionError, full_definition, normalize_type_name
 from .params import ParameterValueError, ParamSpec, declare, parameter_specs, parameter_values
@@ -71,6 +80,7 @@ __all__ = [
     "RecorderNode",
     "COMPRESSIONS",
     "RecorderError",
+    "StopCheck",
     "SUBSCRIPTION_DEPTH",
     "default_output",
     "message_class",
@@ -157,6 +167,50 @@ def subscription_qos(wanted: QoSProfile | None, offered: Sequence[Any]) -> QoSPr
     )
 
 
+class StopCheck:
+    """Whether the states written lag behind the newest sim time known (no rclpy in here).
+
+    The recorder notes the stamp of every state (``joint_states``) and of every other
+    control-rate or ``/clock`` message it writes; :meth:`verdict` compares the newest of all,
+    and the clock's time at the stop, with the newest state. The state period is the last
+    positive step between state stamps.
+    """
+
+    def __init__(self) -> None:
+        self.last_state_ns: int | None = None
+        self.newest_ns: int | None = None
+        self.state_step_ns: int | None = None
+
+    def note_state(self, stamp_ns: int) -> None:
+        """A state stamped ``stamp_ns`` [ns] was written."""
+        last = self.last_state_ns
+        if last is None or stamp_ns > last:
+            if last is not None:
+                self.state_step_ns = stamp_ns - last
+            self.last_state_ns = stamp_ns
+        self.note(stamp_ns)
+
+    def note(self, stamp_ns: int) -> None:
+        """A message stamped ``stamp_ns`` [ns] (sim time) was written."""
+        if self.newest_ns is None or stamp_ns > self.newest_ns:
+            self.newest_ns = stamp_ns
+
+    def verdict(self, now_ns: int | None = None) -> dict[str, str]:
+        """custom_data pairs for the bag: ``cut_short`` and, when it is ``"true"``,
+        ``newest_sim_time_ns``, ``last_state_stamp_ns``, ``missing_s``. ``now_ns``: the sim
+        time of the recorder's clock at the stop (None without sim time). Empty without states.
+        """
+        if self.last_state_ns is None:
+            return {}
+        newest = max(x for x in (self.newest_ns, now_ns) if x is not None)
+        behind = newest - self.last_state_ns
+        limit = GAP_FACTOR * self.state_step_ns if self.state_step_ns else 0
+        if behind <= limit or behind <= 0:
+            return {"cut_short": "false"}
+        return {"cut_short": "true", "newest_sim_time_ns": str(newest),
+                "last_state_stamp_ns": str(self.last_state_ns), "missing_s": f"{behind / 1e9:.3f}"}
+
+
 @dataclass
 class _Wanted:
     """A topic to record: resolved name, type (None until known) and the suite QoS."""
@@ -233,6 +287,11 @@ class RecorderNode(Node):
         self._lock = threading.Lock()
         self._closed = False
         self._clock = self.get_clock()
+        self._use_sim_time = use_sim_time
+        self._stop_check = StopCheck()
+        self._state_topic = self.resolve_topic_name(cv.TOPIC_JOINT_STATES)
+        self._stamped_topics = {self.resolve_topic_name(b) for b in CONTROL_BASENAMES}
+        self._stamped_topics.add(self.resolve_topic_name(cv.TOPIC_CLOCK))
         for wanted in self._wanted.values():
             if wanted.type is not None:
                 self._subscribe(wanted, subscription_qos(wanted.suite_qos, []))
@@ -279,6 +338,9 @@ class RecorderNode(Node):
         writer = self._writer
         clock = self._clock
         name = wanted.name
+        check = self._stop_check
+        note = (check.note_state if name == self._state_topic
+                else check.note if name in self._stamped_topics else None)
 
         def record(data: bytes, now_ns: int, publish_ns: int) -> None:
             if not wanted.added:
@@ -290,6 +352,10 @@ class RecorderNode(Node):
                     return  # a callback racing with close(): the message is dropped
                 raise RecorderError(f"cannot record a message of {name}: {err}") from err
             wanted.count += 1
+            if note is not None:
+                stamp = header_stamp_ns(data)
+                if stamp is not None:
+                    note(stamp)
 
         def on_message(data: bytes, info: dict) -> None:
             now_ns = clock.now().nanoseconds
@@ -390,6 +456,16 @@ class RecorderNode(Node):
             if wanted.subscription is not None:
                 self.destroy_subscription(wanted.subscription)
                 wanted.subscription = None
+        now_ns = self._clock.now().nanoseconds if self._use_sim_time else None
+        verdict = self._stop_check.verdict(now_ns or None)
+        if verdict.get("cut_short") == "true":
+            self.get_logger().warn(
+                f"stopped behind the simulation: the last state written is stamped "
+                f"{int(verdict['last_state_stamp_ns']) / 1e9:.3f} s, the newest sim time seen "
+                f"{int(verdict['newest_sim_time_ns']) / 1e9:.3f} s: {verdict['missing_s']} s "
+                "of states are missing at the end of the bag (recorded as cut_short)")
+        if verdict:
+            self._writer.update_custom_data(verdict)
         self._writer.close()
         return self._writer.path
 
