@@ -168,13 +168,20 @@ def test_stop_check_compares_the_newest_sim_time_with_the_last_state():
 
 
 def test_recorder_stopped_behind_writes_cut_short(tmp_path, ros_side_factory, lease):  # noqa: F811
-    side = ros_side_factory(lease())
+    """States to 1.0 s, /clock to 2.0 s: the bag says 1 s is missing; the periods are the
+    ones the node named simulator declares."""
+    side = ros_side_factory(lease(), "simulator")
+    side.node.declare_parameter("control_period_s", 0.1)
+    side.node.declare_parameter("clock_period_s", 0.1)
     folder = tmp_path / "behind"
     rec = RecorderNode(output=folder, topics=["joint_states", "/clock"], context=side.context,
-                       parameter_overrides=[rclpy.parameter.Parameter("use_sim_time",
-                                                                      value=True)])
+                       parameter_overrides=[
+                           rclpy.parameter.Parameter("use_sim_time", value=True),
+                           rclpy.parameter.Parameter("discovery_period_s", value=0.05)])
     side.executor.add_node(rec)
     try:
+        side.spin_until(lambda: bool(rec.periods), what="the simulator's periods")
+        assert rec.periods == {"control_period_s": "0.1", "clock_period_s": "0.1"}
         js_pub = side.node.create_publisher(JointState, cv.TOPIC_JOINT_STATES, cv.QOS_STATE)
         clock_pub = side.node.create_publisher(Clock, "/clock", cv.QOS_STATE)
         side.spin_until(lambda: js_pub.get_subscription_count() == 1
@@ -198,6 +205,10 @@ def test_recorder_stopped_behind_writes_cut_short(tmp_path, ros_side_factory, le
     assert custom["last_state_stamp_ns"] == str(10**9)
     assert int(custom["newest_sim_time_ns"]) == 2 * 10**9
     assert info["cut_short"] and "stopped 1.000 s behind" in format_info(info)
+    topics = {t["name"]: t for t in info["topics"]}
+    assert topics["/joint_states"]["period_source"] == "control_period_s"
+    assert topics["/clock"]["period_source"] == "clock_period_s"
+    assert topics["/joint_states"]["expected_count"] == 11
 
 
 # ------------------------------------------------------------------ snake-report

@@ -45,6 +45,11 @@ that writes what it receives, byte for byte, with :class:`snake_msgs_py.bag.BagW
   it logs a warning naming the seconds missing and writes ``cut_short: "true"``,
   ``newest_sim_time_ns``, ``last_state_stamp_ns`` and ``missing_s`` into the bag's
   ``custom_data`` (``cut_short: "false"`` otherwise); ``snake-bag info`` reports it.
+* **Periods.** Once a node named ``simulator`` in the recorder's namespace offers its
+  parameter service, the recorder asks it (asynchronously, from the discovery timer) for
+  :data:`SIMULATOR_PERIODS` and stores the answers in ``custom_data`` on close
+  (``control_period_s: "0.01"``, ...): ``snake-bag info`` then counts the expected messages
+  with the simulator's own periods instead of inferring them from the stamps.
 * **Cost.** A subscription callback reads the clock and appends the bytes to the open chunk
   (the lock-protected writer compresses a chunk per flush), about 10-20 us per message; a
   single-threaded Python subscriber itself tops out at a few thousand messages per second
@@ -80,6 +85,7 @@ __all__ = [
     "RecorderNode",
     "COMPRESSIONS",
     "RecorderError",
+    "SIMULATOR_PERIODS",
     "StopCheck",
     "SUBSCRIPTION_DEPTH",
     "default_output",
@@ -165,6 +171,11 @@ def subscription_qos(wanted: QoSProfile | None, offered: Sequence[Any]) -> QoSPr
         reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
         durability=DurabilityPolicy.TRANSIENT_LOCAL if transient else DurabilityPolicy.VOLATILE,
     )
+
+
+#: Parameters of the simulator node stored in the bag's custom_data (see
+#: :func:`snake_msgs_py.bag.stamps.metadata_period_ns`).
+SIMULATOR_PERIODS = ("control_period_s", "clock_period_s")
 
 
 class StopCheck:
@@ -289,6 +300,9 @@ class RecorderNode(Node):
         self._clock = self.get_clock()
         self._use_sim_time = use_sim_time
         self._stop_check = StopCheck()
+        self._periods: dict[str, str] = {}
+        self._period_client = None
+        self._period_future = None
         self._state_topic = self.resolve_topic_name(cv.TOPIC_JOINT_STATES)
         self._stamped_topics = {self.resolve_topic_name(b) for b in CONTROL_BASENAMES}
         self._stamped_topics.add(self.resolve_topic_name(cv.TOPIC_CLOCK))
@@ -321,6 +335,11 @@ class RecorderNode(Node):
     def counts(self) -> dict[str, int]:
         """Messages recorded so far, per resolved topic name."""
         return {w.name: w.count for w in self._wanted.values()}
+
+    @property
+    def periods(self) -> dict[str, str]:
+        """The simulator's periods received so far (:data:`SIMULATOR_PERIODS`, as strings [s])."""
+        return dict(self._periods)
 
     @property
     def subscribed(self) -> dict[str, str]:
@@ -382,10 +401,47 @@ class RecorderNode(Node):
         self._writer.add_topic(wanted.name, wanted.type, offered)
         wanted.added = True
 
+    def _ask_periods(self) -> None:
+        """Ask the simulator for its periods once its parameter service is there (no waiting)."""
+        if self._periods or self._period_future is not None:
+            return
+        if self._period_client is None:
+            from rcl_interfaces.srv import GetParameters
+
+            ns = self.get_namespace().rstrip("/")
+            self._period_client = self.create_client(
+                GetParameters, f"{ns}/simulator/get_parameters")
+        if not self._period_client.service_is_ready():
+            return
+        from rcl_interfaces.msg import ParameterType
+        from rcl_interfaces.srv import GetParameters
+
+        future = self._period_client.call_async(
+            GetParameters.Request(names=list(SIMULATOR_PERIODS)))
+        self._period_future = future
+
+        def done(fut) -> None:
+            result = fut.result()
+            values = {}
+            for name, value in zip(SIMULATOR_PERIODS, result.values if result else [],
+                                   strict=False):
+                if value.type == ParameterType.PARAMETER_DOUBLE:
+                    values[name] = repr(float(value.double_value))
+            if values:
+                self._periods = values
+                self.get_logger().info(
+                    "simulator periods: " + ", ".join(f"{k} {v}" for k, v in values.items()))
+            else:
+                self._period_future = None  # ask again at the next discovery
+
+        future.add_done_callback(done)
+
     def discover(self) -> None:
-        """Subscribe wanted topics that now have a publisher; adapt QoS to new publishers."""
+        """Subscribe wanted topics that now have a publisher; adapt QoS to new publishers;
+        ask the simulator for its periods."""
         if self._closed:
             return
+        self._ask_periods()
         for wanted in self._wanted.values():
             if wanted.subscription is not None:
                 matched = wanted.subscription.get_publisher_count()
@@ -452,6 +508,8 @@ class RecorderNode(Node):
                 return self._writer.path
             self._closed = True
         self.destroy_timer(self._discovery_timer)
+        if self._period_client is not None:
+            self.destroy_client(self._period_client)
         for wanted in self._wanted.values():
             if wanted.subscription is not None:
                 self.destroy_subscription(wanted.subscription)
@@ -464,8 +522,8 @@ class RecorderNode(Node):
                 f"{int(verdict['last_state_stamp_ns']) / 1e9:.3f} s, the newest sim time seen "
                 f"{int(verdict['newest_sim_time_ns']) / 1e9:.3f} s: {verdict['missing_s']} s "
                 "of states are missing at the end of the bag (recorded as cut_short)")
-        if verdict:
-            self._writer.update_custom_data(verdict)
+        if verdict or self._periods:
+            self._writer.update_custom_data({**self._periods, **verdict})
         self._writer.close()
         return self._writer.path
 
