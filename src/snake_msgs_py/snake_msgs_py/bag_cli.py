@@ -2,7 +2,10 @@
 
 Usage::
 
-    snake-bag info BAG [--json]    summary of a bag folder or .mcap file (like `ros2 bag info`)
+    snake-bag info BAG [--json]    summary of a bag folder or .mcap file (like `ros2 bag info`,
+                                   plus per topic the messages expected from the header stamps
+                                   and the gaps, the data's duration, and whether it was cut
+                                   short: snake_msgs_py.bag.bag_info)
     snake-bag recover BAG          rewrite killed/truncated files so ROS tools open the bag again
 
 Exit codes: 0 fine; 1 ``info`` found a damaged bag (the summary is printed, then a one-line
@@ -34,7 +37,8 @@ def _parser() -> argparse.ArgumentParser:
         prog=PROG, description="Inspect and recover rosbag2 (Jazzy) MCAP bags."
     )
     sub = parser.add_subparsers(dest="command", required=True)
-    info = sub.add_parser("info", help="print a summary of a bag folder or .mcap file")
+    info = sub.add_parser("info", help="print a summary of a bag folder or .mcap file, with "
+                                       "the expected messages and the gaps per topic")
     info.add_argument("bag", help="bag folder (with NAME_k.mcap files) or one .mcap file")
     info.add_argument("--json", action="store_true", help="print the summary as JSON")
     recover = sub.add_parser(
