@@ -37,6 +37,19 @@ that writes what it receives, byte for byte, with :class:`snake_msgs_py.bag.BagW
   queues are empty), destroy the subscriptions, then close the bag (summary section and
   ``metadata.yaml``). Exit code 0; 2 for a bad parameter or an unusable output
   folder (one line on stderr).
+* **Cut short.** On close the recorder compares the newest sim time it knows of (its clock,
+  which with ``use_sim_time`` is the newest ``/clock`` its time source took, and the newest
+  stamp it wrote on ``/clock``, the states, ``joint_commands`` and ``alpha_m``) with the
+  newest state it wrote (:class:`StopCheck`). When the states lag by more than 1.5 state
+  periods (messages left in DDS queues when the drain gave up, or states never delivered),
+  it logs a warning naming the seconds missing and writes ``cut_short: "true"``,
+  ``newest_sim_time_ns``, ``last_state_stamp_ns`` and ``missing_s`` into the bag's
+  ``custom_data`` (``cut_short: "false"`` otherwise); ``snake-bag info`` reports it.
+* **Periods.** Once a node named ``simulator`` in the recorder's namespace offers its
+  parameter service, the recorder asks it (asynchronously, from the discovery timer) for
+  :data:`SIMULATOR_PERIODS` and stores the answers in ``custom_data`` on close
+  (``control_period_s: "0.01"``, ...): ``snake-bag info`` then counts the expected messages
+  with the simulator's own periods instead of inferring them from the stamps.
 * **Cost.** A subscription callback reads the clock and appends the bytes to the open chunk
   (the lock-protected writer compresses a chunk per flush), about 10-20 us per message; a
   single-threaded Python subscriber itself tops out at a few thousand messages per second
@@ -61,6 +74,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 
 from . import conventions as cv
 from .bag import DEFAULT_COMPRESSION, BagError, BagWriter
+from .bag.stamps import CONTROL_BASENAMES, GAP_FACTOR, header_stamp_ns
 from .logs import ThrottledLogger
 from .msgdefs import MsgDefinitionError, full_definition, normalize_type_name
 from .params import ParameterValueError, ParamSpec, declare, parameter_specs, parameter_values
@@ -71,6 +85,8 @@ __all__ = [
     "RecorderNode",
     "COMPRESSIONS",
     "RecorderError",
+    "SIMULATOR_PERIODS",
+    "StopCheck",
     "SUBSCRIPTION_DEPTH",
     "default_output",
     "message_class",
@@ -157,6 +173,55 @@ def subscription_qos(wanted: QoSProfile | None, offered: Sequence[Any]) -> QoSPr
     )
 
 
+#: Parameters of the simulator node stored in the bag's custom_data (see
+#: :func:`snake_msgs_py.bag.stamps.metadata_period_ns`).
+SIMULATOR_PERIODS = ("control_period_s", "clock_period_s")
+
+
+class StopCheck:
+    """Whether the states written lag behind the newest sim time known (no rclpy in here).
+
+    The recorder notes the stamp of every state (``joint_states``) and of every other
+    control-rate or ``/clock`` message it writes; :meth:`verdict` compares the newest of all,
+    and the clock's time at the stop, with the newest state. The state period is the last
+    positive step between state stamps.
+    """
+
+    def __init__(self) -> None:
+        self.last_state_ns: int | None = None
+        self.newest_ns: int | None = None
+        self.state_step_ns: int | None = None
+
+    def note_state(self, stamp_ns: int) -> None:
+        """A state stamped ``stamp_ns`` [ns] was written."""
+        last = self.last_state_ns
+        if last is None or stamp_ns > last:
+            if last is not None:
+                self.state_step_ns = stamp_ns - last
+            self.last_state_ns = stamp_ns
+        self.note(stamp_ns)
+
+    def note(self, stamp_ns: int) -> None:
+        """A message stamped ``stamp_ns`` [ns] (sim time) was written."""
+        if self.newest_ns is None or stamp_ns > self.newest_ns:
+            self.newest_ns = stamp_ns
+
+    def verdict(self, now_ns: int | None = None) -> dict[str, str]:
+        """custom_data pairs for the bag: ``cut_short`` and, when it is ``"true"``,
+        ``newest_sim_time_ns``, ``last_state_stamp_ns``, ``missing_s``. ``now_ns``: the sim
+        time of the recorder's clock at the stop (None without sim time). Empty without states.
+        """
+        if self.last_state_ns is None:
+            return {}
+        newest = max(x for x in (self.newest_ns, now_ns) if x is not None)
+        behind = newest - self.last_state_ns
+        limit = GAP_FACTOR * self.state_step_ns if self.state_step_ns else 0
+        if behind <= limit or behind <= 0:
+            return {"cut_short": "false"}
+        return {"cut_short": "true", "newest_sim_time_ns": str(newest),
+                "last_state_stamp_ns": str(self.last_state_ns), "missing_s": f"{behind / 1e9:.3f}"}
+
+
 @dataclass
 class _Wanted:
     """A topic to record: resolved name, type (None until known) and the suite QoS."""
@@ -233,6 +298,14 @@ class RecorderNode(Node):
         self._lock = threading.Lock()
         self._closed = False
         self._clock = self.get_clock()
+        self._use_sim_time = use_sim_time
+        self._stop_check = StopCheck()
+        self._periods: dict[str, str] = {}
+        self._period_client = None
+        self._period_future = None
+        self._state_topic = self.resolve_topic_name(cv.TOPIC_JOINT_STATES)
+        self._stamped_topics = {self.resolve_topic_name(b) for b in CONTROL_BASENAMES}
+        self._stamped_topics.add(self.resolve_topic_name(cv.TOPIC_CLOCK))
         for wanted in self._wanted.values():
             if wanted.type is not None:
                 self._subscribe(wanted, subscription_qos(wanted.suite_qos, []))
@@ -264,6 +337,11 @@ class RecorderNode(Node):
         return {w.name: w.count for w in self._wanted.values()}
 
     @property
+    def periods(self) -> dict[str, str]:
+        """The simulator's periods received so far (:data:`SIMULATOR_PERIODS`, as strings [s])."""
+        return dict(self._periods)
+
+    @property
     def subscribed(self) -> dict[str, str]:
         """Topics subscribed so far and their types."""
         return {w.name: w.type for w in self._wanted.values() if w.subscription is not None}
@@ -279,6 +357,9 @@ class RecorderNode(Node):
         writer = self._writer
         clock = self._clock
         name = wanted.name
+        check = self._stop_check
+        note = (check.note_state if name == self._state_topic
+                else check.note if name in self._stamped_topics else None)
 
         def record(data: bytes, now_ns: int, publish_ns: int) -> None:
             if not wanted.added:
@@ -290,6 +371,10 @@ class RecorderNode(Node):
                     return  # a callback racing with close(): the message is dropped
                 raise RecorderError(f"cannot record a message of {name}: {err}") from err
             wanted.count += 1
+            if note is not None:
+                stamp = header_stamp_ns(data)
+                if stamp is not None:
+                    note(stamp)
 
         def on_message(data: bytes, info: dict) -> None:
             now_ns = clock.now().nanoseconds
@@ -316,10 +401,47 @@ class RecorderNode(Node):
         self._writer.add_topic(wanted.name, wanted.type, offered)
         wanted.added = True
 
+    def _ask_periods(self) -> None:
+        """Ask the simulator for its periods once its parameter service is there (no waiting)."""
+        if self._periods or self._period_future is not None:
+            return
+        if self._period_client is None:
+            from rcl_interfaces.srv import GetParameters
+
+            ns = self.get_namespace().rstrip("/")
+            self._period_client = self.create_client(
+                GetParameters, f"{ns}/simulator/get_parameters")
+        if not self._period_client.service_is_ready():
+            return
+        from rcl_interfaces.msg import ParameterType
+        from rcl_interfaces.srv import GetParameters
+
+        future = self._period_client.call_async(
+            GetParameters.Request(names=list(SIMULATOR_PERIODS)))
+        self._period_future = future
+
+        def done(fut) -> None:
+            result = fut.result()
+            values = {}
+            for name, value in zip(SIMULATOR_PERIODS, result.values if result else [],
+                                   strict=False):
+                if value.type == ParameterType.PARAMETER_DOUBLE:
+                    values[name] = repr(float(value.double_value))
+            if values:
+                self._periods = values
+                self.get_logger().info(
+                    "simulator periods: " + ", ".join(f"{k} {v}" for k, v in values.items()))
+            else:
+                self._period_future = None  # ask again at the next discovery
+
+        future.add_done_callback(done)
+
     def discover(self) -> None:
-        """Subscribe wanted topics that now have a publisher; adapt QoS to new publishers."""
+        """Subscribe wanted topics that now have a publisher; adapt QoS to new publishers;
+        ask the simulator for its periods."""
         if self._closed:
             return
+        self._ask_periods()
         for wanted in self._wanted.values():
             if wanted.subscription is not None:
                 matched = wanted.subscription.get_publisher_count()
@@ -386,10 +508,22 @@ class RecorderNode(Node):
                 return self._writer.path
             self._closed = True
         self.destroy_timer(self._discovery_timer)
+        if self._period_client is not None:
+            self.destroy_client(self._period_client)
         for wanted in self._wanted.values():
             if wanted.subscription is not None:
                 self.destroy_subscription(wanted.subscription)
                 wanted.subscription = None
+        now_ns = self._clock.now().nanoseconds if self._use_sim_time else None
+        verdict = self._stop_check.verdict(now_ns or None)
+        if verdict.get("cut_short") == "true":
+            self.get_logger().warn(
+                f"stopped behind the simulation: the last state written is stamped "
+                f"{int(verdict['last_state_stamp_ns']) / 1e9:.3f} s, the newest sim time seen "
+                f"{int(verdict['newest_sim_time_ns']) / 1e9:.3f} s: {verdict['missing_s']} s "
+                "of states are missing at the end of the bag (recorded as cut_short)")
+        if verdict or self._periods:
+            self._writer.update_custom_data({**self._periods, **verdict})
         self._writer.close()
         return self._writer.path
 
