@@ -307,20 +307,6 @@ class BagWriter:
             # Its entry in the closing rosbag2 metadata record (indented QoS YAML and names).
             self._summary_bytes += 2 * len(qos_yaml) + len(name) + len(type_full) + 250
 
-    def update_custom_data(self, values: Mapping[str, str]) -> None:
-        """Add or replace ``custom_data`` pairs (str -> str); they go into the metadata written
-        from now on (each file's closing metadata record and ``metadata.yaml``).
-
-        Raises:
-            BagError: a key or value that is not a str, or the writer is closed.
-        """
-        bad = {k: v for k, v in values.items() if not (isinstance(k, str) and isinstance(v, str))}
-        if bad:
-            raise BagError(f"custom_data keys and values must be str, got {bad!r}")
-        with self._lock:
-            self._check_open()
-            self._custom_data = {**(self._custom_data or {}), **values}
-
     # -- writing ----------------------------------------------------------------------------
     def write(
         self,
