@@ -62,6 +62,8 @@ PROG = "snake-realtime"
 #: Wait this long for the loop process to come up (its first start compiles nothing: the
 #: numba cache is warm after ``make venv``, but a cold cache takes tens of seconds).
 START_TIMEOUT_S = 120.0
+#: The edge takes the loop's records this often [s] (at 1 kHz: 5 records a turn).
+DRAIN_PERIOD_S = 0.005
 #: Names of the controller status codes of a record.
 _STATUS_NAMES = {v: k for k, v in STATUS_CODES.items()}
 
@@ -176,6 +178,8 @@ class RealtimeEdge:
         self._latest_stamp = 0
         self._wall_offset_s = time.time() - time.monotonic()
         self.goals_taken: list[tuple[int, bool, str]] = []
+        self.cpu = dict(record_cpu_s=0.0, publish_cpu_s=0.0)
+        self._cpu0 = time.process_time()
         self.lateness_s: list[float] = []  # per record: start - deadline of its period [s]
         self.work_s: list[float] = []  # per record: its period's work before the step [s]
         self.writer = None
@@ -228,6 +232,7 @@ class RealtimeEdge:
             self._on_event(item)
 
     def _on_record(self, data) -> None:
+        c0 = time.thread_time()
         lay = self.layout
         rec = lay.unpack(data)
         sl = lay.slices
@@ -282,6 +287,8 @@ class RealtimeEdge:
                 w.write(t["s2"], s2, stamp, wall_ns + 2)
                 w.write(t["am"], amsg, stamp, wall_ns + 3)
                 w.write(t["cmd"], cmd, stamp, wall_ns + 4)
+        c1 = time.thread_time()
+        self.cpu["record_cpu_s"] += c1 - c0
         p = self._pubs
         if stamp >= self._next["publish"]:
             self._next["publish"] = stamp + self._every["publish"]
@@ -307,6 +314,7 @@ class RealtimeEdge:
             self._trail.append(Point(x=float(r[0]), y=float(r[1]), z=0.0))
             self._pub_markers.publish(robot_markers(self.params, theta, r, stamp,
                                                     list(self._trail)))
+        self.cpu["publish_cpu_s"] += time.thread_time() - c1
 
     def _on_event(self, event: tuple) -> None:
         what = event[0]
@@ -420,6 +428,8 @@ class RealtimeEdge:
                          control_p50_ms=float(np.median(work)),
                          control_p99_ms=float(np.percentile(work, 99)))
         return v | {f"edge_{k}": c for k, c in self.counts.items()} | stats | {
+            f"edge_{k}": c for k, c in self.cpu.items()} | {
+            "edge_process_cpu_s": time.process_time() - self._cpu0,
             "loop_started": self.started}
 
     # ------------------------------------------------------------------- closing
@@ -435,6 +445,8 @@ class RealtimeEdge:
             "records_written": str(self.counts["records"]),
             "loop_scheduling": str(v.get("scheduling", "unknown")),
             "loop_stopped_cleanly": "true" if self.stopped is not None else "false",
+            # the loop died: the bag ends before the run did
+            "cut_short": "false" if self.stopped is not None else "true",
         }
         with self._lock:
             self.writer.update_custom_data(extra)
@@ -529,11 +541,13 @@ def main(argv: Sequence[str] | None = None) -> int:
             import queue
 
             while True:
+                # poll, never wait on the queue: a waiting reader makes every put of the loop
+                # signal it (a system call and a wake-up per period)
                 try:
-                    items = out_q.get_many(block=True, timeout=0.05,
-                                           max_messages_to_get=1000)
+                    items = out_q.get_many_nowait(max_messages_to_get=10000)
                 except queue.Empty:
                     items = ()
+                    time.sleep(DRAIN_PERIOD_S)
                 for item in items:
                     edge.on_item(item)
                 if edge.stopped is not None:

@@ -166,9 +166,13 @@ def run_loop(spec: LoopSpec, out: Any, inbox: Any, *,
     sl = layout.slices
     lockstep = spec.mode == LOCKSTEP
     stats = dict(record_overflows=0, late=0, periods=0, goals=0, rejected_goals=0)
-    timing = {"start": 0.0, "lateness": 0.0}
+    timing = {"start": 0.0, "lateness": 0.0, "cpu": 0.0, "handed": 0.0}
+    cpu = dict(control_cpu_s=0.0, handoff_cpu_s=0.0, physics_cpu_s=0.0)
+    thread_time = time.thread_time
 
     def on_command(stamp_ns: int, tau: np.ndarray, output: Any) -> None:
+        c1 = thread_time()
+        cpu["control_cpu_s"] += c1 - timing["cpu"]
         rep = loop.report
         rec[sl["stamp_ns"]] = stamp_ns
         rec[sl["wall_s"]] = timing["start"]
@@ -201,8 +205,15 @@ def run_loop(spec: LoopSpec, out: Any, inbox: Any, *,
                 out.put_nowait(data)
             except queue.Full:
                 stats["record_overflows"] += 1
+        timing["handed"] = thread_time()
+        cpu["handoff_cpu_s"] += timing["handed"] - c1
+
+    def on_state(_loop: ControlLoop) -> None:
+        timing["cpu"] = thread_time()
+        cpu["physics_cpu_s"] += timing["cpu"] - timing["handed"]
 
     loop.on_command = on_command
+    loop.on_state = on_state
 
     def handle(event: tuple) -> bool:
         """Apply one event from the edge; False for stop."""
@@ -232,7 +243,9 @@ def run_loop(spec: LoopSpec, out: Any, inbox: Any, *,
         return True
 
     def values() -> dict[str, Any]:
-        return loop.values() | stats | {"scheduling": sched, "pid": os.getpid()}
+        return loop.values() | stats | cpu | {
+            "scheduling": sched, "pid": os.getpid(), "wall_s": clock() - timing["t0"],
+            "process_cpu_s": time.process_time() - timing["p0"]}
 
     # warm-up: the compiled kernels load before the clock starts (output discarded)
     if controller is not None:
@@ -246,6 +259,8 @@ def run_loop(spec: LoopSpec, out: Any, inbox: Any, *,
                          "rclpy_loaded": "rclpy" in sys.modules}),
             block=True, timeout=5.0)
     loop.start()
+    timing["t0"] = clock()
+    timing["p0"] = time.process_time()
     next_stats = clock() + STATS_PERIOD_S
     running = True
     while running:
@@ -259,6 +274,7 @@ def run_loop(spec: LoopSpec, out: Any, inbox: Any, *,
             deadline = clock()
         start = clock()
         timing["start"] = start
+        timing["cpu"] = thread_time()
         timing["lateness"] = start - deadline
         try:
             events = inbox.get_many_nowait()
