@@ -139,6 +139,7 @@ recorder:
       - manipulability_detail
       - alpha_m
       - goal_path
+      - goal_accepted
       - joint_commands
       - /diagnostics
     compression: zstd               # zstd | lz4 | none; MCAP chunk compression
@@ -185,6 +186,8 @@ foxglove:
                                     #   (wall); 0 = every message
       goal_path: 0.0                # [Hz] >= 0, <= 1000000; forward goal_path at most this often
                                     #   (wall); 0 = every message
+      goal_accepted: 0.0            # [Hz] >= 0, <= 1000000; forward goal_accepted at most this
+                                    #   often (wall); 0 = every message
       joint_commands: 50.0          # [Hz] >= 0, <= 1000000; forward joint_commands at most this
                                     #   often (wall); 0 = every message
       diagnostics: 0.0              # [Hz] >= 0, <= 1000000; forward /diagnostics at most this often

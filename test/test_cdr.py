@@ -124,3 +124,22 @@ def test_big_endian_or_garbage_is_refused():
         cdr.decode_joint_state(bytes(RNG.integers(0, 255, 64, dtype=np.uint8)))
     with pytest.raises(KeyError):
         cdr.decode_state_part("clock", raw)
+
+
+def test_decode_header_reads_the_stamp_and_frame_of_any_stamped_message():
+    path = cx.path_msg(3_000_000_017, [[0.0, 0.0], [1.0, 2.0]])
+    assert cdr.decode_header(serialize_message(path)) == (3_000_000_017, "odom")
+    ack = cx.goal_ack_msg(42, "/snake1/controller")
+    assert cdr.decode_header(serialize_message(ack)) == (42, "/snake1/controller")
+    with pytest.raises(cx.MessageError, match="truncated header"):
+        cdr.decode_header(serialize_message(path)[:14])
+
+
+@pytest.mark.parametrize("stamp, name, match", [
+    (-1, "/controller", "stamp must be an integer >= 0"),
+    (1.5, "/controller", "stamp must be an integer >= 0"),
+    (0, "controller", "must be fully qualified"),
+])
+def test_goal_ack_msg_rejects_bad_values_naming_them(stamp, name, match):
+    with pytest.raises(ValueError, match=match):
+        cx.goal_ack_msg(stamp, name)

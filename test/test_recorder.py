@@ -43,7 +43,13 @@ from rclpy.serialization import deserialize_message  # noqa: E402
 from rclpy.signals import SignalHandlerOptions  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
-from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension, String  # noqa: E402
+from std_msgs.msg import (  # noqa: E402
+    Float64,
+    Float64MultiArray,
+    Header,
+    MultiArrayDimension,
+    String,
+)
 from test_bag import rosbags_read  # noqa: E402
 
 from snake_msgs_py import conventions as cv  # noqa: E402
@@ -325,6 +331,35 @@ def test_in_process_recorder_adapts_qos_and_records_late_topics(tmp_path, ros_si
     assert got == [f"late {k}" for k in range(20)]
     with pytest.raises(RecorderError, match="already exists and is not empty"):
         RecorderNode(output=folder, context=side.context)
+
+
+def test_recorder_acknowledges_a_goal_once_it_is_in_the_bag(tmp_path, ros_side_factory, lease):
+    side = ros_side_factory(lease())
+    folder = tmp_path / "goal"
+    rec = RecorderNode(output=folder, topics=["goal_path", "manipulability"],
+                       context=side.context)
+    side.executor.add_node(rec)
+    acks = []
+    side.node.create_subscription(Header, cv.TOPIC_GOAL_ACCEPTED, acks.append,
+                                  cv.QOS_GOAL_ACCEPTED)
+    try:
+        other = side.node.create_publisher(Float64, "manipulability", QOS_DEEP)
+        goals = side.node.create_publisher(PathMsg, cv.TOPIC_GOAL_PATH, cv.QOS_LATCHED)
+        wait_matched(side, [other, goals])
+        other.publish(Float64(data=1.0))
+        side.spin_until(lambda: rec.counts["/manipulability"] == 1, what="a non-goal message")
+        goals.publish(cx.path_msg(123_456_789_012, [[0.0, 0.0], [3.0, 4.0]]))
+        side.spin_until(lambda: acks, what="the recorder's acknowledgment")
+        assert [cx.goal_ack(a) for a in acks] == [(123_456_789_012, "/recorder")]
+        assert rec.counts["/goal_path"] == 1
+        # acknowledged means on disk: a reader of the open bag (as after a kill) finds it
+        with pytest.warns(BagWarning, match="without a footer"):  # still open
+            found = [cx.time_ns(deserialize_message(m.data, PathMsg).header.stamp)
+                     for m in read_bag(folder, topics=["/goal_path"])]
+        assert found == [123_456_789_012]
+    finally:
+        rec.destroy_node()
+    assert len(acks) == 1  # one per goal; none for other topics
 
 
 # ------------------------------------------------------------------ processes

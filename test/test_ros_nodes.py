@@ -27,7 +27,7 @@ from rclpy.signals import SignalHandlerOptions  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
 from rosproc import DomainLease  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
-from std_msgs.msg import Float64, Float64MultiArray  # noqa: E402
+from std_msgs.msg import Float64, Float64MultiArray, Header  # noqa: E402
 from std_srvs.srv import SetBool, Trigger  # noqa: E402
 
 import snake_model as sm  # noqa: E402
@@ -422,14 +422,15 @@ class StateFeeder:
         self.twist.publish(cx.twist_msg(t_ns, rep.r_dot[0], rep.r_dot[1], rep.yaw_rate_radps))
 
 
-def goal(points, frame="odom") -> Path:
-    msg = cx.path_msg(0, points) if len(points) else Path()
+def goal(points, frame="odom", stamp_ns: int = 0) -> Path:
+    msg = cx.path_msg(stamp_ns, points) if len(points) else Path()
     msg.header.frame_id = frame
     return msg
 
 
 def test_controller_answers_each_state_with_its_stamp_and_rejects_bad_goals(h):
     cmds = h.record(JointState, cv.TOPIC_JOINT_COMMANDS)
+    acks = h.record(Header, cv.TOPIC_GOAL_ACCEPTED)
     ctl = h.controller()
     feed = StateFeeder(h)
     goals = h.publisher(Path, cv.TOPIC_GOAL_PATH, cv.QOS_LATCHED)
@@ -438,8 +439,9 @@ def test_controller_answers_each_state_with_its_stamp_and_rejects_bad_goals(h):
     h.spin_until(lambda: ctl.counters["no_goal"] == 1, what="the state without a goal")
     assert cmds == []
 
-    goals.publish(goal([[0.0, 0.0], [1.0, 0.0]]))
-    h.spin_until(lambda: ctl.counters["goals"] == 1, what="the goal")
+    goals.publish(goal([[0.0, 0.0], [1.0, 0.0]], stamp_ns=7_000_000_001))
+    h.spin_until(lambda: ctl.counters["goals"] == 1 and acks, what="the goal and its ack")
+    assert [cx.goal_ack(a) for a in acks] == [(7_000_000_001, "/controller")]
     path = ctl._controller.path
     bad_goals = (goal([[1.0, 1.0]]), goal([]), goal([[0.0, 0.0], [1.0, 0.0]], frame="map"),
                  goal([[0.0, 0.0], [math.nan, 1.0]]), goal([[2.0, 2.0], [2.0, 2.0]]))
@@ -466,6 +468,7 @@ def test_controller_answers_each_state_with_its_stamp_and_rejects_bad_goals(h):
     feed.publish(2 * PERIOD_NS)
     h.spin_until(lambda: len(cmds) == 3, what="the next command")
     assert stamps(cmds) == [PERIOD_NS, PERIOD_NS, 2 * PERIOD_NS]
+    assert len(acks) == 1  # the rejected goals were not acknowledged
 
 
 def test_controller_rejects_malformed_states_and_survives_a_sim_restart(h):
@@ -510,6 +513,22 @@ def test_manipulability_node_publishes_finite_measures(h):
     feed.publish(PERIOD_NS, phi=np.full(N - 1, math.nan))
     h.spin_until(lambda: node.counters["rejected_states"] == 1, what="the rejected state")
     assert len(s2) == 1
+
+
+def test_manipulability_node_acknowledges_accepted_goals_only(h):
+    acks = h.record(Header, cv.TOPIC_GOAL_ACCEPTED)
+    node = h.add(ManipulabilityNode(context=h.context, namespace="/snake1"))
+    goals = h.probe.create_publisher(Path, "/snake1/goal_path", cv.QOS_LATCHED)
+    acks_ns = []
+    h.probe.create_subscription(Header, "/snake1/goal_accepted", acks_ns.append,
+                                cv.QOS_GOAL_ACCEPTED)
+    goals.publish(goal([[2.0, 2.0], [2.0, 2.0]], stamp_ns=5))  # all points equal: rejected
+    h.spin_until(lambda: node.counters["rejected_goals"] == 1, what="the rejected goal")
+    goals.publish(goal([[0.0, 0.0], [1.0, 0.0], [2.0, 1.0]], stamp_ns=6))
+    h.spin_until(lambda: acks_ns, what="the acknowledgment")
+    assert node.counters["goals"] == 1
+    assert [cx.goal_ack(a) for a in acks_ns] == [(6, "/snake1/manipulability")]
+    assert acks == []  # on the node's own namespace only
 
 
 # ------------------------------------------------------------------------ executors

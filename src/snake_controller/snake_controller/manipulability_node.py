@@ -13,7 +13,8 @@ with one stamp) it publishes
 * ``alpha_m`` (geometry_msgs/Vector3Stamped, frame odom): the constant-norm head
   acceleration that improves ``measure``, found by the controller core's
   search. The search holds the head acceleration at w_t alpha_t + w_m alpha_m;
-  alpha_t comes from the latched ``goal_path`` when there is one, else it is 0;
+  alpha_t comes from the latched ``goal_path`` when there is one, else it is 0
+  (an accepted goal is acknowledged on ``goal_accepted``, a rejected one is not);
 * ``markers``: the ellipse of ``measure`` and the alpha_m arrow at the head,
   every ``marker_period_s`` of sim time.
 
@@ -32,7 +33,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Vector3Stamped
 from nav_msgs.msg import Path
 from rclpy.node import Node
-from std_msgs.msg import Float64, Float64MultiArray
+from std_msgs.msg import Float64, Float64MultiArray, Header
 from visualization_msgs.msg import MarkerArray
 
 import snake_model as sm
@@ -94,6 +95,8 @@ class ManipulabilityNode(Node):
         self.create_timer(cfg.diagnostics_period_s, self._publish_diagnostics,
                           clock=steady_clock())
         subscribe_state(self, self._on_part, cv.QOS_STATE)
+        self._pub_goal_ack = self.create_publisher(Header, cv.TOPIC_GOAL_ACCEPTED,
+                                                   cv.QOS_GOAL_ACCEPTED)
         self.create_subscription(Path, cv.TOPIC_GOAL_PATH, self._on_goal, cv.QOS_LATCHED)
 
     def _on_goal(self, msg: Path) -> None:
@@ -104,6 +107,8 @@ class ManipulabilityNode(Node):
             self.log.warn(f"rejected goal_path: {exc}", throttle_duration_sec=1.0)
             return
         self.counters["goals"] += 1
+        self._pub_goal_ack.publish(cx.goal_ack_msg(cx.time_ns(msg.header.stamp),
+                                                   self.get_fully_qualified_name()))
 
     def _alpha_t(self, r: np.ndarray, r_dot: np.ndarray) -> np.ndarray:
         if self._path is None:

@@ -13,7 +13,8 @@ as soon as the state is in: about 0.1-0.2 ms of compute at n = 10.
   then waits, or times out to zero torque) and warn, throttled; the serpenoid
   baseline needs no goal.
 * A goal with < 2 poses, a frame other than ``odom`` or NaN is rejected and
-  counted; the previous goal stays in force.
+  counted; the previous goal stays in force. An accepted goal is acknowledged on
+  ``goal_accepted`` (its stamp and this node's name; ``snake-goal`` waits for it).
 * A malformed state (wrong number of joints, NaN) is rejected and counted; no
   command is sent for it.
 * A state older than the last one answered (the simulator restarted) is taken
@@ -34,6 +35,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Path
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
+from std_msgs.msg import Header
 
 import snake_model as sm
 from snake_msgs_py import cdr
@@ -84,6 +86,8 @@ class ControllerNode(Node):
         self._warm_up()
         self._pub_diag = self.create_publisher(DiagnosticArray, cv.TOPIC_DIAGNOSTICS, cv.QOS_STATE)
         subscribe_state(self, self._on_part, cv.QOS_STATE)
+        self._pub_goal_ack = self.create_publisher(Header, cv.TOPIC_GOAL_ACCEPTED,
+                                                   cv.QOS_GOAL_ACCEPTED)
         self.create_subscription(Path, cv.TOPIC_GOAL_PATH, self._on_goal, cv.QOS_LATCHED)
         self.create_timer(cfg.diagnostics_period_s, self._publish_diagnostics,
                           clock=steady_clock())
@@ -115,6 +119,8 @@ class ControllerNode(Node):
         if self._kind != "serpenoid":
             self._controller = make_controller(self._kind, self._params, self._config, path)
         self.get_logger().info(f"new goal: {type(path).__name__} of {len(msg.poses)} poses")
+        self._pub_goal_ack.publish(cx.goal_ack_msg(cx.time_ns(msg.header.stamp),
+                                                   self.get_fully_qualified_name()))
 
     def _on_part(self, key: str, data: bytes) -> None:
         try:

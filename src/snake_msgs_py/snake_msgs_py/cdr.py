@@ -41,6 +41,7 @@ __all__ = [
     "JointStateData",
     "PoseData",
     "TwistData",
+    "decode_header",
     "decode_joint_state",
     "decode_pose",
     "decode_twist",
@@ -311,6 +312,20 @@ def _stamp_frame(data: bytes) -> tuple[int, str, int]:
     sec, nanosec = _STAMP.unpack_from(data, _HDR)
     frame, at = _string(data, _HDR + 8, True)
     return sec * 1_000_000_000 + nanosec, frame, at
+
+
+def decode_header(data: bytes) -> tuple[int, str]:
+    """(stamp [ns], frame_id) of a serialized message whose first field is a std_msgs/Header
+    (any stamped message: nav_msgs/Path, PoseStamped, ...); the rest is not read.
+
+    Raises:
+        MessageError: not little-endian CDR, or too short for a header.
+    """
+    try:
+        stamp, frame, _ = _stamp_frame(data)
+    except struct.error as exc:
+        raise MessageError(f"truncated header ({len(data)} bytes): {exc}") from None
+    return stamp, frame
 
 
 def decode_joint_state(data: bytes, *, names: bool = True) -> JointStateData:

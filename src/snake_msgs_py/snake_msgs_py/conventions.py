@@ -29,6 +29,7 @@ __all__ = [
     "TOPIC_MANIPULABILITY_DETAIL",
     "TOPIC_ALPHA_M",
     "TOPIC_GOAL_PATH",
+    "TOPIC_GOAL_ACCEPTED",
     "TOPIC_JOINT_COMMANDS",
     "TOPIC_DIAGNOSTICS",
     "SERVICE_RESET",
@@ -37,6 +38,7 @@ __all__ = [
     "QOS_STATE",
     "QOS_COMMAND",
     "QOS_LATCHED",
+    "QOS_GOAL_ACCEPTED",
     "QOS_CLOCK",
     "QOS_STREAM_PUBLISHER",
     "QOS_MARKERS",
@@ -57,6 +59,12 @@ TOPIC_MANIPULABILITY = "manipulability"
 TOPIC_MANIPULABILITY_DETAIL = "manipulability_detail"
 TOPIC_ALPHA_M = "alpha_m"
 TOPIC_GOAL_PATH = "goal_path"
+#: Acknowledgments of goals (std_msgs/Header): stamp = the accepted goal's header.stamp,
+#: frame_id = the fully qualified name of the node that took it (built by
+#: :func:`snake_msgs_py.conversions.goal_ack_msg`). The controller and the manipulability node
+#: publish one per accepted goal (none for a rejected one), the recorder one per goal written
+#: into its bag; ``snake-goal`` waits for them.
+TOPIC_GOAL_ACCEPTED = "goal_accepted"
 TOPIC_JOINT_COMMANDS = "joint_commands"
 TOPIC_DIAGNOSTICS = "/diagnostics"
 
@@ -104,6 +112,10 @@ QOS_STREAM_PUBLISHER = reliable_qos(1000)
 QOS_COMMAND = reliable_qos(10)
 #: Goals: latched, so a controller that starts after the goal was sent still gets it.
 QOS_LATCHED = reliable_qos(1, latched=True)
+#: Goal acknowledgments: reliable and latched, so a sender whose subscription matches only after
+#: the acknowledgment was sent still gets it; a few deep (each node acknowledges each goal once,
+#: and the sender picks its own by stamp).
+QOS_GOAL_ACCEPTED = reliable_qos(10, latched=True)
 #: /clock as rclpy's time source subscribes to it (best effort, depth 1) accepts a
 #: reliable publisher; the recorder subscribes reliable to lose no tick.
 QOS_CLOCK = reliable_qos(1000)
@@ -122,6 +134,7 @@ SUITE_TOPICS: dict[str, tuple[str, QoSProfile]] = {
     TOPIC_MANIPULABILITY_DETAIL: ("std_msgs/msg/Float64MultiArray", QOS_STATE),
     TOPIC_ALPHA_M: ("geometry_msgs/msg/Vector3Stamped", QOS_STATE),
     TOPIC_GOAL_PATH: ("nav_msgs/msg/Path", QOS_LATCHED),
+    TOPIC_GOAL_ACCEPTED: ("std_msgs/msg/Header", QOS_GOAL_ACCEPTED),
     TOPIC_JOINT_COMMANDS: ("sensor_msgs/msg/JointState", QOS_COMMAND),
     TOPIC_DIAGNOSTICS: ("diagnostic_msgs/msg/DiagnosticArray", QOS_STATE),
 }

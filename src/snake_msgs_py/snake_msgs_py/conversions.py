@@ -16,7 +16,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped, TwistStamped, Vector3Stamped
 from nav_msgs.msg import Path
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+from std_msgs.msg import Float64MultiArray, Header, MultiArrayDimension
 
 from .conventions import FRAME_ODOM
 
@@ -41,6 +41,8 @@ __all__ = [
     "labelled_array_values",
     "path_msg",
     "path_points",
+    "goal_ack_msg",
+    "goal_ack",
     "yaw_from_quaternion",
     "state_from_messages",
     "state_from_parts",
@@ -254,6 +256,30 @@ def path_points(msg: Path) -> np.ndarray:
     if np.max(np.linalg.norm(pts - pts[0], axis=1)) <= 1e-9:
         raise MessageError("goal path points are all the same")
     return pts
+
+
+def goal_ack_msg(stamp_ns: int, node_name: str) -> Header:
+    """The acknowledgment of an accepted goal (topic ``goal_accepted``): a std_msgs/Header with
+    stamp = the goal's ``header.stamp`` [ns] and frame_id = ``node_name``, the fully qualified
+    name of the node that took it (``Node.get_fully_qualified_name()``, e.g. ``/controller``).
+
+    Raises:
+        ValueError: a stamp that is not an integer in [0, 2^63) ns, or a name that is not
+            absolute.
+    """
+    if isinstance(stamp_ns, bool) or not isinstance(stamp_ns, (int, np.integer)) \
+            or not 0 <= int(stamp_ns) < 2**63:
+        raise ValueError(f"goal acknowledgment stamp must be an integer >= 0 [ns], "
+                         f"got {stamp_ns!r}")
+    if not isinstance(node_name, str) or not node_name.startswith("/"):
+        raise ValueError(f"goal acknowledgment node name must be fully qualified "
+                         f"(/namespace/name), got {node_name!r}")
+    return Header(stamp=time_msg(stamp_ns), frame_id=node_name)
+
+
+def goal_ack(msg: Header) -> tuple[int, str]:
+    """(goal stamp [ns], fully qualified node name) of a goal acknowledgment."""
+    return time_ns(msg.stamp), msg.frame_id
 
 
 def state_from_parts(phi_rad, head_xy_m, quaternion_xyzw, r_dot_mps,

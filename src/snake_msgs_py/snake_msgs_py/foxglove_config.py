@@ -68,6 +68,7 @@ class ForwardRates:
     manipulability_detail: float = _rate(STATE_RATE_HZ, "manipulability_detail")
     alpha_m: float = _rate(STATE_RATE_HZ, "alpha_m")
     goal_path: float = _rate(0.0, "goal_path")
+    goal_accepted: float = _rate(0.0, "goal_accepted")
     joint_commands: float = _rate(STATE_RATE_HZ, "joint_commands")
     diagnostics: float = _rate(0.0, "/diagnostics")
 

@@ -29,6 +29,9 @@ that writes what it receives, byte for byte, with :class:`snake_msgs_py.bag.BagW
   the sample (the publisher's wall clock) with the default ``executor:=single_threaded``, the
   wall time of reception with ``executor:=events`` (this rclpy's EventsExecutor crashes on
   callbacks that take the message info; it handles several times more messages per second).
+* **Goal acknowledgments.** Each ``goal_path`` message, once written, is flushed to the file
+  and acknowledged on ``goal_accepted`` (std_msgs/Header: the goal's stamp, frame_id = this
+  node's fully qualified name), so ``snake-goal`` knows the goal is in the bag.
 * **Crash safety.** The bag's flush thread closes the open chunk every ``flush_period_s``
   (default 0.2 s): after a SIGKILL everything but the last flush period is on disk, and
   :func:`snake_msgs_py.bag.read_bag` / ``snake-bag recover`` read or repair it.
@@ -58,8 +61,11 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from std_msgs.msg import Header
 
+from . import cdr
 from . import conventions as cv
+from . import conversions as cx
 from .bag import DEFAULT_COMPRESSION, BagError, BagWriter
 from .logs import ThrottledLogger
 from .msgdefs import MsgDefinitionError, full_definition, normalize_type_name
@@ -233,6 +239,9 @@ class RecorderNode(Node):
         self._lock = threading.Lock()
         self._closed = False
         self._clock = self.get_clock()
+        self._goal_topic = self.resolve_topic_name(cv.TOPIC_GOAL_PATH)
+        self._pub_goal_ack = self.create_publisher(Header, cv.TOPIC_GOAL_ACCEPTED,
+                                                   cv.QOS_GOAL_ACCEPTED)
         for wanted in self._wanted.values():
             if wanted.type is not None:
                 self._subscribe(wanted, subscription_qos(wanted.suite_qos, []))
@@ -290,6 +299,10 @@ class RecorderNode(Node):
                     return  # a callback racing with close(): the message is dropped
                 raise RecorderError(f"cannot record a message of {name}: {err}") from err
             wanted.count += 1
+            if goal:
+                self._acknowledge_goal(data)
+
+        goal = name == self._goal_topic
 
         def on_message(data: bytes, info: dict) -> None:
             now_ns = clock.now().nanoseconds
@@ -299,6 +312,22 @@ class RecorderNode(Node):
             record(data, clock.now().nanoseconds, time.time_ns())
 
         return on_bytes if self._config.executor == "events" else on_message
+
+    def _acknowledge_goal(self, data: bytes) -> None:
+        """Flush the goal just written to the file, then acknowledge it on goal_accepted."""
+        try:
+            stamp_ns, _ = cdr.decode_header(data)
+        except cx.MessageError as err:
+            self.log.warn(f"recorded a goal_path without a readable header ({err}); "
+                          "not acknowledged", throttle_duration_sec=10.0)
+            return
+        try:
+            self._writer.flush()
+        except BagError:
+            if self._writer.closed:
+                return
+            raise
+        self._pub_goal_ack.publish(cx.goal_ack_msg(stamp_ns, self.get_fully_qualified_name()))
 
     def _subscribe(self, wanted: _Wanted, qos: QoSProfile) -> None:
         if wanted.subscription is not None:
