@@ -254,6 +254,7 @@ def test_free_running_with_goal_cli_then_controller_loss(free):
     obs.wait_graph(lambda n: n.count_subscribers("/free/goal_path") >= 1, "the controller")
     rc, out = free.run("snake_bringup", "snake-goal", "line", *ns, timeout_s=60.0)
     assert rc == 0 and "sent a line of 2 poses on /free/goal_path" in out, out
+    assert "acknowledged by /free/controller" in out, out
     ctl.wait_for_output(r"new goal: LinePath", 10.0)
 
     # free running: sim time advances on its own, one state per period; commands arrive
@@ -316,7 +317,7 @@ def test_goal_cli_without_subscriber_exits_1(cli):
     rc, out = cli.run("snake_bringup", "snake-goal", "--wait-s", "0.2", "circle",
                       "--center", "1", "2", "--radius", "3", timeout_s=30.0,
                       name="snake-goal-alone")
-    assert rc == 1 and "no subscriber" in out, out
+    assert rc == 1 and "not acknowledged within 0.2 s by /controller" in out, out
 
 
 def test_ros2_run_finds_the_executables(cli):

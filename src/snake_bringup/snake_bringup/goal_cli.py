@@ -1,4 +1,4 @@
-"""``snake-goal``: publish a goal path on ``goal_path`` and exit.
+"""``snake-goal``: send a goal path on ``goal_path`` and exit once the controller has it.
 
     snake-goal line [--start X Y] [--direction DX DY]        (default: the x axis toward +x)
     snake-goal circle --center X Y --radius R [--cw] [--segments K]
@@ -6,11 +6,21 @@
 
 A path of 2 poses is a line through them (direction first -> second, extended
 both ways); more poses are a polyline; a circle is sent as a closed polyline
-of ``--segments`` points. The message is latched (transient local): the tool
-waits up to ``--wait-s`` for a subscriber, publishes, waits until the
-subscribers acknowledged it, and exits 0 (1 if nobody subscribed in time).
-With ``--keep`` it stays up, so controllers started later still get the goal.
-Remaps and namespaces work as for any node (``--ros-args -r __ns:=/snake1``).
+of ``--segments`` points. A point equal to the one before it is dropped; a goal
+the controller would reject (fewer than 2 distinct points, NaN/inf) is refused
+here, exit 2, before anything is sent.
+
+The goal is stamped with a stamp of its own (the wall clock in ns) and latched
+(transient local). The tool waits for the controller (the node ``controller`` of
+its namespace) to subscribe ``goal_path``, publishes, and waits for
+acknowledgments on ``goal_accepted`` carrying that stamp: from the controller,
+and from every other subscriber of ``goal_path`` that acknowledges goals (the
+manipulability node, the recorder, or any node that also publishes
+``goal_accepted``). Exit 0 once they all have it; exit 1 at ``--wait-s``,
+naming on stderr the nodes that did not get it. With ``--keep`` it stays up
+(latched) until Ctrl-C whatever the acknowledgments, so nodes started later
+still get the goal. Remaps and namespaces work as for any node
+(``--ros-args -r __ns:=/snake1``).
 """
 
 from __future__ import annotations
@@ -19,16 +29,37 @@ import argparse
 import math
 import sys
 import time
+from dataclasses import dataclass, field
 
 import numpy as np
 
-from snake_msgs_py.cli import finite_float, non_negative_float
+from snake_msgs_py.cli import finite_float, non_negative_float, print_error, print_warning
 
-__all__ = ["goal_points", "main"]
+__all__ = [
+    "ACKNOWLEDGING_NODES",
+    "CONTROLLER_NODE",
+    "AckTracker",
+    "goal_points",
+    "main",
+    "sendable_points",
+]
+
+PROG = "snake-goal"
+#: The node that must acknowledge the goal, in the tool's namespace.
+CONTROLLER_NODE = "controller"
+#: Names of the suite's nodes that acknowledge every goal they take. A goal_path subscriber
+#: with one of these names is waited for even before its goal_accepted publisher shows in the
+#: graph (endpoints of one process can be discovered one after the other).
+ACKNOWLEDGING_NODES = ("controller", "manipulability", "recorder")
+#: Consecutive points closer than this [m] are one point (the controller's polyline refuses
+#: zero-length segments, and its goal reader paths whose points are all within 1e-9 m).
+SAME_POINT_M = 1e-9
+#: Longest wait of one spin turn [s]: graph changes do not wake the executor, so it polls.
+_TURN_S = 0.02
 
 
 def goal_points(args: argparse.Namespace) -> np.ndarray:
-    """(k, 2) points [m] of the goal described by the parsed arguments."""
+    """(k, 2) points [m] of the goal described by the parsed arguments (as given)."""
     if args.kind == "line":
         start = np.array(args.start, dtype=float)
         d = np.array(args.direction, dtype=float)
@@ -53,10 +84,46 @@ def goal_points(args: argparse.Namespace) -> np.ndarray:
     return coords.reshape(-1, 2)
 
 
+def sendable_points(points_xy_m) -> tuple[np.ndarray, int]:
+    """The points to send and how many repeated points were dropped.
+
+    A point within :data:`SAME_POINT_M` of the point kept before it is dropped. What remains
+    is checked with the controller's own reader (``snake_controller.paths.path_from_points``),
+    so a goal that leaves here is one the controller accepts.
+
+    Raises:
+        ValueError: NaN/inf coordinates, or fewer than 2 distinct points (the message gives
+            the points).
+    """
+    pts = np.asarray(points_xy_m, dtype=np.float64)
+    if not np.isfinite(pts).all():
+        bad = pts[~np.isfinite(pts).all(axis=1)]
+        raise ValueError(f"goal coordinates must be finite, got {bad[0].tolist()}")
+    keep = [0]
+    for i in range(1, len(pts)):
+        if math.hypot(*(pts[i] - pts[keep[-1]])) > SAME_POINT_M:
+            keep.append(i)
+    if len(keep) < 2:
+        raise ValueError(
+            f"the goal needs at least 2 distinct points, got {len(pts)} points that all "
+            f"coincide at {pts[0].tolist()} (a zero-length path has no direction)"
+        )
+    out = pts[keep]
+    from snake_controller.errors import PathError
+    from snake_controller.paths import path_from_points
+
+    try:
+        path_from_points(out)
+    except PathError as exc:
+        raise ValueError(f"the controller would reject this goal: {exc}") from None
+    return out, len(pts) - len(out)
+
+
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="snake-goal", description=__doc__.split("\n\n")[0])
+    p = argparse.ArgumentParser(prog=PROG, description=__doc__.split("\n\n")[0])
     p.add_argument("--wait-s", type=non_negative_float("s"), default=10.0,
-                   help="seconds to wait for a subscriber (default 10)")
+                   help="seconds to wait for the controller and the acknowledgments; "
+                        "exit 1 after (default 10)")
     p.add_argument("--keep", action="store_true", help="stay up (latched) until Ctrl-C")
     sub = p.add_subparsers(dest="kind", required=True)
     line = sub.add_parser("line", help="a straight line through --start along --direction")
@@ -74,55 +141,148 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
+def fully_qualified(namespace: str, name: str) -> str:
+    """``/ns/name`` of a node (``/name`` in the root namespace)."""
+    return f"{namespace.rstrip('/')}/{name}"
+
+
+@dataclass
+class AckTracker:
+    """Who must acknowledge the goal of ``stamp_ns`` and who did.
+
+    ``controller`` (a fully qualified name) must always; so must every subscriber of the goal
+    topic that acknowledges goals: it also publishes on the acknowledgment topic, or it bears
+    one of :data:`ACKNOWLEDGING_NODES`' names. Feed it the graph with :meth:`update` and the
+    acknowledgments with :meth:`on_ack`.
+    """
+
+    stamp_ns: int
+    controller: str
+    subscribers: set[str] = field(default_factory=set)
+    acknowledging: set[str] = field(default_factory=set)
+    acked: list[str] = field(default_factory=list)
+
+    def update(self, subscribers, ack_publishers) -> None:
+        """Graph: ``(namespace, name)`` of the goal topic's subscribers and of the
+        acknowledgment topic's publishers."""
+        subs = {(ns, name) for ns, name in subscribers}
+        pubs = {fully_qualified(ns, name) for ns, name in ack_publishers}
+        self.subscribers = {fully_qualified(ns, name) for ns, name in subs}
+        self.acknowledging = {fully_qualified(ns, name) for ns, name in subs
+                              if name in ACKNOWLEDGING_NODES
+                              or fully_qualified(ns, name) in pubs}
+
+    def on_ack(self, stamp_ns: int, node: str) -> bool:
+        """Take one acknowledgment; True if it is for this goal and new."""
+        if stamp_ns != self.stamp_ns or node in self.acked:
+            return False
+        self.acked.append(node)
+        return True
+
+    @property
+    def expected(self) -> set[str]:
+        return {self.controller} | self.acknowledging
+
+    @property
+    def missing(self) -> list[str]:
+        return sorted(self.expected - set(self.acked))
+
+    @property
+    def controller_subscribed(self) -> bool:
+        return self.controller in self.subscribers
+
+    def why(self, node: str) -> str:
+        if node not in self.subscribers:
+            return f"{node} (no such subscriber of goal_path)"
+        return f"{node} (subscribed, but no acknowledgment)"
+
+
 def main(argv: list[str] | None = None) -> int:
-    import rclpy
+    """Entry point of ``snake-goal``: 0 the goal arrived, 1 it did not in time, 2 bad input."""
     from rclpy.utilities import remove_ros_args
 
-    argv = sys.argv if argv is None else ["snake-goal", *argv]
+    argv = sys.argv if argv is None else [PROG, *argv]
     parser = _parser()
     args = parser.parse_args(remove_ros_args(argv)[1:])
     try:
-        pts = goal_points(args)
+        pts, dropped = sendable_points(goal_points(args))
     except ValueError as exc:
-        parser.error(str(exc))
-    if not np.isfinite(pts).all():
-        parser.error("goal coordinates must be finite")
+        print_error(PROG, exc)  # one line, before anything touches DDS
+        return 2
+    if dropped:
+        print_warning(PROG, f"dropped {dropped} repeated point(s); sending {len(pts)}")
 
+    import rclpy
     from nav_msgs.msg import Path
-    from rclpy.duration import Duration
-    from rclpy.executors import ExternalShutdownException
+    from rclpy.executors import SingleThreadedExecutor
+    from std_msgs.msg import Header
 
     from snake_msgs_py import conventions as cv
-    from snake_msgs_py.conversions import path_msg
+    from snake_msgs_py import conversions as cx
+    from snake_msgs_py.runner import ros_process
 
-    rclpy.init(args=argv)
-    node = None
-    try:
+    with ros_process(argv) as stop:
         node = rclpy.create_node("snake_goal")
-        pub = node.create_publisher(Path, cv.TOPIC_GOAL_PATH, cv.QOS_LATCHED)
-        deadline = time.monotonic() + args.wait_s
-        while pub.get_subscription_count() == 0 and time.monotonic() < deadline:
-            rclpy.spin_once(node, timeout_sec=0.05)
-        msg = path_msg(node.get_clock().now().nanoseconds, pts)
-        pub.publish(msg)
-        topic = pub.topic_name
-        if pub.get_subscription_count() == 0:
-            if not args.keep:
-                print(f"snake-goal: no subscriber on {topic} within {args.wait_s:g} s",
-                      file=sys.stderr)
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        try:
+            # a stamp of its own (wall clock, also with use_sim_time): the acknowledgments
+            # of this goal are told apart from those of earlier goals by it
+            stamp_ns = time.time_ns()
+            tracker = AckTracker(stamp_ns,
+                                 fully_qualified(node.get_namespace(), CONTROLLER_NODE))
+            reported = args.keep  # with --keep, acknowledgments are reported as they come
+
+            def on_ack(msg: Header) -> None:
+                if tracker.on_ack(*cx.goal_ack(msg)) and reported:
+                    print(f"{PROG}: acknowledged by {msg.frame_id}", flush=True)
+
+            node.create_subscription(Header, cv.TOPIC_GOAL_ACCEPTED, on_ack,
+                                     cv.QOS_GOAL_ACCEPTED)
+            pub = node.create_publisher(Path, cv.TOPIC_GOAL_PATH, cv.QOS_LATCHED)
+            topic = pub.topic_name
+            ack_topic = node.resolve_topic_name(cv.TOPIC_GOAL_ACCEPTED)
+
+            def look() -> None:
+                tracker.update(
+                    [(i.node_namespace, i.node_name)
+                     for i in node.get_subscriptions_info_by_topic(topic)],
+                    [(i.node_namespace, i.node_name)
+                     for i in node.get_publishers_info_by_topic(ack_topic)])
+
+            deadline = time.monotonic() + args.wait_s
+            look()
+            while not tracker.controller_subscribed and not stop.is_set() \
+                    and time.monotonic() < deadline:
+                executor.spin_once(timeout_sec=_TURN_S)
+                look()
+            pub.publish(cx.path_msg(stamp_ns, pts))
+            while not stop.is_set():
+                look()
+                if not tracker.missing or time.monotonic() >= deadline:
+                    break
+                executor.spin_once(timeout_sec=_TURN_S)
+            if stop.is_set() and not args.keep:
+                print(f"{PROG}: interrupted before the goal was acknowledged", file=sys.stderr)
                 return 1
-        else:
-            pub.wait_for_all_acked(Duration(seconds=max(1.0, args.wait_s)))
-        print(f"snake-goal: sent a {args.kind} of {len(pts)} poses on {topic}")
-        if args.keep:
-            rclpy.spin(node)
-        return 0
-    except (KeyboardInterrupt, ExternalShutdownException):
-        return 0
-    finally:
-        if node is not None:
+            missing = tracker.missing
+            sent = f"sent a {args.kind} of {len(pts)} poses on {topic}"
+            if missing:
+                print(f"{PROG}: {sent}; not acknowledged within {args.wait_s:g} s by "
+                      f"{', '.join(tracker.why(n) for n in missing)}", file=sys.stderr,
+                      flush=True)
+                if not args.keep:
+                    return 1
+            else:
+                print(f"{PROG}: {sent}; acknowledged by {', '.join(tracker.acked)}", flush=True)
+            if args.keep:
+                reported = True
+                while not stop.is_set():
+                    executor.spin_once(timeout_sec=0.1)
+            return 0
+        finally:
+            executor.shutdown(timeout_sec=1.0)
             node.destroy_node()
-        rclpy.try_shutdown()
 
 
 if __name__ == "__main__":
