@@ -192,7 +192,8 @@ class ManipulabilityNode(Node):
 
 def main(args=None) -> int:
     """Entry point of ``ros2 run snake_controller manipulability``."""
-    return run_node(ManipulabilityNode, "manipulability", args)
+    return run_node(ManipulabilityNode, "manipulability", args,
+                    parameters=ManipulabilityNodeConfig)
 
 
 if __name__ == "__main__":

@@ -183,7 +183,7 @@ class ControllerNode(Node):
 
 def main(args=None) -> int:
     """Entry point of ``ros2 run snake_controller controller``."""
-    return run_node(ControllerNode, "controller", args)
+    return run_node(ControllerNode, "controller", args, parameters=ControllerNodeConfig)
 
 
 if __name__ == "__main__":

@@ -13,7 +13,8 @@ their flat dotted names (``robot.m``, ``dt_s``, ``initial.phi_rad``). From that 
   :func:`snake_model.schema.from_flat` (the same ``from_mapping`` as the YAML files), and
   installs an on-set callback running the same checks on runtime changes;
 * :func:`ros_parameter_file` and :func:`markdown_table` write the shipped parameter file
-  ``config/snake.yaml`` and the tables of ``docs/ros.md`` (``scripts/gen_config.py``).
+  ``config/snake.yaml`` and the tables of ``docs/ros.md`` (``scripts/gen_config.py``);
+  :func:`parameter_help` the list that ``--help`` of a node executable prints.
 """
 
 from __future__ import annotations
@@ -37,6 +38,7 @@ __all__ = [
     "ParameterValueError",
     "declare",
     "markdown_table",
+    "parameter_help",
     "parameter_specs",
     "parameter_values",
     "ros_parameter_file",
@@ -284,3 +286,18 @@ def markdown_table(specs: Sequence[ParamSpec]) -> str:
         default = sc.format_yaml_value(s.default)
         rows.append(f"| `{s.name}` | `{cell(default)}` | {cell(rule)} | {cell(s.meaning)} |")
     return "\n".join(rows) + "\n"
+
+
+def parameter_help(specs: Sequence[ParamSpec], *, width: int = 100) -> str:
+    """The parameters as ``--help`` lists them: ``  name: default`` (YAML, as a parameter file
+    spells it), then ``[unit] range; description`` indented and wrapped to ``width``."""
+    import textwrap
+
+    lines = []
+    for s in specs:
+        lines.append(f"  {s.name}: {sc.format_yaml_value(s.default)}"
+                     + ("" if s.read_only else " (writable at run time)"))
+        text = sc.describe(s.spec, none_text=sc.format_yaml_value(s.spec.ros_none))
+        lines += textwrap.wrap(text, width, initial_indent=" " * 6, subsequent_indent=" " * 6,
+                               break_on_hyphens=False)
+    return "\n".join(lines) + "\n"

@@ -435,10 +435,14 @@ class RecorderNode(Node):
 def _parser():
     import argparse
 
+    from .runner import parameters_help
+
     p = argparse.ArgumentParser(
         prog="snake-record",
         description="Record the snake suite's topics into a rosbag2 (Jazzy) MCAP bag folder. "
                     "Options override the node's parameters (--ros-args -p NAME:=VALUE).",
+        epilog=parameters_help(RecorderNodeConfig),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument("-o", "--output", default=None, metavar="DIR",
                    help="bag folder to create (default: runs/bag-<timestamp>)")

@@ -31,6 +31,9 @@ nodes, the recorder); the replay tool, which publishes from its own loop, uses
   (Jazzy 7.1) never dispatches anything from ``spin()`` and ignores SIGINT
   there, while ``spin_once`` works with timers (also on sim time),
   subscriptions and services.
+* ``-h`` / ``--help`` (outside ``--ros-args``) prints :func:`node_help` (what the node does,
+  how to set its parameters, each declared parameter with default, unit and range) and exits
+  0 before rclpy is initialised: no DDS participant is made.
 * Fast DDS profile: before rclpy is initialised, :func:`select_fastdds_profile` points
   ``FASTRTPS_DEFAULT_PROFILES_FILE`` (the name Fast DDS 2.14 reads) at the shipped
   ``share/snake_msgs_py/config/fastdds.xml`` (heartbeats every 50 ms, 4 MiB socket buffers;
@@ -40,15 +43,17 @@ nodes, the recorder); the replay tool, which publishes from its own loop, uses
 from __future__ import annotations
 
 import signal
+import sys
 import threading
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 
 from .cli import print_error
 from .node_fields import DEFAULT_EXECUTOR, EXECUTORS
 
-__all__ = ["EXECUTORS", "DEFAULT_EXECUTOR", "bad_input_errors", "make_executor",
-           "ros_process", "run_node", "select_fastdds_profile", "spin_until", "steady_clock"]
+__all__ = ["EXECUTORS", "DEFAULT_EXECUTOR", "bad_input_errors", "help_requested",
+           "make_executor", "node_help", "parameters_help", "ros_process", "run_node",
+           "select_fastdds_profile", "spin_until", "steady_clock"]
 
 #: Environment variables through which Fast DDS reads an XML profile file.
 PROFILE_VARS = ("FASTDDS_DEFAULT_PROFILES_FILE", "FASTRTPS_DEFAULT_PROFILES_FILE")
@@ -155,7 +160,74 @@ def ros_process(args: list[str] | None = None, *,
             signal.signal(sig, handler)
 
 
+def help_requested(args: Sequence[str] | None = None) -> bool:
+    """Whether the command line (default ``sys.argv``) asks for ``-h`` / ``--help`` outside its
+    ``--ros-args`` part. Malformed ROS arguments answer False (rclpy.init reports them)."""
+    from rclpy.utilities import remove_ros_args
+
+    argv = list(sys.argv if args is None else args)
+    try:
+        user = remove_ros_args(argv)
+    except Exception:  # noqa: BLE001 - rcl's own error comes from rclpy.init
+        return False
+    return any(a in ("-h", "--help") for a in user)
+
+
+def parameters_help(config: type, node_name: str | None = None) -> str:
+    """How to set the ROS parameters of a node declared by ``config`` (a configuration class of
+    :mod:`snake_model.schema`), then each one (:func:`snake_msgs_py.params.parameter_help`).
+    ``node_name`` (default: the configuration's key) names the parameter file's section."""
+    from snake_model import schema as sc
+
+    from .params import parameter_help, parameter_specs
+
+    specs = parameter_specs(config)
+    node_name = node_name or sc.config_info(config).key
+    example = next((s for s in specs if not s.name.startswith("robot.")
+                    and s.spec.kind in ("float", "int")), specs[0])
+    return (
+        "ROS parameters (read at start-up; rclpy rejects a value outside its range, and the\n"
+        "node exits 2 naming it). Set them after --ros-args:\n"
+        f"  -p NAME:=VALUE         one value, e.g. -p {example.name}:="
+        f"{sc.format_yaml_value(example.default)}\n"
+        "  --params-file FILE     a ROS 2 parameter file: a section per node name,\n"
+        f"                         '{node_name}:' (or '/**:') holding 'ros__parameters:' with the\n"
+        "                         names below nested at their dots (see config/snake.yaml of\n"
+        "                         snake_bringup)\n"
+        "  -p use_sim_time:=true  rclpy's own: follow /clock (every node but the simulator)\n"
+        "\n" + parameter_help(specs)
+    )
+
+
+def node_help(prog: str, config: type | None, description: str = "",
+              node_name: str | None = None) -> str:
+    """The ``--help`` text of a node executable: usage, ``description``, how it stops and what
+    its exit codes mean, and :func:`parameters_help` of ``config`` (if given)."""
+    text = (f"usage: {prog} [-h] [--ros-args [-p NAME:=VALUE ...] [--params-file FILE] "
+            f"[-r __ns:=/NS] ...]\n\n")
+    if description:
+        text += description.strip() + "\n\n"
+    text += ("Runs until SIGINT/SIGTERM (exit 0); a bad parameter prints one line naming it "
+             "and exits 2.\n")
+    if config is not None:
+        text += "\n" + parameters_help(config, node_name)
+    return text
+
+
+def _module_summary(factory: Callable[[], object]) -> str:
+    """The first paragraph of the docstring of the module that defines ``factory``, without
+    its reST markup (``:mod:`x``` and ````x```` read as ``x``)."""
+    import re
+
+    module = sys.modules.get(getattr(factory, "__module__", ""), None)
+    doc = getattr(module, "__doc__", None) or ""
+    text = doc.strip().split("\n\n")[0]
+    return re.sub(r"(?::\w+:)?`+([^`]+)`+", r"\1", text)
+
+
 def run_node(factory: Callable[[], object], prog: str, args: list[str] | None = None, *,
+             parameters: type | None = None,
+             description: str | None = None,
              executor: str | None = None,
              drain: Callable[[object, object], object] | None = None,
              finish: Callable[[object], object] | None = None,
@@ -167,6 +239,9 @@ def run_node(factory: Callable[[], object], prog: str, args: list[str] | None = 
         factory: builds the node (after rclpy is initialised).
         prog: the executable's name in error lines.
         args: the command line for rclpy (``--ros-args ...``); None = ``sys.argv``.
+        parameters: the node's declared configuration class, listed by ``--help``.
+        description: the first part of ``--help``; None = the first paragraph of the
+            docstring of the factory's module.
         executor: executor kind; None = the node's ``executor`` parameter, else
             :data:`DEFAULT_EXECUTOR`.
         drain: ``drain(node, executor)`` after a stop request, before ``finish``.
@@ -174,8 +249,12 @@ def run_node(factory: Callable[[], object], prog: str, args: list[str] | None = 
         errors: further exception types reported as bad input (exit 2).
         repeat_signal_exits: see :func:`ros_process`.
 
-    Returns 0 after a signal, 2 for bad input (one line on stderr).
+    Returns 0 after a signal or ``--help``, 2 for bad input (one line on stderr).
     """
+    if help_requested(args):
+        print(node_help(prog, parameters, _module_summary(factory) if description is None
+                        else description), end="")
+        return 0
     import rclpy
     from rclpy.executors import ExternalShutdownException
 

@@ -547,7 +547,7 @@ class SimulatorNode(Node):
 
 def main(args=None) -> int:
     """Entry point of ``ros2 run snake_sim simulator``."""
-    return run_node(SimulatorNode, "simulator", args)
+    return run_node(SimulatorNode, "simulator", args, parameters=SimulatorNodeConfig)
 
 
 if __name__ == "__main__":
