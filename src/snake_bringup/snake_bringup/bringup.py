@@ -11,8 +11,10 @@ parameter file ``--config`` (default: the shipped ``config/snake.yaml``) and
 x axis toward +x, latched) unless ``--no-goal``; runs until the sim time
 reaches ``--duration`` or Ctrl-C; then stops every node with SIGINT (SIGKILL
 after a grace period) and exits 0. If a node dies, or the simulator's clock
-does not start, it stops the rest and exits 1 naming the node. Each node's
-output goes to ``LOG_DIR/<node>.log``. ``--foxglove [PORT]`` also starts the Foxglove bridge
+does not start, it stops the rest and exits 1 naming the node. A ``--config`` that rcl
+would refuse (a YAML syntax error, a top level that is not node name -> ``ros__parameters``)
+is refused with one line naming the file and the line, exit 2, before any node starts. Each
+node's output goes to ``LOG_DIR/<node>.log``. ``--foxglove [PORT]`` also starts the Foxglove bridge
 (``snake-foxglove``, node ``foxglove``, on 127.0.0.1:PORT, default 8765).
 
 The simulator holds t = 0 until its peers are matched: it is told how many subscribers of
@@ -173,6 +175,13 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     if not config.is_file():
         print_error(PROG, f"parameter file {str(config)!r} not found")
+        return 2
+    from snake_msgs_py.params import ParameterFileError, read_parameter_file
+
+    try:  # every node gets the file: refuse it here, not in each node's log
+        read_parameter_file(config)
+    except ParameterFileError as exc:
+        print_error(PROG, exc)
         return 2
     stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
     record_dir: Path | None = None

@@ -14,7 +14,10 @@ their flat dotted names (``robot.m``, ``dt_s``, ``initial.phi_rad``). From that 
   installs an on-set callback running the same checks on runtime changes;
 * :func:`ros_parameter_file` and :func:`markdown_table` write the shipped parameter file
   ``config/snake.yaml`` and the tables of ``docs/ros.md`` (``scripts/gen_config.py``);
-  :func:`parameter_help` the list that ``--help`` of a node executable prints.
+  :func:`parameter_help` the list that ``--help`` of a node executable prints;
+* :func:`read_parameter_file` checks a ROS 2 parameter file the way rcl will read it (so a
+  command that passes one to its nodes can refuse it with the file and line, before any node
+  starts and fails with a traceback in its log).
 """
 
 from __future__ import annotations
@@ -35,12 +38,14 @@ from snake_model import schema as sc
 
 __all__ = [
     "ParamSpec",
+    "ParameterFileError",
     "ParameterValueError",
     "declare",
     "markdown_table",
     "parameter_help",
     "parameter_specs",
     "parameter_values",
+    "read_parameter_file",
     "ros_parameter_file",
     "schema_defaults",
 ]
@@ -48,6 +53,10 @@ __all__ = [
 
 class ParameterValueError(ValueError):
     """A parameter value breaks its rule; the message names parameter, value and rule."""
+
+
+class ParameterFileError(ValueError):
+    """A ROS 2 parameter file that rcl would refuse; the message names the file and the line."""
 
 
 _TYPES = {
@@ -301,3 +310,147 @@ def parameter_help(specs: Sequence[ParamSpec], *, width: int = 100) -> str:
         lines += textwrap.wrap(text, width, initial_indent=" " * 6, subsequent_indent=" " * 6,
                                break_on_hyphens=False)
     return "\n".join(lines) + "\n"
+
+
+# ------------------------------------------------------------------ parameter files
+
+_PARAMS_KEY = "ros__parameters"
+_RCL_BOOLS = {"true", "false", "yes", "no", "on", "off"}
+
+
+def _rcl_type(node) -> str:
+    """The type rcl gives a plain YAML scalar: bool, int, float or str (quoted: str)."""
+    if node.style in ("'", '"'):
+        return "str"
+    text = node.value
+    if text.lower() in _RCL_BOOLS:
+        return "bool"
+    try:
+        int(text, 10)
+        return "int"
+    except ValueError:
+        pass
+    try:
+        float(text)
+        return "float"
+    except ValueError:
+        pass
+    if text.lower() in (".inf", "-.inf", "+.inf", ".nan"):
+        return "float"
+    return "str"
+
+
+def _kind(node) -> str:
+    import yaml
+
+    if isinstance(node, yaml.MappingNode):
+        return "mapping"
+    if isinstance(node, yaml.SequenceNode):
+        return "list"
+    return f"value {node.value!r}"
+
+
+def read_parameter_file(path) -> dict[str, dict[str, Any]]:
+    """Check a ROS 2 parameter file as rcl reads it; its values by node name and flat name.
+
+    The file must be YAML whose top level maps node names (``controller``, ``/**``,
+    ``/**/controller``, or namespaces nesting node names) to ``ros__parameters:``, which maps
+    parameter names (nested at their dots) to a value: a bool, integer, float or string, or
+    a list of values of one of those types.
+
+    Returns ``{node key: {parameter name: value}}`` (node keys joined with ``/``, values as
+    PyYAML reads them).
+
+    Raises:
+        ParameterFileError: unreadable file, YAML syntax error, a file rcl would refuse, or
+            an empty one (rcl reads it as no parameters at all: never what was meant); the
+            one-line message names the file and the line.
+    """
+    from pathlib import Path
+
+    import yaml
+
+    path = Path(path)
+    where = f"parameter file {str(path)!r}"
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ParameterFileError(f"{where}: cannot read it: {exc}") from None
+
+    def fail(node, problem: str):
+        raise ParameterFileError(f"{where}, line {node.start_mark.line + 1}: {problem}")
+
+    try:
+        root = yaml.compose(text, Loader=yaml.SafeLoader)
+    except yaml.MarkedYAMLError as exc:
+        mark = exc.problem_mark or exc.context_mark
+        line = f", line {mark.line + 1}" if mark is not None else ""
+        problem = " ".join(p for p in (exc.context, exc.problem) if p)
+        raise ParameterFileError(f"{where}{line}: YAML syntax error: {problem}") from None
+    except yaml.YAMLError as exc:
+        raise ParameterFileError(f"{where}: YAML syntax error: {exc}") from None
+    expected = f"node names mapping to '{_PARAMS_KEY}:'"
+    if root is None:
+        raise ParameterFileError(f"{where}: the file is empty; expected {expected}")
+    if not isinstance(root, yaml.MappingNode):
+        fail(root, f"the top level must be {expected}, got a {_kind(root)}")
+
+    out: dict[str, dict[str, Any]] = {}
+
+    def key_of(node) -> str:
+        if not isinstance(node, yaml.ScalarNode) or not node.value:
+            fail(node, f"a key must be a non-empty name, got a {_kind(node)}")
+        return node.value
+
+    def parameters(mapping, prefix: str, values: dict[str, Any]) -> None:
+        for key_node, value in mapping.value:
+            name = prefix + key_of(key_node)
+            if isinstance(value, yaml.MappingNode):
+                parameters(value, name + ".", values)
+                continue
+            if isinstance(value, yaml.SequenceNode):
+                types = []
+                for item in value.value:
+                    if not isinstance(item, yaml.ScalarNode):
+                        fail(item, f"parameter {name!r}: a list holds values only, "
+                                   f"got a {_kind(item)}")
+                    types.append(_rcl_type(item))
+                if len(set(types)) > 1:
+                    fail(value, f"parameter {name!r}: the values of a list must have one "
+                                f"type, got {', '.join(sorted(set(types)))}")
+            elif value.value == "" and value.style is None:
+                fail(key_node, f"parameter {name!r} has no value")
+            values[name] = yaml.safe_load(yaml.serialize(value))
+
+    sections = [0]  # ros__parameters sections read so far
+
+    def names(mapping, prefix: str) -> None:
+        for key_node, value in mapping.value:
+            key = key_of(key_node)
+            if key == _PARAMS_KEY:
+                if not prefix:
+                    fail(key_node, f"'{_PARAMS_KEY}' must be under a node name "
+                                   "(e.g. 'controller:' or '/**:')")
+                if not isinstance(value, yaml.MappingNode):
+                    fail(value, f"{prefix}: '{_PARAMS_KEY}' must map parameter names to "
+                                f"values, got a {_kind(value)}")
+                parameters(value, "", out.setdefault(prefix, {}))
+                sections[0] += 1
+                continue
+            node = f"{prefix}/{key}" if prefix else key
+            if not isinstance(value, yaml.MappingNode) or not value.value:
+                got = "nothing" if isinstance(value, yaml.ScalarNode) and value.value == "" \
+                    else f"a {_kind(value)}"
+                if prefix:  # a parameter straight under a node name
+                    fail(key_node, f"{key!r} under {prefix!r} is not in a '{_PARAMS_KEY}:' "
+                                   f"section (got {got}); write '{prefix}:', then "
+                                   f"'  {_PARAMS_KEY}:', then the parameters")
+                fail(key_node, f"top-level key {key!r} must be a node name holding "
+                               f"'{_PARAMS_KEY}:', got {got}")
+            before = sections[0]
+            names(value, node)
+            if sections[0] == before:
+                fail(key_node, f"{node!r} holds no '{_PARAMS_KEY}:'")
+
+    names(root, "")
+    return out
