@@ -399,7 +399,9 @@ def test_recorded_bag_opens_in_independent_readers(tmp_path, procs, ros_side_fac
         assert p.wait_for_all_acked(rclpy.duration.Duration(seconds=10))
     assert rec.stop(signal.SIGINT) == 0, rec.text()
 
-    expected = {name: n for name in pubs} | {"/goal_path": 1, "/late/text": 7}
+    # the recorder's own acknowledgment of the goal is on the bus, so in the bag too
+    expected = {name: n for name in pubs} | {"/goal_path": 1, "/goal_accepted": 1,
+                                             "/late/text": 7}
     meta = yaml.safe_load((folder / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
     assert meta["version"] == 9 and meta["relative_file_paths"] == ["suite_0.mcap"]
     assert {t["topic_metadata"]["name"]: t["message_count"]
@@ -447,6 +449,7 @@ def test_recorded_bag_opens_in_independent_readers(tmp_path, procs, ros_side_fac
     assert {k: len(v) for k, v in decoded.items()} == expected
     assert decoded["/joint_states"] == sent["/joint_states"]
     assert decoded["/head_pose"] == sent["/head_pose"]
+    assert [cx.goal_ack(a) for a in decoded["/goal_accepted"]] == [(0, "/recorder")]
     assert log_times == sorted(log_times)
 
 

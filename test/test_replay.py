@@ -34,7 +34,7 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E
 from rclpy.serialization import deserialize_message, serialize_message  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
-from std_msgs.msg import Float64  # noqa: E402
+from std_msgs.msg import Float64, Header  # noqa: E402
 from test_recorder import (  # noqa: E402
     CONFIG,
     DEADLINE_S,
@@ -203,13 +203,24 @@ def test_record_replay_record_gives_the_same_messages(tmp_path, procs, ros_side_
                 tmp_path / "replay.log")
     procs.append(play)
     assert play.wait(60) == 0, play.text()
-    assert "published 121 messages" in play.text()
+    # 4 x 30 numbered, the goal and the first recorder's acknowledgment of it
+    assert "published 122 messages" in play.text()
     assert rec2.stop() == 0, rec2.text()
 
     a, b = list(read_bag(first, strict=True)), list(read_bag(second, strict=True))
     topics = sorted({m.topic for m in a})
-    assert topics == sorted({m.topic for m in b}) == ["/clock", "/goal_path", "/head_pose",
-                                                       "/joint_states", "/side_forces"]
+    assert topics == sorted({m.topic for m in b}) == [
+        "/clock", "/goal_accepted", "/goal_path", "/head_pose", "/joint_states", "/side_forces"]
+    # the acknowledgments of the goal: the first recorder's (replayed), and the second
+    # recorder's own of the replayed goal (same stamp, same node name; the bytes may differ
+    # in trailing CDR padding, so compared decoded)
+    def acks(bag):
+        return [cx.goal_ack(deserialize_message(m.data, Header)) for m in bag
+                if m.topic == "/goal_accepted"]
+
+    assert acks(a) == [(0, "/recorder")]
+    assert acks(b) == [(0, "/recorder")] * 2
+    topics.remove("/goal_accepted")
     for topic in topics:
         sa = [m for m in a if m.topic == topic]
         sb = [m for m in b if m.topic == topic]
