@@ -256,3 +256,14 @@ def test_a_controller_in_another_namespace_does_not_count(world):
     rc, out, err, _ = world.goal("--wait-s", "30", "line", "--ros-args", "-r", "__ns:=/other")
     assert rc == 0 and "acknowledged by /other/controller" in out, (out, err)
 
+
+
+def test_keep_stays_up_so_a_controller_started_later_gets_the_goal(world):
+    proc = world.suite.start("snake_bringup", "snake-goal", "--keep", "--wait-s", "0.5", "line",
+                             name="snake-goal-keep")
+    proc.wait_for_output(r"not acknowledged within 0.5 s by /controller", 60.0)
+    assert proc.running, proc.output()
+    ctl = _controller(world)  # comes up after the goal was sent: gets it latched
+    proc.wait_for_output(r"acknowledged by /controller\n", 60.0)
+    assert ctl.counters["goals"] == 1
+    assert proc.stop() == 0, proc.output()
