@@ -8,7 +8,6 @@ import signal
 import numpy as np
 import pytest
 import rosproc as rp
-from nav_msgs.msg import Path as PathMsg
 from sensor_msgs.msg import JointState
 
 from snake_bringup.bag_record import load_run
@@ -16,7 +15,6 @@ from snake_bringup.run import run_experiment
 from snake_bringup.scenario import ExperimentSetup
 from snake_msgs_py import conventions as cv
 from snake_msgs_py.bag import bag_info
-from snake_msgs_py.conversions import path_msg
 
 
 def _require():
@@ -61,15 +59,18 @@ def test_free_running_takes_a_goal_publishes_decimated_and_keeps_every_period_on
     try:
         obs = suite.observer
         js = obs.subscribe(JointState, cv.TOPIC_JOINT_STATES)
-        goal = obs.publisher(PathMsg, cv.TOPIC_GOAL_PATH, cv.QOS_LATCHED)
-        goal.publish(path_msg(0, np.array([[0.0, 1.0], [10.0, 1.0]])))
         bag = tmp_path / "bag"
         stats = tmp_path / "stats.json"
         p = suite.start("snake_bringup", "snake-realtime", "--record", str(bag),
                         "--stats-json", str(stats), "--ros-args",
                         "-p", "simulator:mode:=free_running",
                         "-p", "simulator:control_period_s:=0.002")
-        p.wait_for_output(r"new goal in force in the loop: LinePath", timeout_s=60.0)
+        p.wait_for_output(r"loop process \d+ started", timeout_s=60.0)
+        # snake-goal exits 0 only once the loop has the goal in force (goal_accepted)
+        rc, out = suite.run("snake_bringup", "snake-goal", "line", "--start", "0", "1",
+                            timeout_s=60.0)
+        assert rc == 0, out
+        assert "new goal in force in the loop: LinePath" in p.output()
         rp.wait_for(lambda: len(js) >= 100, 30.0, "100 published states")
         p.signal(signal.SIGINT)
         assert p.wait(30.0) == 0, p.output()

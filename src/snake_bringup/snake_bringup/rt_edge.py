@@ -26,8 +26,9 @@ What the edge does with every period's record:
 * **Publishing**: the same topics every ``publish_period_s`` of sim time (a simulator parameter,
   default 0.01 s: 100 Hz; 0 = every period), ``/clock`` every ``clock_period_s``,
   ``side_forces`` every ``side_forces_period_s``, ``markers`` every ``marker_period_s``.
-* **In**: ``goal_path`` (checked as the controller node checks it, handed to the loop, which
-  answers when the new path is in force), the ``reset`` and ``pause`` services.
+* **In**: ``goal_path`` (checked as the controller node checks it, written into the bag, handed
+  to the loop; when the loop has the new path in force, ``controller`` acknowledges it on
+  ``goal_accepted``, which ``snake-goal`` waits for), the ``reset`` and ``pause`` services.
 
 sigma2 and alpha_m come from the controller's output in the loop: the search runs once per
 period. Without a goal the loop follows the controller's configured path (``controller.path``,
@@ -85,7 +86,7 @@ class RealtimeEdge:
         from rclpy.node import Node
         from rosgraph_msgs.msg import Clock
         from sensor_msgs.msg import JointState
-        from std_msgs.msg import Float64, Float64MultiArray
+        from std_msgs.msg import Float64, Float64MultiArray, Header
         from std_srvs.srv import SetBool, Trigger
         from visualization_msgs.msg import MarkerArray
 
@@ -151,6 +152,8 @@ class RealtimeEdge:
         self._pub_goal_diag = cn.create_publisher(DiagnosticArray, cv.TOPIC_DIAGNOSTICS,
                                                   cv.QOS_STATE)
         cn.create_subscription(PathMsg, cv.TOPIC_GOAL_PATH, self._on_goal, cv.QOS_LATCHED)
+        self._pub_goal_ack = cn.create_publisher(Header, cv.TOPIC_GOAL_ACCEPTED,
+                                                 cv.QOS_GOAL_ACCEPTED)
         sn.create_service(Trigger, cv.SERVICE_RESET, self._on_reset)
         sn.create_service(SetBool, cv.SERVICE_PAUSE, self._on_pause)
         sn.create_timer(sim_cfg.diagnostics_period_s, self._publish_diagnostics,
@@ -332,8 +335,13 @@ class RealtimeEdge:
             self.goals_taken.append((stamp, ok, text))
             clog = self.ctl_node.get_logger()
             if ok:
+                from snake_msgs_py import conversions as cx
+
                 self.counts["goals"] += 1
                 clog.info(f"new goal in force in the loop: {text}")
+                # the goal is in the bag (written on arrival) and in force: acknowledge it
+                self._pub_goal_ack.publish(cx.goal_ack_msg(
+                    stamp, self.ctl_node.get_fully_qualified_name()))
             else:
                 self.counts["rejected_goals"] += 1
                 clog.warn(f"rejected goal_path: {text}")
