@@ -58,6 +58,13 @@ simulator:
                                     #   is dropped and counted
     latency_window: 2000            # [-] >= 10, <= 1000000; state-to-command latencies kept for the
                                     #   statistics on /diagnostics
+    recorder_window_states: 0       # [-] >= 0, <= 100000; lockstep: step at most this many states
+                                    #   past the newest one the recorder reports written
+                                    #   (record_progress), so a lockstep bag holds every state at any
+                                    #   load (keep it below the recorder's history depth, 1000); after
+                                    #   lockstep_timeout_s without progress it steps on, warning; 0 =
+                                    #   do not wait for a recorder (snake-bringup sets 100 when
+                                    #   recording)
     start_joint_states_subscribers: 1  # [-] >= 0, <= 1000; hold t = 0 (publish no state, step
                                        #   nothing) until this many subscribers of each of
                                        #   joint_states, head_pose and head_twist are matched

@@ -111,7 +111,7 @@ def test_snake_controller_does_not_depend_on_the_simulator() -> None:
 def test_snake_bringup_declares_the_application_commands() -> None:
     assert console_scripts("snake_bringup") == [
         "snake-bringup", "snake-composed", "snake-experiment", "snake-goal", "snake-maps",
-        "snake-report", "snake-sweep"]
+        "snake-realtime", "snake-report", "snake-sweep"]
     root = ET.parse(PREFIX / "share" / "snake_bringup" / "package.xml").getroot()
     deps = {e.text for e in root.iter() if e.tag == "exec_depend"}
     assert {"snake_model", "snake_sim", "snake_controller", "snake_msgs_py"} <= deps

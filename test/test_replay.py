@@ -278,7 +278,9 @@ def lockstep_bag(tmp_path_factory):
                              "-p", "discovery_period_s:=0.05")
         # a generous lockstep timeout: under load a stalled controller must not be replaced by
         # zero torque, or the run would differ from the offline experiment
-        sim = Proc("snake_sim.node", [*params, "-p", "simulator:lockstep_timeout_s:=30.0"], domain,
+        # and flow control on the recorder: the bag holds every state at any load
+        sim = Proc("snake_sim.node", [*params, "-p", "simulator:lockstep_timeout_s:=30.0",
+                                      "-p", "simulator:recorder_window_states:=100"], domain,
                    tmp / "sim.log")
         ctl = Proc("snake_controller.node", [*params, "-p", "use_sim_time:=true"], domain,
                    tmp / "controller.log")
@@ -377,6 +379,14 @@ def test_recorded_lockstep_bag_is_complete_and_readable(lockstep_bag):
                   "/joint_commands", "/goal_path", "/manipulability"):
         assert topic in counts, topic
     assert counts["/goal_path"] == 1 and counts["/joint_states"] >= 50
+    # every state, and the command answering it, from the first stamp to the last
+    by_name = {t["name"]: t for t in info["topics"]}
+    for topic in ("/joint_states", "/head_pose", "/head_twist", "/joint_commands"):
+        t = by_name[topic]
+        assert t["first_stamp_ns"] == 0 and t["missing_count"] == 0 and not t["gaps"], t
+        assert t["distinct_stamps"] == t["expected_count"], t
+    assert (by_name["/joint_states"]["last_stamp_ns"]
+            - by_name["/joint_commands"]["last_stamp_ns"]) <= 10 * MS  # the last may be unanswered
     assert info["custom_data"]["use_sim_time"] == "true"
     assert info["custom_data"]["robot.n_links"] == "10"
     # sim-time log times: the recorder's clock is the newest /clock its time source took

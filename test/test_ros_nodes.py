@@ -245,6 +245,53 @@ def test_lockstep_timeout_steps_with_zero_torque_and_counts(h):
     assert finite_state_msgs(js)
 
 
+def _progress(stamp_ns: int) -> Header:
+    msg = Header(frame_id="/recorder")
+    msg.stamp = cx.time_msg(stamp_ns)
+    return msg
+
+
+def test_lockstep_steps_no_further_than_the_recorder_window(h):
+    sim = h.sim(recorder_window_states=3, lockstep_timeout_s=30.0,
+                start_joint_states_subscribers=0)
+    cmd = h.publisher(JointState, cv.TOPIC_JOINT_COMMANDS, cv.QOS_COMMAND)
+    progress = h.publisher(Header, cv.TOPIC_RECORD_PROGRESS, cv.QOS_RECORD_PROGRESS)
+    h.spin_until(lambda: sim.connected, what="the start")
+
+    def answer(k: int) -> None:
+        cmd.publish(command(k * PERIOD_NS, np.zeros(N - 1)))
+
+    for k in range(3):  # nothing recorded yet: states 0, 1, 2 may be stepped past
+        answer(k)
+        h.spin_until(lambda k=k: sim.counters["steps"] == k + 1, what=f"step {k + 1}")
+    answer(3)
+    h.spin_until(lambda: sim.counters["record_waits"] == 1, what="the wait for the recorder")
+    h.spin_for(0.2)
+    assert sim.counters["steps"] == 3  # state 3 is answered, but the recorder is behind
+    progress.publish(_progress(2 * PERIOD_NS))  # states up to 2 are in the bag
+    h.spin_until(lambda: sim.counters["steps"] == 4, what="the step the progress allows")
+    for k in (4, 5):
+        answer(k)
+        h.spin_until(lambda k=k: sim.counters["steps"] == k + 1, what=f"step {k + 1}")
+    answer(6)
+    h.spin_for(0.2)
+    assert sim.counters["steps"] == 6 and sim.counters["record_waits"] == 2
+    assert sim.counters["timeouts"] == 0 and sim.counters["record_waits_expired"] == 0
+
+
+def test_lockstep_steps_on_when_the_recorder_reports_nothing(h):
+    sim = h.sim(recorder_window_states=1, lockstep_timeout_s=0.3,
+                start_joint_states_subscribers=0)
+    cmd = h.publisher(JointState, cv.TOPIC_JOINT_COMMANDS, cv.QOS_COMMAND)
+    h.spin_until(lambda: sim.connected, what="the start")
+    for k in range(3):
+        cmd.publish(command(k * PERIOD_NS, np.zeros(N - 1)))
+        h.spin_until(lambda k=k: sim.counters["steps"] == k + 1, timeout_s=10.0,
+                     what=f"step {k + 1}")
+    assert sim.counters["record_waits_expired"] == 1  # one warning, then it steps on
+    assert sim.counters["timeouts"] == 0
+
+
 def test_absurd_torque_never_gives_nan(h):
     js = h.record(JointState, cv.TOPIC_JOINT_STATES)
     pose = h.record(PoseStamped, cv.TOPIC_HEAD_POSE)

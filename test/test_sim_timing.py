@@ -7,7 +7,13 @@ import math
 import numpy as np
 import pytest
 
-from snake_sim.timing import deadline_missed, peers_matched, tick_lateness_s, window_stats_ms
+from snake_sim.timing import (
+    deadline_missed,
+    peers_matched,
+    recorder_allows,
+    tick_lateness_s,
+    window_stats_ms,
+)
 
 PERIOD_NS = 10_000_000
 
@@ -73,3 +79,11 @@ def test_window_stats_ms():
     empty = window_stats_ms([])
     assert empty["samples"] == 0 and all(math.isnan(empty[k])
                                          for k in ("median_ms", "p99_ms", "max_ms"))
+
+
+def test_recorder_window_allows_stepping_while_the_bag_is_close_enough():
+    p = 10_000_000
+    assert recorder_allows(50 * p, -1, 0)  # no recorder to wait for
+    assert recorder_allows(3 * p, 0, 3 * p)  # 3 states not yet in the bag: allowed
+    assert not recorder_allows(4 * p, 0, 3 * p)  # a 4th would be one too many
+    assert recorder_allows(2 * p, -1, 3 * p) and not recorder_allows(3 * p, -1, 3 * p)

@@ -1,8 +1,8 @@
 """``snake-bringup``: start the whole suite, one process per node, and stop it cleanly.
 
     snake-bringup [--config FILE] [--duration SIM_SECONDS] [--record DIR | --no-record]
-                  [--no-goal] [--mode lockstep|free_running] [--composed] [--log-dir DIR]
-                  [--foxglove [PORT]]
+                  [--no-goal] [--mode lockstep|free_running] [--composed | --loop in-process]
+                  [--log-dir DIR] [--foxglove [PORT]]
 
 Starts ``simulator``, ``manipulability`` and ``controller`` (and the recorder
 unless ``--no-record``) as child processes of this Python, with the ROS
@@ -17,8 +17,10 @@ is refused with one line naming the file and the line, exit 2, before any node s
 node's output goes to ``LOG_DIR/<node>.log``. ``--foxglove [PORT]`` also starts the Foxglove bridge
 (``snake-foxglove``, node ``foxglove``, on 127.0.0.1:PORT, default 8765).
 
-The simulator holds t = 0 until its peers are matched: it is told how many subscribers of
-``joint_states`` (controller, manipulability and, when recording, the recorder, with
+When recording, a lockstep simulator steps at most ``RECORDER_WINDOW_STATES`` (100) states past
+the newest state the recorder reports written (``record_progress``): the bag holds every state
+at any load. The simulator holds t = 0 until its peers are matched: it is told how many
+subscribers of ``joint_states`` (controller, manipulability and, when recording, the recorder, with
 ``--foxglove`` the bridge) and publishers of ``joint_commands`` (the controller) to wait for.
 With a goal, the simulator is started once the goal publisher is matched by the controller and
 the manipulability node, so the first state is answered with the goal in force.
@@ -27,6 +29,12 @@ With ``--composed`` the nodes run in one child process on one executor
 (:mod:`snake_bringup.composed`, log ``suite.log``): the simulator is made there once the goal
 is in; everything else is the same (a Foxglove bridge stays a process of its own). docs/ros.md
 says when to pick which.
+
+With ``--loop in-process`` the suite runs in the real-time mode (:mod:`snake_bringup.rt_edge`,
+``snake-realtime``, log ``realtime.log``): the simulator core and the controller in one loop
+process of their own, the nodes ``simulator``, ``controller`` and ``manipulability`` at its ROS
+edge, every period recorded from the loop's own data (no separate recorder). A Foxglove bridge
+stays a process of its own.
 """
 
 from __future__ import annotations
@@ -52,6 +60,9 @@ STARTUP_TIMEOUT_S = 60.0
 STOP_GRACE_S = 10.0
 #: Nodes subscribing to the goal before the simulator is started (controller, manipulability).
 GOAL_SUBSCRIBERS = 2
+#: Lockstep with the recorder: states the simulator may run ahead of the bag (< the recorder's
+#: history depth of 1000, so a slow recorder delays the run instead of losing states).
+RECORDER_WINDOW_STATES = 100
 #: Packages whose install prefixes the children get in AMENT_PREFIX_PATH.
 SUITE_PACKAGES = ("snake_model", "snake_sim", "snake_controller", "snake_msgs_py", "snake_bringup")
 
@@ -134,6 +145,9 @@ def _parser() -> argparse.ArgumentParser:
                    help="override the simulator's mode parameter")
     p.add_argument("--composed", action="store_true",
                    help="run every node in one process on one executor (see docs/ros.md)")
+    p.add_argument("--loop", choices=("nodes", "in-process"), default="nodes",
+                   help="nodes: one process per node (default); in-process: the real-time "
+                        "mode, simulator and controller in one loop process (snake-realtime)")
     p.add_argument("--log-dir", type=Path, default=None,
                    help="folder for the nodes' logs (default: next to the bag, or runs/)")
     p.add_argument("--foxglove", type=int, nargs="?", const=8765, default=None, metavar="PORT",
@@ -210,6 +224,9 @@ def main(argv: list[str] | None = None) -> int:
     state_readers = 2 + (record_dir is not None) + (args.foxglove is not None)
     sim_extra += ["-p", f"simulator:start_joint_states_subscribers:={state_readers}",
                   "-p", "simulator:start_joint_commands_publishers:=1"]
+    if record_dir is not None:
+        # lockstep: never more than RECORDER_WINDOW_STATES states past what the bag holds
+        sim_extra += ["-p", f"simulator:recorder_window_states:={RECORDER_WINDOW_STATES}"]
     nodes = [
         NodeProcess("simulator", _node_argv("snake_sim.node", config, sim_time=False,
                                             extra=sim_extra), log_dir / "simulator.log"),
@@ -233,6 +250,16 @@ def main(argv: list[str] | None = None) -> int:
                        extra=["-p", f"output:={record_dir}"]),
             log_dir / "recorder.log",
         ))
+    if args.composed and args.loop == "in-process":
+        print_error(PROG, "--composed and --loop in-process exclude each other")
+        return 2
+    if args.loop == "in-process":
+        argv = [sys.executable, "-m", "snake_bringup.rt_edge"]
+        if record_dir is not None:
+            argv += ["--record", str(record_dir)]
+        argv += ["--ros-args", "--params-file", str(config), *sim_extra]
+        nodes = [n for n in nodes if n.name == "foxglove"]
+        nodes.append(NodeProcess("suite", argv, log_dir / "realtime.log"))
     if args.composed:
         argv = [sys.executable, "-m", "snake_bringup.composed"]
         if record_dir is not None:
@@ -292,7 +319,7 @@ def main(argv: list[str] | None = None) -> int:
         for n in nodes:
             if n is not simulator:
                 n.start(env)
-        if not args.no_goal and not args.composed:
+        if not args.no_goal and not args.composed and args.loop == "nodes":
             # the goal is latched: once matched, controller and manipulability have it
             deadline = time.monotonic() + STARTUP_TIMEOUT_S
             while (goal_pub.get_subscription_count() < GOAL_SUBSCRIBERS and not interrupted

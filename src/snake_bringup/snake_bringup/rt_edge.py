@@ -324,7 +324,10 @@ class RealtimeEdge:
         log = self.sim_node.get_logger()
         if what == "started":
             self.started = dict(event[1])
-            log.info(f"loop process {event[1]['pid']} started at {event[1]['scheduling']}")
+            info = event[1]
+            log.info(f"loop process {info['pid']} started at {info['scheduling']}"
+                     + (" (rclpy is loaded there: its threads compete with the loop)"
+                        if info["rclpy_loaded"] else ", no rclpy in it"))
         elif what == "stats":
             self._take_values(event[1])
         elif what == "stopped":

@@ -30,6 +30,7 @@ __all__ = [
     "TOPIC_ALPHA_M",
     "TOPIC_GOAL_PATH",
     "TOPIC_GOAL_ACCEPTED",
+    "TOPIC_RECORD_PROGRESS",
     "TOPIC_JOINT_COMMANDS",
     "TOPIC_DIAGNOSTICS",
     "SERVICE_RESET",
@@ -39,6 +40,7 @@ __all__ = [
     "QOS_COMMAND",
     "QOS_LATCHED",
     "QOS_GOAL_ACCEPTED",
+    "QOS_RECORD_PROGRESS",
     "QOS_CLOCK",
     "QOS_STREAM_PUBLISHER",
     "QOS_MARKERS",
@@ -65,6 +67,9 @@ TOPIC_GOAL_PATH = "goal_path"
 #: publish one per accepted goal (none for a rejected one), the recorder one per goal written
 #: into its bag; ``snake-goal`` waits for them.
 TOPIC_GOAL_ACCEPTED = "goal_accepted"
+#: The recorder's progress: the newest joint_states stamp it has written (std_msgs/Header); a
+#: lockstep simulator with recorder_window_states > 0 does not step further ahead than that.
+TOPIC_RECORD_PROGRESS = "record_progress"
 TOPIC_JOINT_COMMANDS = "joint_commands"
 TOPIC_DIAGNOSTICS = "/diagnostics"
 
@@ -116,6 +121,8 @@ QOS_LATCHED = reliable_qos(1, latched=True)
 #: the acknowledgment was sent still gets it; a few deep (each node acknowledges each goal once,
 #: and the sender picks its own by stamp).
 QOS_GOAL_ACCEPTED = reliable_qos(10, latched=True)
+#: Reliable, volatile: only the newest progress matters.
+QOS_RECORD_PROGRESS = reliable_qos(10)
 #: /clock as rclpy's time source subscribes to it (best effort, depth 1) accepts a
 #: reliable publisher; the recorder subscribes reliable to lose no tick.
 QOS_CLOCK = reliable_qos(1000)

@@ -104,6 +104,8 @@ __all__ = [
 
 #: History depth of the recorder's subscriptions: room for bursts while a callback waits.
 SUBSCRIPTION_DEPTH = 1000
+#: The recorder reports the newest state it wrote (record_progress) this often [s, wall].
+PROGRESS_PERIOD_S = 0.01
 
 
 def recorder_schema() -> list[ParamSpec]:
@@ -323,6 +325,13 @@ class RecorderNode(Node):
             cfg.discovery_period_s, self.discover,
             clock=Clock(clock_type=ClockType.STEADY_TIME),
         )
+        # the newest state written, for a lockstep simulator's flow control (record_progress)
+        self._pub_progress = self.create_publisher(Header, cv.TOPIC_RECORD_PROGRESS,
+                                                   cv.QOS_RECORD_PROGRESS)
+        self._progress_sent = -1
+        self._progress_timer = self.create_timer(
+            PROGRESS_PERIOD_S, self._report_progress,
+            clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.discover()
         self.get_logger().info(
             f"recording {len(self._wanted)} topics into {folder} "
@@ -397,6 +406,15 @@ class RecorderNode(Node):
             record(data, clock.now().nanoseconds, time.time_ns())
 
         return on_bytes if self._config.executor == "events" else on_message
+
+    def _report_progress(self) -> None:
+        last = self._stop_check.last_state_ns
+        if last is None or last <= self._progress_sent:
+            return
+        self._progress_sent = last
+        msg = Header(frame_id=self.get_fully_qualified_name())
+        msg.stamp = cx.time_msg(last)
+        self._pub_progress.publish(msg)
 
     def _acknowledge_goal(self, data: bytes) -> None:
         """Flush the goal just written to the file, then acknowledge it on goal_accepted."""

@@ -86,7 +86,7 @@ from geometry_msgs.msg import Point, PoseStamped, TwistStamped
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray
+from std_msgs.msg import Float64MultiArray, Header
 from std_srvs.srv import SetBool, Trigger
 from visualization_msgs.msg import MarkerArray
 
@@ -102,7 +102,7 @@ from snake_msgs_py.runner import run_node, steady_clock
 from .core import Simulator
 from .loop import FREE_RUNNING, LOCKSTEP, ControlLoop
 from .node_config import SimulatorNodeConfig
-from .timing import deadline_missed, peers_matched, window_stats_ms
+from .timing import deadline_missed, peers_matched, recorder_allows, window_stats_ms
 
 __all__ = ["SimulatorNode", "simulator_schema", "main"]
 
@@ -190,7 +190,18 @@ class SimulatorNode(Node):
         self.create_service(Trigger, cv.SERVICE_RESET, self._on_reset)
         self.create_service(SetBool, cv.SERVICE_PAUSE, self._on_pause)
 
-        self._own_counters = dict(republished=0, deadline_misses=0)
+        self._own_counters = dict(republished=0, deadline_misses=0, record_waits=0,
+                                  record_waits_expired=0)
+        # lockstep with a recorder: flow control on the recorder's reported progress
+        self._record_window_ns = (cfg.recorder_window_states * self._loop.period_ns
+                                  if self._mode == LOCKSTEP else 0)
+        self._recorded_ns = -1
+        self._record_wait_since: float | None = None
+        self._record_gave_up = False
+        self._lockstep_timeout_s = cfg.lockstep_timeout_s
+        if self._record_window_ns:
+            self.create_subscription(Header, cv.TOPIC_RECORD_PROGRESS, self._on_record_progress,
+                                     cv.QOS_RECORD_PROGRESS)
         self._trail: deque = deque(maxlen=max(1, cfg.trail_length))
         self._next_marker_ns = 0
         # latency: publish wall time of recent states by stamp; samples [s]
@@ -404,17 +415,48 @@ class SimulatorNode(Node):
             self.log.warn(f"rejected joint command: {problem}; applying zero torque",
                           throttle_duration_sec=1.0)
         if self._mode == LOCKSTEP:
-            loop.service()  # the answer steps the period at once (unless paused)
+            self._lockstep_service()  # the answer steps the period at once (unless paused)
+
+    def _on_record_progress(self, msg: Header) -> None:
+        stamp = cx.time_ns(msg.stamp)
+        if stamp > self._recorded_ns:
+            self._recorded_ns = stamp
+            if self._connected and not self._loop.paused:
+                self._lockstep_service()
+
+    def _lockstep_service(self) -> int:
+        """Step a lockstep period if one is due and the recorder is not too far behind."""
+        loop = self._loop
+        if not recorder_allows(loop.stamp_ns, self._recorded_ns, self._record_window_ns):
+            now = time.monotonic()
+            if self._record_wait_since is None:
+                self._record_wait_since = now
+                self._own_counters["record_waits"] += 1
+            if now - self._record_wait_since < self._lockstep_timeout_s:
+                return 0  # the recorder's next progress report steps on
+            if not self._record_gave_up:  # until the recorder reports again
+                self._record_gave_up = True
+                self._own_counters["record_waits_expired"] += 1
+                self.log.warn(
+                    f"the recorder reported no progress for lockstep_timeout_s = "
+                    f"{self._lockstep_timeout_s:g} s (newest recorded state "
+                    f"{self._recorded_ns * 1e-9:.3f} s): stepping on, the bag may miss states")
+        else:
+            self._record_wait_since = None
+            self._record_gave_up = False
+        return loop.service()
 
     def _lockstep_watchdog(self) -> None:
         loop = self._loop
         if loop.paused or not self._connected:
             return
-        if loop.service():  # an answer that came while paused, or a lockstep timeout
+        waited_for = loop.stamp_ns
+        if self._lockstep_service():  # an answer that came while paused, or a timeout
             if loop.counters["timeouts"] > self._seen.get("timeouts", 0):
                 self._seen["timeouts"] = loop.counters["timeouts"]
-                self.log.warn("no joint command for a state within lockstep_timeout_s: "
-                              "stepped with zero torque")
+                self.log.warn(
+                    f"no joint command for the state at {waited_for * 1e-9:.3f} s within "
+                    f"{self._lockstep_timeout_s:g} s: stepping with zero torque")
             return
         since_publish = time.monotonic() - self._last_publish_wall
         if since_publish >= self._republish_s:

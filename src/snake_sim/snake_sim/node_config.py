@@ -70,6 +70,13 @@ class SimulatorNodeConfig:
     latency_window: int = sc.field(
         2000, unit="-", low=10, high=1000000,
         description="state-to-command latencies kept for the statistics on /diagnostics")
+    recorder_window_states: int = sc.field(
+        0, unit="-", low=0, high=100000,
+        description="lockstep: step at most this many states past the newest one the "
+                    "recorder reports written (record_progress), so a lockstep bag holds "
+                    "every state at any load (keep it below the recorder's history depth, "
+                    "1000); after lockstep_timeout_s without progress it steps on, warning; "
+                    "0 = do not wait for a recorder (snake-bringup sets 100 when recording)")
     start_joint_states_subscribers: int = sc.field(
         1, unit="-", low=0, high=1000,
         description="hold t = 0 (publish no state, step nothing) until this many subscribers "

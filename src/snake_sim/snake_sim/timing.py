@@ -14,7 +14,8 @@ from collections.abc import Iterable
 
 import numpy as np
 
-__all__ = ["peers_matched", "deadline_missed", "tick_lateness_s", "window_stats_ms"]
+__all__ = ["peers_matched", "deadline_missed", "recorder_allows", "tick_lateness_s",
+           "window_stats_ms"]
 
 
 def peers_matched(matched: dict[str, int], wanted: dict[str, int]) -> bool:
@@ -45,6 +46,19 @@ def deadline_missed(stamp_ns: int, latest_state_ns: int, latency_s: float,
     if not period_wall_s > 0.0:
         raise ValueError(f"period_wall_s must be > 0, got {period_wall_s!r}")
     return stamp_ns < latest_state_ns or latency_s > period_wall_s
+
+
+def recorder_allows(state_ns: int, recorded_ns: int, window_ns: int) -> bool:
+    """Whether a lockstep simulator may step past the state ``state_ns`` [ns].
+
+    ``recorded_ns``: the newest state the recorder reports written (-1: none yet);
+    ``window_ns``: how far past it the simulator may run (0: no recorder to wait for). The state
+    ``state_ns`` is already published; stepping past it makes it one more unrecorded state, so it
+    is allowed while ``state_ns - recorded_ns <= window_ns``.
+    """
+    if window_ns <= 0:
+        return True
+    return state_ns - recorded_ns <= window_ns
 
 
 def tick_lateness_s(now_s: float, anchor_s: float, periods_done: int,
