@@ -60,7 +60,7 @@ def physics_dt_s(period_s: float) -> float:
 
 def run_realtime(*, n: int = 10, control_hz: float = 1000.0, duration_s: float = 60.0,
                  rt_priority: int = 50, hogs: int = 0, mode: str = "free_running",
-                 publish_hz: float = 100.0, label: str = "") -> dict:
+                 publish_hz: float = 100.0, label: str = "", qos: bool = False) -> dict:
     period_s = 1.0 / control_hz
     log_dir = Path(tempfile.mkdtemp(prefix="bench_realtime-"))
     bag = log_dir / "bag"
@@ -71,7 +71,8 @@ def run_realtime(*, n: int = 10, control_hz: float = 1000.0, duration_s: float =
         for b in burners:
             b.start()
         args = ["--record", str(bag), "--duration", f"{duration_s:g}", "--stats-json", str(stats),
-                "--rt-priority", str(rt_priority), "--ros-args",
+                "--rt-priority", str(rt_priority), *(["--cpu-latency-qos"] if qos else []),
+                "--ros-args",
                 "-p", f"simulator:mode:={mode}", "-p", f"robot.n_links:={n}",
                 "-p", f"simulator:control_period_s:={period_s!r}",
                 "-p", f"simulator:dt_s:={physics_dt_s(period_s)!r}",
@@ -210,11 +211,12 @@ def main(argv: list[str] | None = None) -> int:
     results: dict[str, list] = {}
     if "target" in args.only:
         rows = []
-        for prio in (50, 0):
+        for prio, qos in ((50, False), (50, True), (0, False)):
             for hogs in (0, args.hogs):
-                label = f"realtime {'fifo' if prio else 'normal'}{' + hogs' if hogs else ''}"
+                label = (f"realtime {'fifo' if prio else 'normal'}{' + qos' if qos else ''}"
+                         f"{' + hogs' if hogs else ''}")
                 rows.append(safely(run_realtime, control_hz=1000.0, duration_s=duration,
-                                   rt_priority=prio, hogs=hogs, label=label))
+                                   rt_priority=prio, hogs=hogs, label=label, qos=qos))
         results["target"] = rows
         print(rt_table(rows, f"1 kHz, n = 10, {duration:g} s, every period recorded, "
                              "100 Hz publishing"))

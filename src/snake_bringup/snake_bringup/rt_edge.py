@@ -1,7 +1,7 @@
 """``snake-realtime``: the control loop in a process of its own, ROS at its edge.
 
-    snake-realtime [--record DIR] [--duration S] [--rt-priority P] [--queue-mb MB]
-                   [--ros-args ...]
+    snake-realtime [--record DIR] [--duration S] [--rt-priority P] [--cpu-latency-qos]
+                   [--queue-mb MB] [--stats-json FILE] [--no-manipulability] [--ros-args ...]
 
 also ``snake-bringup --loop in-process``. Two processes, as ros2_control splits its controller
 manager from the transport:
@@ -79,7 +79,8 @@ class RealtimeEdge:
     """
 
     def __init__(self, context=None, *, record: Path | None = None, duration_s: float = 0.0,
-                 rt_priority: int = 50, manipulability: bool = True) -> None:
+                 rt_priority: int = 50, manipulability: bool = True,
+                 cpu_latency_qos: bool = False) -> None:
         from diagnostic_msgs.msg import DiagnosticArray
         from geometry_msgs.msg import PoseStamped, TwistStamped, Vector3Stamped
         from nav_msgs.msg import Path as PathMsg
@@ -124,7 +125,7 @@ class RealtimeEdge:
             real_time_factor=sim_cfg.real_time_factor,
             command_timeout_s=sim_cfg.command_timeout_s,
             lockstep_timeout_s=sim_cfg.lockstep_timeout_s, max_lag_s=sim_cfg.max_lag_s,
-            rt_priority=rt_priority, duration_s=duration_s)
+            rt_priority=rt_priority, duration_s=duration_s, cpu_latency_qos=cpu_latency_qos)
         names = cv.joint_names(self.params.n_links)
         self._js = cdr.JointStateEncoder(names)
         self._cmd = cdr.JointStateEncoder(names, command=True)
@@ -485,6 +486,9 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--rt-priority", type=int, default=50, metavar="P",
                    help="SCHED_FIFO priority of the loop thread where the OS allows it "
                         "(1-99, default 50; 0: normal priority)")
+    p.add_argument("--cpu-latency-qos", action="store_true",
+                   help="hold /dev/cpu_dma_latency at 0 us while the loop runs (idle CPUs poll "
+                        "instead of halting: fewer late wake-ups on a VM, idle CPUs spin)")
     p.add_argument("--queue-mb", type=non_negative_float("MiB"), default=16.0, metavar="MB",
                    help="size of the loop -> edge queue (default 16 MiB: about 30 s of "
                         "records at 1 kHz, n = 10)")
@@ -528,7 +532,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         try:
             edge = RealtimeEdge(context, record=args.record, duration_s=args.duration,
                                 rt_priority=args.rt_priority,
-                                manipulability=not args.no_manipulability)
+                                manipulability=not args.no_manipulability,
+                                cpu_latency_qos=args.cpu_latency_qos)
         except bad_input as exc:
             print_error(PROG, exc)
             return 2

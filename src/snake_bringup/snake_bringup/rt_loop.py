@@ -8,15 +8,19 @@ GIL. The edge writes the bag from those records and publishes the topics.
 
 Pacing (free running): the period k is due at ``anchor + k P`` (wall, P = control period /
 real-time factor). The loop sleeps until ``SPIN_S`` before the deadline, spins to it, then
-steps what is due (:meth:`ControlLoop.service`); a period is *late* when its work ends after
-the next period's deadline. Lockstep runs as fast as the loop and the edge allow: a full queue
-blocks the loop (nothing is dropped); in free running a full queue drops the record, counted
-(``record_overflows``) and reported to the edge, which writes it into the bag's metadata.
+steps what is due (:meth:`ControlLoop.service`); a period is *late* when its state is ready
+only after the next period was due (every period of a catch-up burst after a stall counts).
+Lockstep runs as fast as the loop and the edge allow: a full queue blocks the loop (nothing is
+dropped); in free running a full queue drops the record, counted (``record_overflows``) and
+reported to the edge, which writes it into the bag's metadata.
 
 Real-time priority: with ``rt_priority`` > 0 the loop thread asks for ``SCHED_FIFO`` at that
 priority (as ros2_control's controller manager does); where the OS refuses, it says so once
 (the ``started`` event) and runs at normal priority. ``gc.freeze()`` moves everything built at
-start-up out of the collector's sight, so collections stay short.
+start-up out of the collector's sight, so collections stay short. With ``cpu_latency_qos``
+the process holds ``/dev/cpu_dma_latency`` at 0 us while it runs (the Linux PM QoS request that
+cyclictest makes): idle CPUs poll instead of halting, so a wake-up is not delayed by a halted
+(virtual) CPU, at the price of idle CPUs spinning. Where the file cannot be opened it says so.
 
 Records (:class:`RecordLayout`): one float64 vector per period, the state k, the command
 applied over [t_k, t_{k+1}), the controller's sigma2, alpha_m, cross-track error and status,
@@ -85,6 +89,7 @@ class LoopSpec:
     max_lag_s: float = 0.05
     rt_priority: int = 50
     duration_s: float = 0.0
+    cpu_latency_qos: bool = False
 
 
 class RecordLayout:
@@ -134,6 +139,18 @@ def _try_sched_fifo(priority: int) -> str:
     return f"SCHED_FIFO {priority}"
 
 
+def _hold_cpu_latency_qos() -> tuple[int | None, str]:
+    """Open /dev/cpu_dma_latency with a 0 us request (held while the fd is open)."""
+    import struct
+
+    try:
+        fd = os.open("/dev/cpu_dma_latency", os.O_WRONLY)
+        os.write(fd, struct.pack("i", 0))
+    except OSError as exc:
+        return None, f"no CPU latency request (/dev/cpu_dma_latency: {exc.strerror or exc})"
+    return fd, "CPU latency request 0 us"
+
+
 def _sleep_until(deadline: float, clock: Callable[[], float]) -> None:
     """Sleep to SPIN_S before ``deadline`` (clock seconds), then spin to it."""
     rest = deadline - clock() - SPIN_S
@@ -153,6 +170,10 @@ def run_loop(spec: LoopSpec, out: Any, inbox: Any, *,
     anything with those methods). Returns the final values (also sent as ``("stopped", ...)``).
     """
     sched = _try_sched_fifo(spec.rt_priority)
+    qos_fd = None
+    if spec.cpu_latency_qos:
+        qos_fd, text = _hold_cpu_latency_qos()
+        sched = f"{sched}, {text}"
     params = spec.params
     layout = RecordLayout(params.n_links)
     sim = Simulator(params, spec.sim)
@@ -166,7 +187,7 @@ def run_loop(spec: LoopSpec, out: Any, inbox: Any, *,
     sl = layout.slices
     lockstep = spec.mode == LOCKSTEP
     stats = dict(record_overflows=0, late=0, periods=0, goals=0, rejected_goals=0)
-    timing = {"start": 0.0, "lateness": 0.0, "cpu": 0.0, "handed": 0.0}
+    timing = {"start": 0.0, "lateness": 0.0, "cpu": 0.0, "handed": 0.0, "stepping": False}
     cpu = dict(control_cpu_s=0.0, handoff_cpu_s=0.0, physics_cpu_s=0.0)
     thread_time = time.thread_time
 
@@ -206,11 +227,19 @@ def run_loop(spec: LoopSpec, out: Any, inbox: Any, *,
             except queue.Full:
                 stats["record_overflows"] += 1
         timing["handed"] = thread_time()
+        timing["stepping"] = True
         cpu["handoff_cpu_s"] += timing["handed"] - c1
 
     def on_state(_loop: ControlLoop) -> None:
         timing["cpu"] = thread_time()
+        if not timing["stepping"]:
+            return  # a reset: no period was stepped
+        timing["stepping"] = False
         cpu["physics_cpu_s"] += timing["cpu"] - timing["handed"]
+        # free running: the period was due at deadline_s(1); late if its state came after the
+        # next one was due (each period of a catch-up burst counts)
+        if not lockstep and clock() > loop.deadline_s(2):
+            stats["late"] += 1
 
     loop.on_command = on_command
     loop.on_state = on_state
@@ -287,10 +316,7 @@ def run_loop(spec: LoopSpec, out: Any, inbox: Any, *,
             break
         stepped = loop.service()
         end = clock()
-        if stepped:
-            stats["periods"] += stepped
-            if not lockstep and end > deadline + loop.period_wall_s:
-                stats["late"] += 1
+        stats["periods"] += stepped
         if 0 <= end_periods <= loop.periods:
             running = False
         if end >= next_stats:
@@ -302,6 +328,8 @@ def run_loop(spec: LoopSpec, out: Any, inbox: Any, *,
             if not parent_alive():
                 running = False
     final = values()
+    if qos_fd is not None:
+        os.close(qos_fd)
     out.put(("stopped", final), block=True, timeout=60.0)
     return final
 
