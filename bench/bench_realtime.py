@@ -199,6 +199,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--rates", nargs="+", type=float, default=[500, 1000, 2000, 4000])
     p.add_argument("--sizes", nargs="+", type=int, default=[4, 10, 30, 100])
     p.add_argument("--hogs", type=int, default=2, help="CPU-bound processes beside (default 2)")
+    p.add_argument("--no-qos", action="store_true",
+                   help="rate map without --cpu-latency-qos")
     p.add_argument("--no-separate", action="store_true",
                    help="leave out the separate-process baseline")
     p.add_argument("--quick", action="store_true", help="10 s runs, 4 s baseline windows")
@@ -235,15 +237,16 @@ def main(argv: list[str] | None = None) -> int:
         for n in args.sizes:
             fails = 0
             for rate in sorted(args.rates):
-                r = safely(run_realtime, n=n, control_hz=rate,
+                r = safely(run_realtime, n=n, control_hz=rate, qos=not args.no_qos,
                            duration_s=min(duration, 10.0), label=f"map n={n}")
                 rows.append(r)
                 fails = 0 if ("error" not in r and holds(r)) else fails + 1
                 if fails:
                     break
         results["ratemap"] = rows
-        print(rt_table(rows, "rate map, real-time mode (SCHED_FIFO 50), 10 s each, up to the "
-                             "first rate that does not hold"))
+        print(rt_table(rows, "rate map, real-time mode (SCHED_FIFO 50"
+                             + ("" if args.no_qos else ", --cpu-latency-qos")
+                             + "), 10 s each, up to the first rate that does not hold"))
         print()
         print(cpu_table(rows, "CPU per period, rate map"))
         best = {}

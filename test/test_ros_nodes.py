@@ -29,6 +29,7 @@ from rosproc import DomainLease  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64, Float64MultiArray, Header  # noqa: E402
 from std_srvs.srv import SetBool, Trigger  # noqa: E402
+from visualization_msgs.msg import MarkerArray  # noqa: E402
 
 import snake_model as sm  # noqa: E402
 from snake_controller.manipulability_node import ManipulabilityNode  # noqa: E402
@@ -292,6 +293,34 @@ def test_lockstep_steps_on_when_the_recorder_reports_nothing(h):
     assert sim.counters["timeouts"] == 0
 
 
+def test_markers_go_on_after_a_reset(h):
+    markers = h.record(MarkerArray, cv.TOPIC_MARKERS)
+    sim = h.sim(marker_period_s=0.02, start_joint_states_subscribers=0)
+    cmd = h.publisher(JointState, cv.TOPIC_JOINT_COMMANDS, cv.QOS_COMMAND)
+    h.spin_until(lambda: sim.connected, what="the start")
+
+    def step_to(k: int) -> None:
+        stamp = sim.state_stamp_ns
+        cmd.publish(command(stamp, np.zeros(N - 1)))
+        h.spin_until(lambda: sim.counters["steps"] == k, what=f"step {k}")
+
+    for k in range(1, 11):
+        step_to(k)
+    client = h.probe.create_client(Trigger, cv.SERVICE_RESET)
+    h.spin_until(client.service_is_ready, what="the reset service")
+    future = client.call_async(Trigger.Request())
+    h.spin_until(future.done, what="the reset")
+    h.spin_for(0.05)
+    before = len(markers)
+    for k in range(11, 15):
+        step_to(k)
+    h.spin_for(0.05)
+    # one marker every 2 periods of sim time, on the loop's clock: the reset state (stamp 11
+    # periods) and the states after it go on at that period; on the simulator core's clock,
+    # which restarts at 0, they would wait until 0.1 s of it had passed again
+    assert len(markers) - before >= 2
+
+
 def test_absurd_torque_never_gives_nan(h):
     js = h.record(JointState, cv.TOPIC_JOINT_STATES)
     pose = h.record(PoseStamped, cv.TOPIC_HEAD_POSE)
@@ -380,10 +409,14 @@ def test_pause_stops_and_resumes_and_reset_returns_to_the_start(h):
     steps = sim.counters["steps"]
     h.spin_for(0.3)  # 60 periods would have passed at rtf 2
     assert sim.counters["steps"] == steps
+    late = sim.counters["late_periods"]  # start-up on a loaded machine may have dropped some
     res = call(SetBool, cv.SERVICE_PAUSE, SetBool.Request(data=False))
     assert res.success and res.message == "running"
     h.spin_until(lambda: sim.counters["steps"] >= steps + 3, what="stepping to resume")
-    assert sim.counters["late_periods"] == 0  # no catch-up burst after the pause
+    # no catch-up burst after the pause: without re-anchoring, the 60 periods of the pause
+    # would be due at once and 49 of them dropped (1 + 10 may be caught up). The policy itself
+    # is tested with a fake clock in test_loop.py; here a stall of up to 0.25 s is tolerated.
+    assert sim.counters["late_periods"] - late < 40
     # reset while paused: a running simulator may publish further states between reading
     # `before` and serving the reset, which would be taken for the reset state
     assert call(SetBool, cv.SERVICE_PAUSE, SetBool.Request(data=True)).success
