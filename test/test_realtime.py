@@ -102,3 +102,23 @@ def test_a_bad_parameter_is_one_line_and_exit_2(tmp_path):
         assert "Traceback" not in out
     finally:
         assert suite.close() == []
+
+
+def test_bringup_runs_the_real_time_mode_for_its_duration(tmp_path):
+    _require()
+    suite = rp.Suite(f"{__name__}.bringup", tmp_path)
+    try:
+        bag = tmp_path / "bag"
+        rc, out = suite.run("snake_bringup", "snake-bringup", "--loop", "in-process",
+                            "--duration", "1", "--record", str(bag),
+                            "--log-dir", str(tmp_path / "logs"), timeout_s=120.0)
+        assert rc == 0, out
+        log = (tmp_path / "logs" / "realtime.log").read_text()
+        assert "no rclpy in it" in log and "new goal in force in the loop" in log
+        counts = _topic_counts(bag)
+        assert counts["/joint_states"] == 100 and counts["/joint_commands"] == 100
+        rc, out = suite.run("snake_bringup", "snake-bringup", "--loop", "in-process",
+                            "--composed", "--no-record", timeout_s=60.0)
+        assert rc == 2 and "exclude each other" in out
+    finally:
+        assert suite.close() == []

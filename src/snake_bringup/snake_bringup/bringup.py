@@ -257,6 +257,8 @@ def main(argv: list[str] | None = None) -> int:
         argv = [sys.executable, "-m", "snake_bringup.rt_edge"]
         if record_dir is not None:
             argv += ["--record", str(record_dir)]
+        if args.duration is not None:  # the loop stops there exactly (lockstep runs fast)
+            argv += ["--duration", f"{args.duration!r}"]
         argv += ["--ros-args", "--params-file", str(config), *sim_extra]
         nodes = [n for n in nodes if n.name == "foxglove"]
         nodes.append(NodeProcess("suite", argv, log_dir / "realtime.log"))
@@ -337,6 +339,9 @@ def main(argv: list[str] | None = None) -> int:
             if interrupted:
                 stop_reason = "interrupted"
                 break
+            if (args.loop == "in-process" and args.duration is not None
+                    and simulator.poll() == 0):
+                break  # the real-time loop ran its --duration and stopped cleanly
             dead = first_dead()
             if dead:
                 failed = dead

@@ -82,9 +82,10 @@ class RealtimeEdge:
                  rt_priority: int = 50, manipulability: bool = True,
                  cpu_latency_qos: bool = False) -> None:
         from diagnostic_msgs.msg import DiagnosticArray
-        from geometry_msgs.msg import PoseStamped, TwistStamped, Vector3Stamped
+        from geometry_msgs.msg import Point, PoseStamped, TwistStamped, Vector3Stamped
         from nav_msgs.msg import Path as PathMsg
         from rclpy.node import Node
+        from rclpy.serialization import serialize_message
         from rosgraph_msgs.msg import Clock
         from sensor_msgs.msg import JointState
         from std_msgs.msg import Float64, Float64MultiArray, Header
@@ -94,11 +95,19 @@ class RealtimeEdge:
         from snake_controller.node_config import ControllerNodeConfig, ManipulabilityNodeConfig
         from snake_msgs_py import cdr
         from snake_msgs_py import conventions as cv
+        from snake_msgs_py import conversions as cx
+        from snake_msgs_py.markers import robot_markers
         from snake_msgs_py.params import declare
         from snake_msgs_py.runner import steady_clock
         from snake_sim.node_config import SimulatorNodeConfig
 
+        # imported here, not at module level: the spawned loop process imports this module
+        # (as its __main__ under ``python -m``) and must not load rclpy
         self._cv = cv
+        self._cx = cx
+        self._serialize = serialize_message
+        self._point = Point
+        self._robot_markers = robot_markers
         self.nodes: list = []
         self.sim_node = Node("simulator", context=context)
         self.nodes.append(self.sim_node)
@@ -201,8 +210,6 @@ class RealtimeEdge:
         return self._spec
 
     def _open_bag(self, folder: Path):
-        from rclpy.serialization import serialize_message  # noqa: F401 - checked importable
-
         from snake_msgs_py.bag import BagWriter
         from snake_msgs_py.params import parameter_values
 
@@ -263,21 +270,17 @@ class RealtimeEdge:
         am = rec[sl["alpha_m"]]
         amsg = self._am.encode(stamp, am[0], am[1])
         wall_ns = int((float(rec[sl["wall_s"]][0]) + self._wall_offset_s) * 1e9)
+        cx = self._cx
+        serialize_message = self._serialize
         f_due = stamp >= self._next_record_f
         if f_due:
             self._next_record_f = stamp + self._every["f"]
-            from snake_msgs_py import conversions as cx
-
             cx.fill_labelled_array(self._msg_f, rec[sl["side_force_N"]], "wheel")
         clock_due = stamp >= self._next_record_clock
         if clock_due:
             self._next_record_clock = stamp + self._every["clock"]
-            from snake_msgs_py import conversions as cx
-
             cx.set_stamp(self._msg_clock.clock, stamp)
         if self.writer is not None:
-            from rclpy.serialization import serialize_message
-
             t = self._topic
             w = self.writer
             with self._lock:
@@ -310,14 +313,10 @@ class RealtimeEdge:
             self._next["clock"] = stamp + self._every["clock"]
             p["clock"].publish(self._msg_clock)
         if self._every["markers"] > 0 and stamp >= self._next["markers"]:
-            from geometry_msgs.msg import Point
-
-            from snake_msgs_py.markers import robot_markers
-
             self._next["markers"] = stamp + self._every["markers"]
-            self._trail.append(Point(x=float(r[0]), y=float(r[1]), z=0.0))
-            self._pub_markers.publish(robot_markers(self.params, theta, r, stamp,
-                                                    list(self._trail)))
+            self._trail.append(self._point(x=float(r[0]), y=float(r[1]), z=0.0))
+            self._pub_markers.publish(self._robot_markers(self.params, theta, r, stamp,
+                                                          list(self._trail)))
         self.cpu["publish_cpu_s"] += time.thread_time() - c1
 
     def _on_event(self, event: tuple) -> None:
@@ -339,8 +338,7 @@ class RealtimeEdge:
             self.goals_taken.append((stamp, ok, text))
             clog = self.ctl_node.get_logger()
             if ok:
-                from snake_msgs_py import conversions as cx
-
+                cx = self._cx
                 self.counts["goals"] += 1
                 clog.info(f"new goal in force in the loop: {text}")
                 # the goal is in the bag (written on arrival) and in force: acknowledge it
@@ -367,7 +365,8 @@ class RealtimeEdge:
     def _on_goal(self, msg) -> None:
         from snake_controller.errors import PathError
         from snake_controller.paths import path_from_points
-        from snake_msgs_py import conversions as cx
+
+        cx = self._cx
 
         try:
             points = cx.path_points(msg)
@@ -378,10 +377,8 @@ class RealtimeEdge:
             return
         stamp = cx.time_ns(msg.header.stamp)
         if self.writer is not None:
-            from rclpy.serialization import serialize_message
-
             with self._lock:
-                self.writer.write(self._topic["goal"], serialize_message(msg),
+                self.writer.write(self._topic["goal"], self._serialize(msg),
                                   self._latest_stamp, time.time_ns())
         self._send(("goal", stamp, np.asarray(points, dtype=np.float64)))
 
@@ -403,8 +400,7 @@ class RealtimeEdge:
         return self.loop_values | {f"edge_{k}": v for k, v in self.counts.items()}
 
     def _publish_diagnostics(self) -> None:
-        from snake_msgs_py import conversions as cx
-
+        cx = self._cx
         v = self.diagnostics_values()
         bad = v.get("record_overflows", 0) or v.get("diverged", 0)
         text = (f"real-time loop, {v.get('mode', '?')}, t = {v.get('sim_time_s', 0.0):.2f} s, "
@@ -418,13 +414,11 @@ class RealtimeEdge:
                                   "rejected_goals": self.counts["rejected_goals"]})
         self._pub_goal_diag.publish(ctl)
         if self.writer is not None:
-            from rclpy.serialization import serialize_message
-
             with self._lock:
                 now = time.time_ns()
-                self.writer.write(self._topic["diag"], serialize_message(msg),
+                self.writer.write(self._topic["diag"], self._serialize(msg),
                                   self._latest_stamp, now)
-                self.writer.write(self._topic["diag"], serialize_message(ctl),
+                self.writer.write(self._topic["diag"], self._serialize(ctl),
                                   self._latest_stamp, now + 1)
 
     def summary(self) -> dict[str, Any]:
