@@ -257,3 +257,12 @@ def test_settings_are_checked_by_name():
         ControlLoop(sim, command_timeout_s=float("nan"))
     with pytest.raises(TypeError, match="Simulator"):
         ControlLoop("sim")
+
+
+def test_service_steps_no_more_than_its_limit():
+    loop, clock = make_loop(FREE_RUNNING, max_lag_s=1.0)
+    loop.start()
+    clock.t += 0.1  # 10 periods due
+    assert loop.service(limit=4) == 4
+    assert loop.service(limit=0) == 0
+    assert loop.service() == 6  # the rest stay due

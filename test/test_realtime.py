@@ -39,6 +39,10 @@ def test_lockstep_bag_holds_every_period_and_equals_the_offline_experiment(tmp_p
         assert numbers["steps"] == 200 and numbers["edge_records"] == 200
         assert numbers["record_overflows"] == 0
         assert numbers["loop_started"]["rclpy_loaded"] is False  # the loop process has no rclpy
+        meta = bag_info(bag)["custom_data"]
+        assert meta["simulator:mode"] == "'lockstep'" and meta["controller:kind"] == "'proposed'"
+        assert (meta["record_overflows"], meta["periods_stepped"], meta["records_written"],
+                meta["cut_short"]) == ("0", "200", "200", "false")
         counts = _topic_counts(bag)
         for topic in ("/joint_states", "/head_pose", "/head_twist", "/joint_commands",
                       "/manipulability", "/alpha_m"):

@@ -259,6 +259,8 @@ def main(argv: list[str] | None = None) -> int:
             argv += ["--record", str(record_dir)]
         if args.duration is not None:  # the loop stops there exactly (lockstep runs fast)
             argv += ["--duration", f"{args.duration!r}"]
+        if not args.no_goal:  # period 0 runs with the goal, as in the other modes
+            argv += ["--wait-for-goal", f"{STARTUP_TIMEOUT_S:g}"]
         argv += ["--ros-args", "--params-file", str(config), *sim_extra]
         nodes = [n for n in nodes if n.name == "foxglove"]
         nodes.append(NodeProcess("suite", argv, log_dir / "realtime.log"))

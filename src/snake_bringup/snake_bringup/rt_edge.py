@@ -1,7 +1,8 @@
 """``snake-realtime``: the control loop in a process of its own, ROS at its edge.
 
-    snake-realtime [--record DIR] [--duration S] [--rt-priority P] [--cpu-latency-qos]
-                   [--queue-mb MB] [--stats-json FILE] [--no-manipulability] [--ros-args ...]
+    snake-realtime [--record DIR] [--duration S] [--wait-for-goal S] [--rt-priority P]
+                   [--cpu-latency-qos] [--queue-mb MB] [--stats-json FILE]
+                   [--no-manipulability] [--ros-args ...]
 
 also ``snake-bringup --loop in-process``. Two processes, as ros2_control splits its controller
 manager from the transport:
@@ -32,8 +33,9 @@ What the edge does with every period's record:
 
 sigma2 and alpha_m come from the controller's output in the loop: the search runs once per
 period. Without a goal the loop follows the controller's configured path (``controller.path``,
-default the x axis), as ``snake-experiment`` does. For a controller of your own use the
-separate-process mode (``snake-bringup``), whose simulator takes ``joint_commands``.
+default the x axis), as ``snake-experiment`` does; with ``--wait-for-goal S`` the loop starts
+once a goal is in (at most S seconds), so that period 0 runs with it. For a controller of your
+own use the separate-process mode (``snake-bringup``), whose simulator takes ``joint_commands``.
 
 Stopping: SIGINT/SIGTERM stop the loop after its period; the edge writes every record still in
 the queue, then closes the bag (summary and ``metadata.yaml``). Exit 0; 2 for a bad parameter
@@ -127,6 +129,7 @@ class RealtimeEdge:
         self.config = sim_cfg
         self.params = sim_cfg.robot
         self.kind = ctl_cfg.kind
+        self.ctl_config = ctl_cfg
         self.layout = RecordLayout(self.params.n_links)
         self._spec = LoopSpec(
             params=self.params, sim=sim_cfg.sim, controller_kind=ctl_cfg.kind,
@@ -185,8 +188,8 @@ class RealtimeEdge:
         self.loop_values: dict[str, Any] = {}
         self.started: dict[str, Any] = {}
         self.stopped: dict[str, Any] | None = None
-        self.counts = dict(records=0, published_periods=0, goals=0, rejected_goals=0,
-                           record_gaps=0)
+        self.counts = dict(records=0, published_periods=0, goals_received=0, goals=0,
+                           rejected_goals=0, record_gaps=0)
         self._last_stamp = -1
         self._latest_stamp = 0
         self._wall_offset_s = time.time() - time.monotonic()
@@ -221,6 +224,11 @@ class RealtimeEdge:
             "use_sim_time": "true",
             **{k: repr(v) for k, v in parameter_values(self.config).items()
                if k.startswith("robot.")},
+            # every other parameter the loop runs with, node:name as on the command line
+            **{f"simulator:{k}": repr(v) for k, v in parameter_values(self.config).items()
+               if not k.startswith("robot.")},
+            **{f"controller:{k}": repr(v) for k, v in parameter_values(self.ctl_config).items()
+               if not k.startswith("robot.")},
         })
         self._topic = {}
         for key, pub in self._pubs.items():
@@ -376,6 +384,7 @@ class RealtimeEdge:
             self.ctl_node.get_logger().warn(f"rejected goal_path: {exc}")
             return
         stamp = cx.time_ns(msg.header.stamp)
+        self.counts["goals_received"] += 1
         if self.writer is not None:
             with self._lock:
                 self.writer.write(self._topic["goal"], self._serialize(msg),
@@ -486,6 +495,9 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--queue-mb", type=non_negative_float("MiB"), default=16.0, metavar="MB",
                    help="size of the loop -> edge queue (default 16 MiB: about 30 s of "
                         "records at 1 kHz, n = 10)")
+    p.add_argument("--wait-for-goal", type=non_negative_float("s"), default=0.0, metavar="S",
+                   help="start the loop once a goal_path is in, waiting at most S seconds "
+                        "(wall; default 0: at once, on the configured path)")
     p.add_argument("--stats-json", type=Path, default=None, metavar="FILE",
                    help="write the run's numbers (counters, late periods, tick lateness "
                         "percentiles) to FILE at the end")
@@ -537,7 +549,15 @@ def main(argv: Sequence[str] | None = None) -> int:
         size = max(1, int(args.queue_mb * 1024 * 1024))
         out_q = faster_fifo.Queue(max_size_bytes=size)
         in_q = faster_fifo.Queue(max_size_bytes=1024 * 1024)
-        edge.inbox = in_q
+        edge.inbox = in_q  # a goal taken before the loop starts waits there for period 0
+        deadline = time.monotonic() + args.wait_for_goal
+        while (args.wait_for_goal > 0.0 and not edge.counts["goals_received"]
+               and time.monotonic() < deadline and not stop.is_set() and context.ok()):
+            executor.spin_once(timeout_sec=0.01)
+        if args.wait_for_goal > 0.0 and not edge.counts["goals_received"]:
+            edge.ctl_node.get_logger().warn(
+                f"no goal_path within --wait-for-goal {args.wait_for_goal:g} s: the loop starts "
+                "on the configured path")
         ctx = mp.get_context("spawn")
         import os
 
@@ -551,24 +571,21 @@ def main(argv: Sequence[str] | None = None) -> int:
             import queue
 
             while True:
+                # alive before the read: if it was gone already, everything it sent is in the
+                # queue now, and an empty read means there is nothing more
+                alive = proc.is_alive()
                 # poll, never wait on the queue: a waiting reader makes every put of the loop
                 # signal it (a system call and a wake-up per period)
                 try:
                     items = out_q.get_many_nowait(max_messages_to_get=10000)
                 except queue.Empty:
                     items = ()
-                    time.sleep(DRAIN_PERIOD_S)
                 for item in items:
                     edge.on_item(item)
-                if edge.stopped is not None:
+                if edge.stopped is not None or (not items and not alive):
                     break
-                if not proc.is_alive():
-                    try:  # what it sent before it went
-                        for item in out_q.get_many_nowait(max_messages_to_get=100000):
-                            edge.on_item(item)
-                    except queue.Empty:
-                        pass
-                    break
+                if not items:
+                    time.sleep(DRAIN_PERIOD_S)
             done.set()
 
         drainer = threading.Thread(target=drain, name="snake-edge-drain", daemon=True)

@@ -314,7 +314,7 @@ def run_loop(spec: LoopSpec, out: Any, inbox: Any, *,
                 running = False
         if not running:
             break
-        stepped = loop.service()
+        stepped = loop.service(None if end_periods < 0 else end_periods - loop.periods)
         end = clock()
         stats["periods"] += stepped
         if 0 <= end_periods <= loop.periods:

@@ -531,21 +531,26 @@ class RecorderNode(Node):
             if not wanted.added:
                 self._add_topic(wanted)
 
-    def drain(self, executor, max_s: float = 5.0) -> int:
-        """Spin ``executor`` until no message arrives for a few turns (at most ``max_s``).
+    def drain(self, executor, max_s: float = 5.0, quiet_s: float = 0.05) -> int:
+        """Spin ``executor`` until no message was written for ``quiet_s`` (at most ``max_s``).
 
         Called before :meth:`close` on a stop request, so that messages DDS has already
         delivered (and acknowledged to reliable publishers) are written, not dropped with the
-        subscriptions. Returns the number of messages written meanwhile.
+        subscriptions. Quiet is measured in wall time, not in executor turns: other callbacks
+        of the executor (timers, other nodes of a composed process) take turns too. Returns the
+        number of messages written meanwhile.
         """
         start = total = sum(self.counts.values())
-        idle = 0
-        deadline = time.monotonic() + max_s
-        while idle < 3 and time.monotonic() < deadline:
+        now = time.monotonic()
+        deadline = now + max_s
+        last_change = now
+        while now - last_change < quiet_s and now < deadline:
             executor.spin_once(timeout_sec=0.01)
-            now = sum(self.counts.values())
-            idle = idle + 1 if now == total else 0
-            total = now
+            count = sum(self.counts.values())
+            now = time.monotonic()
+            if count != total:
+                total = count
+                last_change = now
         return total - start
 
     def close(self) -> Path:

@@ -284,15 +284,16 @@ class ControlLoop:
         """Lockstep: wall time since the current state came (its answer is awaited)."""
         return self._clock() - self._state_wall
 
-    def service(self) -> int:
-        """Step what is due now; returns the number of periods stepped.
+    def service(self, limit: int | None = None) -> int:
+        """Step what is due now, at most ``limit`` periods; returns the number stepped.
 
         Lockstep: one period when the current state's answer is in (inbox) or always one
         (in-process controller); zero torque after ``lockstep_timeout_s`` without an answer once
         the first command came. Free running: the periods due by the clock's now.
-        Nothing while paused or before :meth:`start`.
+        Nothing while paused or before :meth:`start` (or with ``limit`` 0); periods due beyond
+        ``limit`` stay due.
         """
-        if self.paused or not self._running:
+        if self.paused or not self._running or (limit is not None and limit <= 0):
             return 0
         if self._mode == LOCKSTEP:
             if self._controller is not None:
@@ -307,7 +308,7 @@ class ControlLoop:
                 self._apply(self.stamp_ns, self._zero, None)
                 return 1
             return 0
-        return self._service_free(self._clock())
+        return self._service_free(self._clock(), limit)
 
     def due_periods(self, now_s: float) -> int:
         """Free running: periods due by ``now_s`` and not stepped yet (may exceed the catch-up)."""
@@ -317,7 +318,7 @@ class ControlLoop:
         """Free running: the wall time [s] at which the next (or a later) period is due."""
         return self._anchor + (self._anchor_periods + periods_ahead) * self.period_wall_s
 
-    def _service_free(self, now: float) -> int:
+    def _service_free(self, now: float, limit: int | None = None) -> int:
         self.last_tick_lateness_s = tick_lateness_s(now, self._anchor, self._anchor_periods,
                                                     self.period_wall_s)
         due = self.due_periods(now)
@@ -328,6 +329,8 @@ class ControlLoop:
             self.counters["late_periods"] += dropped
             self._anchor += dropped * self.period_wall_s
             due = self._max_catchup
+        if limit is not None:
+            due = min(due, limit)
         for _ in range(due):
             if self._controller is not None:
                 self.control_period()
