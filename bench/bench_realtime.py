@@ -60,7 +60,8 @@ def physics_dt_s(period_s: float) -> float:
 
 def run_realtime(*, n: int = 10, control_hz: float = 1000.0, duration_s: float = 60.0,
                  rt_priority: int = 50, hogs: int = 0, mode: str = "free_running",
-                 publish_hz: float = 100.0, label: str = "", qos: bool = False) -> dict:
+                 publish_hz: float = 100.0, label: str = "", qos: bool = False,
+                 thread: bool = False) -> dict:
     period_s = 1.0 / control_hz
     log_dir = Path(tempfile.mkdtemp(prefix="bench_realtime-"))
     bag = log_dir / "bag"
@@ -72,6 +73,7 @@ def run_realtime(*, n: int = 10, control_hz: float = 1000.0, duration_s: float =
             b.start()
         args = ["--record", str(bag), "--duration", f"{duration_s:g}", "--stats-json", str(stats),
                 "--rt-priority", str(rt_priority), *(["--cpu-latency-qos"] if qos else []),
+                *(["--loop-thread"] if thread else []),
                 "--ros-args",
                 "-p", f"simulator:mode:={mode}", "-p", f"robot.n_links:={n}",
                 "-p", f"simulator:control_period_s:={period_s!r}",
@@ -191,13 +193,14 @@ def safely(fn, **kw) -> dict:
 
 
 def main(argv: list[str] | None = None) -> int:
-    sections = ["target", "ratemap"]
+    sections = ["target", "boundary", "ratemap"]
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--only", nargs="+", default=sections, choices=sections)
     p.add_argument("--duration-s", type=float, default=None,
                    help="sim seconds per real-time run (default 60, --quick 10)")
     p.add_argument("--rates", nargs="+", type=float, default=[500, 1000, 2000, 4000])
     p.add_argument("--sizes", nargs="+", type=int, default=[4, 10, 30, 100])
+    p.add_argument("--rounds", type=int, default=2, help="boundary: alternations (default 2)")
     p.add_argument("--hogs", type=int, default=2, help="CPU-bound processes beside (default 2)")
     p.add_argument("--no-qos", action="store_true",
                    help="rate map without --cpu-latency-qos")
@@ -232,6 +235,20 @@ def main(argv: list[str] | None = None) -> int:
             print(sep_table(sep, "the separate processes in the same run (bench_ros.run_world, "
                                  "with the recorder)"))
             print()
+    if "boundary" in args.only:
+        # where the boundary goes: the same loop as a process of its own and as a thread of
+        # the ROS edge process (rclpy's threads then share its GIL), alternating
+        rows = []
+        for _ in range(args.rounds):
+            for thread in (False, True):
+                rows.append(safely(run_realtime, control_hz=1000.0, duration_s=duration / 3,
+                                   rt_priority=50, qos=True, thread=thread,
+                                   label="loop thread in the edge" if thread
+                                   else "loop process"))
+        results["boundary"] = rows
+        print(rt_table(rows, f"the boundary: process or thread, 1 kHz, n = 10, SCHED_FIFO 50, "
+                             f"--cpu-latency-qos, {duration / 3:g} s each"))
+        print()
     if "ratemap" in args.only:
         rows = []
         for n in args.sizes:

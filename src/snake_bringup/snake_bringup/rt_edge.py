@@ -473,6 +473,28 @@ class RealtimeEdge:
             node.destroy_node()
 
 
+class _LoopThread(threading.Thread):
+    """The loop as a thread of the edge process (``--loop-thread``), shaped like the process."""
+
+    def __init__(self, spec: LoopSpec, out_q, in_q) -> None:
+        super().__init__(name="snake-loop", daemon=True)
+        self._args = (spec, out_q, in_q)
+        self.exitcode: int | None = None
+
+    def run(self) -> None:
+        from .rt_loop import run_loop
+
+        try:
+            run_loop(*self._args)
+            self.exitcode = 0
+        except BaseException:
+            self.exitcode = 1
+            raise
+
+    def terminate(self) -> None:
+        """A thread cannot be killed; it is a daemon and ends with the process."""
+
+
 def _base(topic: str) -> str:
     """The suite's name of a resolved topic (``/ns/joint_states`` -> ``joint_states``)."""
     if topic in ("/clock", "/diagnostics"):
@@ -501,6 +523,10 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--stats-json", type=Path, default=None, metavar="FILE",
                    help="write the run's numbers (counters, late periods, tick lateness "
                         "percentiles) to FILE at the end")
+    p.add_argument("--loop-thread", action="store_true",
+                   help="for measurement: run the loop as a thread of this process instead of "
+                        "a process of its own (rclpy's threads then compete with it for the "
+                        "GIL; docs/ros.md)")
     p.add_argument("--no-manipulability", action="store_true",
                    help="no manipulability node (sigma2 and alpha_m go out from 'controller')")
     return p
@@ -558,11 +584,14 @@ def main(argv: Sequence[str] | None = None) -> int:
             edge.ctl_node.get_logger().warn(
                 f"no goal_path within --wait-for-goal {args.wait_for_goal:g} s: the loop starts "
                 "on the configured path")
-        ctx = mp.get_context("spawn")
         import os
 
-        proc = ctx.Process(target=loop_process_main, name="snake-loop",
-                           args=(edge.spec(), out_q, in_q, os.getpid()), daemon=True)
+        if args.loop_thread:  # for measurement: the loop shares this process (and its GIL)
+            proc = _LoopThread(edge.spec(), out_q, in_q)
+        else:
+            proc = mp.get_context("spawn").Process(
+                target=loop_process_main, name="snake-loop",
+                args=(edge.spec(), out_q, in_q, os.getpid()), daemon=True)
         proc.start()
         log = edge.sim_node.get_logger()
         done = threading.Event()
