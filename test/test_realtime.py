@@ -126,3 +126,17 @@ def test_bringup_runs_the_real_time_mode_for_its_duration(tmp_path):
         assert rc == 2 and "exclude each other" in out
     finally:
         assert suite.close() == []
+
+
+def test_the_loop_as_a_thread_runs_and_says_what_it_shares(tmp_path):
+    _require()
+    suite = rp.Suite(f"{__name__}.thread", tmp_path)
+    try:
+        bag = tmp_path / "bag"
+        rc, out = suite.run("snake_bringup", "snake-realtime", "--loop-thread", "--record",
+                            str(bag), "--duration", "0.5", "--rt-priority", "0", timeout_s=120.0)
+        assert rc == 0, out
+        assert "rclpy is loaded there" in out
+        assert _topic_counts(bag)["/joint_states"] == 50
+    finally:
+        assert suite.close() == []
