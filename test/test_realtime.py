@@ -47,6 +47,20 @@ def test_lockstep_bag_holds_every_period_and_equals_the_offline_experiment(tmp_p
         for topic in ("/joint_states", "/head_pose", "/head_twist", "/joint_commands",
                       "/manipulability", "/alpha_m"):
             assert counts[topic] == 200, (topic, counts)
+        # the independent readers take the bag as it is: rosbags from its stored definitions,
+        # Foxglove's ROS 2 decoder every message
+        from mcap.reader import make_reader
+        from mcap_ros2.decoder import DecoderFactory
+        from test_bag import rosbags_read
+
+        _, rosbags_counts = rosbags_read(bag)
+        assert rosbags_counts["/joint_states"] == 200
+        decoded = 0
+        for path in sorted(bag.glob("*.mcap")):
+            with path.open("rb") as f:
+                reader = make_reader(f, decoder_factories=[DecoderFactory()])
+                decoded += sum(1 for _ in reader.iter_decoded_messages())
+        assert decoded == sum(counts.values())
         run = load_run(bag)
         ref = run_experiment("proposed", ExperimentSetup(), 1.99)
         np.testing.assert_array_equal(run.r, ref.r)  # head positions bit for bit
