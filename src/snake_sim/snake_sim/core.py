@@ -45,9 +45,12 @@ import numpy as np
 from snake_model import SnakeParams, StateError, serpenoid_angles
 from snake_model import schema as sc
 
+from .contact import N_STATS, coulomb_hold
 from .integrator import AUG, rk4_hold
 
 __all__ = [
+    "CONTACT_MODELS",
+    "ContactConfig",
     "DEFAULT_HEAD_SPEED_MPS",
     "DEFAULT_SERPENOID_A_RAD",
     "DEFAULT_SERPENOID_OMEGA_T_RAD",
@@ -207,6 +210,56 @@ class InitialCondition:
         ).astype(np.float64)
 
 
+# -------------------------------------------------------------------- contact
+
+#: Contact models of the wheels: ``exact`` keeps no sideslip at any force (the paper's model),
+#: ``coulomb`` lets a wheel slide when the side force it needs exceeds mu m g.
+CONTACT_MODELS = ("exact", "coulomb")
+
+
+@sc.config(key="sim.contact", error=SimConfigError, title="sim config")
+@dataclass(frozen=True)
+class ContactConfig:
+    """How the wheels hold the ground (``docs/model.md``, "Wheels that can slip").
+
+    ``model: exact`` (the default): no wheel ever slips sideways, at any force; the steps where
+    some |f_i| > f_max are only counted. ``model: coulomb``: each wheel carries its link's
+    weight N = m g and
+
+    * sticks (nu_i . p_dot_i = 0) while the side force it needs obeys |f_i| <= mu m g,
+    * else slides sideways against the kinetic friction -mu_k m g sign(u_i) (u_i its lateral
+      velocity) plus the viscous -D_xy p_dot_i,
+    * and sticks again when u_i reaches zero with the force it then needs within mu m g.
+
+    ``mu_kinetic`` None means mu_kinetic = mu; it must not exceed mu.
+    """
+
+    model: str = sc.field("exact", choices=CONTACT_MODELS,
+                          description="exact: no sideslip at any force; coulomb: wheels slide "
+                                      "when |f_i| > mu m g")
+    mu: float = sc.field(2.0, unit="-", low=0.0, low_open=True,
+                         description="coulomb: static lateral friction coefficient")
+    mu_kinetic: float | None = sc.field(None, unit="-", kind="float", low=0.0, low_open=True,
+                                        nullable=True, ros_none=0.0, none_means="mu",
+                                        description="coulomb: kinetic lateral friction "
+                                                    "coefficient (<= mu)")
+    g_mps2: float = sc.field(9.81, unit="m/s^2", low=0.0, low_open=True,
+                             description="coulomb: gravity; the normal load of a wheel is m g")
+
+    def __post_init__(self) -> None:
+        sc.check_fields(self)
+        if self.mu_kinetic is not None and self.mu_kinetic > self.mu:
+            raise SimConfigError(
+                f"contact.mu_kinetic must be <= contact.mu, got mu_kinetic={self.mu_kinetic!r}, "
+                f"mu={self.mu!r}"
+            )
+
+    @property
+    def mu_k(self) -> float:
+        """The kinetic coefficient in force (mu when mu_kinetic is None)."""
+        return self.mu if self.mu_kinetic is None else float(self.mu_kinetic)
+
+
 # -------------------------------------------------------------------- config
 
 
@@ -221,6 +274,7 @@ class SimConfig:
             reports [s] (default 10 ms = 100 Hz); an integer multiple
             (>= 1) of ``dt_s`` within a relative 1e-9.
         initial: the state at t = 0 (:class:`InitialCondition`).
+        contact: the wheel contact model (:class:`ContactConfig`; default exact).
     """
 
     dt_s: float = sc.field(1e-3, unit="s", low=0.0, low_open=True, high=1.0,
@@ -229,6 +283,7 @@ class SimConfig:
         0.01, unit="s", low=0.0, low_open=True, high=10.0,
         description="torque zero-order hold and report period; an integer multiple of dt_s")
     initial: InitialCondition = sc.section(InitialCondition, description="state at t = 0")
+    contact: ContactConfig = sc.section(ContactConfig, description="wheel contact model")
 
     def __post_init__(self) -> None:
         sc.check_fields(self)
@@ -303,8 +358,21 @@ class SimReport:
             [N] (at t_s for the reset report).
         joint_work_J: joint work W = int tau . phi_dot dt since reset [J].
         dissipated_J: friction loss Q = int P_diss dt since reset [J].
-        kinetic_energy_J: kinetic energy T at t_s [J]; T - T(0) = W - Q.
+        kinetic_energy_J: kinetic energy T at t_s [J]; T - T(0) = W - Q (exact mode) and
+            W - Q - friction_loss_J (coulomb mode, to the integrator's O(dt) error).
         x: (n+4,) state [theta, r, r_dot] at t_s (snake_model.state layout).
+        contact_model: ``exact`` or ``coulomb`` (:class:`ContactConfig`).
+        sliding: (n,) bool, wheel i slides sideways at t_s (all False in the exact mode).
+        lateral_velocity_mps: (n,) lateral wheel velocities nu_i . p_dot_i at t_s [m/s]
+            (zeros in the exact mode and for sticking wheels). In the coulomb mode,
+            ``phi_dot`` and ``yaw_rate_radps`` are the actual link rates (not F r_dot) and
+            ``side_force_N`` is the lateral ground force: the exact-model f while every wheel
+            sticks, the impulse / dt of the last physics step otherwise; ``r_ddot`` is then
+            the mean head acceleration of the last physics step.
+        sliding_steps_in_period: physics steps of the period that end with a wheel sliding.
+        sliding_steps_total: such steps since reset.
+        friction_loss_J: energy lost to Coulomb friction of sliding wheels since reset [J]
+            (``dissipated_J`` holds the viscous loss).
     """
 
     t_s: float
@@ -327,6 +395,12 @@ class SimReport:
     dissipated_J: float
     kinetic_energy_J: float
     x: np.ndarray
+    contact_model: str = "exact"
+    sliding: np.ndarray | None = None
+    lateral_velocity_mps: np.ndarray | None = None
+    sliding_steps_in_period: int = 0
+    sliding_steps_total: int = 0
+    friction_loss_J: float = 0.0
 
 
 # ----------------------------------------------------------------- simulator
@@ -364,6 +438,21 @@ class Simulator:
         self._steps = 0
         self._periods = 0
         self._slip_total = 0
+        self._coulomb = config.contact.model == "coulomb"
+        n = self._n
+        self._no_slide = np.zeros(n, dtype=bool)
+        self._no_slide.flags.writeable = False
+        self._zero_u = _frozen(np.zeros(n))
+        if self._coulomb:
+            c = config.contact
+            self._contact_args = (params.f_max, c.mu, c.mu_k, c.g_mps2)
+            self._thd = np.zeros(n)
+            self._sliding = np.zeros(n, dtype=np.bool_)
+            self._lam = np.zeros(n)
+            self._u = np.zeros(n)
+            self._stats = np.zeros(N_STATS)
+        self._sliding_total = 0
+        self._friction_loss = 0.0
         self._report: SimReport
         self.reset()
 
@@ -420,7 +509,16 @@ class Simulator:
         self._steps = 0
         self._periods = 0
         self._slip_total = 0
+        self._sliding_total = 0
+        self._friction_loss = 0.0
         tau = np.zeros(self._n - 1)
+        if self._coulomb:
+            self._sliding[:] = False
+            self._lam[:] = 0.0
+            _, max_f, T = self._coulomb_hold(tau, 0)
+            tau.flags.writeable = False
+            self._report = self._make_report(tau, 0, float(max_f), float(T))
+            return self._report
         _, max_f, T = rk4_hold(
             self._z, tau, 0, self._config.dt_s, *self._args, self._params.f_max, self._f,
             self._zd,
@@ -445,13 +543,19 @@ class Simulator:
         if not np.isfinite(tau).all():
             raise StateError(f"tau_Nm holds NaN or inf: {tau}")
         z_start = self._z.copy()
-        slip_steps, max_f, T = rk4_hold(
-            self._z, tau, self._k, self._config.dt_s, *self._args, self._params.f_max,
-            self._f, self._zd,
-        )
+        if self._coulomb:
+            saved = (self._thd.copy(), self._sliding.copy(), self._lam.copy())
+            slip_steps, max_f, T = self._coulomb_hold(tau, self._k)
+        else:
+            slip_steps, max_f, T = rk4_hold(
+                self._z, tau, self._k, self._config.dt_s, *self._args, self._params.f_max,
+                self._f, self._zd,
+            )
         if not np.isfinite(self._z).all():
             t0 = self.t_s
             self._z[:] = z_start
+            if self._coulomb:
+                self._thd[:], self._sliding[:], self._lam[:] = saved
             raise StateError(
                 f"state became non-finite in the control period starting at t = {t0!r} s "
                 f"with tau_Nm = {tau}; state restored to the start of the period"
@@ -482,6 +586,19 @@ class Simulator:
         return reports
 
     # --------------------------------------------------------------- helpers
+    def _coulomb_hold(self, tau: np.ndarray, n_steps: int) -> tuple[int, float, float]:
+        """Advance the coulomb mode (:func:`snake_sim.contact.coulomb_hold`)."""
+        f_max, mu, mu_k, g = self._contact_args
+        st = self._stats
+        coulomb_hold(
+            self._z, self._thd, tau, n_steps, self._config.dt_s, *self._args, f_max, mu, mu_k,
+            g, False, self._sliding, self._lam, self._f, self._u, self._zd, st,
+        )
+        self._slide_in_period = int(st[3])
+        self._sliding_total += int(st[3])
+        self._friction_loss += float(st[4])
+        return int(st[0]), float(st[1]), float(st[2])
+
     def _make_report(self, tau: np.ndarray, slip_steps: int, max_f: float, T: float) -> SimReport:
         """Report of the current state; ``tau`` is a private read-only copy."""
         n = self._n
@@ -515,7 +632,22 @@ class Simulator:
             dissipated_J=float(z[n + 5]),
             kinetic_energy_J=T,
             x=x,
+            **self._contact_fields(),
         )
+
+    def _contact_fields(self) -> dict:
+        if not self._coulomb:
+            return {"sliding": self._no_slide, "lateral_velocity_mps": self._zero_u}
+        sliding = np.array(self._sliding, dtype=bool)
+        sliding.flags.writeable = False
+        return {
+            "contact_model": "coulomb",
+            "sliding": sliding,
+            "lateral_velocity_mps": _frozen(self._u),
+            "sliding_steps_in_period": self._slide_in_period,
+            "sliding_steps_total": self._sliding_total,
+            "friction_loss_J": self._friction_loss,
+        }
 
 
 def advance_state(params: SnakeParams, x, tau_Nm, n_steps: int, dt_s: float) -> np.ndarray:
