@@ -40,7 +40,10 @@ Numerical method: hybrid of the exact RK4 and velocity-level time stepping.
       |Lambda_i| <= b_i = h mu_i m g,  u+_i = 0 if |Lambda_i| < b_i,
       Lambda_i = -b_i sign(u+_i) if u+_i != 0,
 
-  with mu_i = mu_k for a wheel that slid in the previous step and mu for one that stuck.
+  with mu_i = mu_k for a wheel that slid in the previous step and mu for one that stuck;
+  a stuck wheel that comes out at its static bound and moving breaks loose in this step, so
+  its bound is lowered to h mu_k m g and the LCP solved again (a sliding wheel never carries
+  more than mu_k m g, a sticking one never more than mu m g).
   It is the KKT system of min 1/2 Lambda^T W Lambda + u_free^T Lambda over the box; it is
   solved by projected Gauss-Seidel (warm-started with the previous impulses) and then made
   exact by block principal pivoting on the active set (a linear solve on the free wheels,
@@ -458,6 +461,23 @@ def _slide_step(z, thd, tau, h, m, l, J, D_xy, D_theta, D_phi, mu_s, mu_k, g, sl
     for i in range(n):
         b[i] = h * (mu_k if sliding[i] else mu_s) * m * g
     _, exact = solve_box_lcp(W, u_free, b, lam)
+    if mu_k < mu_s:
+        # a stuck wheel that breaks loose in this step (at its static bound, moving) slides
+        # at the kinetic force: lower its bound and solve again (a wheel that then comes out
+        # stuck keeps the smaller bound: its force is below mu_k m g anyway)
+        for _ in range(n):
+            changed = False
+            for i in range(n):
+                if not sliding[i] and b[i] > h * mu_k * m * g and abs(lam[i]) >= b[i]:
+                    s = u_free[i]
+                    for j in range(n):
+                        s += W[i, j] * lam[j]
+                    if s != 0.0:
+                        b[i] = h * mu_k * m * g
+                        changed = True
+            if not changed:
+                break
+            _, exact = solve_box_lcp(W, u_free, b, lam)
     # v+ = L^-T (y + Z lam)
     for k in range(N):
         s = rhs[k]
@@ -512,8 +532,10 @@ def coulomb_hold(z, thd, tau, n_steps, dt_s, m, l, J, D_xy, D_theta, D_phi, f_ma
         force_slide_steps: take every step with the time-stepping branch (for tests).
         sliding: (n,) bool, the per-wheel slide state, in place.
         lam: (n,) lateral impulses of the last slide step [N s] (warm start), in place.
-        f_out: (n,) lateral force on each wheel at the end [N] (exact-model f_i in a stick
-            step, Lambda_i / h in a slide step).
+        f_out: (n,) lateral force of the ground on each wheel at the end [N]: the exact-model
+            f_i while every wheel sticks, Lambda_i / h after a slide step; clamped at mu m g
+            (a wheel that needs more breaks loose in the next step, which starts from the
+            unclamped need: f_out is also the input of the next call when a wheel slides).
         u_out: (n,) lateral wheel velocity at the end [m/s].
         zd_out: (n + 6,) as in :func:`rk4_hold` (theta_dot, r_dot, r_ddot - in a slide step
             the step's mean head acceleration -, joint power, viscous power).
@@ -559,8 +581,8 @@ def coulomb_hold(z, thd, tau, n_steps, dt_s, m, l, J, D_xy, D_theta, D_phi, f_ma
     max_abs_f = 0.0
     if n_steps <= 0:
         for i in range(n):
-            if abs(f[i]) > max_abs_f:
-                max_abs_f = abs(f[i])
+            if min(abs(f[i]), limit) > max_abs_f:
+                max_abs_f = min(abs(f[i]), limit)
     rdx0 = 0.0
     rdy0 = 0.0
     lcp_steps = 0
@@ -639,7 +661,7 @@ def coulomb_hold(z, thd, tau, n_steps, dt_s, m, l, J, D_xy, D_theta, D_phi, f_ma
         prev_stick = stick_ok
         slipped = False
         for i in range(n):
-            a = abs(f[i])
+            a = min(abs(f[i]), limit)  # what the ground carries (see f_out)
             if a > max_abs_f:
                 max_abs_f = a
             if a > f_max:
@@ -647,7 +669,9 @@ def coulomb_hold(z, thd, tau, n_steps, dt_s, m, l, J, D_xy, D_theta, D_phi, f_ma
         if slipped:
             slip_steps += 1
     for i in range(n):
-        f_out[i] = f[i]
+        # a stuck wheel that needs more than mu m g breaks loose in the next step: it carries
+        # the limit now (the needed force itself is internal to the stick/slide decision)
+        f_out[i] = max(-limit, min(limit, f[i]))
     for i in range(nz):
         zd_out[i] = k1[i]
     stats[0] = slip_steps
