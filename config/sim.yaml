@@ -20,3 +20,10 @@ sim:
     serpenoid_a_rad: 0.3        # [rad]; joint amplitude a of the default posture
     serpenoid_T: 1.0            # [-]; body waves T of the default posture
     serpenoid_omega_t_rad: 0.0  # [rad]; phase omega t of the default posture
+  contact:                      # wheel contact model
+    model: exact                # exact | coulomb; exact: no sideslip at any force; coulomb: wheels
+                                #   slide when |f_i| > mu m g
+    mu: 2.0                     # [-] > 0; coulomb: static lateral friction coefficient
+    mu_kinetic: null            # [-] > 0; null = mu; coulomb: kinetic lateral friction coefficient
+                                #   (<= mu)
+    g_mps2: 9.81                # [m/s^2] > 0; coulomb: gravity; the normal load of a wheel is m g

@@ -30,6 +30,14 @@ simulator:
       head_xy_m: [0.0, 0.0]         # [m] 2 entries; head r = front tip of link 1 (x, y)
       head_velocity_mps: [0.05, 0.0]  # [m/s] 2 entries; head velocity r_dot (x, y), world frame;
                                       #   small but not zero: w_m = c |r_dot| / v vanishes at rest
+    contact:
+      model: exact                  # exact | coulomb; exact: no sideslip at any force; coulomb:
+                                    #   wheels slide when |f_i| > mu m g
+      mu: 2.0                       # [-] > 0; coulomb: static lateral friction coefficient
+      mu_kinetic: 0.0               # [-] > 0; 0.0 = mu; coulomb: kinetic lateral friction
+                                    #   coefficient (<= mu)
+      g_mps2: 9.81                  # [m/s^2] > 0; coulomb: gravity; the normal load of a wheel is m
+                                    #   g
     mode: lockstep                  # lockstep | free_running; stepping mode
     real_time_factor: 1.0           # [-] > 0, <= 1000; free_running: sim time per wall time
     command_timeout_s: 0.05         # [s] > 0, <= 3600; free_running: a command older than this (sim
