@@ -296,3 +296,64 @@ def test_contact_config_from_yaml(tmp_path):
     path.write_text("sim:\n  contact:\n    friction: 1.0\n")
     with pytest.raises(SimConfigError, match=r"unknown key\(s\) \['friction'\] in sim\.contact"):
         load_sim_config(path)
+
+
+# ------------------------------------------------------------------ from rest, against MuJoCo
+
+
+def _bench_slip():
+    import importlib.util
+    import sys
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "bench" / "bench_slip.py"
+    spec = importlib.util.spec_from_file_location("bench_slip", path)
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules["bench_slip"] = mod  # dataclasses look their module up here
+    try:
+        spec.loader.exec_module(mod)
+    finally:
+        sys.modules.pop("bench_slip", None)
+    return mod
+
+
+@pytest.fixture(scope="module")
+def slip_runs():
+    """The 20 s runs from rest of bench/bench_slip.py: exact, coulomb mu = 2 (and mu = 50)."""
+    bench = _bench_slip()
+    return bench, {
+        "exact": bench.run_ours("exact"),
+        "coulomb": bench.run_ours("coulomb", 2.0),
+        "coulomb50": bench.run_ours("coulomb", 50.0),
+    }
+
+
+def test_from_rest_exact_stalls_and_coulomb_gets_into_the_gait(slip_runs):
+    _, runs = slip_runs
+    exact, coulomb, c50 = runs["exact"], runs["coulomb"], runs["coulomb50"]
+    # the exact model stalls: 3.1 m in 20 s, with side forces no wheel at mu = 2 could carry
+    assert exact.distance_m < 5.0 and exact.steady_speed_mps < 0.2
+    assert exact.gait_time_s == math.inf and exact.max_side_force_N > 300.0
+    # with mu = 2 the wheels skid first (sideways faster than 0.25 m/s), then lock in
+    assert coulomb.sliding_steps > 100 and 0.1 < coulomb.skid_end_s < 5.0
+    assert coulomb.gait_time_s <= 5.0 and coulomb.steady_speed_mps > 2.0
+    assert coulomb.distance_m > 10.0 * exact.distance_m
+    assert coulomb.max_side_force_N <= 2.0 * 0.68 * 9.81 * (1 + 1e-12)
+    assert coulomb.steady_lateral_rms_mps < 1e-3  # in the gait the wheels stick
+    # mu = 50: almost the exact model again, it stalls
+    assert c50.distance_m < 5.0 and c50.gait_time_s == math.inf
+
+
+def test_from_rest_coulomb_matches_mujoco(slip_runs):
+    """mu = 2: steady centre-of-mass speed within 5 %, distance in 20 s within 15 %."""
+    mujoco = pytest.importorskip("mujoco")
+    bench, runs = slip_runs
+    mj = bench.run_mujoco(mujoco, 2.0)
+    ours = runs["coulomb"]
+    assert mj.steady_speed_mps > 2.0 and mj.skid_end_s > 0.1  # MuJoCo skids, then goes
+    assert mj.gait_time_s < 10.0
+    assert abs(ours.steady_speed_mps / mj.steady_speed_mps - 1.0) < 0.05, (ours, mj)
+    assert abs(ours.distance_m / mj.distance_m - 1.0) < 0.15, (ours, mj)
+    # and at mu = 50 MuJoCo stalls like the exact model
+    mj50 = bench.run_mujoco(mujoco, 50.0)
+    assert mj50.distance_m < 5.0 and mj50.gait_time_s == math.inf
