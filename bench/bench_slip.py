@@ -41,9 +41,11 @@ Cost (``--cost``): us per physics step of the compiled kernels, exact
 (:func:`snake_sim.integrator.rk4_hold`) and coulomb (:func:`snake_sim.contact.coulomb_hold`),
 replaying the torques recorded in the coulomb closed loop, for n = 4, 10, 30, 100 in two
 workloads: ``stick`` - the same gait started in motion with gentle gains (K_P = 5, K_D = 0.5,
-10 ms period: bench_sim.py's workload), no wheel slides; ``slide`` - the first 2 s of the
-scenario above from rest, wheels sliding. Reported beside: the mean number of sliding wheels
-per step and the real-time factor of the coulomb kernel. No timing is asserted anywhere.
+10 ms period: bench_sim.py's workload) and mu = 50, so that no wheel slides (the coulomb
+mode checks the friction limit at every step and takes the exact RK4 step); ``slide`` - the
+first 2 s of the scenario above from rest, wheels sliding. Reported beside: the mean number
+of sliding wheels per step and the real-time factor of the coulomb kernel. No timing is
+asserted anywhere.
 
 Run::
 
@@ -88,6 +90,8 @@ MJ_WHEEL_MASS_KG = 0.01
 MJ_NOSLIP_ITERATIONS = 10
 
 COST_SIZES = (4, 10, 30, 100)
+#: Friction coefficient of the cost benchmark's stick workload: no wheel reaches mu m g there.
+STICK_MU = 50.0
 
 
 def gait_reference(n: int, t_s: float) -> tuple[np.ndarray, np.ndarray]:
@@ -280,7 +284,8 @@ class Cost:
 def _record(n: int, workload: str, duration_s: float):
     """Torques of the coulomb closed loop, the period, and the start state."""
     if workload == "stick":
-        cfg = sim_config(n, "coulomb", period_s=1e-2, head_velocity_mps=(0.05, 0.0))
+        cfg = sim_config(n, "coulomb", mu=STICK_MU, period_s=1e-2,
+                         head_velocity_mps=(0.05, 0.0))
         kp, kd = 5.0, 0.5
     else:
         cfg = sim_config(n, "coulomb")

@@ -357,3 +357,19 @@ def test_from_rest_coulomb_matches_mujoco(slip_runs):
     # and at mu = 50 MuJoCo stalls like the exact model
     mj50 = bench.run_mujoco(mujoco, 50.0)
     assert mj50.distance_m < 5.0 and mj50.gait_time_s == math.inf
+
+
+def test_bench_slip_cost_quick_run(tmp_path):
+    """bench_slip --cost runs both kernels on both workloads and writes them (no timing check)."""
+    import json
+
+    bench = _bench_slip()
+    out = tmp_path / "cost.json"
+    args = ["--no-compare", "--cost", "--sizes", "4", "--cost-duration", "0.2", "--repeats", "1"]
+    assert bench.main([*args, "--json", str(out)]) == 0
+    rows = {r["workload"]: r for r in json.loads(out.read_text())["cost"]}
+    assert set(rows) == {"stick", "slide"}
+    for r in rows.values():
+        assert r["n"] == 4 and r["exact_us_per_step"] > 0.0 and r["coulomb_us_per_step"] > 0.0
+    assert rows["stick"]["mean_sliding_wheels"] == 0.0
+    assert rows["slide"]["mean_sliding_wheels"] > 0.0
