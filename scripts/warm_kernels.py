@@ -35,6 +35,11 @@ def main() -> None:
     sim = Simulator(p, SimConfig())
     sim.reset()
     sim.step(tau)
+    from snake_sim.core import ContactConfig
+
+    # the coulomb contact mode, with a torque that makes wheels slide (both branches)
+    slippy = Simulator(p, SimConfig(contact=ContactConfig(model="coulomb", mu=0.1)))
+    slippy.step(np.full(p.n_joints, 5.0))
 
     from snake_controller.factory import make_controller
 
