@@ -12,7 +12,7 @@ import math
 import numpy as np
 import pytest
 
-from snake_model import SnakeParams, dense
+from snake_model import SnakeParams, dense, wheel_positions
 from snake_sim.contact import (
     N_STATS,
     coulomb_hold,
@@ -240,6 +240,41 @@ def test_friction_limit_sliding_at_kinetic_sticking_within_static():
     assert n_slide > 100  # wheels slid ...
     assert n_stick_at_static > 0  # ... and stuck wheels carried more than the kinetic limit
     assert sim.last_report.max_abs_side_force_N <= lim_s * (1 + 1e-12)
+
+
+def _momenta(p: SnakeParams, rep) -> tuple[np.ndarray, float]:
+    """Linear momentum sum m p_dot_i [kg m/s] and angular momentum about the origin [kg m^2/s]."""
+    n, th = p.n_links, rep.theta
+    thd = rep.yaw_rate_radps + np.r_[0.0, np.cumsum(rep.phi_dot)]
+    pos = wheel_positions(p, th, rep.r)
+    nu = np.column_stack((-np.sin(th), np.cos(th)))
+    c = np.tril(2.0 * np.ones((n, n)), -1) + np.eye(n)
+    vel = rep.r_dot - p.l * (c * thd) @ nu
+    P = p.m * vel.sum(axis=0)
+    L = p.m * np.sum(pos[:, 0] * vel[:, 1] - pos[:, 1] * vel[:, 0]) + p.J * thd.sum()
+    return P, float(L)
+
+
+def test_frictionless_ground_conserves_momentum_to_first_order(rng):
+    """mu -> 0 and no viscous friction: every wheel slides, only internal joint torques act, so
+    the linear and the angular momentum of the robot are conserved; the drift halves with dt.
+    An independent check of the slide phase's M, c and G far from the exact model."""
+    p = SnakeParams(D_xy=0.0, D_theta=0.0)
+    taus = rng.normal(0.0, 1.0, (50, 9))
+    drifts = []
+    for dt in (1e-3, 5e-4, 2.5e-4):
+        cfg = SimConfig(dt_s=dt, contact=ContactConfig(model="coulomb", mu=1e-9),
+                        initial=InitialCondition(head_velocity_mps=(0.3, 0.1)))
+        sim = Simulator(p, cfg)
+        P0, L0 = _momenta(p, sim.last_report)
+        for tau in taus:
+            rep = sim.step(tau)
+        assert rep.sliding.all() and np.abs(rep.lateral_velocity_mps).max() > 0.3
+        P, L = _momenta(p, rep)
+        drifts.append(max(np.abs(P - P0).max(), abs(L - L0)))
+    assert np.linalg.norm(P0) > 1.0 and drifts[0] < 0.03 * np.linalg.norm(P0), drifts
+    for a, b in zip(drifts, drifts[1:], strict=False):
+        assert 1.8 < a / b < 2.2, drifts
 
 
 def test_mirrored_start_gives_mirrored_run():
