@@ -45,10 +45,11 @@ Numerical method: hybrid of the exact RK4 and velocity-level time stepping.
   its bound is lowered to h mu_k m g and the LCP solved again (a sliding wheel never carries
   more than mu_k m g, a sticking one never more than mu m g).
   It is the KKT system of min 1/2 Lambda^T W Lambda + u_free^T Lambda over the box; it is
-  solved by projected Gauss-Seidel (warm-started with the previous impulses) and then made
-  exact by block principal pivoting on the active set (a linear solve on the free wheels,
-  repeated while some bound or sign is violated). Friction opposes the END velocity
-  (implicit), so a wheel that stops within a step sticks instead of chattering.
+  solved by block principal pivoting on the active set of the warm start (the previous
+  impulses: a linear solve on the free wheels, repeated while some bound or sign is
+  violated), with projected Gauss-Seidel and pivoting again as the fallback. Friction
+  opposes the END velocity (implicit), so a wheel that stops within a step sticks instead
+  of chattering.
   When no wheel slides at the end of such a step the velocities are put back on the
   constraint at the new posture by the M-orthogonal projection (:func:`project_on_constraint`:
   theta_dot = F(theta) r_dot with the r_dot that keeps the generalized momentum [F^T I2] M v;
@@ -310,45 +311,14 @@ def _dense_solve(Asub, rhs):
 
 
 @njit(cache=True)
-def solve_box_lcp(W, u_free, b, lam):
-    """Box LCP: find lam with |lam_i| <= b_i and u = u_free + W lam complementary.
+def _pivot(W, u_free, b, lam):
+    """Block principal pivoting from the active set of ``lam``; True (and lam set) on success.
 
-    u_i = 0 where |lam_i| < b_i, u_i <= 0 where lam_i = b_i, u_i >= 0 where lam_i = -b_i
-    (W SPD: the unique minimiser of 1/2 lam^T W lam + u_free^T lam over the box).
-    ``lam`` holds the warm start on entry and the solution on return.
-    Returns ``(sweeps, exact)``: PGS sweeps done and whether the active-set polish found
-    a solution that satisfies every condition to round-off (else the PGS iterate is kept).
+    Wheels at a bound stay there, the others are solved for (W_FF lam_F = -(u_free_F +
+    W_FC lam_C)); a free wheel beyond its bound is clamped, a clamped wheel whose velocity
+    has the wrong sign is freed, until nothing changes (at most LCP_MAX_PIVOTS rounds).
     """
     n = W.shape[0]
-    for i in range(n):
-        if lam[i] > b[i]:
-            lam[i] = b[i]
-        elif lam[i] < -b[i]:
-            lam[i] = -b[i]
-    bmax = 0.0
-    for i in range(n):
-        if b[i] > bmax:
-            bmax = b[i]
-    sweeps = 0
-    for _ in range(LCP_MAX_SWEEPS):
-        sweeps += 1
-        change = 0.0
-        for i in range(n):
-            r = u_free[i]
-            for j in range(n):
-                r += W[i, j] * lam[j]
-            new = lam[i] - r / W[i, i]
-            if new > b[i]:
-                new = b[i]
-            elif new < -b[i]:
-                new = -b[i]
-            d = abs(new - lam[i])
-            if d > change:
-                change = d
-            lam[i] = new
-        if change <= LCP_TOL * bmax:
-            break
-    # polish: block principal pivoting from the PGS active set
     state = np.zeros(n, np.int64)  # 0 free, +1 at +b, -1 at -b
     for i in range(n):
         if lam[i] >= b[i]:
@@ -408,8 +378,61 @@ def solve_box_lcp(W, u_free, b, lam):
         if ok:
             for i in range(n):
                 lam[i] = trial[i]
-            return sweeps, True
-    return sweeps, False
+            return True
+    return False
+
+
+@njit(cache=True)
+def solve_box_lcp(W, u_free, b, lam):
+    """Box LCP: find lam with |lam_i| <= b_i and u = u_free + W lam complementary.
+
+    u_i = 0 where |lam_i| < b_i, u_i <= 0 where lam_i = b_i, u_i >= 0 where lam_i = -b_i
+    (W SPD: the unique minimiser of 1/2 lam^T W lam + u_free^T lam over the box).
+    ``lam`` holds the warm start on entry and the solution on return.
+
+    Block principal pivoting (:func:`_pivot`) from the warm start's active set first - in a
+    time-stepping run the previous step's set is nearly always right, one linear solve -;
+    when it does not settle, projected Gauss-Seidel from the warm start, then pivoting again
+    from the PGS iterate's set.
+    Returns ``(sweeps, exact)``: PGS sweeps done (0 when the first pivoting settled) and
+    whether a solution satisfying every condition to round-off was found (else the PGS
+    iterate is kept).
+    """
+    n = W.shape[0]
+    for i in range(n):
+        if lam[i] > b[i]:
+            lam[i] = b[i]
+        elif lam[i] < -b[i]:
+            lam[i] = -b[i]
+    start = lam.copy()
+    if _pivot(W, u_free, b, lam):
+        return 0, True
+    for i in range(n):
+        lam[i] = start[i]
+    bmax = 0.0
+    for i in range(n):
+        if b[i] > bmax:
+            bmax = b[i]
+    sweeps = 0
+    for _ in range(LCP_MAX_SWEEPS):
+        sweeps += 1
+        change = 0.0
+        for i in range(n):
+            r = u_free[i]
+            for j in range(n):
+                r += W[i, j] * lam[j]
+            new = lam[i] - r / W[i, i]
+            if new > b[i]:
+                new = b[i]
+            elif new < -b[i]:
+                new = -b[i]
+            d = abs(new - lam[i])
+            if d > change:
+                change = d
+            lam[i] = new
+        if change <= LCP_TOL * bmax:
+            break
+    return sweeps, _pivot(W, u_free, b, lam)
 
 
 @njit(cache=True)
