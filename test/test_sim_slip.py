@@ -12,7 +12,7 @@ import math
 import numpy as np
 import pytest
 
-from snake_model import SnakeParams, dense, wheel_positions
+from snake_model import SnakeParams, StateError, dense, wheel_positions
 from snake_sim.contact import (
     N_STATS,
     coulomb_hold,
@@ -408,3 +408,40 @@ def test_bench_slip_cost_quick_run(tmp_path):
         assert r["n"] == 4 and r["exact_us_per_step"] > 0.0 and r["coulomb_us_per_step"] > 0.0
     assert rows["stick"]["mean_sliding_wheels"] == 0.0
     assert rows["slide"]["mean_sliding_wheels"] > 0.0
+
+
+def test_reported_rates_are_the_actual_rates_while_sliding():
+    """In a slide step q+ = q + h v+: the reported phi_dot and r_dot are the step's rates."""
+    _, reps = _run_gait(_config(model="coulomb", mu=2.0), 0.3)
+    checked = 0
+    for prev, rep in zip(reps, reps[1:], strict=False):
+        if rep.sliding.any():
+            np.testing.assert_allclose((rep.phi - prev.phi) / 1e-3, rep.phi_dot, atol=1e-9)
+            np.testing.assert_allclose((rep.r - prev.r) / 1e-3, rep.r_dot, atol=1e-9)
+            assert np.abs(rep.lateral_velocity_mps[rep.sliding]).min() > 0.0
+            checked += 1
+    assert checked > 100
+
+
+def test_diverging_coulomb_state_raises_and_restores():
+    """A non-finite period restores the state AND the slide state: the run goes on as if the
+    bad torque had never been applied (bit for bit against a twin that never saw it)."""
+    cfg = _config(period_s=1e-2, model="coulomb", mu=2.0)
+    sim, twin = Simulator(SnakeParams(), cfg), Simulator(SnakeParams(), cfg)
+    for _ in range(20):
+        rep = sim.last_report
+        tau = gait_torque(rep.t_s, rep.phi, rep.phi_dot)
+        rep = sim.step(tau)
+        twin.step(tau)
+    assert rep.sliding.any()  # the bad period starts while wheels slide
+    before = sim.x
+    with pytest.raises(StateError, match=r"state became non-finite"):
+        sim.step(np.full(9, 1e300))
+    np.testing.assert_array_equal(sim.x, before)
+    for _ in range(5):
+        tau = gait_torque(rep.t_s, rep.phi, rep.phi_dot)
+        rep, rt = sim.step(tau), twin.step(tau)
+        assert rep.x.tobytes() == rt.x.tobytes()
+        np.testing.assert_array_equal(rep.sliding, rt.sliding)
+        assert rep.sliding_steps_total == rt.sliding_steps_total
+        assert rep.friction_loss_J == rt.friction_loss_J

@@ -544,7 +544,8 @@ class Simulator:
             raise StateError(f"tau_Nm holds NaN or inf: {tau}")
         z_start = self._z.copy()
         if self._coulomb:
-            saved = (self._thd.copy(), self._sliding.copy(), self._lam.copy())
+            saved = (self._thd.copy(), self._sliding.copy(), self._lam.copy(),
+                     self._f.copy(), self._u.copy(), self._sliding_total, self._friction_loss)
             slip_steps, max_f, T = self._coulomb_hold(tau, self._k)
         else:
             slip_steps, max_f, T = rk4_hold(
@@ -555,7 +556,8 @@ class Simulator:
             t0 = self.t_s
             self._z[:] = z_start
             if self._coulomb:
-                self._thd[:], self._sliding[:], self._lam[:] = saved
+                self._thd[:], self._sliding[:], self._lam[:], self._f[:], self._u[:] = saved[:5]
+                self._sliding_total, self._friction_loss = saved[5:]
             raise StateError(
                 f"state became non-finite in the control period starting at t = {t0!r} s "
                 f"with tau_Nm = {tau}; state restored to the start of the period"
