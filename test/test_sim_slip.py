@@ -237,6 +237,11 @@ def test_friction_limit_sliding_at_kinetic_sticking_within_static():
             n_slide += sl.sum()
         assert np.all(u[~sl] == 0.0)
         n_stick_at_static += int((np.abs(f[~sl]) > lim_k * (1 + 1e-9)).sum())
+    # stick again: a sliding wheel never jumps from one lateral direction to the other - it
+    # passes through a step with u_i = 0, where the static limit decides whether it holds
+    for a, b in zip(reps, reps[1:], strict=False):
+        both = a.sliding & b.sliding
+        assert np.all(a.lateral_velocity_mps[both] * b.lateral_velocity_mps[both] > 0.0)
     assert n_slide > 100  # wheels slid ...
     assert n_stick_at_static > 0  # ... and stuck wheels carried more than the kinetic limit
     assert sim.last_report.max_abs_side_force_N <= lim_s * (1 + 1e-12)
