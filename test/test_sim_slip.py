@@ -237,14 +237,30 @@ def test_friction_limit_sliding_at_kinetic_sticking_within_static():
             n_slide += sl.sum()
         assert np.all(u[~sl] == 0.0)
         n_stick_at_static += int((np.abs(f[~sl]) > lim_k * (1 + 1e-9)).sum())
-    # stick again: a sliding wheel never jumps from one lateral direction to the other - it
-    # passes through a step with u_i = 0, where the static limit decides whether it holds
-    for a, b in zip(reps, reps[1:], strict=False):
-        both = a.sliding & b.sliding
-        assert np.all(a.lateral_velocity_mps[both] * b.lateral_velocity_mps[both] > 0.0)
     assert n_slide > 100  # wheels slid ...
     assert n_stick_at_static > 0  # ... and stuck wheels carried more than the kinetic limit
     assert sim.last_report.max_abs_side_force_N <= lim_s * (1 + 1e-12)
+
+
+def test_a_sliding_wheel_sticks_again_under_the_static_limit():
+    """mu_k = 0.5 << mu = 2: a sliding wheel whose velocity reaches zero is held by up to
+    mu m g, not only mu_k m g (the slide step raises its bound when its velocity would reverse);
+    one that reverses anyway carries the kinetic force."""
+    mu, mu_k = 2.0, 0.5
+    _, reps = _run_gait(_config(model="coulomb", mu=mu, mu_kinetic=mu_k), 3.0)
+    lim_s, lim_k = mu * 0.68 * G_MPS2, mu_k * 0.68 * G_MPS2
+    held_above_kinetic = reversed_ = 0
+    for a, b in zip(reps, reps[1:], strict=False):
+        again = a.sliding & ~b.sliding
+        f = np.abs(b.side_force_N[again])
+        assert np.all(f <= lim_s * (1 + 1e-12))
+        held_above_kinetic += int((f > lim_k * (1 + 1e-9)).sum())
+        both = a.sliding & b.sliding
+        flip = both & (a.lateral_velocity_mps * b.lateral_velocity_mps < 0.0)
+        np.testing.assert_allclose(np.abs(b.side_force_N[flip]), lim_k, rtol=1e-12)
+        reversed_ += int(flip.sum())
+    assert held_above_kinetic > 0, held_above_kinetic
+    assert reversed_ > 0  # the other branch occurs too
 
 
 def _momenta(p: SnakeParams, rep) -> tuple[np.ndarray, float]:

@@ -43,7 +43,9 @@ Numerical method: hybrid of the exact RK4 and velocity-level time stepping.
   with mu_i = mu_k for a wheel that slid in the previous step and mu for one that stuck;
   a stuck wheel that comes out at its static bound and moving breaks loose in this step, so
   its bound is lowered to h mu_k m g and the LCP solved again (a sliding wheel never carries
-  more than mu_k m g, a sticking one never more than mu m g).
+  more than mu_k m g, a sticking one never more than mu m g); a sliding wheel whose lateral
+  velocity comes out reversed passed through zero, so its bound is raised to the static
+  h mu m g and the LCP solved again (it sticks if that holds it, else slides on at mu_k).
   It is the KKT system of min 1/2 Lambda^T W Lambda + u_free^T Lambda over the box; it is
   solved by block principal pivoting on the active set of the warm start (the previous
   impulses: a linear solve on the free wheels, repeated while some bound or sign is
@@ -485,19 +487,30 @@ def _slide_step(z, thd, tau, h, m, l, J, D_xy, D_theta, D_phi, mu_s, mu_k, g, sl
         b[i] = h * (mu_k if sliding[i] else mu_s) * m * g
     _, exact = solve_box_lcp(W, u_free, b, lam)
     if mu_k < mu_s:
-        # a stuck wheel that breaks loose in this step (at its static bound, moving) slides
-        # at the kinetic force: lower its bound and solve again (a wheel that then comes out
-        # stuck keeps the smaller bound: its force is below mu_k m g anyway)
-        for _ in range(n):
+        # Static vs kinetic within the step, solved again until nothing changes:
+        # * a stuck wheel that comes out at its static bound and moving breaks loose in this
+        #   step: it slides at the kinetic force (bound lowered);
+        # * a sliding wheel whose lateral velocity comes out reversed passed through zero in
+        #   this step: the static limit decides whether it holds (bound raised to mu m g);
+        #   if it still moves it slides on at the kinetic force (bound lowered for good).
+        b_s = h * mu_s * m * g
+        b_k = h * mu_k * m * g
+        final = np.zeros(n, np.bool_)
+        for _ in range(2 * n + 1):
             changed = False
             for i in range(n):
-                if not sliding[i] and b[i] > h * mu_k * m * g and abs(lam[i]) >= b[i]:
-                    s = u_free[i]
-                    for j in range(n):
-                        s += W[i, j] * lam[j]
-                    if s != 0.0:
-                        b[i] = h * mu_k * m * g
-                        changed = True
+                if final[i]:
+                    continue
+                s = u_free[i]
+                for j in range(n):
+                    s += W[i, j] * lam[j]
+                if b[i] == b_s and abs(lam[i]) >= b[i] and s != 0.0:
+                    b[i] = b_k
+                    final[i] = True
+                    changed = True
+                elif sliding[i] and b[i] == b_k and s * u_out[i] < 0.0:
+                    b[i] = b_s
+                    changed = True
             if not changed:
                 break
             _, exact = solve_box_lcp(W, u_free, b, lam)
