@@ -72,7 +72,7 @@ from numba import njit
 
 from snake_model import kernels as K
 
-from .integrator import _eval
+from .integrator import derivative_into, rk4_step
 
 __all__ = [
     "LCP_MAX_SWEEPS",
@@ -593,8 +593,6 @@ def coulomb_hold(z, thd, tau, n_steps, dt_s, m, l, J, D_xy, D_theta, D_phi, f_ma
     ws_c = np.empty(N)
     ws_G = np.empty((n, N))
     ws_L = np.empty((N, N))
-    half = 0.5 * dt_s
-    sixth = dt_s / 6.0
     limit = mu_s * m * g
     any_sliding = False
     for i in range(n):
@@ -602,7 +600,7 @@ def coulomb_hold(z, thd, tau, n_steps, dt_s, m, l, J, D_xy, D_theta, D_phi, f_ma
             any_sliding = True
     f = np.empty(n)
     if not any_sliding:
-        lt, rdd = _eval(z, tau, m, l, J, D_xy, D_theta, D_phi, k1)
+        lt, rdd = derivative_into(z, tau, m, l, J, D_xy, D_theta, D_phi, k1)
         f, _ = K.side_force_sweep(lt, rdd, tau, m, l, J, D_xy, D_theta, D_phi)
         for i in range(n):
             thd[i] = k1[i]
@@ -630,18 +628,8 @@ def coulomb_hold(z, thd, tau, n_steps, dt_s, m, l, J, D_xy, D_theta, D_phi, f_ma
                 if abs(f[i]) > limit:
                     stick_ok = False
         if stick_ok:
-            for i in range(nz):
-                zt[i] = z[i] + half * k1[i]
-            _eval(zt, tau, m, l, J, D_xy, D_theta, D_phi, k2)
-            for i in range(nz):
-                zt[i] = z[i] + half * k2[i]
-            _eval(zt, tau, m, l, J, D_xy, D_theta, D_phi, k3)
-            for i in range(nz):
-                zt[i] = z[i] + dt_s * k3[i]
-            _eval(zt, tau, m, l, J, D_xy, D_theta, D_phi, k4)
-            for i in range(nz):
-                z[i] += sixth * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
-            lt, rdd = _eval(z, tau, m, l, J, D_xy, D_theta, D_phi, k1)
+            lt, rdd = rk4_step(z, tau, dt_s, m, l, J, D_xy, D_theta, D_phi, k1, k2, k3, k4,
+                               zt)
             f, _ = K.side_force_sweep(lt, rdd, tau, m, l, J, D_xy, D_theta, D_phi)
             for i in range(n):
                 thd[i] = k1[i]
@@ -678,7 +666,7 @@ def coulomb_hold(z, thd, tau, n_steps, dt_s, m, l, J, D_xy, D_theta, D_phi, f_ma
             else:
                 # every wheel sticks: back on the constraint, exact-model forces for the check
                 project_on_constraint(z, thd, m, l, J)
-                lt, rdd = _eval(z, tau, m, l, J, D_xy, D_theta, D_phi, k1)
+                lt, rdd = derivative_into(z, tau, m, l, J, D_xy, D_theta, D_phi, k1)
                 for i in range(n):
                     thd[i] = k1[i]
                     u_out[i] = 0.0

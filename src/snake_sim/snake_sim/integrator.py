@@ -44,14 +44,14 @@ from numba import njit
 
 from snake_model import kernels as K
 
-__all__ = ["AUG", "rk4_hold", "augmented_derivative"]
+__all__ = ["AUG", "rk4_hold", "rk4_step", "augmented_derivative", "derivative_into"]
 
 #: Number of entries the augmented state z has beyond x = [theta, r, r_dot]: (W, Q).
 AUG = 2
 
 
 @njit(cache=True)
-def _eval(z, tau, m, l, J, D_xy, D_theta, D_phi, zd):
+def derivative_into(z, tau, m, l, J, D_xy, D_theta, D_phi, zd):
     """Write dz/dt into ``zd`` (n + 6,) and return ``(link_terms, r_ddot)``."""
     n = z.shape[0] - 6
     lt = K.link_terms(z[:n], z[n + 2], z[n + 3], l)
@@ -83,8 +83,33 @@ def _eval(z, tau, m, l, J, D_xy, D_theta, D_phi, zd):
 def augmented_derivative(z, tau, m, l, J, D_xy, D_theta, D_phi):
     """dz/dt (n + 6,) of the augmented state at torque ``tau`` (n-1,) [N m]."""
     zd = np.empty(z.shape[0])
-    _eval(z, tau, m, l, J, D_xy, D_theta, D_phi, zd)
+    derivative_into(z, tau, m, l, J, D_xy, D_theta, D_phi, zd)
     return zd
+
+
+@njit(cache=True)
+def rk4_step(z, tau, dt_s, m, l, J, D_xy, D_theta, D_phi, k1, k2, k3, k4, zt):
+    """One RK4 step of ``dt_s`` in place: ``k1`` holds f(z) on entry and f(z_new) on return.
+
+    ``k2``, ``k3``, ``k4``, ``zt``: (n + 6,) work arrays. Returns ``(link_terms, r_ddot)`` at
+    the new state (for its side forces).
+    """
+    nz = z.shape[0]
+    half = 0.5 * dt_s
+    sixth = dt_s / 6.0
+    for i in range(nz):
+        zt[i] = z[i] + half * k1[i]
+    derivative_into(zt, tau, m, l, J, D_xy, D_theta, D_phi, k2)
+    for i in range(nz):
+        zt[i] = z[i] + half * k2[i]
+    derivative_into(zt, tau, m, l, J, D_xy, D_theta, D_phi, k3)
+    for i in range(nz):
+        zt[i] = z[i] + dt_s * k3[i]
+    derivative_into(zt, tau, m, l, J, D_xy, D_theta, D_phi, k4)
+    for i in range(nz):
+        z[i] += sixth * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+    # first stage of the next step = dynamics at the new state
+    return derivative_into(z, tau, m, l, J, D_xy, D_theta, D_phi, k1)
 
 
 @njit(cache=True)
@@ -119,9 +144,7 @@ def rk4_hold(z, tau, n_steps, dt_s, m, l, J, D_xy, D_theta, D_phi, f_max, f_out,
     k3 = np.empty(nz)
     k4 = np.empty(nz)
     zt = np.empty(nz)
-    half = 0.5 * dt_s
-    sixth = dt_s / 6.0
-    lt, rdd = _eval(z, tau, m, l, J, D_xy, D_theta, D_phi, k1)
+    lt, rdd = derivative_into(z, tau, m, l, J, D_xy, D_theta, D_phi, k1)
     slip_steps = 0
     max_abs_f = 0.0
     if n_steps <= 0:
@@ -133,19 +156,8 @@ def rk4_hold(z, tau, n_steps, dt_s, m, l, J, D_xy, D_theta, D_phi, f_max, f_out,
     else:
         f = np.empty(n)
     for _ in range(n_steps):
-        for i in range(nz):
-            zt[i] = z[i] + half * k1[i]
-        _eval(zt, tau, m, l, J, D_xy, D_theta, D_phi, k2)
-        for i in range(nz):
-            zt[i] = z[i] + half * k2[i]
-        _eval(zt, tau, m, l, J, D_xy, D_theta, D_phi, k3)
-        for i in range(nz):
-            zt[i] = z[i] + dt_s * k3[i]
-        _eval(zt, tau, m, l, J, D_xy, D_theta, D_phi, k4)
-        for i in range(nz):
-            z[i] += sixth * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
-        # first stage of the next step = dynamics at the new state; side forces there
-        lt, rdd = _eval(z, tau, m, l, J, D_xy, D_theta, D_phi, k1)
+        # k1 becomes the first stage of the next step; side forces at the new state
+        lt, rdd = rk4_step(z, tau, dt_s, m, l, J, D_xy, D_theta, D_phi, k1, k2, k3, k4, zt)
         f, _ = K.side_force_sweep(lt, rdd, tau, m, l, J, D_xy, D_theta, D_phi)
         slipped = False
         for i in range(n):
