@@ -154,6 +154,7 @@ recorder:
       - head_pose
       - head_twist
       - side_forces
+      - wheel_slip
       - markers
       - manipulability
       - manipulability_detail
@@ -195,6 +196,8 @@ foxglove:
       head_twist: 50.0              # [Hz] >= 0, <= 1000000; forward head_twist at most this often
                                     #   (wall); 0 = every message
       side_forces: 50.0             # [Hz] >= 0, <= 1000000; forward side_forces at most this often
+                                    #   (wall); 0 = every message
+      wheel_slip: 50.0              # [Hz] >= 0, <= 1000000; forward wheel_slip at most this often
                                     #   (wall); 0 = every message
       markers: 0.0                  # [Hz] >= 0, <= 1000000; forward markers at most this often
                                     #   (wall); 0 = every message

@@ -143,3 +143,20 @@ def test_decode_header_reads_the_stamp_and_frame_of_any_stamped_message():
 def test_goal_ack_msg_rejects_bad_values_naming_them(stamp, name, match):
     with pytest.raises(ValueError, match=match):
         cx.goal_ack_msg(stamp, name)
+
+
+def test_wheel_slip_messages_round_trip_and_refuse_odd_shapes():
+    from std_msgs.msg import Float64MultiArray
+
+    from snake_msgs_py import conversions as cx
+
+    v = np.array([0.1, -0.2, 0.0])
+    msg = cx.fill_wheel_slip(Float64MultiArray(), v, [False, True, False])
+    assert [d.label for d in msg.layout.dim] == list(cx.WHEEL_SLIP_LABELS)
+    back_v, back_s = cx.wheel_slip_values(msg)
+    np.testing.assert_array_equal(back_v, v)
+    assert back_s.tolist() == [False, True, False]
+    with pytest.raises(cx.MessageError, match="as many sliding flags"):
+        cx.fill_wheel_slip(Float64MultiArray(), v, [True])
+    with pytest.raises(cx.MessageError, match="2 x n"):
+        cx.wheel_slip_values(Float64MultiArray(data=[1.0, 2.0, 3.0]))

@@ -341,3 +341,48 @@ def test_body_points_match_the_model():
     r = np.array([1.0, -2.0])
     np.testing.assert_allclose(body_points(theta, r, params.l), joint_positions(params, theta, r),
                                atol=1e-15)
+
+
+def test_sliding_metrics_by_hand():
+    from snake_bringup.metrics import LOCK_IN_HOLD_S, sliding_metrics
+
+    t = np.arange(6) * 0.5  # 0 .. 2.5 s
+    sliding = np.zeros((6, 2), dtype=bool)
+    sliding[0, 0] = sliding[1, 1] = True  # both wheels slide early, then stick
+    v = np.zeros((6, 2))
+    v[0, 0], v[1, 1], v[5, 0] = 0.2, -0.4, 9.0  # the last sample adds no distance
+    m = sliding_metrics(t, sliding, v)
+    assert m["sliding_fraction"] == 2 / 12
+    assert m["slip_distance_m"] == [0.2 * 0.5, 0.4 * 0.5]
+    assert m["lock_in_s"] == 1.0 and LOCK_IN_HOLD_S <= 2.5 - 1.0
+    sliding[4, 0] = True  # a slide at 2.0 s: from 1.0 s only 1.0 s of sticking, enough
+    assert sliding_metrics(t, sliding, v)["lock_in_s"] == 1.0
+    sliding[3, 0] = True  # at 1.5 s: from 1.0 s only 0.5 s; from 2.5 s to the end
+    assert sliding_metrics(t, sliding, v)["lock_in_s"] == 2.5
+    sliding[5, 1] = True  # still sliding at the end: not locked in
+    assert sliding_metrics(t, sliding, v)["lock_in_s"] is None
+    assert sliding_metrics(t, None, None) == {
+        "sliding_fraction": None, "slip_distance_m": None, "lock_in_s": None}
+    with pytest.raises(ValueError, match="must be"):
+        sliding_metrics(t, sliding[:3], v)
+
+
+def test_a_coulomb_run_reports_its_sliding():
+    import dataclasses
+
+    from snake_bringup.metrics import run_summary
+
+    def run(**contact):
+        base = ExperimentSetup()
+        sim = dataclasses.replace(base.sim, contact=dataclasses.replace(base.sim.contact,
+                                                                        **contact))
+        return run_summary(run_experiment("serpenoid", dataclasses.replace(base, sim=sim),
+                                          1.0))
+
+    exact = run()
+    assert exact["sliding_fraction"] is None and exact["lock_in_s"] is None
+    grip = run(model="coulomb", mu=50.0)  # no wheel needs that much: it never slides
+    assert grip["sliding_fraction"] == 0.0 and grip["lock_in_s"] == 0.0
+    assert grip["slip_distance_m"] == [0.0] * 10
+    ice = run(model="coulomb", mu=0.3)  # the serpenoid gait needs more: wheels skid
+    assert ice["sliding_fraction"] > 0.2 and max(ice["slip_distance_m"]) > 0.01

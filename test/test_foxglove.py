@@ -111,6 +111,16 @@ def test_scene_entities_and_force_colours() -> None:
                                SceneStyle().force_scale_m_per_N * 0.81 * p.f_max)
 
 
+def test_sliding_wheels_are_drawn_red() -> None:
+    p = SnakeParams()
+    sliding = np.zeros(p.n_links, dtype=bool)
+    sliding[[1, 7]] = True
+    update = _scene(np.zeros(p.n_links), sliding=sliding)
+    wheels = {e.id: e.cylinders[0] for e in update.entities if e.id.startswith(LINK_PREFIX)}
+    red = {i for i, w in wheels.items() if w.color.r > 0.5}
+    assert red == {f"{LINK_PREFIX}2", f"{LINK_PREFIX}8"}
+
+
 def test_extended_goal_moves_the_ends_along_the_segments() -> None:
     pts = extended_goal(np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0]]), 10.0)
     np.testing.assert_allclose(pts, [[-10.0, 0.0], [1.0, 0.0], [1.0, 11.0]])

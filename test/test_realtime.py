@@ -147,10 +147,18 @@ def test_the_loop_as_a_thread_runs_and_says_what_it_shares(tmp_path):
     suite = rp.Suite(f"{__name__}.thread", tmp_path)
     try:
         bag = tmp_path / "bag"
+        # and the coulomb contact mode, whose wheels report their slip (none at mu = 50)
         rc, out = suite.run("snake_bringup", "snake-realtime", "--loop-thread", "--record",
-                            str(bag), "--duration", "0.5", "--rt-priority", "0", timeout_s=120.0)
+                            str(bag), "--duration", "0.5", "--rt-priority", "0", "--ros-args",
+                            "-p", "simulator:contact.model:=coulomb",
+                            "-p", "simulator:contact.mu:=50.0", timeout_s=120.0)
         assert rc == 0, out
         assert "rclpy is loaded there" in out
-        assert _topic_counts(bag)["/joint_states"] == 50
+        counts = _topic_counts(bag)
+        assert counts["/joint_states"] == 50 and counts["/wheel_slip"] == 50
+        from snake_bringup.metrics import run_summary
+
+        summary = run_summary(load_run(bag))
+        assert summary["sliding_fraction"] == 0.0 and summary["lock_in_s"] == 0.0
     finally:
         assert suite.close() == []

@@ -321,6 +321,38 @@ def test_markers_go_on_after_a_reset(h):
     assert len(markers) - before >= 2
 
 
+def test_coulomb_wheels_report_their_slip_and_sliding_wheels_are_red(h):
+    slip = h.record(Float64MultiArray, cv.TOPIC_WHEEL_SLIP)
+    markers = h.record(MarkerArray, cv.TOPIC_MARKERS)
+    sim = h.sim(start_joint_states_subscribers=0, marker_period_s=0.01,
+                **{"contact.model": "coulomb", "contact.mu": 0.05})
+    cmd = h.publisher(JointState, cv.TOPIC_JOINT_COMMANDS, cv.QOS_COMMAND)
+    h.spin_until(lambda: sim.connected and slip, what="the first wheel_slip")
+    for k in range(5):  # a strong torque on a slippery floor: wheels skid
+        cmd.publish(command(k * PERIOD_NS, np.full(N - 1, 2.0)))
+        h.spin_until(lambda k=k: sim.counters["steps"] == k + 1, what=f"step {k + 1}")
+    h.spin_until(lambda: len(slip) >= 6 and len(markers) >= 6, what="six wheel_slip, markers")
+    v_lat, sliding = cx.wheel_slip_values(slip[-1])
+    rep = sim.sim.last_report
+    np.testing.assert_array_equal(v_lat, rep.lateral_velocity_mps)
+    np.testing.assert_array_equal(sliding, rep.sliding)
+    assert sliding.any() and sim.counters["sliding_steps"] > 0
+    wheels = next(m for m in markers[-1].markers if m.ns == "wheels")
+    red = [c.r > 0.5 and c.g < 0.5 for c in wheels.colors]
+    assert red == list(sliding)
+
+
+def test_exact_wheels_publish_no_wheel_slip(h):
+    slip = h.record(Float64MultiArray, cv.TOPIC_WHEEL_SLIP)
+    sim = h.sim(start_joint_states_subscribers=0)
+    cmd = h.publisher(JointState, cv.TOPIC_JOINT_COMMANDS, cv.QOS_COMMAND)
+    h.spin_until(lambda: sim.connected, what="the start")
+    cmd.publish(command(0, np.zeros(N - 1)))
+    h.spin_until(lambda: sim.counters["steps"] == 1, what="a step")
+    h.spin_for(0.1)
+    assert not slip and sim.counters["sliding_steps"] == 0
+
+
 def test_absurd_torque_never_gives_nan(h):
     js = h.record(JointState, cv.TOPIC_JOINT_STATES)
     pose = h.record(PoseStamped, cv.TOPIC_HEAD_POSE)

@@ -57,8 +57,8 @@ from .record import RunRecord, goal_in_force
 __all__ = ["CONVENTIONS", "STATE_TOPICS", "TOPIC_BASES", "gaps_text", "load_run", "topic_gaps"]
 
 STATE_TOPICS = ("joint_states", "head_pose", "head_twist")
-TOPIC_BASES = STATE_TOPICS + ("joint_commands", "side_forces", "manipulability_detail",
-                              "alpha_m", "goal_path", "diagnostics")
+TOPIC_BASES = STATE_TOPICS + ("joint_commands", "side_forces", "wheel_slip",
+                              "manipulability_detail", "alpha_m", "goal_path", "diagnostics")
 #: The ``conventions`` entry of a report's summary.json.
 CONVENTIONS = {
     "rows": "the recorded states that have a torque (see bag.tau_source), by stamp",
@@ -417,12 +417,31 @@ def load_run(bag: str | Path, *, config: str | Path | None = None,
         peak = max(peak, recorded_max)
     ke = (float(sm.kinetic_energy(params, theta[0], r_dot[0])),
           float(sm.kinetic_energy(params, theta[-1], r_dot[-1])))
+    # wheel_slip (coulomb mode) has no header either: published with side_forces, after the
+    # joint_states of its state
+    slip_by_stamp = {}
+    for stamp, msg in _pair_by_publish_time(
+            js_pub, [(m, pub) for m, pub in by_base["wheel_slip"]], after=False).items():
+        try:
+            v_lat, sliding = cx.wheel_slip_values(msg)
+        except cx.MessageError as exc:
+            problems.append(f"wheel_slip at {stamp * 1e-9:.3f} s skipped: {exc}")
+            continue
+        if v_lat.shape == (n,):
+            slip_by_stamp[stamp] = (v_lat, sliding)
+    slip_stamps = sorted(s for s in slip_by_stamp if rows[0] <= s <= rows[-1])
+    sliding_t = sliding_arr = v_lat_arr = None
+    if slip_stamps:
+        sliding_t = np.array(slip_stamps, dtype=np.float64) * 1e-9
+        v_lat_arr = np.array([slip_by_stamp[s][0] for s in slip_stamps])
+        sliding_arr = np.array([slip_by_stamp[s][1] for s in slip_stamps])
     return RunRecord(
         kind=kind, params=params, path=path, duration_s=float(t[-1] - t[0]), t=t, theta=theta,
         r=r, r_dot=r_dot, tau=tau, f=f, sigma2=np.array(s2), sigma2_ordinary=np.array(s2o),
         cross_track_m=cte, max_abs_side_force_physics_N=peak, kinetic_energy_J=ke,
         wall_s=wall, parameters={"robot": params.as_dict(), "source": params_source},
         conventions=dict(CONVENTIONS), slip_steps_counter=slip, source=bag,
+        sliding=sliding_arr, lateral_velocity_mps=v_lat_arr, sliding_t=sliding_t,
         provenance={
             "path": str(bag),
             "topics": {t["name"]: t["message_count"] for t in info["topics"]},

@@ -14,7 +14,50 @@ from .errors import ExperimentError
 from .jsonutil import jsonable
 from .record import RunRecord, goal_in_force
 
-__all__ = ["as_array", "compare_summaries", "run_summary", "summarize"]
+__all__ = ["LOCK_IN_HOLD_S", "as_array", "compare_summaries", "run_summary",
+           "sliding_metrics", "summarize"]
+
+#: A robot has locked into its gait once no wheel slides for this long [s] (or to the end).
+LOCK_IN_HOLD_S = 1.0
+
+
+def sliding_metrics(t, sliding, lateral_velocity_mps) -> dict[str, Any]:
+    """How much the wheels slid (coulomb contact mode), from samples at times ``t`` (N,) [s].
+
+    ``sliding`` (N, n) bool and ``lateral_velocity_mps`` (N, n) [m/s] at the samples; None
+    (either) gives the three keys as None:
+
+        sliding_fraction = sum_k sum_i sliding_ki / (N n)          (wheel-samples sliding)
+        slip_distance_m  = [sum_{k<N-1} |v_ki| (t_{k+1} - t_k)]_i     per wheel [m]
+        lock_in_s        = the first t_k from which no wheel slides for LOCK_IN_HOLD_S (or to
+                           the last sample, if that comes first); t_0 when no wheel ever
+                           slides, None when some wheel still slides at the last sample
+
+    (The slip distance is the rectangle rule at the sample times: at 100 Hz samples of a
+    1 ms physics step it is that sum, not the integral over the physics steps.)
+    """
+    if sliding is None or lateral_velocity_mps is None:
+        return {"sliding_fraction": None, "slip_distance_m": None, "lock_in_s": None}
+    t = np.asarray(t, dtype=np.float64)
+    s = np.asarray(sliding, dtype=bool)
+    v = np.abs(np.asarray(lateral_velocity_mps, dtype=np.float64))
+    if s.ndim != 2 or s.shape != v.shape or s.shape[0] != t.size or t.size == 0:
+        raise ValueError(f"sliding {s.shape} and lateral_velocity_mps {v.shape} must be "
+                         f"(N, n) with N = {t.size} samples")
+    dt = np.diff(t)
+    distance = (v[:-1] * dt[:, None]).sum(axis=0) if t.size > 1 else np.zeros(s.shape[1])
+    any_slide = s.any(axis=1)
+    lock_in = None
+    for k in range(t.size):
+        if any_slide[k]:
+            continue
+        later = np.nonzero(any_slide[k:])[0]
+        end = t[k + later[0]] if later.size else None
+        if end is None or end - t[k] >= LOCK_IN_HOLD_S:
+            lock_in = float(t[k])
+            break
+    return {"sliding_fraction": float(s.mean()),
+            "slip_distance_m": [float(d) for d in distance], "lock_in_s": lock_in}
 
 
 def summarize(t, r, r_dot, tau, f, *, sigma2=None, path: DesiredPath | None = None,
@@ -165,6 +208,9 @@ def run_summary(record: RunRecord) -> dict[str, Any]:
         path=record.path, f_max_N=record.params.f_max, slip_steps=record.total_slip_steps,
         wall_s=record.wall_s, goals=record.goals or None,
     )
+    metrics.update(sliding_metrics(record.t, record.sliding, record.lateral_velocity_mps)
+                   if record.sliding_t is None else
+                   sliding_metrics(record.sliding_t, record.sliding, record.lateral_velocity_mps))
     if record.status is None:
         counts = None
     else:

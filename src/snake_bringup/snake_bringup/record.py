@@ -95,6 +95,13 @@ class RunRecord:
         provenance: the ``bag`` entry of a report's summary.json (where each array came
             from, topic counts, damage); None for a simulated run.
         problems: what a bag's reader skipped or doubted (one line each); empty otherwise.
+
+    Wheel contact (coulomb mode; None when the run's wheels cannot slide or the bag has no
+    ``wheel_slip``):
+        sliding: (M, n) bool, the wheels sliding sideways at each sample.
+        lateral_velocity_mps: (M, n) the wheels' lateral velocities [m/s].
+        sliding_t: (M,) the sample times [s] when they are not the rows (a bag's
+            ``wheel_slip`` messages, decimated like ``side_forces``); None: M = N, the rows.
     """
 
     kind: str | None
@@ -125,6 +132,9 @@ class RunRecord:
     provenance: Mapping[str, Any] | None = None
     problems: tuple[str, ...] = field(default_factory=tuple)
     goals: tuple[tuple[float, DesiredPath], ...] = ()
+    sliding: np.ndarray | None = None
+    lateral_velocity_mps: np.ndarray | None = None
+    sliding_t: np.ndarray | None = None
 
     @property
     def n_links(self) -> int:

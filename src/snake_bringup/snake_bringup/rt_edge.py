@@ -146,6 +146,9 @@ class RealtimeEdge:
         self._s2 = cdr.Float64Encoder()
         self._am = cdr.VectorEncoder()
         self._msg_f = Float64MultiArray()
+        self._msg_slip = Float64MultiArray()
+        # the wheels' lateral velocities and states: the coulomb contact mode only
+        self._coulomb = sim_cfg.sim.contact.model == "coulomb"
         self._msg_clock = Clock()
         stream = cv.QOS_STREAM_PUBLISHER
         sn, cn = self.sim_node, self.ctl_node
@@ -155,6 +158,8 @@ class RealtimeEdge:
             "pose": sn.create_publisher(PoseStamped, cv.TOPIC_HEAD_POSE, stream),
             "twist": sn.create_publisher(TwistStamped, cv.TOPIC_HEAD_TWIST, stream),
             "f": sn.create_publisher(Float64MultiArray, cv.TOPIC_SIDE_FORCES, stream),
+            **({"slip": sn.create_publisher(Float64MultiArray, cv.TOPIC_WHEEL_SLIP, stream)}
+               if self._coulomb else {}),
             "clock": sn.create_publisher(Clock, cv.TOPIC_CLOCK, cv.QOS_CLOCK),
             "cmd": cn.create_publisher(JointState, cv.TOPIC_JOINT_COMMANDS, stream),
             "s2": mn.create_publisher(Float64, cv.TOPIC_MANIPULABILITY, stream),
@@ -284,6 +289,9 @@ class RealtimeEdge:
         if f_due:
             self._next_record_f = stamp + self._every["f"]
             cx.fill_labelled_array(self._msg_f, rec[sl["side_force_N"]], "wheel")
+            if self._coulomb:
+                cx.fill_wheel_slip(self._msg_slip, rec[sl["lateral_velocity_mps"]],
+                                   rec[sl["sliding"]])
         clock_due = stamp >= self._next_record_clock
         if clock_due:
             self._next_record_clock = stamp + self._every["clock"]
@@ -297,6 +305,9 @@ class RealtimeEdge:
                 w.write(t["twist"], twist, stamp, wall_ns)
                 if f_due:
                     w.write(t["f"], serialize_message(self._msg_f), stamp, wall_ns + 1)
+                    if self._coulomb:
+                        w.write(t["slip"], serialize_message(self._msg_slip), stamp,
+                                wall_ns + 1)
                 if clock_due:
                     w.write(t["clock"], serialize_message(self._msg_clock), stamp, wall_ns)
                 w.write(t["s2"], s2, stamp, wall_ns + 2)
@@ -317,14 +328,17 @@ class RealtimeEdge:
         if f_due and stamp >= self._next["f"]:
             self._next["f"] = stamp + self._every["f"]
             p["f"].publish(self._msg_f)
+            if self._coulomb:
+                p["slip"].publish(self._msg_slip)
         if clock_due and stamp >= self._next["clock"]:
             self._next["clock"] = stamp + self._every["clock"]
             p["clock"].publish(self._msg_clock)
         if self._every["markers"] > 0 and stamp >= self._next["markers"]:
             self._next["markers"] = stamp + self._every["markers"]
             self._trail.append(self._point(x=float(r[0]), y=float(r[1]), z=0.0))
-            self._pub_markers.publish(self._robot_markers(self.params, theta, r, stamp,
-                                                          list(self._trail)))
+            self._pub_markers.publish(self._robot_markers(
+                self.params, theta, r, stamp, list(self._trail),
+                sliding=rec[sl["sliding"]] != 0.0 if self._coulomb else None))
         self.cpu["publish_cpu_s"] += time.thread_time() - c1
 
     def _on_event(self, event: tuple) -> None:

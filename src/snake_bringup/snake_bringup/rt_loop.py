@@ -101,7 +101,8 @@ class RecordLayout:
         fields = [("stamp_ns", 1), ("wall_s", 1), ("lateness_s", 1), ("work_s", 1),
                   ("theta", n), ("r", 2), ("r_dot", 2), ("yaw_rate_radps", 1),
                   ("phi_dot", n - 1), ("effort", n - 1),
-                  ("side_force_N", n), ("tau_Nm", n - 1), ("sigma2", 1), ("alpha_m", 2),
+                  ("side_force_N", n), ("lateral_velocity_mps", n), ("sliding", n),
+                  ("tau_Nm", n - 1), ("sigma2", 1), ("alpha_m", 2),
                   ("cross_track_m", 1), ("status", 1), ("slip_steps", 1)]
         self.slices: dict[str, slice] = {}
         at = 0
@@ -206,6 +207,8 @@ def run_loop(spec: LoopSpec, out: Any, inbox: Any, *,
         rec[sl["phi_dot"]] = rep.phi_dot
         rec[sl["effort"]] = rep.tau_Nm
         rec[sl["side_force_N"]] = rep.side_force_N
+        rec[sl["lateral_velocity_mps"]] = rep.lateral_velocity_mps
+        rec[sl["sliding"]] = rep.sliding
         rec[sl["tau_Nm"]] = tau
         rec[sl["slip_steps"]] = rep.slip_steps_in_period
         if output is None:

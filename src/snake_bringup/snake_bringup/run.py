@@ -138,6 +138,9 @@ def run_experiment(kind: str, setup: ExperimentSetup | None = None,
     s2o = np.empty(rows)
     cte = np.empty(rows)
     slip = np.zeros(rows, dtype=np.int64)
+    coulomb = setup.sim.contact.model == "coulomb"
+    sliding = np.zeros((rows, n), dtype=bool) if coulomb else None
+    v_lat = np.zeros((rows, n)) if coulomb else None
     status: list[str] = []
 
     sim = Simulator(params, setup.sim)
@@ -165,6 +168,9 @@ def run_experiment(kind: str, setup: ExperimentSetup | None = None,
         s2p[k] = manipulability(params, rep.theta, rep.r_dot, "proposed", rcond=rcond)[1]
         s2o[k] = manipulability(params, rep.theta, rep.r_dot, "ordinary", rcond=rcond)[1]
         cte[k] = out.cross_track_m
+        if coulomb:
+            sliding[k] = rep.sliding
+            v_lat[k] = rep.lateral_velocity_mps
         status.append(out.status)
         if k < n_periods:
             rep = loop.advance(out.tau_Nm)
@@ -184,7 +190,7 @@ def run_experiment(kind: str, setup: ExperimentSetup | None = None,
         kinetic_energy_J=(ke0, end.kinetic_energy_J), wall_s=wall,
         parameters=setup.as_dict(), conventions=dict(CONVENTIONS), slip_steps=slip,
         status=tuple(status), joint_work_J=end.joint_work_J, dissipated_J=end.dissipated_J,
-        setup=setup,
+        setup=setup, sliding=sliding, lateral_velocity_mps=v_lat,
     )
 
 

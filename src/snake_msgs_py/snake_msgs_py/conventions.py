@@ -23,6 +23,7 @@ __all__ = [
     "TOPIC_HEAD_POSE",
     "TOPIC_HEAD_TWIST",
     "TOPIC_SIDE_FORCES",
+    "TOPIC_WHEEL_SLIP",
     "TOPIC_CLOCK",
     "TOPIC_MARKERS",
     "TOPIC_MANIPULABILITY",
@@ -55,6 +56,9 @@ TOPIC_JOINT_STATES = "joint_states"
 TOPIC_HEAD_POSE = "head_pose"
 TOPIC_HEAD_TWIST = "head_twist"
 TOPIC_SIDE_FORCES = "side_forces"
+#: Per-wheel lateral velocity and stick/slide state (std_msgs/Float64MultiArray, 2 x n:
+#: snake_msgs_py.conversions.fill_wheel_slip), with side_forces, at side_forces_period_s.
+TOPIC_WHEEL_SLIP = "wheel_slip"
 TOPIC_CLOCK = "/clock"
 TOPIC_MARKERS = "markers"
 TOPIC_MANIPULABILITY = "manipulability"
@@ -136,6 +140,7 @@ SUITE_TOPICS: dict[str, tuple[str, QoSProfile]] = {
     TOPIC_HEAD_POSE: ("geometry_msgs/msg/PoseStamped", QOS_STATE),
     TOPIC_HEAD_TWIST: ("geometry_msgs/msg/TwistStamped", QOS_STATE),
     TOPIC_SIDE_FORCES: ("std_msgs/msg/Float64MultiArray", QOS_STATE),
+    TOPIC_WHEEL_SLIP: ("std_msgs/msg/Float64MultiArray", QOS_STATE),
     TOPIC_MARKERS: ("visualization_msgs/msg/MarkerArray", QOS_MARKERS),
     TOPIC_MANIPULABILITY: ("std_msgs/msg/Float64", QOS_STATE),
     TOPIC_MANIPULABILITY_DETAIL: ("std_msgs/msg/Float64MultiArray", QOS_STATE),

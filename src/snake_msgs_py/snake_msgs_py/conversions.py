@@ -39,6 +39,8 @@ __all__ = [
     "vector_msg",
     "labelled_array_msg",
     "labelled_array_values",
+    "fill_wheel_slip",
+    "wheel_slip_values",
     "path_msg",
     "path_points",
     "goal_ack_msg",
@@ -220,6 +222,42 @@ def labelled_array_msg(values, label: str) -> Float64MultiArray:
 def labelled_array_values(msg: Float64MultiArray) -> np.ndarray:
     """The data of a one-dimensional Float64MultiArray as an array."""
     return np.asarray(msg.data, dtype=np.float64)
+
+
+#: Labels of the two dimensions of a ``wheel_slip`` message.
+WHEEL_SLIP_LABELS = ("lateral_velocity_mps|sliding", "wheel")
+
+
+def fill_wheel_slip(msg: Float64MultiArray, lateral_velocity_mps, sliding) -> Float64MultiArray:
+    """A ``wheel_slip`` message: a 2 x n Float64MultiArray, row 0 the lateral velocity of each
+    wheel [m/s], row 1 whether it slides (1.0) or sticks (0.0); dimensions labelled
+    ``WHEEL_SLIP_LABELS``. The layout is rewritten only when n changes."""
+    v = _float_array(lateral_velocity_mps)
+    s = np.asarray(sliding, dtype=np.float64).ravel()
+    n = int(v.size)
+    if s.size != n:
+        raise MessageError(f"wheel_slip needs as many sliding flags as velocities, got "
+                           f"{s.size} and {n}")
+    dims = msg.layout.dim
+    if len(dims) != 2 or dims[1].size != n:
+        msg.layout.dim = [MultiArrayDimension(label=WHEEL_SLIP_LABELS[0], size=2, stride=2 * n),
+                          MultiArrayDimension(label=WHEEL_SLIP_LABELS[1], size=n, stride=n)]
+        msg.layout.data_offset = 0
+    msg.data = np.concatenate((v, s))
+    return msg
+
+
+def wheel_slip_values(msg: Float64MultiArray) -> tuple[np.ndarray, np.ndarray]:
+    """``(lateral_velocity_mps (n,), sliding (n,) bool)`` of a ``wheel_slip`` message.
+
+    Raises:
+        MessageError: not a 2 x n array.
+    """
+    data = np.asarray(msg.data, dtype=np.float64)
+    if data.size % 2 or data.size == 0:
+        raise MessageError(f"wheel_slip must hold 2 x n values, got {data.size}")
+    n = data.size // 2
+    return data[:n].copy(), data[n:] != 0.0
 
 
 def path_msg(t_ns: int, points_xy_m) -> Path:

@@ -94,8 +94,8 @@ MAX_CLIENT_MESSAGE_BYTES = 1 << 20
 CLIENT_PERIOD_S = 0.05
 #: Topics the scene is drawn from (their latest bytes are kept).
 _SCENE_TOPICS = (cv.TOPIC_JOINT_STATES, cv.TOPIC_HEAD_POSE, cv.TOPIC_HEAD_TWIST,
-                 cv.TOPIC_SIDE_FORCES, cv.TOPIC_ALPHA_M, cv.TOPIC_MANIPULABILITY,
-                 cv.TOPIC_MARKERS, cv.TOPIC_CLOCK)
+                 cv.TOPIC_SIDE_FORCES, cv.TOPIC_WHEEL_SLIP, cv.TOPIC_ALPHA_M,
+                 cv.TOPIC_MANIPULABILITY, cv.TOPIC_MARKERS, cv.TOPIC_CLOCK)
 
 
 def foxglove_schema() -> list[ParamSpec]:
@@ -347,6 +347,13 @@ class FoxgloveBridgeNode(Node):
             self.log.warn(f"no scene: {exc}", throttle_duration_sec=1.0)
             return
         forces = self._message(cv.TOPIC_SIDE_FORCES)
+        slip = self._message(cv.TOPIC_WHEEL_SLIP)
+        sliding = None
+        if slip is not None:
+            try:
+                sliding = cx.wheel_slip_values(slip)[1]
+            except cx.MessageError:
+                sliding = None  # drawn without it; the other parts of the scene still are
         alpha = self._message(cv.TOPIC_ALPHA_M)
         sigma = self._message(cv.TOPIC_MANIPULABILITY)
         markers = self._message(cv.TOPIC_MARKERS)
@@ -362,7 +369,7 @@ class FoxgloveBridgeNode(Node):
             ellipse_xy=ellipse,
             alpha_m=None if alpha is None else np.array([alpha.vector.x, alpha.vector.y]),
             sigma2=None if sigma is None else float(sigma.data),
-            goal_xy=self._goal_xy, trail_xy=list(self._trail))
+            goal_xy=self._goal_xy, trail_xy=list(self._trail), sliding=sliding)
         self._scene.log(scene_update(self._params, scene, self._style), log_time=t_ns)
         self.counters["scenes"] += 1
 

@@ -63,6 +63,7 @@ class ForwardRates:
     head_pose: float = _rate(STATE_RATE_HZ, "head_pose")
     head_twist: float = _rate(STATE_RATE_HZ, "head_twist")
     side_forces: float = _rate(STATE_RATE_HZ, "side_forces")
+    wheel_slip: float = _rate(STATE_RATE_HZ, "wheel_slip")
     markers: float = _rate(0.0, "markers")
     manipulability: float = _rate(STATE_RATE_HZ, "manipulability")
     manipulability_detail: float = _rate(STATE_RATE_HZ, "manipulability_detail")

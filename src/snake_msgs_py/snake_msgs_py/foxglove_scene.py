@@ -77,7 +77,8 @@ class SceneInput:
 
     Shapes and units: ``theta`` (n,) [rad] link angles; ``r`` (2,) head [m]; ``side_forces``
     (n,) [N]; ``ellipse_xy`` (k, 2) [m]; ``alpha_m`` (2,) [m/s^2]; ``sigma2`` [m/s^2];
-    ``goal_xy`` (k, 2) [m]; ``trail_xy`` (k, 2) [m]; ``t_ns`` the stamp [ns].
+    ``goal_xy`` (k, 2) [m]; ``trail_xy`` (k, 2) [m]; ``t_ns`` the stamp [ns]; ``sliding``
+    (n,) bool, the wheels that slide sideways (coulomb contact mode: drawn in red).
     """
 
     t_ns: int
@@ -89,6 +90,7 @@ class SceneInput:
     sigma2: float | None = None
     goal_xy: np.ndarray | None = None
     trail_xy: Sequence = ()
+    sliding: np.ndarray | None = None
 
 
 def _color(rgba) -> Color:
@@ -148,6 +150,8 @@ def scene_update(params: SnakeParams, scene: SceneInput, style: SceneStyle) -> S
     if scene.theta is not None and scene.r is not None:
         theta = np.asarray(scene.theta, dtype=np.float64)
         wheels = wheel_positions(params, theta, scene.r)
+        sliding = (np.zeros(len(theta), dtype=bool) if scene.sliding is None
+                   or len(scene.sliding) != len(theta) else np.asarray(scene.sliding, bool))
         for i, (th, (x, y)) in enumerate(zip(theta, wheels, strict=True), start=1):
             body = CubePrimitive(pose=_pose(x, y, _yaw(th)),
                                  size=Vector3(x=1.8 * l, y=0.25 * l, z=0.15 * l),
@@ -158,7 +162,8 @@ def scene_update(params: SnakeParams, scene: SceneInput, style: SceneStyle) -> S
             axle = Quaternion(x=c, y=s, z=s, w=c)
             wheel = CylinderPrimitive(pose=_pose(x, y, axle),
                                       size=Vector3(x=0.5 * l, y=0.5 * l, z=0.1 * l),
-                                      bottom_scale=1.0, top_scale=1.0, color=_color(_DARK))
+                                      bottom_scale=1.0, top_scale=1.0,
+                                      color=_color(_FORCE_HIGH if sliding[i - 1] else _DARK))
             out.append(entity(f"{LINK_PREFIX}{i}", cubes=[body], cylinders=[wheel]))
         if scene.side_forces is not None and len(scene.side_forces) == len(theta):
             limit = style.force_warn_fraction * params.f_max

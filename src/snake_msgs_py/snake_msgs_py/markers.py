@@ -44,15 +44,26 @@ def _points(xy) -> list[Point]:
             for p in xy]
 
 
-def robot_markers(params: SnakeParams, theta, r, t_ns: int, trail_xy=()) -> MarkerArray:
+#: Colour of a wheel that sticks, and of one that slides sideways (coulomb contact mode).
+WHEEL_RGBA = (0.1, 0.1, 0.1, 1.0)
+SLIDING_WHEEL_RGBA = (0.95, 0.15, 0.1, 1.0)
+
+
+def robot_markers(params: SnakeParams, theta, r, t_ns: int, trail_xy=(),
+                  sliding=None) -> MarkerArray:
     """Links, wheels and head trail of the robot at (theta, r); ``trail_xy``: (x, y) pairs
-    or geometry_msgs/Point."""
+    or geometry_msgs/Point; ``sliding`` (n,) bool: those wheels are drawn in
+    :data:`SLIDING_WHEEL_RGBA` (one colour per wheel), the others in :data:`WHEEL_RGBA`."""
     links = _marker(t_ns, "links", 0, Marker.LINE_STRIP, (0.2, 0.4, 0.9, 1.0))
     links.scale.x = 0.1 * params.l
     links.points = _points(joint_positions(params, theta, r))
-    wheels = _marker(t_ns, "wheels", 0, Marker.SPHERE_LIST, (0.1, 0.1, 0.1, 1.0))
+    wheels = _marker(t_ns, "wheels", 0, Marker.SPHERE_LIST, WHEEL_RGBA)
     wheels.scale.x = wheels.scale.y = wheels.scale.z = 0.25 * params.l
     wheels.points = _points(wheel_positions(params, theta, r))
+    if sliding is not None:
+        stick, slide = (ColorRGBA(r=c[0], g=c[1], b=c[2], a=c[3])
+                        for c in (WHEEL_RGBA, SLIDING_WHEEL_RGBA))
+        wheels.colors = [slide if s else stick for s in np.asarray(sliding, dtype=bool)]
     out = MarkerArray()
     out.markers = [links, wheels]
     if len(trail_xy) >= 2:

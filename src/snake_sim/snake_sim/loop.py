@@ -63,7 +63,7 @@ LOOP_MODES = (LOCKSTEP, FREE_RUNNING)
 #: Counters of a loop, in the order they are reported.
 LOOP_COUNTERS = (
     "steps", "commands", "rejected", "future", "stale", "timeouts", "late_periods",
-    "unstable", "diverged", "slip_steps", "zero_torque_steps", "bad_torques",
+    "unstable", "diverged", "slip_steps", "sliding_steps", "zero_torque_steps", "bad_torques",
     "control_errors", "resets",
 )
 
@@ -411,6 +411,7 @@ class ControlLoop:
             self.counters["zero_torque_steps"] += 1
         self.counters["steps"] += 1
         self.counters["slip_steps"] += int(rep.slip_steps_in_period)
+        self.counters["sliding_steps"] += int(rep.sliding_steps_in_period)
         self._report = rep
         self._new_state()
 

@@ -182,6 +182,12 @@ class SimulatorNode(Node):
         self._pub_twist = self.create_publisher(TwistStamped, cv.TOPIC_HEAD_TWIST, stream)
         self._state_pubs = (self._pub_js, self._pub_pose, self._pub_twist)  # one state
         self._pub_f = self.create_publisher(Float64MultiArray, cv.TOPIC_SIDE_FORCES, stream)
+        # the wheels' lateral velocities and stick/slide states: the coulomb contact mode only
+        # (in the exact mode no wheel ever slides)
+        self._coulomb = self._config.contact.model == "coulomb"
+        self._msg_slip = Float64MultiArray()
+        self._pub_slip = (self.create_publisher(Float64MultiArray, cv.TOPIC_WHEEL_SLIP, stream)
+                          if self._coulomb else None)
         self._pub_markers = self.create_publisher(MarkerArray, cv.TOPIC_MARKERS, cv.QOS_MARKERS)
         self._pub_diag = self.create_publisher(DiagnosticArray, cv.TOPIC_DIAGNOSTICS, cv.QOS_STATE)
         self._sub_cmd = self.create_subscription(
@@ -341,6 +347,9 @@ class SimulatorNode(Node):
                 self._next_f_ns = t_ns + self._f_period_ns
                 self._last_f_ns = t_ns
             self._pub_f.publish(cx.fill_labelled_array(self._msg_f, rep.side_force_N, "wheel"))
+            if self._pub_slip is not None:
+                self._pub_slip.publish(cx.fill_wheel_slip(
+                    self._msg_slip, rep.lateral_velocity_mps, rep.sliding))
         now = time.monotonic()
         self._last_publish_wall = now
         if again:
@@ -352,7 +361,8 @@ class SimulatorNode(Node):
             # control rate, and each point is made once (a Point per state cost ~1 ms/period)
             self._trail.append(Point(x=float(rep.r[0]), y=float(rep.r[1]), z=0.0))
             self._pub_markers.publish(
-                robot_markers(self._params, rep.theta, rep.r, t_ns, list(self._trail))
+                robot_markers(self._params, rep.theta, rep.r, t_ns, list(self._trail),
+                              sliding=rep.sliding if self._coulomb else None)
             )
 
     def _on_loop_command(self, stamp_ns: int, tau: np.ndarray, output) -> None:
