@@ -278,9 +278,12 @@ def lockstep_bag(tmp_path_factory):
                              "-p", "discovery_period_s:=0.05")
         # a generous lockstep timeout: under load a stalled controller must not be replaced by
         # zero torque, or the run would differ from the offline experiment
-        # and flow control on the recorder: the bag holds every state at any load
+        # and flow control on the recorder: the bag holds every state at any load. A window
+        # of one state also keeps the recorder's log times (its sim clock at reception) next
+        # to the stamps: a recorder that fell behind logs a backlog under one log time, which
+        # a replay then sends as one burst that a keep-last-10 reader cannot take whole
         sim = Proc("snake_sim.node", [*params, "-p", "simulator:lockstep_timeout_s:=30.0",
-                                      "-p", "simulator:recorder_window_states:=100"], domain,
+                                      "-p", "simulator:recorder_window_states:=1"], domain,
                    tmp / "sim.log")
         ctl = Proc("snake_controller.node", [*params, "-p", "use_sim_time:=true"], domain,
                    tmp / "controller.log")
