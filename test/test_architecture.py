@@ -130,6 +130,48 @@ def test_simulator_and_controller_are_peers_and_the_application_is_on_top():
     assert not {"snake_sim", "snake_controller"} & set(_suite_imports("snake_msgs_py"))
 
 
+def _module_name(path: Path) -> str:
+    rel = path.relative_to(SRC / path.relative_to(SRC).parts[0]).with_suffix("")
+    parts = rel.parts[:-1] if rel.name == "__init__" else rel.parts
+    return ".".join(parts)
+
+
+def _module_graph() -> dict[str, set[str]]:
+    """Module -> the suite modules it imports (nested imports too; ``from pkg import mod``
+    counts as importing ``pkg.mod`` when that is a module)."""
+    modules = {_module_name(p): p for pkg in PACKAGES for p in _sources(pkg)}
+    graph: dict[str, set[str]] = {}
+    for name, path in modules.items():
+        deps = set()
+        for module, imported, _ in _imports(path):
+            if imported and f"{module}.{imported}" in modules:
+                deps.add(f"{module}.{imported}")
+            elif module in modules:
+                deps.add(module)
+        deps.discard(name)
+        # a package's __init__ re-exporting its modules is not a circle of theirs
+        graph[name] = {d for d in deps if not name.startswith(d + ".")}
+    return graph
+
+
+def test_no_import_circle_between_modules():
+    graph = _module_graph()
+    done: set[str] = set()
+
+    def visit(node: str, stack: list[str]) -> None:
+        if node in stack:
+            cycle = stack[stack.index(node):] + [node]
+            raise AssertionError("import circle: " + " -> ".join(cycle))
+        if node in done:
+            return
+        for dep in sorted(graph.get(node, ())):
+            visit(dep, stack + [node])
+        done.add(node)
+
+    for module in sorted(graph):
+        visit(module, [])
+
+
 def _private(name: str) -> bool:
     return name.startswith("_") and not (name.startswith("__") and name.endswith("__"))
 

@@ -50,6 +50,7 @@ from typing import Any
 import numpy as np
 
 import snake_model as sm
+from snake_controller.config import ControllerConfig
 
 from .errors import ReportError
 from .record import RunRecord, goal_in_force
@@ -350,7 +351,7 @@ def load_run(bag: str | Path, *, config: str | Path | None = None,
     details = [(cx.labelled_array_values(m), pub)
                for m, pub in by_base["manipulability_detail"]]
     detail_by_stamp = _pair_by_publish_time(alpha_pub, details, after=True)
-    rcond = 1e-10
+    rcond = ControllerConfig().pinv_rcond  # the controllers' and the experiment's default
     s2, s2o, from_bag = [], [], 0
     for s, th, rd in zip(rows, theta, r_dot, strict=True):
         d = detail_by_stamp.get(s)

@@ -34,7 +34,6 @@ from __future__ import annotations
 
 import argparse
 import csv
-import io
 import logging
 import os
 import sys
@@ -45,6 +44,8 @@ from typing import Any
 
 from snake_msgs_py.cli import int_at_least, positive_float
 
+from .sweep_claims import write_claims
+from .sweep_results import RESULTS_FILE, read_results
 from .sweep_spec import SweepSpec, SweepSpecError, load_spec
 from .sweep_task import BLAS_VARIABLES, WINDOW_METRICS, run_point, warm_up, window_column
 
@@ -68,8 +69,6 @@ CLAIM_WINDOWS_S = (30.0, 60.0)
 DEFAULT_CONNECT_TIMEOUT_S = 20.0
 #: Seconds to wait, once connected, for a first worker.
 WORKER_WAIT_S = 30.0
-#: File name of the results table in DIR.
-RESULTS_FILE = "results.csv"
 
 
 class SweepError(RuntimeError):
@@ -92,21 +91,6 @@ def _value_cell(value: Any) -> str:
     if isinstance(value, float):
         return repr(value)
     return str(value)
-
-
-def read_results(path: Path) -> tuple[list[str], list[dict[str, str]]]:
-    """Header and rows of a results.csv. A last line without its newline (the sweep was
-    killed while writing it) is cut off the file first."""
-    raw = path.read_bytes()
-    if raw and not raw.endswith(b"\n"):
-        raw = raw[: raw.rfind(b"\n") + 1]
-        path.write_bytes(raw)
-    reader = csv.reader(io.StringIO(raw.decode()))
-    rows = list(reader)
-    if not rows:
-        return [], []
-    header = rows[0]
-    return header, [dict(zip(header, r, strict=False)) for r in rows[1:] if len(r) == len(header)]
 
 
 class SweepProgress:
@@ -348,7 +332,6 @@ def main(argv: Sequence[str] | None = None) -> int:
         if cluster is not None:
             cluster.close()
 
-    from .sweep_claims import write_claims
 
     claims = write_claims(spec, args.out, figure=not args.no_figure)
     say(f"snake-sweep: wrote {results} and {claims}")

@@ -22,6 +22,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
+from .sweep_results import RESULTS_FILE, read_results
 from .sweep_spec import SweepPoint, SweepSpec
 from .sweep_task import window_column
 
@@ -211,8 +212,6 @@ def _figure(results: Sequence[ClaimResult], path: Path) -> None:
 def write_claims(spec: SweepSpec, out: Path, *, figure: bool = True) -> Path:
     """Write ``out/claims.md`` (and ``out/claims.png`` with ``figure``) from
     ``out/results.csv``; returns the path of claims.md."""
-    from .sweep import RESULTS_FILE, read_results
-
     _, rows = read_results(out / RESULTS_FILE)
     ids = {p.point_id for p in spec.points}
     rows = [r for r in rows if r.get("point") in ids]

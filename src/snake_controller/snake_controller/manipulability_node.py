@@ -148,7 +148,7 @@ class ManipulabilityNode(Node):
         _, amx, amy, _, _, _, _, _ = control_step_kernel(
             theta, r_dot[0], r_dot[1], alpha_t[0], alpha_t[1], s.w_t, w_m,
             s.alpha_m_norm_mps2, s.n_directions, s.horizon_s, s.rollout_steps,
-            p.m, p.l, p.J, p.D_xy, p.D_theta, p.D_phi, p.f_max, 1e-10, s.pinv_rcond,
+            p.m, p.l, p.J, p.D_xy, p.D_theta, p.D_phi, p.f_max, s.rcond, s.pinv_rcond,
             FAST_PATH_TOL, code, 0.0, self._sig, s.alpha_m_frame == "world",
         )
         detail_due = stamp >= self._next_detail_ns
