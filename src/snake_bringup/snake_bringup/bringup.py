@@ -284,6 +284,7 @@ def main(argv: list[str] | None = None) -> int:
 
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     node = None
+    simulator: NodeProcess | None = None  # the process that holds the simulator
     stop_reason = "done"
     failed: list[str] = []
     interrupted = False
@@ -363,8 +364,16 @@ def main(argv: list[str] | None = None) -> int:
     except ExternalShutdownException:
         stop_reason = "interrupted"
     finally:
-        for n in reversed(nodes):  # controller first, recorder last
-            n.interrupt()
+        # the simulator first: it stops stepping and waits until its readers have the last
+        # states (a recorder still takes them in); then controller first, recorder last
+        if simulator is not None and simulator.proc is not None:
+            simulator.interrupt()
+            grace = time.monotonic() + STOP_GRACE_S
+            while simulator.poll() is None and time.monotonic() < grace:
+                time.sleep(0.02)
+        for n in reversed(nodes):
+            if n.poll() is None:
+                n.interrupt()
         deadline = time.monotonic() + STOP_GRACE_S
         for n in reversed(nodes):
             while n.poll() is None and time.monotonic() < deadline:

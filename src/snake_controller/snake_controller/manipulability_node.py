@@ -94,6 +94,7 @@ class ManipulabilityNode(Node):
         self._pub_diag = self.create_publisher(DiagnosticArray, cv.TOPIC_DIAGNOSTICS, cv.QOS_STATE)
         self.create_timer(cfg.diagnostics_period_s, self._publish_diagnostics,
                           clock=steady_clock())
+        self._warm_up()  # before the state subscriptions: the simulator starts once they match
         subscribe_state(self, self._on_part, cv.QOS_STATE)
         self._pub_goal_ack = self.create_publisher(Header, cv.TOPIC_GOAL_ACCEPTED,
                                                    cv.QOS_GOAL_ACCEPTED)
@@ -109,6 +110,37 @@ class ManipulabilityNode(Node):
         self.counters["goals"] += 1
         self._pub_goal_ack.publish(cx.goal_ack_msg(cx.time_ns(msg.header.stamp),
                                                    self.get_fully_qualified_name()))
+
+    def _measure(self, theta: np.ndarray, r_dot: np.ndarray, alpha_t: np.ndarray,
+                 both: bool) -> tuple[float, float, dict]:
+        """alpha_m (x, y) [m/s^2] of the search and the ellipses: the node's measure, and
+        with ``both`` the other one too."""
+        p = self._params
+        s = self._cfg.search
+        measure = self._cfg.measure
+        w_m = s.c_wm * float(np.hypot(*r_dot)) / s.v_mps
+        code = 2 if measure == "proposed" else 1
+        _, amx, amy, _, _, _, _, _ = control_step_kernel(
+            theta, r_dot[0], r_dot[1], alpha_t[0], alpha_t[1], s.w_t, w_m,
+            s.alpha_m_norm_mps2, s.n_directions, s.horizon_s, s.rollout_steps,
+            p.m, p.l, p.J, p.D_xy, p.D_theta, p.D_phi, p.f_max, s.rcond, s.pinv_rcond,
+            FAST_PATH_TOL, code, 0.0, self._sig, s.alpha_m_frame == "world",
+        )
+        ells = {
+            name: sm.manipulability_ellipse(p, theta, r_dot, name, rcond=s.pinv_rcond)
+            for name in ("proposed", "ordinary") if both or name == measure
+        }
+        return amx, amy, ells
+
+    def _warm_up(self) -> None:
+        """One throwaway measurement on a generic posture: the compiled kernels load now, not
+        on the first state (in lockstep the simulator runs on meanwhile, unanswered by us)."""
+        n = self._params.n_links
+        theta = 0.3 * np.sin(np.arange(n, dtype=np.float64))
+        try:
+            self._measure(theta, np.array([0.05, 0.0]), np.zeros(2), True)
+        except sm.StateError:
+            pass  # the kernels are loaded all the same
 
     def _alpha_t(self, r: np.ndarray, r_dot: np.ndarray) -> np.ndarray:
         if self._path is None:
@@ -140,22 +172,9 @@ class ManipulabilityNode(Node):
             self.log.warn(f"rejected state: {exc}", throttle_duration_sec=1.0)
             return
         self.cpu.start()
-        s = self._cfg.search
         measure = self._cfg.measure
-        alpha_t = self._alpha_t(r, r_dot)
-        w_m = s.c_wm * float(np.hypot(*r_dot)) / s.v_mps
-        code = 2 if measure == "proposed" else 1
-        _, amx, amy, _, _, _, _, _ = control_step_kernel(
-            theta, r_dot[0], r_dot[1], alpha_t[0], alpha_t[1], s.w_t, w_m,
-            s.alpha_m_norm_mps2, s.n_directions, s.horizon_s, s.rollout_steps,
-            p.m, p.l, p.J, p.D_xy, p.D_theta, p.D_phi, p.f_max, s.rcond, s.pinv_rcond,
-            FAST_PATH_TOL, code, 0.0, self._sig, s.alpha_m_frame == "world",
-        )
         detail_due = stamp >= self._next_detail_ns
-        ells = {
-            name: sm.manipulability_ellipse(p, theta, r_dot, name, rcond=s.pinv_rcond)
-            for name in ("proposed", "ordinary") if detail_due or name == measure
-        }
+        amx, amy, ells = self._measure(theta, r_dot, self._alpha_t(r, r_dot), detail_due)
         ell = ells[measure]
         self.cpu.stop()
         sigma2 = ell.sigma2 if np.isfinite(ell.sigma2) else 0.0

@@ -116,6 +116,8 @@ def simulator_schema() -> list[ParamSpec]:
 _PUBLISHED_KEEP = 256
 #: Smallest wall timer period of free-running stepping [s] (faster rates catch up per tick).
 _MIN_TICK_S = 1e-3
+#: On stop, wait at most this long for the readers to acknowledge the last states [s, wall].
+FLUSH_TIMEOUT_S = 2.0
 #: Poll period of the matched counts while waiting for the peers [s] (steady clock).
 _PEER_POLL_S = 0.01
 
@@ -321,6 +323,23 @@ class SimulatorNode(Node):
         Same keys as :meth:`latency_stats` (``median_ms`` is the p50); no samples in lockstep.
         """
         return window_stats_ms(self._jitter_s)
+
+    def flush(self, timeout_s: float = FLUSH_TIMEOUT_S) -> bool:
+        """After the last step: wait (at most ``timeout_s``, wall) until every matched reliable
+        reader has acknowledged what the state, side-force and clock publishers sent, so that a
+        recorder still draining gets the last states before this process goes. False (logged)
+        when some reader had not acknowledged in time."""
+        from rclpy.duration import Duration
+
+        deadline = time.monotonic() + timeout_s
+        pubs = (*self._state_pubs, self._pub_f, self._pub_clock)
+        acked = all(pub.wait_for_all_acked(Duration(seconds=max(0.0, deadline - time.monotonic())))
+                    for pub in pubs)
+        if not acked:
+            self.get_logger().warn(
+                f"stopping: not every reader acknowledged the last states within {timeout_s:g} s "
+                "(a recorder may miss them; snake-bag info shows it)")
+        return acked
 
     # ------------------------------------------------------------------ helpers
     def _publish_state(self, again: bool = False) -> None:
@@ -539,7 +558,8 @@ class SimulatorNode(Node):
 
 def main(args=None) -> int:
     """Entry point of ``ros2 run snake_sim simulator``."""
-    return run_node(SimulatorNode, "simulator", args, parameters=SimulatorNodeConfig)
+    return run_node(SimulatorNode, "simulator", args, parameters=SimulatorNodeConfig,
+                    drain=lambda node, _executor: node.flush())
 
 
 if __name__ == "__main__":
