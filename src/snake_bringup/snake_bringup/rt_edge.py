@@ -177,7 +177,6 @@ class RealtimeEdge:
         sn.create_timer(sim_cfg.diagnostics_period_s, self._publish_diagnostics,
                         clock=steady_clock())
 
-        self._period_ns = int(round(sim_cfg.sim.control_period_s * 1e9))
         self._every = {  # sim-time periods [ns]: 0 = every record
             "publish": int(round(sim_cfg.publish_period_s * 1e9)),
             "clock": int(round(sim_cfg.clock_period_s * 1e9)),
@@ -194,8 +193,7 @@ class RealtimeEdge:
         self.started: dict[str, Any] = {}
         self.stopped: dict[str, Any] | None = None
         self.counts = dict(records=0, published_periods=0, goals_received=0, goals=0,
-                           rejected_goals=0, record_gaps=0)
-        self._last_stamp = -1
+                           rejected_goals=0)
         self._latest_stamp = 0
         self._wall_offset_s = time.time() - time.monotonic()
         self.goals_taken: list[tuple[int, bool, str]] = []
@@ -261,11 +259,6 @@ class RealtimeEdge:
         rec = lay.unpack(data)
         sl = lay.slices
         stamp = int(rec[sl["stamp_ns"]][0])
-        if self._last_stamp >= 0 and stamp != self._last_stamp + self._period_ns:
-            if stamp > self._last_stamp + self._period_ns and not self.loop_values.get(
-                    "resets", 0):
-                self.counts["record_gaps"] += 1
-        self._last_stamp = stamp
         self._latest_stamp = stamp
         self.counts["records"] += 1
         self.lateness_s.append(float(rec[sl["lateness_s"]][0]))

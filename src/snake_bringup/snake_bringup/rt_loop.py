@@ -1,7 +1,7 @@
 """The loop process of the real-time mode: physics and controller in one thread, no rclpy.
 
 :func:`run_loop` runs a :class:`snake_sim.loop.ControlLoop` with the controller inside the
-period (or, with ``controller_kind=None``, the ``joint_commands`` inbox fed by the edge) and
+period (a controller of one's own plugs into the separate simulator node instead) and
 hands every period's data to the edge process (:mod:`snake_bringup.rt_edge`) through a bounded
 queue; nothing in this process imports rclpy, so no DDS thread competes with the loop for the
 GIL. The edge writes the bag from those records and publishes the topics.
@@ -25,7 +25,7 @@ cyclictest makes): idle CPUs poll instead of halting, so a wake-up is not delaye
 Records (:class:`RecordLayout`): one float64 vector per period, the state k, the command
 applied over [t_k, t_{k+1}), the controller's sigma2, alpha_m, cross-track error and status,
 and the period's timing. Events (tuples) go both ways: ``("goal", stamp_ns, points)``,
-``("pause", bool)``, ``("reset",)``, ``("command", stamp_ns, tau or None, problem)``,
+``("pause", bool)``, ``("reset",)``,
 ``("stop",)`` to the loop; ``("started", info)``, ``("goal_taken", stamp_ns, ok, text)``,
 ``("stats", values)``, ``("stopped", values)`` from it.
 """
@@ -74,13 +74,12 @@ STATUS_CODES = {s: i for i, s in enumerate(
 class LoopSpec:
     """What the loop process is to run (picklable: it crosses into the spawned process).
 
-    ``controller_kind`` None: commands come from the edge's ``joint_commands`` inbox.
     ``duration_s`` > 0 stops the loop after that much sim time (0: until told).
     """
 
     params: SnakeParams
     sim: SimConfig
-    controller_kind: str | None = "proposed"
+    controller_kind: str = "proposed"
     controller: ControllerConfig = ControllerConfig()
     mode: str = FREE_RUNNING
     real_time_factor: float = 1.0
@@ -179,7 +178,7 @@ def run_loop(spec: LoopSpec, out: Any, inbox: Any, *,
     layout = RecordLayout(params.n_links)
     sim = Simulator(params, spec.sim)
     kind = spec.controller_kind
-    controller = None if kind is None else make_controller(kind, params, spec.controller)
+    controller = make_controller(kind, params, spec.controller)
     loop = ControlLoop(sim, mode=spec.mode, controller=controller, clock=clock,
                        real_time_factor=spec.real_time_factor,
                        command_timeout_s=spec.command_timeout_s,
@@ -260,7 +259,7 @@ def run_loop(spec: LoopSpec, out: Any, inbox: Any, *,
                 stats["rejected_goals"] += 1
                 out.put(("goal_taken", stamp_ns, False, str(exc)), block=True, timeout=1.0)
                 return True
-            if kind is not None and kind != "serpenoid":
+            if kind != "serpenoid":
                 loop.set_controller(make_controller(kind, params, spec.controller, path))
             stats["goals"] += 1
             out.put(("goal_taken", stamp_ns, True, type(path).__name__), block=True,
@@ -269,9 +268,6 @@ def run_loop(spec: LoopSpec, out: Any, inbox: Any, *,
             loop.pause(bool(event[1]))
         elif what == "reset":
             loop.reset()
-        elif what == "command":
-            _, stamp_ns, tau, problem = event
-            loop.submit(stamp_ns, tau, problem)
         return True
 
     def values() -> dict[str, Any]:
@@ -280,9 +276,8 @@ def run_loop(spec: LoopSpec, out: Any, inbox: Any, *,
             "process_cpu_s": time.process_time() - timing["p0"]}
 
     # warm-up: the compiled kernels load before the clock starts (output discarded)
-    if controller is not None:
-        rep = loop.report
-        make_controller(kind, params, spec.controller).compute(0.0, rep.theta, rep.r, rep.r_dot)
+    rep = loop.report
+    make_controller(kind, params, spec.controller).compute(0.0, rep.theta, rep.r, rep.r_dot)
     end_periods = (round(spec.duration_s / spec.sim.control_period_s)
                    if spec.duration_s > 0.0 else -1)
     gc.collect()
@@ -299,7 +294,7 @@ def run_loop(spec: LoopSpec, out: Any, inbox: Any, *,
         if not lockstep and not loop.paused:
             deadline = loop.deadline_s()
             _sleep_until(deadline, clock)
-        elif loop.paused or (lockstep and kind is None):
+        elif loop.paused:
             time.sleep(0.0005)
             deadline = clock()
         else:
