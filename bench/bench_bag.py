@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Write speed and file size of snake_msgs_py.bag.BagWriter per chunk compression (no DDS).
+"""Write speed and file size of snake_bag.BagWriter per chunk compression (no DDS).
 
 Traffic (``--seconds`` of it, default 10 s, n = 10 links): at 100 Hz joint_states (9 joints),
 joint_commands, head_pose, head_twist, side_forces (10), /clock, manipulability,
@@ -13,7 +13,7 @@ here, so the timing is deterministic). Also: 20000 messages of 196 bytes
 Median of ``--rounds`` rounds (default 5); the order of the compressions rotates per round.
 Reported: messages per second written, file size and its ratio to the payload bytes.
 
-    PYTHONPATH=src/snake_model:src/snake_msgs_py .venv/bin/python bench/bench_bag.py
+    PYTHONPATH=src/snake_model:src/snake_bag .venv/bin/python bench/bench_bag.py
 """
 
 from __future__ import annotations
@@ -34,7 +34,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension
 from visualization_msgs.msg import Marker, MarkerArray
 
-from snake_msgs_py.bag import BagWriter
+from snake_bag import BagWriter
 
 T0 = 1_700_000_000_000_000_000  # [ns]
 COMPRESSIONS = ("zstd", "lz4", "none")

@@ -143,7 +143,7 @@ def run_setting(tmp: Path, name: str, full_rate: bool, seconds: float) -> dict:
     sim_time = ["-p", "use_sim_time:=true"]
     log = tmp / f"{name}-foxglove.log"
     procs = [
-        start(["-m", "snake_msgs_py.foxglove_bridge", *params, *sim_time], log),
+        start(["-m", "snake_tools.foxglove_bridge", *params, *sim_time], log),
         start(["-c", _GOAL], tmp / f"{name}-goal.log"),
         start(["-m", "snake_controller.node", *params, *sim_time], tmp / f"{name}-ctl.log"),
         start(["-m", "snake_controller.manipulability_node", *params, *sim_time],

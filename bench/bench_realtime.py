@@ -84,7 +84,7 @@ def run_realtime(*, n: int = 10, control_hz: float = 1000.0, duration_s: float =
         if rc != 0:
             raise RuntimeError(f"snake-realtime exited {rc}:\n{out[-2000:]}")
         s = json.loads(stats.read_text())
-        from snake_msgs_py.bag import bag_info
+        from snake_bag import bag_info
 
         counts = {t["name"]: t["message_count"] for t in bag_info(bag, stamps=False)["topics"]}
         steps = int(s["steps"])

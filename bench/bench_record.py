@@ -20,7 +20,7 @@ nothing is asserted, the tables are printed (and go into docs/bags.md):
    (when the replay published it) and of its reception from the intended time (the first
    message's time + the log-time difference): median, p90, p99 and max [ms].
 
-    PYTHONPATH=src/snake_model:src/snake_sim:src/snake_controller:src/snake_msgs_py:test \\
+    PYTHONPATH=test AMENT_PREFIX_PATH=$PWD/.venv \\
         .venv/bin/python bench/bench_record.py            # ~1.5 min
     ... bench/bench_record.py --only flood --flood-rates 1000 20000
 """
@@ -42,8 +42,8 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
-SRC = [ROOT / "src" / p for p in ("snake_model", "snake_sim", "snake_controller",
-                                  "snake_msgs_py", "snake_bringup")]
+SRC = [ROOT / "src" / p for p in ("snake_model", "snake_bag", "snake_msgs_py", "snake_node_kit",
+                                  "snake_sim", "snake_controller", "snake_tools", "snake_bringup")]
 CONFIG = ROOT / "config" / "snake.yaml"
 DOMAINS = {"suite": 137, "flood": 138, "replay": 139}
 #: Topics with one message per state (control period): the simulator's, the controller's
@@ -91,9 +91,9 @@ def bench_suite(tmp: Path, seconds: float) -> dict:
     import yaml
     from rclpy.serialization import deserialize_message
 
+    from snake_bag import bag_info, read_bag
     from snake_msgs_py import conversions as cx
-    from snake_msgs_py.bag import bag_info, read_bag
-    from snake_msgs_py.recorder import message_class
+    from snake_msgs_py.conversions import message_class
 
     d = DOMAINS["suite"]
     bag = tmp / "suite"
@@ -104,7 +104,7 @@ def bench_suite(tmp: Path, seconds: float) -> dict:
     free.write_text(yaml.safe_dump(config))
     params = ["--ros-args", "--params-file", str(free)]
     sim_time = ["-p", "use_sim_time:=true"]
-    rec = start(["-m", "snake_msgs_py.recorder", "-o", str(bag), *params, *sim_time,
+    rec = start(["-m", "snake_tools.recorder", "-o", str(bag), *params, *sim_time,
                  "-p", "discovery_period_s:=0.1"], d, tmp / "suite-recorder.log")
     nodes = [
         start(["-m", "snake_sim.node", *params], d, tmp / "suite-sim.log"),
@@ -240,11 +240,11 @@ _FLOOD_PUBLISHER = textwrap.dedent("""
 def bench_flood(tmp: Path, rates: list[float], seconds: float) -> dict:
     import struct
 
-    from snake_msgs_py.bag import read_bag
+    from snake_bag import read_bag
 
     d = DOMAINS["flood"]
     bag = tmp / "flood"
-    rec = start(["-m", "snake_msgs_py.recorder", "-o", str(bag), "--topics", "/flood",
+    rec = start(["-m", "snake_tools.recorder", "-o", str(bag), "--topics", "/flood",
                  "--ros-args", "-p", "discovery_period_s:=0.1"], d, tmp / "flood-recorder.log")
     wait_for("recording", tmp / "flood-recorder.log", rec)
     pub = start(["-c", _FLOOD_PUBLISHER, ",".join(str(r) for r in rates), str(seconds)], d,
@@ -285,9 +285,9 @@ def bench_replay(tmp: Path, seconds: float) -> dict:
     from rclpy.signals import SignalHandlerOptions
     from sensor_msgs.msg import JointState
 
+    from snake_bag import BagWriter
     from snake_msgs_py import conventions as cv
     from snake_msgs_py import conversions as cx
-    from snake_msgs_py.bag import BagWriter
 
     d = DOMAINS["replay"]
     bag = tmp / "replay-src"
@@ -314,7 +314,7 @@ def bench_replay(tmp: Path, seconds: float) -> dict:
         got.append((stamp, info["source_timestamp"], info["received_timestamp"]))
 
     node.create_subscription(JointState, "/joint_states", on_msg, cv.QOS_STATE, raw=True)
-    play = start(["-m", "snake_msgs_py.replay", str(bag), "--wait-subscribers", "1"], d,
+    play = start(["-m", "snake_tools.replay", str(bag), "--wait-subscribers", "1"], d,
                  tmp / "replay.log")
     deadline = time.monotonic() + seconds + 60
     while play.poll() is None and time.monotonic() < deadline:

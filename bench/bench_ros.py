@@ -23,7 +23,7 @@ load to the loop):
 * ``cpu``: CPU time of each process over the window / wall time (100 % = one core), and the
   machine's total busy share over the window from /proc/stat (includes foreign load).
 * CPU per control period (second table of the ``loop`` and ``ratemap`` sections): each node's
-  own ``cpu_s`` and ``work_cpu_s`` from its ``/diagnostics`` (snake_msgs_py.cpu) over the
+  own ``cpu_s`` and ``work_cpu_s`` from its ``/diagnostics`` (snake_node_kit.cpu) over the
   window, divided by the periods it handled (simulator steps, controller commands,
   manipulability states): total, the node's own work (physics / control law / sigma2 search)
   and the rest (transport, executor, message handling); the recorder's process CPU per
@@ -55,7 +55,7 @@ Sections (``--only``):
   until one fails to hold real time twice in a row: the highest rate per n;
 * ``lockstep``: sim seconds per wall second, n = 10.
 
-    PYTHONPATH=src/snake_model:src/snake_sim:src/snake_controller:src/snake_msgs_py:test \\
+    PYTHONPATH=test \\
         AMENT_PREFIX_PATH=$PWD/.venv .venv/bin/python bench/bench_ros.py     # ~5 min
     ... bench/bench_ros.py --quick                                             # ~1.5 min
     ... bench/bench_ros.py --only rates --rates 100 400 --window-s 10 --json out.json
@@ -190,7 +190,7 @@ def bag_completeness(bag_dir: Path, period_ns: int) -> tuple[int, int, int]:
     from rclpy.serialization import deserialize_message
     from sensor_msgs.msg import JointState
 
-    from snake_msgs_py.bag import read_bag
+    from snake_bag import read_bag
     from snake_msgs_py.conversions import time_ns
 
     stamps = set()
@@ -241,7 +241,7 @@ def run_world(*, n: int = 10, control_hz: float = 100.0, mode: str = "free_runni
         else:
             if record:
                 procs["recorder"] = suite.start(
-                    "snake_msgs_py", "snake-record", "-o", str(bag_dir), "--ros-args",
+                    "snake_tools", "snake-record", "-o", str(bag_dir), "--ros-args",
                     "-p", "use_sim_time:=true", "-p", f"executor:={recorder_executor}", **env)
             procs["controller"] = suite.start(
                 "snake_controller", "controller", "--ros-args", *robot,

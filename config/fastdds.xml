@@ -1,6 +1,6 @@
 <?xml version="1.0" encoding="UTF-8"?>
 <!--
-  Fast DDS profile of the snake suite: snake_msgs_py.runner sets FASTRTPS_DEFAULT_PROFILES_FILE
+  Fast DDS profile of the snake suite: snake_node_kit.runner sets FASTRTPS_DEFAULT_PROFILES_FILE
   (the variable Fast DDS 2.14, Jazzy's, reads) to this file for every node unless
   FASTRTPS_DEFAULT_PROFILES_FILE or FASTDDS_DEFAULT_PROFILES_FILE is set already (your own
   profile) or SNAKE_FASTDDS_PROFILE=0 (Fast DDS's defaults).

@@ -73,7 +73,7 @@ def generate_launch_description() -> LaunchDescription:
              output="screen", parameters=[config, sim_time]),
         Node(package="snake_controller", executable="controller", name="controller",
              output="screen", parameters=[config, sim_time]),
-        Node(package="snake_msgs_py", executable="snake-record", name="recorder",
+        Node(package="snake_tools", executable="snake-record", name="recorder",
              output="screen", parameters=[config, sim_time],
              ros_arguments=["-p", ["output:=", LaunchConfiguration("bag")]],
              condition=IfCondition(record)),

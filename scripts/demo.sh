@@ -15,7 +15,7 @@ echo "== 2/3 Section 4 experiment, proposed vs ordinary (Figs. 8-11)"
 echo "== 3/3 ROS 2 suite: simulator + manipulability + controller, lockstep, 30 s of sim time"
 stamp=$(date +%Y%m%d-%H%M%S)
 bag="$out/bag-$stamp"
-if "$bin/python" -c "import snake_msgs_py.recorder" 2>/dev/null; then
+if "$bin/python" -c "import snake_tools.recorder" 2>/dev/null; then
     "$bin/snake-bringup" --duration 30 --record "$bag"
     if [[ -x "$bin/snake-report" ]]; then
         "$bin/snake-report" "$bag" --out "$out/report-$stamp"

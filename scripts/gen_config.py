@@ -23,11 +23,11 @@ from snake_controller.config import ControllerConfig
 from snake_controller.node_config import ControllerNodeConfig, ManipulabilityNodeConfig
 from snake_model import SnakeParams
 from snake_model import schema as sc
-from snake_msgs_py.foxglove_config import FoxgloveNodeConfig
-from snake_msgs_py.params import markdown_table, parameter_specs, ros_parameter_file
-from snake_msgs_py.recorder_config import RecorderNodeConfig
+from snake_node_kit.params import markdown_table, parameter_specs, ros_parameter_file
 from snake_sim.core import SimConfig
 from snake_sim.node_config import SimulatorNodeConfig
+from snake_tools.foxglove_config import FoxgloveNodeConfig
+from snake_tools.recorder_config import RecorderNodeConfig
 
 __all__ = ["DOC_BEGIN", "DOC_END", "NODES", "ROOT", "render", "main"]
 

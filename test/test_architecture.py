@@ -112,8 +112,7 @@ def _suite_imports(pkg: str) -> dict[str, list[str]]:
 
 def test_the_model_is_physics_only():
     found = _suite_imports("snake_model")
-    banned = {"rclpy", "matplotlib", "argparse", "snake_sim", "snake_controller",
-              "snake_msgs_py", "snake_bringup"}
+    banned = {"rclpy", "matplotlib", "argparse"} | (set(PACKAGES) - {"snake_model"})
     assert not {m: found[m] for m in banned & set(found)}
     assert not any(m.endswith("_msgs") or m == "builtin_interfaces" for m in found)
 
@@ -121,13 +120,18 @@ def test_the_model_is_physics_only():
 def test_simulator_and_controller_are_peers_and_the_application_is_on_top():
     assert "snake_sim" not in _suite_imports("snake_controller")
     assert "snake_controller" not in _suite_imports("snake_sim")
-    apps = [p for p in PACKAGES if p not in
-            {"snake_model", "snake_sim", "snake_controller", "snake_msgs_py"}]
-    for pkg in ("snake_model", "snake_sim", "snake_controller", "snake_msgs_py"):
+    lower = ("snake_model", "snake_bag", "snake_msgs_py", "snake_node_kit", "snake_sim",
+             "snake_controller")
+    above = {"snake_tools", "snake_bringup"}
+    assert above <= set(PACKAGES)
+    for pkg in lower:
         imported = set(_suite_imports(pkg))
-        assert not imported & set(apps), f"{pkg} imports the application layer"
-    # the messages layer sits below both nodes' packages
-    assert not {"snake_sim", "snake_controller"} & set(_suite_imports("snake_msgs_py"))
+        assert not imported & above, f"{pkg} imports the tools or the application layer"
+    # the message layer, the bag library and the node kit sit below both nodes' packages
+    for pkg in ("snake_bag", "snake_msgs_py", "snake_node_kit"):
+        assert not {"snake_sim", "snake_controller"} & set(_suite_imports(pkg)), pkg
+    # the tools do not import the application layer
+    assert "snake_bringup" not in _suite_imports("snake_tools")
 
 
 def _module_name(path: Path) -> str:
@@ -197,7 +201,8 @@ def test_no_source_file_is_too_long():
 
 def test_the_checks_see_what_they_check():
     """The scanners find the imports they look for (so the tests above cannot pass vacuously)."""
-    assert set(PACKAGES) >= {"snake_model", "snake_sim", "snake_controller", "snake_msgs_py"}
+    assert set(PACKAGES) >= {"snake_model", "snake_bag", "snake_msgs_py", "snake_node_kit",
+                             "snake_sim", "snake_controller", "snake_tools", "snake_bringup"}
     assert "numba" in _suite_imports("snake_model")
     assert "snake_model" in _suite_imports("snake_sim")
     core = SRC / "snake_controller" / "snake_controller" / "core.py"
@@ -213,3 +218,38 @@ def test_nothing_cites_a_file_outside_the_repository():
              for i, line in enumerate(p.read_text().splitlines(), 1)
              if any(s in line for s in outside)]
     assert not cites, cites
+
+
+def _closure(pkg: str) -> dict[str, str]:
+    """Every top-level module ``pkg`` reaches through the suite's packages: {module: via}."""
+    seen: dict[str, str] = {}
+    todo = [(pkg, pkg)]
+    while todo:
+        current, via = todo.pop()
+        for module in _suite_imports(current):
+            if module in seen or module == pkg:
+                continue
+            seen[module] = via if current == pkg else f"{via} -> {current}"
+            if module in PACKAGES:
+                todo.append((module, seen[module]))
+    return seen
+
+
+@pytest.mark.parametrize("pkg", ["snake_sim", "snake_controller", "snake_msgs_py"])
+def test_the_real_time_packages_pull_in_no_bag_or_viewer_library(pkg):
+    """The simulator, the controller and the message layer need no bag, MCAP or Foxglove code,
+    directly or through another suite package."""
+    reached = _closure(pkg)
+    banned = {"snake_bag", "snake_tools", "mcap", "mcap_ros2", "rosbags", "foxglove",
+              "zstandard", "lz4"}
+    assert not {m: reached[m] for m in banned & set(reached)}
+    assert "snake_model" in reached and "rclpy" in reached  # the walk reaches what it should
+
+
+def test_the_bag_library_has_no_ros_import():
+    reached = _closure("snake_bag")
+    ros = {m for m in reached
+           if m in ROS_MODULES or m.endswith("_msgs") or m.startswith("rosidl")}
+    suite = {m for m in reached if m in PACKAGES}
+    assert not ros and not suite, (sorted(ros), sorted(suite))
+    assert "mcap" in reached

@@ -1,4 +1,4 @@
-"""Tests of snake_msgs_py.bag: rosbag2 (Jazzy) MCAP bags written, read, recovered, summarised.
+"""Tests of snake_bag: rosbag2 (Jazzy) MCAP bags written, read, recovered, summarised.
 
 The independent checks are `rosbags` (opens the bag folder through metadata.yaml and
 deserializes every message with ONLY the definitions stored in the bag), the `mcap` reader and
@@ -48,7 +48,7 @@ from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension  # noqa: E402
 from visualization_msgs.msg import Marker, MarkerArray  # noqa: E402
 
-from snake_msgs_py.bag import (  # noqa: E402
+from snake_bag import (  # noqa: E402
     DEFAULT_QOS_PROFILE,
     BagError,
     BagWarning,
@@ -59,14 +59,14 @@ from snake_msgs_py.bag import (  # noqa: E402
     read_bag,
     recover_bag,
 )
-from snake_msgs_py.bag_cli import main as cli_main  # noqa: E402
-from snake_msgs_py.msgdefs import (  # noqa: E402
+from snake_bag.msgdefs import (  # noqa: E402
     DELIMITER,
     MsgDefinitionError,
     find_msg_file,
     full_definition,
     type_description_hash,
 )
+from snake_tools.bag_cli import main as cli_main  # noqa: E402
 
 serialize_message = rclpy_serialization.serialize_message
 deserialize_message = rclpy_serialization.deserialize_message
@@ -819,7 +819,7 @@ def test_foreign_files_give_clear_errors(tmp_path, rng, capsys):
     # the installed copy, as a user runs it (importing src/ would write caches into the tree)
     env = dict(os.environ)
     proc = subprocess.run(
-        [sys.executable, "-m", "snake_msgs_py.bag_cli", "recover", str(garbage)],
+        [sys.executable, "-m", "snake_tools.bag_cli", "recover", str(garbage)],
         capture_output=True,
         text=True,
         env=env,
@@ -855,7 +855,7 @@ def test_cli_info_and_recover(tmp_path, messages, capsys):
 
 _CHILD = r"""
 import struct, sys, time
-from snake_msgs_py.bag import BagWriter
+from snake_bag import BagWriter
 folder, template = sys.argv[1], bytearray.fromhex(sys.argv[2])
 rate_hz, period_s = float(sys.argv[3]), float(sys.argv[4])
 writer = BagWriter(folder, flush_period_s=period_s)

@@ -23,15 +23,15 @@ from sensor_msgs.msg import JointState  # noqa: E402
 from test_recorder import ros_side_factory  # noqa: E402, F401 - fixture
 from test_report import experiment, write_suite_bag  # noqa: E402, F401 - fixture
 
+from snake_bag import BagWriter, bag_info, format_info, read_bag  # noqa: E402
+from snake_bag import stamps as st  # noqa: E402
+from snake_bag.msgdefs import full_definition  # noqa: E402
 from snake_bringup.report import ReportError, load_run, main  # noqa: E402
 from snake_msgs_py import conventions as cv  # noqa: E402
 from snake_msgs_py import conversions as cx  # noqa: E402
-from snake_msgs_py.bag import BagWriter, bag_info, format_info, read_bag  # noqa: E402
-from snake_msgs_py.bag import stamps as st  # noqa: E402
-from snake_msgs_py.bag_cli import main as bag_main  # noqa: E402
 from snake_msgs_py.cdr import JointStateEncoder, PoseEncoder, TwistEncoder  # noqa: E402
-from snake_msgs_py.msgdefs import full_definition  # noqa: E402
-from snake_msgs_py.recorder import RecorderNode, StopCheck  # noqa: E402
+from snake_tools.bag_cli import main as bag_main  # noqa: E402
+from snake_tools.recorder import RecorderNode, StopCheck  # noqa: E402
 
 PERIOD_NS = 10_000_000  # 10 ms
 

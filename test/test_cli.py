@@ -1,4 +1,4 @@
-"""snake_msgs_py.cli: the argument types and the error format every command shares."""
+"""snake_node_kit.cli: the argument types and the error format every command shares."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ import sys
 
 import pytest
 
-from snake_msgs_py import cli
+from snake_node_kit import cli
 
 
 @pytest.mark.parametrize(
@@ -71,7 +71,7 @@ def test_error_and_warning_lines_fold_whitespace():
 
 
 def test_importing_it_pulls_in_neither_rclpy_nor_numpy():
-    code = ("import sys, snake_msgs_py.cli; "
+    code = ("import sys, snake_node_kit.cli; "
             "print(sorted(m for m in ('rclpy', 'numpy') if m in sys.modules))")
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          timeout=60, check=True)

@@ -32,7 +32,8 @@ from pathlib import Path
 import pytest
 import yaml
 
-PKGS = ["snake_model", "snake_sim", "snake_controller", "snake_msgs_py", "snake_bringup"]
+PKGS = ["snake_model", "snake_bag", "snake_msgs_py", "snake_node_kit", "snake_sim",
+        "snake_controller", "snake_tools", "snake_bringup"]
 REPO = Path(__file__).resolve().parents[1]
 PREFIX = Path(sys.prefix)
 COLCON = PREFIX / "bin" / "colcon"
@@ -112,7 +113,7 @@ def test_config_and_launch_are_installed_and_found_without_export(workspace: Pat
         "site-packages"
     env = clean_env()
     env["PYTHONPATH"] = str(site)
-    code = ("from snake_msgs_py import share; "
+    code = ("from snake_node_kit import share; "
             "print(share.share_file('snake_bringup', 'config/snake.yaml'))")
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                           env=env, timeout=60, check=False)
@@ -143,7 +144,7 @@ def test_the_launch_file_starts_installed_executables_with_the_config_node_names
     nodes = launch_nodes()
     assert {(n["package"], n["executable"]) for n in nodes} == {
         ("snake_sim", "simulator"), ("snake_controller", "controller"),
-        ("snake_controller", "manipulability"), ("snake_msgs_py", "snake-record"),
+        ("snake_controller", "manipulability"), ("snake_tools", "snake-record"),
         ("snake_bringup", "snake-goal")}
     for n in nodes:
         exe = PREFIX / "lib" / n["package"] / n["executable"]

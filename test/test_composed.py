@@ -18,7 +18,7 @@ from geometry_msgs.msg import PoseStamped  # noqa: E402
 from rclpy.serialization import deserialize_message  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 
-from snake_msgs_py.bag import read_bag  # noqa: E402
+from snake_bag import read_bag  # noqa: E402
 from snake_msgs_py.conversions import time_ns  # noqa: E402
 
 DURATION_S = 2.0

@@ -24,14 +24,14 @@ from snake_controller.manipulability_node import manipulability_schema
 from snake_controller.node import controller_schema
 from snake_controller.node_config import ControllerNodeConfig, ManipulabilityNodeConfig
 from snake_model import schema as sc
-from snake_msgs_py.foxglove_bridge import foxglove_schema
-from snake_msgs_py.foxglove_config import FoxgloveNodeConfig
-from snake_msgs_py.params import ParameterValueError, ParamSpec, parameter_values, schema_defaults
-from snake_msgs_py.recorder import recorder_config_schema
-from snake_msgs_py.recorder_config import RecorderNodeConfig
+from snake_node_kit.params import ParameterValueError, ParamSpec, parameter_values, schema_defaults
 from snake_sim.core import InitialCondition, SimConfig, SimConfigError, load_sim_config
 from snake_sim.node import simulator_schema
 from snake_sim.node_config import SimulatorNodeConfig
+from snake_tools.foxglove_bridge import foxglove_schema
+from snake_tools.foxglove_config import FoxgloveNodeConfig
+from snake_tools.recorder import recorder_config_schema
+from snake_tools.recorder_config import RecorderNodeConfig
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIG = ROOT / "config"
@@ -312,7 +312,7 @@ def test_runtime_changes_run_the_same_checks():
     from rclpy.node import Node
     from rclpy.parameter import Parameter
 
-    from snake_msgs_py.params import declare
+    from snake_node_kit.params import declare
 
     ctx = Context()
     rclpy.init(context=ctx, domain_id=0)

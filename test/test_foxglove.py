@@ -31,18 +31,18 @@ pytest.importorskip("foxglove", reason="foxglove-sdk is not installed")
 
 import rosproc as rp  # noqa: E402
 
+from snake_bag.msgdefs import full_definition  # noqa: E402
 from snake_model import SnakeParams  # noqa: E402
 from snake_msgs_py import conventions as cv  # noqa: E402
 from snake_msgs_py import conversions as cx  # noqa: E402
-from snake_msgs_py.foxglove_config import ForwardRates, FoxgloveNodeConfig, rate_key  # noqa: E402
-from snake_msgs_py.foxglove_scene import (  # noqa: E402
+from snake_tools.foxglove_config import ForwardRates, FoxgloveNodeConfig, rate_key  # noqa: E402
+from snake_tools.foxglove_scene import (  # noqa: E402
     LINK_PREFIX,
     SceneInput,
     SceneStyle,
     extended_goal,
     scene_update,
 )
-from snake_msgs_py.msgdefs import full_definition  # noqa: E402
 
 SUBPROTOCOL = "foxglove.sdk.v1"
 N_LINKS = SnakeParams().n_links
@@ -129,7 +129,7 @@ def test_extended_goal_moves_the_ends_along_the_segments() -> None:
 def test_client_goals_are_checked_like_every_goal() -> None:
     from rclpy.serialization import serialize_message
 
-    from snake_msgs_py.foxglove_bridge import goal_from_client
+    from snake_tools.foxglove_bridge import goal_from_client
 
     goal = "/goal_path"
     good = cx.path_msg(0, [[0.0, 0.0], [1.0, 0.0]])
@@ -305,7 +305,7 @@ async def _client_session(port: int, observer, bridge_pid: int) -> dict:
 
 def test_bridge_process_as_a_foxglove_client_sees_it(lease, tmp_path: Path) -> None:
     rp.require_executables(("snake_sim", "simulator"), ("snake_controller", "controller"),
-                           ("snake_msgs_py", "snake-foxglove"))
+                           ("snake_tools", "snake-foxglove"))
     pytest.importorskip("websockets")
     pytest.importorskip("google.protobuf")
     pytest.importorskip("mcap_ros2")
@@ -321,7 +321,7 @@ def test_bridge_process_as_a_foxglove_client_sees_it(lease, tmp_path: Path) -> N
                              tmp_path / "simulator.log", env),
         "ctl": rp.RosProcess([rp.executable("snake_controller", "controller"), "--ros-args",
                               *fast_diag, *sim_time], tmp_path / "controller.log", env),
-        "fox": rp.RosProcess([rp.executable("snake_msgs_py", "snake-foxglove"), "--ros-args",
+        "fox": rp.RosProcess([rp.executable("snake_tools", "snake-foxglove"), "--ros-args",
                               "-p", "port:=0", *fast_diag, *sim_time],
                              tmp_path / "foxglove.log", env),
     }

@@ -49,12 +49,12 @@ def test_sendable_points_refuse_what_the_controller_would_reject(points, match):
 @pytest.fixture
 def no_ros(monkeypatch):
     """Fail the test if ``snake-goal`` starts ROS (rclpy.init through runner.ros_process)."""
-    import snake_msgs_py.runner
+    import snake_node_kit.runner
 
     def forbidden(*args, **kwargs):
         raise AssertionError("snake-goal started ROS for a goal it should have refused")
 
-    monkeypatch.setattr(snake_msgs_py.runner, "ros_process", forbidden)
+    monkeypatch.setattr(snake_node_kit.runner, "ros_process", forbidden)
 
 
 @pytest.mark.parametrize("argv, message", [
@@ -89,7 +89,7 @@ def test_non_finite_and_zero_goals_exit_2_naming_the_value(no_ros, capsys, argv,
 
 def test_repeated_points_are_dropped_with_a_warning_before_ros(monkeypatch, capsys):
     """A goal with a repeated point is sent without it (the warning comes before ROS)."""
-    import snake_msgs_py.runner
+    import snake_node_kit.runner
 
     class Reached(Exception):
         pass
@@ -97,7 +97,7 @@ def test_repeated_points_are_dropped_with_a_warning_before_ros(monkeypatch, caps
     def stop_here(*args, **kwargs):
         raise Reached
 
-    monkeypatch.setattr(snake_msgs_py.runner, "ros_process", stop_here)
+    monkeypatch.setattr(snake_node_kit.runner, "ros_process", stop_here)
     with pytest.raises(Reached):
         goal_cli.main(["waypoints", "0", "0", "1", "0", "1", "0", "2", "1"])
     assert "warning: dropped 1 repeated point(s); sending 3" in capsys.readouterr().err
@@ -214,7 +214,7 @@ def test_without_a_controller_it_exits_1_in_time_naming_it(world):
 
 
 def test_it_waits_for_the_recorder_too(world, tmp_path):
-    from snake_msgs_py.recorder import RecorderNode
+    from snake_tools.recorder import RecorderNode
 
     ctl = _controller(world)
     rec = world.add(RecorderNode(output=tmp_path / "bag", topics=["goal_path"],

@@ -16,13 +16,13 @@ pytest.importorskip("rclpy", reason="rclpy (ROS 2 Jazzy wheels) is not installed
 
 import rosproc as rp  # noqa: E402
 
-from snake_msgs_py import params, runner  # noqa: E402
+from snake_node_kit import params, runner  # noqa: E402
 
 
 def _mains():
     from snake_controller import manipulability_node, node
-    from snake_msgs_py import foxglove_bridge
     from snake_sim import node as sim_node
+    from snake_tools import foxglove_bridge
 
     return {
         "simulator": (sim_node.main, "dt_s", "[s]"),
@@ -78,8 +78,8 @@ def test_parameter_help_gives_default_unit_range_and_description():
     ("snake_sim", "simulator", "dt_s"),
     ("snake_controller", "controller", "kind"),
     ("snake_controller", "manipulability", "measure"),
-    ("snake_msgs_py", "snake-foxglove", "port"),
-    ("snake_msgs_py", "snake-record", "compression"),
+    ("snake_tools", "snake-foxglove", "port"),
+    ("snake_tools", "snake-record", "compression"),
 ])
 def test_installed_executables_print_help_without_dds(pkg, exe, name):
     rp.require_executables((pkg, exe))

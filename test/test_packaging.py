@@ -19,7 +19,8 @@ from pathlib import Path
 
 import pytest
 
-PKGS = ["snake_model", "snake_sim", "snake_controller", "snake_msgs_py", "snake_bringup"]
+PKGS = ["snake_model", "snake_bag", "snake_msgs_py", "snake_node_kit", "snake_sim",
+        "snake_controller", "snake_tools", "snake_bringup"]
 REPO = Path(__file__).resolve().parents[1]
 PREFIX = Path(sys.prefix)
 REINSTALL_HINT = "the venv holds a stale install: run `make venv` (or `make test`)"
@@ -114,7 +115,7 @@ def test_snake_bringup_declares_the_application_commands() -> None:
         "snake-realtime", "snake-report", "snake-sweep"]
     root = ET.parse(PREFIX / "share" / "snake_bringup" / "package.xml").getroot()
     deps = {e.text for e in root.iter() if e.tag == "exec_depend"}
-    assert {"snake_model", "snake_sim", "snake_controller", "snake_msgs_py"} <= deps
+    assert {"snake_model", "snake_sim", "snake_controller", "snake_msgs_py", "snake_tools"} <= deps
 
 
 def test_bringup_finds_the_installed_snake_yaml(ament_prefix: Path) -> None:

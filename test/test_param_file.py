@@ -18,7 +18,7 @@ pytest.importorskip("rclpy", reason="rclpy (ROS 2 Jazzy wheels) is not installed
 
 import rosproc as rp  # noqa: E402
 
-from snake_msgs_py.params import ParameterFileError, read_parameter_file  # noqa: E402
+from snake_node_kit.params import ParameterFileError, read_parameter_file  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIG = ROOT / "config" / "snake.yaml"

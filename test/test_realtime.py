@@ -10,11 +10,11 @@ import pytest
 import rosproc as rp
 from sensor_msgs.msg import JointState
 
+from snake_bag import bag_info
 from snake_bringup.bag_record import load_run
 from snake_bringup.run import run_experiment
 from snake_bringup.scenario import ExperimentSetup
 from snake_msgs_py import conventions as cv
-from snake_msgs_py.bag import bag_info
 
 
 def _require():

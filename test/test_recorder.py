@@ -1,6 +1,6 @@
-"""Tests of the recorder (snake_msgs_py.recorder): bags of real DDS traffic, read independently.
+"""Tests of the recorder (snake_tools.recorder): bags of real DDS traffic, read independently.
 
-The recorder runs as a process (``python -m snake_msgs_py.recorder``, as snake-bringup starts
+The recorder runs as a process (``python -m snake_tools.recorder``, as snake-bringup starts
 it) on its own leased ROS_DOMAIN_ID (the ``lease`` fixture), loopback only. Test publishers
 live in this process, in a private rclpy Context on the same domain.
 Discovery is awaited by polling subscription counts with deadlines, never by sleeping.
@@ -52,16 +52,15 @@ from std_msgs.msg import (  # noqa: E402
 )
 from test_bag import rosbags_read  # noqa: E402
 
+from snake_bag import BagWarning, bag_info, read_bag, recover_bag  # noqa: E402
 from snake_msgs_py import conventions as cv  # noqa: E402
 from snake_msgs_py import conversions as cx  # noqa: E402
-from snake_msgs_py.bag import BagWarning, bag_info, read_bag, recover_bag  # noqa: E402
-from snake_msgs_py.params import ParameterValueError  # noqa: E402
-from snake_msgs_py.recorder import (  # noqa: E402
+from snake_node_kit.params import ParameterValueError  # noqa: E402
+from snake_tools.recorder import (  # noqa: E402
     SUBSCRIPTION_DEPTH,
     RecorderError,
     RecorderNode,
     default_output,
-    message_class,
     recorder_schema,
     subscription_qos,
 )
@@ -191,7 +190,7 @@ def procs():
 
 def start_recorder(procs: list, domain: int, folder: Path, *extra: str,
                    log: Path | None = None) -> Proc:
-    proc = Proc("snake_msgs_py.recorder", ["-o", str(folder), *extra], domain,
+    proc = Proc("snake_tools.recorder", ["-o", str(folder), *extra], domain,
                 log or folder.parent / f"{folder.name}-recorder.log")
     procs.append(proc)
     return proc
@@ -223,13 +222,17 @@ def numbered(k: int):
 
 def test_child_processes_import_the_installed_suite():
     """Children get the modules this process imported (the venv's, with numba's cache warm)."""
+    import snake_bag
     import snake_bringup
     import snake_controller
     import snake_model
     import snake_msgs_py
+    import snake_node_kit
     import snake_sim
+    import snake_tools
 
-    packages = (snake_model, snake_sim, snake_controller, snake_msgs_py, snake_bringup)
+    packages = (snake_model, snake_bag, snake_msgs_py, snake_node_kit, snake_sim,
+                snake_controller, snake_tools, snake_bringup)
     mine = [m.__file__ for m in packages]
     names = ", ".join(m.__name__ for m in packages)
     code = f"import {names}; print('\\n'.join(m.__file__ for m in ({names})))"
@@ -256,11 +259,12 @@ def test_schema_helpers_and_errors():
     import datetime as dt
 
     assert default_output(dt.datetime(2026, 1, 2, 3, 4, 5)) == Path("runs/bag-20260102-030405")
-    assert message_class("std_msgs/Float64") is Float64
-    with pytest.raises(RecorderError, match="'nope_msgs'"):
-        message_class("nope_msgs/msg/Thing")
-    with pytest.raises(RecorderError, match="not of the form"):
-        message_class("Float64")
+    assert cx.message_class("std_msgs/Float64") is Float64
+    assert cx.message_class("std_msgs/msg/Float64") is Float64
+    with pytest.raises(cx.MessageError, match="'nope_msgs'"):
+        cx.message_class("nope_msgs/msg/Thing")
+    with pytest.raises(cx.MessageError, match="not of the form"):
+        cx.message_class("Float64")
 
 
 def test_subscription_qos_matches_every_publisher():
@@ -437,7 +441,7 @@ def test_recorded_bag_opens_in_independent_readers(tmp_path, procs, ros_side_fac
         assert goal_qos[0]["durability"] == "transient_local"
         log_times, decoded = [], {}
         for schema, channel, message in reader.iter_messages(log_time_order=False):
-            cls = message_class(schema.name)
+            cls = cx.message_class(schema.name)
             decoded.setdefault(channel.topic, []).append(deserialize_message(message.data, cls))
             log_times.append(message.log_time)
             # publish time = the DDS source timestamp (wall clock): close to the log time here,
@@ -461,7 +465,7 @@ def test_sigint_and_sigterm_close_the_bag_cleanly(tmp_path, procs, ros_side_fact
     for sig in (signal.SIGINT, signal.SIGTERM):
         folder = folders[sig] = tmp_path / f"bag_{sig.name}"
         if sig == signal.SIGINT:  # exactly as snake-bringup starts it (and stops it)
-            rec = Proc("snake_msgs_py.recorder",
+            rec = Proc("snake_tools.recorder",
                        ["--ros-args", "--params-file", str(CONFIG), "-p", "use_sim_time:=true",
                         "-p", f"output:={folder}"], domain, tmp_path / "bringup-style.log")
             procs.append(rec)

@@ -1,4 +1,4 @@
-"""Tests of snake-replay (snake_msgs_py.replay): selection, timing plan, round trips over DDS.
+"""Tests of snake-replay (snake_tools.replay): selection, timing plan, round trips over DDS.
 
 * Pure parts (no DDS): topic selection (joint_commands left out by default), start offset,
   rate, synthesized /clock, the publishers' QoS from the recorded offered profiles.
@@ -47,10 +47,10 @@ from test_recorder import (  # noqa: E402
     wait_matched,
 )
 
+from snake_bag import BagWriter, bag_info, qos_profiles_to_dicts, read_bag  # noqa: E402
 from snake_msgs_py import conventions as cv  # noqa: E402
 from snake_msgs_py import conversions as cx  # noqa: E402
-from snake_msgs_py.bag import BagWriter, bag_info, qos_profiles_to_dicts, read_bag  # noqa: E402
-from snake_msgs_py.replay import (  # noqa: E402
+from snake_tools.replay import (  # noqa: E402
     CLOCK_TOPIC,
     DEFAULT_DEPTH,
     ReplayError,
@@ -155,10 +155,10 @@ def test_garbage_truncated_and_foreign_input(tmp_path, lease):
     domain = lease()
     garbage = tmp_path / "garbage.mcap"
     garbage.write_bytes(np.random.default_rng(3).bytes(5000))
-    res = _run_cli("snake_msgs_py.replay", [str(garbage)], domain, tmp_path)
+    res = _run_cli("snake_tools.replay", [str(garbage)], domain, tmp_path)
     assert res.returncode == 2 and res.stdout == ""
     assert res.stderr.count("\n") == 1 and "not an MCAP file" in res.stderr, res.stderr
-    res = _run_cli("snake_msgs_py.replay", [str(tmp_path / "missing")], domain, tmp_path)
+    res = _run_cli("snake_tools.replay", [str(tmp_path / "missing")], domain, tmp_path)
     assert res.returncode == 2 and "no such bag" in res.stderr and "Traceback" not in res.stderr
     # A truncated bag: planned from what is readable, the problem reported.
     bag = make_bag(tmp_path / "t", chunk_size=300)  # a chunk per step or so
@@ -198,7 +198,7 @@ def test_record_replay_record_gives_the_same_messages(tmp_path, procs, ros_side_
     second = tmp_path / "second"
     rec2 = start_recorder(procs, domain2, second)
     # --delay: the recorder's side of each match may complete just after the replay's side
-    play = Proc("snake_msgs_py.replay", [str(first), "--wait-subscribers", "1", "--delay", "0.3",
+    play = Proc("snake_tools.replay", [str(first), "--wait-subscribers", "1", "--delay", "0.3",
                                          "--ack-timeout", "1"], domain2,
                 tmp_path / "replay.log")
     procs.append(play)
@@ -345,7 +345,7 @@ def test_controller_fed_by_replay_gives_the_recorded_commands(lockstep_bag, tmp_
     ctl = Proc("snake_controller.node", params, domain, tmp_path / "controller.log")
     procs.append(ctl)
     side.spin_until(lambda: sub.get_publisher_count() >= 1, what="the fresh controller")
-    play = Proc("snake_msgs_py.replay",
+    play = Proc("snake_tools.replay",
                 [str(lockstep_bag), "--topics", "joint_states", "head_pose", "head_twist",
                  "goal_path", "/clock", "--rate", "0.5", "--loop", "--wait-subscribers", "1",
                  "--ack-timeout", "0"], domain, tmp_path / "replay.log")
@@ -447,7 +447,7 @@ def test_looping_replay_with_synthesized_clock_stops_on_sigterm(tmp_path, procs,
     clocks: list[int] = []
     sub = side.node.create_subscription(
         Clock, CLOCK_TOPIC, lambda m: clocks.append(cx.time_ns(m.clock)), QOS_DEEP)
-    play = Proc("snake_msgs_py.replay", [str(bag), "--loop", "--clock", "--rate", "0.5",
+    play = Proc("snake_tools.replay", [str(bag), "--loop", "--clock", "--rate", "0.5",
                                          "--ack-timeout", "0"], domain, tmp_path / "loop.log")
     procs.append(play)
     side.spin_until(lambda: sub.get_publisher_count() >= 1, what="the replay")

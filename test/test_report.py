@@ -26,13 +26,13 @@ from rosgraph_msgs.msg import Clock  # noqa: E402
 from test_recorder import ros_env  # noqa: E402
 
 import snake_model as sm  # noqa: E402
+from snake_bag import BagWriter  # noqa: E402
 from snake_bringup.figures import RUN_FIGURES  # noqa: E402
 from snake_bringup.metrics import run_summary  # noqa: E402
 from snake_bringup.report import ReportError, load_run, main  # noqa: E402
 from snake_bringup.run import run_experiment  # noqa: E402
 from snake_msgs_py import conventions as cv  # noqa: E402
 from snake_msgs_py import conversions as cx  # noqa: E402
-from snake_msgs_py.bag import BagWriter  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 WALL0 = 1_800_000_000_000_000_000  # [ns]
@@ -154,7 +154,7 @@ def test_without_commands_or_manipulability_the_torque_and_sigma2_come_from_else
         tmp_path, experiment):
     res = experiment
     src = write_suite_bag(tmp_path / "full", res)
-    from snake_msgs_py.bag import read_bag
+    from snake_bag import read_bag
 
     with BagWriter(tmp_path / "states", flush_period_s=None) as w:
         for m in read_bag(src):

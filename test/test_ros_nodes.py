@@ -36,8 +36,8 @@ from snake_controller.manipulability_node import ManipulabilityNode  # noqa: E40
 from snake_controller.node import ControllerNode  # noqa: E402
 from snake_msgs_py import conventions as cv  # noqa: E402
 from snake_msgs_py import conversions as cx  # noqa: E402
-from snake_msgs_py.params import ParameterValueError  # noqa: E402
-from snake_msgs_py.runner import EXECUTORS, make_executor  # noqa: E402
+from snake_node_kit.params import ParameterValueError  # noqa: E402
+from snake_node_kit.runner import EXECUTORS, make_executor  # noqa: E402
 from snake_sim.core import Simulator  # noqa: E402
 from snake_sim.node import SimulatorNode  # noqa: E402
 
@@ -643,6 +643,34 @@ def test_manipulability_node_acknowledges_accepted_goals_only(h):
     assert acks == []  # on the node's own namespace only
 
 
+def test_manipulability_node_alpha_m_is_the_controllers(h):
+    """The monitor runs the controller's own law: with a goal, its alpha_m is the one the
+    controller core computes for the same state, path and search settings."""
+    from snake_controller.core import HeadTrackingController
+    from snake_controller.node_config import ManipulabilityNodeConfig
+    from snake_controller.paths import path_from_points
+
+    am = h.record(Vector3Stamped, cv.TOPIC_ALPHA_M)
+    node = h.add(ManipulabilityNode(context=h.context))
+    points = [[0.0, 0.0], [1.0, 0.5], [3.0, 0.5]]
+    goals = h.publisher(Path, cv.TOPIC_GOAL_PATH, cv.QOS_LATCHED)
+    goals.publish(goal(points, stamp_ns=3))
+    h.spin_until(lambda: node.counters["goals"] == 1, what="the goal")
+    feed = StateFeeder(h)
+    feed.sim.reset()
+    for _ in range(30):  # a state in motion, so that w_m and alpha_t are both non-zero
+        feed.rep = feed.sim.step(np.full(N - 1, 0.5))
+    feed.publish(PERIOD_NS)
+    h.spin_until(lambda: am, what="alpha_m")
+    rep = feed.rep
+    cfg = ManipulabilityNodeConfig()
+    law = HeadTrackingController(cfg.robot, cfg.search, path_from_points(np.array(points)))
+    out = law.compute(0.0, rep.theta, rep.r, rep.r_dot)
+    assert np.linalg.norm(out.alpha_t) > 0.1 and out.w_m > 0.0
+    got = np.array([am[0].vector.x, am[0].vector.y])
+    np.testing.assert_allclose(got, out.alpha_m, rtol=0, atol=1e-12)
+
+
 # ------------------------------------------------------------------------ executors
 
 
@@ -767,7 +795,7 @@ def test_free_running_at_1_khz_rejects_bad_commands_with_zero_torque(h_events):
 
 
 def test_cpu_meter_counts_the_wrapped_work_only():
-    from snake_msgs_py.cpu import CpuMeter
+    from snake_node_kit.cpu import CpuMeter
 
     meter = CpuMeter()
     t_end = time.thread_time() + 0.02
@@ -784,7 +812,7 @@ def test_cpu_meter_counts_the_wrapped_work_only():
 
 
 def test_throttled_logger_decides_per_call_site_before_rclpy():
-    from snake_msgs_py.logs import ThrottledLogger
+    from snake_node_kit.logs import ThrottledLogger
 
     class Recorder:
         def __init__(self):
@@ -811,7 +839,7 @@ def test_throttled_logger_logs_warnings_and_errors_through_one_rclpy_logger():
     # from different lines
     import rclpy.logging
 
-    from snake_msgs_py.logs import ThrottledLogger
+    from snake_node_kit.logs import ThrottledLogger
 
     log = ThrottledLogger(rclpy.logging.get_logger("throttled_logger_test"))
     assert log.warn("first a warning", 0.0)

@@ -96,7 +96,7 @@ def test_simulator_starts_anyway_after_start_timeout(tmp_path):
 
 
 def _bag_messages(folder: Path, topic: str, msg_type) -> list[tuple[int, object]]:
-    from snake_msgs_py.bag import read_bag
+    from snake_bag import read_bag
 
     return [(m.log_time_ns, deserialize_message(m.data, msg_type))
             for m in read_bag(folder, topics=[topic])]

@@ -1,4 +1,4 @@
-"""The suite finds its share without exports (snake_msgs_py.share), and says what to do otherwise.
+"""The suite finds its share without exports (snake_node_kit.share), and says what to do otherwise.
 
 * Without ``AMENT_PREFIX_PATH`` every package's prefix is the venv it is installed in (found
   from the installed Python package), with its share folder, shipped config and ``lib/<pkg>``
@@ -18,9 +18,10 @@ from pathlib import Path
 
 import pytest
 
-from snake_msgs_py import share
+from snake_node_kit import share
 
-PKGS = ["snake_model", "snake_sim", "snake_controller", "snake_msgs_py", "snake_bringup"]
+PKGS = ["snake_model", "snake_bag", "snake_msgs_py", "snake_node_kit", "snake_sim",
+        "snake_controller", "snake_tools", "snake_bringup"]
 REPO = Path(__file__).resolve().parents[1]
 PREFIX = Path(sys.prefix)
 

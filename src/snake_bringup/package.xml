@@ -27,6 +27,10 @@
   <exec_depend>python3-distributed</exec_depend>
   <exec_depend>python3-faster-fifo</exec_depend>
 
+  <exec_depend>snake_bag</exec_depend>
+  <exec_depend>snake_node_kit</exec_depend>
+  <exec_depend>snake_tools</exec_depend>
+
   <test_depend>python3-pytest</test_depend>
 
   <export>

@@ -1,33 +1,5 @@
-"""Packaging of snake_model (ament_python; also installable with pip)."""
+"""Packaging of snake_model (ament_python; also installable with pip): see setup.cfg."""
 
-import os
-from glob import glob
+from setuptools import setup
 
-from setuptools import find_packages, setup
-
-package_name = "snake_model"
-
-# Paths are relative to this file's folder: colcon and pip both run setup.py from there.
-data_files = [
-    ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
-    ("share/" + package_name, ["package.xml"]),
-]
-# Data folders of the package itself, installed into share/<pkg>/<folder> when present.
-for folder in ("config",):
-    files = sorted(f for f in glob(os.path.join(folder, "*")) if os.path.isfile(f))
-    if files:
-        data_files.append((os.path.join("share", package_name, folder), files))
-
-setup(
-    name=package_name,
-    version="0.1.0",
-    packages=find_packages(exclude=["test"]),
-    data_files=data_files,
-    install_requires=["numpy", "scipy", "pyyaml", "numba"],
-    python_requires=">=3.10",
-    zip_safe=False,
-    maintainer="Snake suite maintainers",
-    maintainer_email="maintainers@example.org",
-    description="Kinematic and dynamic model of the wheeled snake robot (pure Python, no ROS).",
-    license="Apache-2.0",
-)
+setup()

@@ -3,7 +3,7 @@
 <package format="3">
   <name>snake_msgs_py</name>
   <version>0.1.0</version>
-  <description>Message helpers (conversions, bag I/O) of the wheeled snake suite.</description>
+  <description>Message layer of the wheeled snake suite: topic names, QoS, conversions, CDR encoders, state assembly and markers.</description>
   <maintainer email="maintainers@example.org">Snake suite maintainers</maintainer>
   <license>Apache-2.0</license>
 
@@ -21,12 +21,6 @@
   <exec_depend>snake_model</exec_depend>
   <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
-  <exec_depend>python3-yaml</exec_depend>
-  <exec_depend>python3-mcap</exec_depend>
-  <exec_depend>python3-zstandard</exec_depend>
-  <exec_depend>python3-lz4</exec_depend>
-  <exec_depend>python3-rosbags</exec_depend>
-  <exec_depend>python3-foxglove-sdk</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

@@ -21,7 +21,8 @@
   <exec_depend>python3-numpy</exec_depend>
 
   <exec_depend>python3-numba</exec_depend>
-  <exec_depend>python3-yaml</exec_depend>
+
+  <exec_depend>snake_node_kit</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

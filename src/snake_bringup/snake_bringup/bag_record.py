@@ -1,7 +1,7 @@
 """A recorded run as a :class:`snake_bringup.record.RunRecord`: :func:`load_run`.
 
 Reads a rosbag2 MCAP bag recorded from the ROS suite (``snake-record`` / ``snake-bringup``)
-with :func:`snake_msgs_py.bag.read_bag` (a killed recording is read up to the last flush),
+with :func:`snake_bag.read_bag` (a killed recording is read up to the last flush),
 deserializes the messages with ``rclpy.serialization.deserialize_message``, decodes them
 with :mod:`snake_msgs_py.conversions` and builds the same arrays as ``snake-experiment``
 (one row per control instant), as a RunRecord.
@@ -32,7 +32,7 @@ with a ``robot:`` section), else the ``robot.*`` values the recorder stored in t
 ``goal_path`` of the bag takes effect at the first state the recorder logged at or after it
 (``RunRecord.goals``), and the cross-track error of a row is taken from the goal in force at
 its time; ``path`` is the last goal (default the x axis). Gaps in the state and command
-topics (``snake_msgs_py.bag.bag_info``) refuse the bag unless ``allow_gaps``; the controller
+topics (``snake_bag.bag_info``) refuse the bag unless ``allow_gaps``; the controller
 kind comes from the
 controller's ``/diagnostics``; ``wall_s`` from the publish (DDS source) times of the first
 and last state (of a re-published state, its last publication); ``slip_steps`` from the
@@ -155,7 +155,7 @@ def _pair_by_publish_time(stamped: list[tuple[int, int]], unstamped: list[tuple[
 
 
 def topic_gaps(info: dict[str, Any], topics: Sequence[str]) -> list[dict[str, Any]]:
-    """The gaps of ``topics`` in a :func:`snake_msgs_py.bag.bag_info` dict, in sim time.
+    """The gaps of ``topics`` in a :func:`snake_bag.bag_info` dict, in sim time.
 
     One dict per gap: ``topic``, ``after_s`` (the last stamp before it), ``next_s`` (the
     first after it), ``length_s`` (the time without messages, ``next - after - period``) and
@@ -187,21 +187,21 @@ def load_run(bag: str | Path, *, config: str | Path | None = None,
     """The arrays of the run recorded in ``bag`` (module docstring).
 
     ``allow_gaps``: build the record even when the state or command topics have gaps (their
-    stamps skip periods, :func:`snake_msgs_py.bag.bag_info`); the gaps are then named in
+    stamps skip periods, :func:`snake_bag.bag_info`); the gaps are then named in
     ``problems`` and in ``provenance["gaps"]``. Without it such a bag raises ReportError:
     a summary over the rows that are left would look like a complete run.
 
     Raises:
-        snake_msgs_py.bag.BagError: not a readable ROS 2 bag.
+        snake_bag.BagError: not a readable ROS 2 bag.
         ReportError: no complete state, a malformed state or command, unusable parameters,
             gaps in the state or command topics (unless ``allow_gaps``).
     """
     from rclpy.serialization import deserialize_message
 
+    from snake_bag import BagWarning, bag_info, read_bag
     from snake_msgs_py import conventions as cv
     from snake_msgs_py import conversions as cx
-    from snake_msgs_py.bag import BagWarning, bag_info, read_bag
-    from snake_msgs_py.recorder import message_class
+    from snake_msgs_py.conversions import message_class
 
     bag = Path(bag)
     info = bag_info(bag)

@@ -49,8 +49,8 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from snake_msgs_py import share
-from snake_msgs_py.cli import positive_float, print_error
+from snake_node_kit import share
+from snake_node_kit.cli import positive_float, print_error
 
 __all__ = ["PROG", "main", "default_config_path", "NodeProcess", "recorder_available"]
 
@@ -64,14 +64,15 @@ GOAL_SUBSCRIBERS = 2
 #: history depth of 1000, so a slow recorder delays the run instead of losing states).
 RECORDER_WINDOW_STATES = 100
 #: Packages whose install prefixes the children get in AMENT_PREFIX_PATH.
-SUITE_PACKAGES = ("snake_model", "snake_sim", "snake_controller", "snake_msgs_py", "snake_bringup")
+SUITE_PACKAGES = ("snake_model", "snake_bag", "snake_msgs_py", "snake_node_kit", "snake_sim",
+                  "snake_controller", "snake_tools", "snake_bringup")
 
 
 def default_config_path() -> Path:
     """The shipped ``config/snake.yaml`` of the installed snake_bringup.
 
     Looked up in the package's share folder (``AMENT_PREFIX_PATH`` first, then where the
-    package is installed: see :mod:`snake_msgs_py.share`), else in the source tree next to this
+    package is installed: see :mod:`snake_node_kit.share`), else in the source tree next to this
     module (``src/snake_bringup/config/``).
 
     Raises:
@@ -164,9 +165,9 @@ def _node_argv(module: str, config: Path, *, sim_time: bool, extra: list[str]) -
 
 
 def recorder_available() -> bool:
-    """Whether the recorder node (snake_msgs_py.recorder) can be imported."""
+    """Whether the recorder node (snake_tools.recorder) can be imported."""
     try:
-        import snake_msgs_py.recorder  # noqa: F401
+        import snake_tools.recorder  # noqa: F401
     except ImportError:
         return False
     return True
@@ -190,7 +191,7 @@ def main(argv: list[str] | None = None) -> int:
     if not config.is_file():
         print_error(PROG, f"parameter file {str(config)!r} not found")
         return 2
-    from snake_msgs_py.params import ParameterFileError, read_parameter_file
+    from snake_node_kit.params import ParameterFileError, read_parameter_file
 
     try:  # every node gets the file: refuse it here, not in each node's log
         read_parameter_file(config)
@@ -205,7 +206,7 @@ def main(argv: list[str] | None = None) -> int:
         elif recorder_available():
             record_dir = Path("runs") / f"run-{stamp}"
         if record_dir is not None and not recorder_available():
-            print_error(PROG, "the recorder (snake_msgs_py.recorder) is not installed")
+            print_error(PROG, "the recorder (snake_tools.recorder) is not installed")
             return 2
         if record_dir is not None and record_dir.exists():
             print_error(PROG, f"{str(record_dir)!r} exists already")
@@ -239,14 +240,14 @@ def main(argv: list[str] | None = None) -> int:
     if args.foxglove is not None:
         nodes.append(NodeProcess(
             "foxglove",
-            _node_argv("snake_msgs_py.foxglove_bridge", config, sim_time=True,
+            _node_argv("snake_tools.foxglove_bridge", config, sim_time=True,
                        extra=["-p", f"foxglove:port:={args.foxglove}"]),
             log_dir / "foxglove.log",
         ))
     if record_dir is not None:
         nodes.insert(0, NodeProcess(
             "recorder",
-            _node_argv("snake_msgs_py.recorder", config, sim_time=True,
+            _node_argv("snake_tools.recorder", config, sim_time=True,
                        extra=["-p", f"output:={record_dir}"]),
             log_dir / "recorder.log",
         ))

@@ -19,7 +19,7 @@ every callback of every node takes turns on one thread (one core), so the physic
 control law and the sigma2 search must fit in one control period together. docs/ros.md
 compares the two with bench/bench_ros.py and says when to pick which.
 
-Stopping is as for the separate nodes (:mod:`snake_msgs_py.runner`): SIGINT/SIGTERM end the
+Stopping is as for the separate nodes (:mod:`snake_node_kit.runner`): SIGINT/SIGTERM end the
 spin loop, the recorder takes what DDS has delivered and closes its bag, the nodes are
 destroyed; exit 0, or 2 with one line for a bad parameter.
 """
@@ -32,7 +32,7 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
-from snake_msgs_py.cli import non_negative_float
+from snake_node_kit.cli import non_negative_float
 
 __all__ = ["PROG", "composed_nodes", "main"]
 
@@ -65,7 +65,7 @@ def composed_nodes(*, record: Path | None = None, manipulability: bool = True,
     nodes = []
     try:
         if record is not None:
-            from snake_msgs_py.recorder import RecorderNode
+            from snake_tools.recorder import RecorderNode
 
             nodes.append(RecorderNode(
                 output=record, context=context,
@@ -113,9 +113,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     import rclpy
     from rclpy.utilities import remove_ros_args
 
-    from snake_msgs_py.cli import print_error
-    from snake_msgs_py.recorder import RecorderError
-    from snake_msgs_py.runner import bad_input_errors, make_executor, ros_process, spin_until
+    from snake_node_kit.cli import print_error
+    from snake_node_kit.runner import bad_input_errors, make_executor, ros_process, spin_until
+    from snake_tools.recorder import RecorderError
 
     argv = list(sys.argv if argv is None else argv)
     args = _parser().parse_args(remove_ros_args(argv)[1:])

@@ -24,7 +24,7 @@ from typing import Any
 from snake_controller.errors import ControllerError
 from snake_controller.factory import CONTROLLER_KINDS
 from snake_model import ParameterError, StateError
-from snake_msgs_py.cli import existing_file, int_at_least, positive_float
+from snake_node_kit.cli import existing_file, int_at_least, positive_float
 from snake_sim.core import SimConfigError
 
 from .errors import ExperimentError

@@ -33,7 +33,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from snake_msgs_py.cli import finite_float, non_negative_float, print_error, print_warning
+from snake_node_kit.cli import finite_float, non_negative_float, print_error, print_warning
 
 __all__ = [
     "ACKNOWLEDGING_NODES",
@@ -219,7 +219,7 @@ def main(argv: list[str] | None = None) -> int:
 
     from snake_msgs_py import conventions as cv
     from snake_msgs_py import conversions as cx
-    from snake_msgs_py.runner import ros_process
+    from snake_node_kit.runner import ros_process
 
     with ros_process(argv) as stop:
         node = rclpy.create_node("snake_goal")

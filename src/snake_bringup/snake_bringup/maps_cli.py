@@ -35,7 +35,7 @@ from snake_model.maps import (
     phase_values,
     self_crossing,
 )
-from snake_msgs_py.cli import finite_float, int_at_least
+from snake_node_kit.cli import finite_float, int_at_least
 
 from .map_plots import MEASURES_ORDER, MapResult
 

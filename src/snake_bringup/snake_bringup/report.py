@@ -4,7 +4,7 @@
                      [--allow-gaps]
 
 Reads a rosbag2 MCAP bag recorded from the ROS suite (``snake-record`` / ``snake-bringup``)
-with :func:`snake_msgs_py.bag.read_bag` (a killed recording is read up to the last flush),
+with :func:`snake_bag.read_bag` (a killed recording is read up to the last flush),
 deserializes the messages with ``rclpy.serialization.deserialize_message``, builds the same
 arrays as ``snake-experiment`` (one row per control instant, a
 :class:`snake_bringup.record.RunRecord`: :func:`snake_bringup.bag_record.load_run`) and
@@ -38,7 +38,7 @@ from pathlib import Path
 from typing import Any
 
 import snake_model as sm
-from snake_msgs_py.cli import print_error, print_warning
+from snake_node_kit.cli import print_error, print_warning
 
 from .bag_record import load_run
 from .errors import ReportError
@@ -97,7 +97,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.snapshots < 1:
         print_error(PROG, f"--snapshots must be >= 1, got {args.snapshots}")
         return 2
-    from snake_msgs_py.bag import BagError
+    from snake_bag import BagError
 
     bag = Path(args.bag)
     out = args.out if args.out is not None else bag.parent / f"{bag.name}-report"

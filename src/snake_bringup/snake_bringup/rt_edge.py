@@ -55,7 +55,7 @@ from typing import Any
 
 import numpy as np
 
-from snake_msgs_py.cli import non_negative_float
+from snake_node_kit.cli import non_negative_float
 
 from .rt_loop import STATUS_CODES, LoopSpec, RecordLayout
 
@@ -99,8 +99,8 @@ class RealtimeEdge:
         from snake_msgs_py import conventions as cv
         from snake_msgs_py import conversions as cx
         from snake_msgs_py.markers import robot_markers
-        from snake_msgs_py.params import declare
-        from snake_msgs_py.runner import steady_clock
+        from snake_node_kit.params import declare
+        from snake_node_kit.runner import steady_clock
         from snake_sim.node_config import SimulatorNodeConfig
 
         # imported here, not at module level: the spawned loop process imports this module
@@ -216,8 +216,8 @@ class RealtimeEdge:
         return self._spec
 
     def _open_bag(self, folder: Path):
-        from snake_msgs_py.bag import BagWriter
-        from snake_msgs_py.params import parameter_values
+        from snake_bag import BagWriter
+        from snake_node_kit.params import parameter_values
 
         cv = self._cv
         writer = BagWriter(folder, custom_data={
@@ -548,9 +548,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.utilities import remove_ros_args
 
-    from snake_msgs_py.bag import BagError
-    from snake_msgs_py.cli import print_error
-    from snake_msgs_py.runner import bad_input_errors, ros_process
+    from snake_bag import BagError
+    from snake_node_kit.cli import print_error
+    from snake_node_kit.runner import bad_input_errors, ros_process
 
     from .rt_loop import loop_process_main
 

@@ -42,7 +42,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from snake_msgs_py.cli import int_at_least, positive_float
+from snake_node_kit.cli import int_at_least, positive_float
 
 from .sweep_claims import write_claims
 from .sweep_results import RESULTS_FILE, read_results

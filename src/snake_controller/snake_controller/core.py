@@ -134,11 +134,27 @@ class HeadTrackingController:
         Raises :class:`snake_model.StateError` for a malformed or non-finite input.
         """
         _, theta, r, r_dot = check_state(self.params, t_s, theta, r, r_dot)
-        cfg = self.config
         v_t, alpha_t, cross_track_m = self._tracking(r, r_dot)
+        return self.law(theta, r_dot, alpha_t, v_t=v_t, cross_track_m=cross_track_m)
+
+    def law(self, theta: np.ndarray, r_dot: np.ndarray, alpha_t: np.ndarray, *,
+            v_t: np.ndarray | None = None, cross_track_m: float = math.nan,
+            candidates: np.ndarray | None = None) -> ControlOutput:
+        """Eqs. (23)-(24) for a given tracking term: the alpha_m search, the head acceleration
+        alpha = w_t alpha_t + w_m alpha_m with w_m = c_wm |r_dot| / v, and the joint torques.
+
+        :meth:`compute` calls it with eq. (22)'s alpha_t from the path; a monitor with its own
+        tracking term (or none: alpha_t = 0) calls it directly and gets the same numbers.
+        ``theta`` (n,) [rad], ``r_dot`` (2,) [m/s] and ``alpha_t`` (2,) [m/s^2] must be
+        valid (float64, finite: :func:`snake_controller.contract.check_state`); ``v_t`` [m/s]
+        and ``cross_track_m`` are only reported. ``candidates`` (n_directions,) receives each
+        search direction's sigma2 (allocated when None).
+        """
+        cfg = self.config
         w_m = cfg.c_wm * math.hypot(r_dot[0], r_dot[1]) / cfg.v_mps
         m, l, J, D_xy, D_theta, D_phi, f_max = self._model
-        sig = np.empty(cfg.n_directions if self._code else 0)
+        sig = np.empty(cfg.n_directions if self._code else 0) if candidates is None \
+            else candidates
         tau, amx, amy, idx, rank, n_sat, s2, _ = control_step_kernel(
             theta, r_dot[0], r_dot[1], alpha_t[0], alpha_t[1], cfg.w_t, w_m,
             cfg.alpha_m_norm_mps2, cfg.n_directions, cfg.horizon_s, cfg.rollout_steps,
@@ -154,7 +170,7 @@ class HeadTrackingController:
             alpha_t=alpha_t,
             alpha_m=alpha_m,
             alpha=cfg.w_t * alpha_t + w_m * alpha_m,
-            v_t=v_t,
+            v_t=np.zeros(2) if v_t is None else v_t,
             w_m=w_m,
             sigma2=float(s2),
             sigma2_measure="proposed" if self._code == 0 else cfg.measure,

@@ -11,10 +11,12 @@ with one stamp) it publishes
   every state at 100 Hz; 0 = every state); between them only the configured measure's
   ellipse is computed;
 * ``alpha_m`` (geometry_msgs/Vector3Stamped, frame odom): the constant-norm head
-  acceleration that improves ``measure``, found by the controller core's
-  search. The search holds the head acceleration at w_t alpha_t + w_m alpha_m;
-  alpha_t comes from the latched ``goal_path`` when there is one, else it is 0
-  (an accepted goal is acknowledged on ``goal_accepted``, a rejected one is not);
+  acceleration that improves ``measure``, found by the controller's own law
+  (:meth:`snake_controller.core.HeadTrackingController.law`, the same call the controller
+  makes). The search holds the head acceleration at w_t alpha_t + w_m alpha_m;
+  alpha_t is the controller's eq. (22) for the latched ``goal_path`` when there is one,
+  else it is 0 (an accepted goal is acknowledged on ``goal_accepted``, a rejected one is
+  not);
 * ``markers``: the ellipse of ``measure`` and the alpha_m arrow at the head,
   every ``marker_period_s`` of sim time.
 
@@ -40,18 +42,17 @@ import snake_model as sm
 from snake_msgs_py import cdr
 from snake_msgs_py import conventions as cv
 from snake_msgs_py import conversions as cx
-from snake_msgs_py.cpu import CpuMeter
-from snake_msgs_py.logs import ThrottledLogger
 from snake_msgs_py.markers import manipulability_markers
-from snake_msgs_py.params import ParamSpec, declare, parameter_specs
-from snake_msgs_py.runner import run_node, steady_clock
 from snake_msgs_py.sync import StateAssembler, subscribe_state
+from snake_node_kit.cpu import CpuMeter
+from snake_node_kit.logs import ThrottledLogger
+from snake_node_kit.params import ParamSpec, declare, parameter_specs
+from snake_node_kit.runner import run_node, steady_clock
 
-from .core import FAST_PATH_TOL
+from .core import HeadTrackingController
 from .errors import PathError
 from .node_config import ManipulabilityNodeConfig
 from .paths import path_from_points
-from .search import control_step_kernel
 
 __all__ = ["ManipulabilityNode", "manipulability_schema", "main"]
 
@@ -70,7 +71,8 @@ class ManipulabilityNode(Node):
         cfg: ManipulabilityNodeConfig = declare(self, ManipulabilityNodeConfig)
         self._params = cfg.robot
         self._cfg = cfg
-        self._path = None
+        self._law = HeadTrackingController(cfg.robot, cfg.search)  # its path: none until a goal
+        self._has_goal = False
         self._assembler = StateAssembler()
         self._next_marker_ns = 0
         self._marker_period_ns = int(round(cfg.marker_period_s * 1e9))
@@ -102,11 +104,13 @@ class ManipulabilityNode(Node):
 
     def _on_goal(self, msg: Path) -> None:
         try:
-            self._path = path_from_points(cx.path_points(msg))
+            self._law = HeadTrackingController(self._params, self._cfg.search,
+                                               path_from_points(cx.path_points(msg)))
         except (cx.MessageError, PathError) as exc:
             self.counters["rejected_goals"] += 1
             self.log.warn(f"rejected goal_path: {exc}", throttle_duration_sec=1.0)
             return
+        self._has_goal = True
         self.counters["goals"] += 1
         self._pub_goal_ack.publish(cx.goal_ack_msg(cx.time_ns(msg.header.stamp),
                                                    self.get_fully_qualified_name()))
@@ -115,17 +119,9 @@ class ManipulabilityNode(Node):
                  both: bool) -> tuple[float, float, dict]:
         """alpha_m (x, y) [m/s^2] of the search and the ellipses: the node's measure, and
         with ``both`` the other one too."""
-        p = self._params
-        s = self._cfg.search
-        measure = self._cfg.measure
-        w_m = s.c_wm * float(np.hypot(*r_dot)) / s.v_mps
-        code = 2 if measure == "proposed" else 1
-        _, amx, amy, _, _, _, _, _ = control_step_kernel(
-            theta, r_dot[0], r_dot[1], alpha_t[0], alpha_t[1], s.w_t, w_m,
-            s.alpha_m_norm_mps2, s.n_directions, s.horizon_s, s.rollout_steps,
-            p.m, p.l, p.J, p.D_xy, p.D_theta, p.D_phi, p.f_max, s.rcond, s.pinv_rcond,
-            FAST_PATH_TOL, code, 0.0, self._sig, s.alpha_m_frame == "world",
-        )
+        out = self._law.law(theta, r_dot, alpha_t, candidates=self._sig)
+        amx, amy = float(out.alpha_m[0]), float(out.alpha_m[1])
+        p, s, measure = self._params, self._cfg.search, self._cfg.measure
         ells = {
             name: sm.manipulability_ellipse(p, theta, r_dot, name, rcond=s.pinv_rcond)
             for name in ("proposed", "ordinary") if both or name == measure
@@ -143,11 +139,8 @@ class ManipulabilityNode(Node):
             pass  # the kernels are loaded all the same
 
     def _alpha_t(self, r: np.ndarray, r_dot: np.ndarray) -> np.ndarray:
-        if self._path is None:
-            return np.zeros(2)
-        search = self._cfg.search
-        v_t = search.v_mps * self._path.guidance(r, search.lookahead_m)
-        return search.k_per_s * (v_t - r_dot)
+        """Eq. (22) of the controller for the goal path [m/s^2]; 0 without a goal."""
+        return self._law.tracking(r, r_dot)[1] if self._has_goal else np.zeros(2)
 
     def _on_part(self, key: str, data: bytes) -> None:
         try:

@@ -41,11 +41,11 @@ import snake_model as sm
 from snake_msgs_py import cdr
 from snake_msgs_py import conventions as cv
 from snake_msgs_py import conversions as cx
-from snake_msgs_py.cpu import CpuMeter
-from snake_msgs_py.logs import ThrottledLogger
-from snake_msgs_py.params import ParamSpec, declare, parameter_specs
-from snake_msgs_py.runner import run_node, steady_clock
 from snake_msgs_py.sync import StateAssembler, subscribe_state
+from snake_node_kit.cpu import CpuMeter
+from snake_node_kit.logs import ThrottledLogger
+from snake_node_kit.params import ParamSpec, declare, parameter_specs
+from snake_node_kit.runner import run_node, steady_clock
 
 from .errors import PathError
 from .factory import make_controller

@@ -14,7 +14,7 @@ import dataclasses
 
 from snake_model import SnakeParams
 from snake_model import schema as sc
-from snake_msgs_py.node_fields import (
+from snake_node_kit.node_fields import (
     diagnostics_period_field,
     executor_field,
     marker_period_field,

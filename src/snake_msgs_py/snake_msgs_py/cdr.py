@@ -28,8 +28,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .conventions import FRAME_ODOM
-from .conversions import MessageError, state_from_parts
+from snake_msgs_py.conventions import FRAME_ODOM
+from snake_msgs_py.conversions import MessageError, state_from_parts
 
 __all__ = [
     "CDR_LE_HEADER",

@@ -7,7 +7,9 @@ frame); nodes catch it, count the rejection, log it throttled and carry on.
 
 from __future__ import annotations
 
+import importlib
 import math
+import re
 from collections.abc import Mapping, Sequence
 
 import numpy as np
@@ -18,10 +20,11 @@ from nav_msgs.msg import Path
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, Header, MultiArrayDimension
 
-from .conventions import FRAME_ODOM
+from snake_msgs_py.conventions import FRAME_ODOM
 
 __all__ = [
     "MessageError",
+    "message_class",
     "time_msg",
     "time_ns",
     "set_stamp",
@@ -57,6 +60,29 @@ __all__ = [
 
 class MessageError(ValueError):
     """A received message cannot be used; the text says why."""
+
+
+#: ``pkg/msg/Type`` or ``pkg/Type``: a ROS package name and a message name.
+_TYPE_NAME = re.compile(r"^([a-z][a-z0-9_]*)/(?:msg/)?([A-Z][A-Za-z0-9]*)$")
+
+
+def message_class(type_name: str) -> type:
+    """The Python class of a ROS message type (``pkg/msg/Type`` or ``pkg/Type``).
+
+    Raises:
+        MessageError: malformed name, or the message package is not installed.
+    """
+    match = _TYPE_NAME.match(type_name) if isinstance(type_name, str) else None
+    if match is None:
+        raise MessageError(f"message type {type_name!r} is not of the form pkg/msg/Type or "
+                           "pkg/Type")
+    pkg, name = match.groups()
+    try:
+        return getattr(importlib.import_module(f"{pkg}.msg"), name)
+    except (ImportError, AttributeError):
+        raise MessageError(
+            f"message type {type_name!r}: Python package {pkg!r} with message {name!r} is not "
+            "installed") from None
 
 
 def time_msg(t_ns: int) -> Time:

@@ -17,9 +17,8 @@ from std_msgs.msg import ColorRGBA
 from visualization_msgs.msg import Marker, MarkerArray
 
 from snake_model import SnakeParams, joint_positions, wheel_positions
-
-from .conventions import FRAME_ODOM
-from .conversions import time_msg
+from snake_msgs_py.conventions import FRAME_ODOM
+from snake_msgs_py.conversions import time_msg
 
 __all__ = ["robot_markers", "manipulability_markers"]
 

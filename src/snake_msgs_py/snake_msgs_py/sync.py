@@ -10,8 +10,8 @@ from __future__ import annotations
 
 from collections import OrderedDict
 
-from .cdr import decode_state_part
-from .conversions import time_ns
+from snake_msgs_py.cdr import decode_state_part
+from snake_msgs_py.conversions import time_ns
 
 __all__ = ["StateAssembler", "subscribe_state"]
 
@@ -64,7 +64,7 @@ def subscribe_state(node, callback, qos) -> list:
     from geometry_msgs.msg import PoseStamped, TwistStamped
     from sensor_msgs.msg import JointState
 
-    from .conventions import TOPIC_HEAD_POSE, TOPIC_HEAD_TWIST, TOPIC_JOINT_STATES
+    from snake_msgs_py.conventions import TOPIC_HEAD_POSE, TOPIC_HEAD_TWIST, TOPIC_JOINT_STATES
 
     return [
         node.create_subscription(msg_type, topic, lambda data, key=key: callback(key, data),

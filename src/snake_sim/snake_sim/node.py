@@ -93,11 +93,11 @@ from visualization_msgs.msg import MarkerArray
 from snake_msgs_py import cdr
 from snake_msgs_py import conventions as cv
 from snake_msgs_py import conversions as cx
-from snake_msgs_py.cpu import CpuMeter
-from snake_msgs_py.logs import ThrottledLogger
 from snake_msgs_py.markers import robot_markers
-from snake_msgs_py.params import ParamSpec, declare, parameter_specs
-from snake_msgs_py.runner import run_node, steady_clock
+from snake_node_kit.cpu import CpuMeter
+from snake_node_kit.logs import ThrottledLogger
+from snake_node_kit.params import ParamSpec, declare, parameter_specs
+from snake_node_kit.runner import run_node, steady_clock
 
 from .core import Simulator
 from .loop import FREE_RUNNING, LOCKSTEP, ControlLoop

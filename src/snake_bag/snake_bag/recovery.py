@@ -16,11 +16,11 @@ from typing import Any
 
 from mcap.writer import Writer
 
-from .errors import BagError
-from .mcap_file import LIBRARY, PROFILE, RECOVERY_RECORD, FileIndex
-from .metadata import FileStats, bag_metadata, default_ros_distro, write_metadata_yaml
-from .reader import Bag, merged_messages, open_bag, topic_table
-from .writer import COMPRESSIONS, DEFAULT_COMPRESSION, compression_available
+from snake_bag.errors import BagError
+from snake_bag.mcap_file import LIBRARY, PROFILE, RECOVERY_RECORD, FileIndex
+from snake_bag.metadata import FileStats, bag_metadata, default_ros_distro, write_metadata_yaml
+from snake_bag.reader import Bag, merged_messages, open_bag, topic_table
+from snake_bag.writer import COMPRESSIONS, DEFAULT_COMPRESSION, compression_available
 
 __all__ = ["FileRecovery", "RecoveryReport", "recover_bag"]
 

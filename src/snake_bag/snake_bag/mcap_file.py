@@ -34,8 +34,8 @@ from mcap.records import Channel, Chunk, Footer, Header, Message, Metadata, Sche
 from mcap.stream_reader import breakup_chunk
 from mcap.writer import LIBRARY_IDENTIFIER
 
-from .errors import BagError
-from .metadata import INT64_MAX
+from snake_bag.errors import BagError
+from snake_bag.metadata import INT64_MAX
 
 try:  # comes with the mcap package
     from zstandard import ZstdError
@@ -61,7 +61,7 @@ __all__ = [
 PROFILE = "ros2"
 #: The magic bytes at both ends of an MCAP file.
 MAGIC = b"\x89MCAP0\r\n"
-#: Name of the metadata record :func:`snake_msgs_py.bag.recover_bag` adds to a rewritten file.
+#: Name of the metadata record :func:`snake_bag.recover_bag` adds to a rewritten file.
 RECOVERY_RECORD = "snake_bag_recovery"
 #: Exceptions that mcap's record parsing and chunk decompression raise on damaged bytes.
 DAMAGE_ERRORS: tuple[type[BaseException], ...] = (
@@ -75,11 +75,11 @@ _FOOTER_SIZE = 1 + 8 + 20  # opcode, length, summary_start, summary_offset_start
 _MAX_CHUNK_BYTES = 1 << 32
 
 try:
-    _VERSION = dist_version("snake_msgs_py")
+    _VERSION = dist_version("snake_bag")
 except PackageNotFoundError:  # not installed (run from the source tree)
     _VERSION = "0.1.0"
 #: The MCAP header's library field of files written here.
-LIBRARY = f"snake_msgs_py/{_VERSION}; {LIBRARY_IDENTIFIER}"
+LIBRARY = f"snake_bag/{_VERSION}; {LIBRARY_IDENTIFIER}"
 
 _OPCODE_NAMES = {int(v): k.lower() for k, v in vars(Opcode).items() if isinstance(v, int)}
 
@@ -196,7 +196,7 @@ def index_from_summary(f: IO[bytes], index: FileIndex) -> bool:
     False (``index`` left as it was, a problem noted if the summary exists but is damaged) if
     the file does not end with footer and magic, has no summary, the summary CRC is wrong,
     or the summary lacks statistics or a chunk index per chunk (messages outside chunks):
-    then the records must be scanned (:func:`snake_msgs_py.bag.scan.scan_records`).
+    then the records must be scanned (:func:`snake_bag.scan.scan_records`).
 
     Raises:
         BagError: a channel is not CDR.

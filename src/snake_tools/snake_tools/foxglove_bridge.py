@@ -2,9 +2,9 @@
 
     snake-foxglove [--ros-args -p port:=8765 -p use_sim_time:=true ...]
 
-also ``python -m snake_msgs_py.foxglove_bridge`` and ``ros2 run snake_msgs_py snake-foxglove``;
+also ``python -m snake_tools.foxglove_bridge`` and ``ros2 run snake_tools snake-foxglove``;
 ``snake-bringup --foxglove [PORT]`` starts it with the suite. A ROS node named ``foxglove``
-(parameters: :class:`snake_msgs_py.foxglove_config.FoxgloveNodeConfig`) that runs a
+(parameters: :class:`snake_tools.foxglove_config.FoxgloveNodeConfig`) that runs a
 foxglove-sdk WebSocket server (subprotocol ``foxglove.sdk.v1``) on ``host:port``
 (default ``127.0.0.1:8765``; **the server is unauthenticated**: bind another address only on
 a network you trust) and
@@ -13,7 +13,7 @@ a network you trust) and
   byte: a raw subscription per topic (resolved against the node's namespace and remaps) and a
   Foxglove channel of the same resolved name, message encoding ``cdr``, schema encoding
   ``ros2msg`` with the full definition text the recorder stores in bags
-  (:func:`snake_msgs_py.msgdefs.full_definition`). Each topic is forwarded at most
+  (:func:`snake_bag.msgdefs.full_definition`). Each topic is forwarded at most
   ``rate_hz.<topic>`` times a second of wall time (0 = every message). A message's log time
   is the node clock's ``now()`` on arrival (sim time with ``use_sim_time:=true``), and the
   server broadcasts the latest ``/clock`` as its time (capability ``time``);
@@ -21,7 +21,7 @@ a network you trust) and
   frame ``odom``) every ``scene_period_s`` of wall time after a new state: links and wheels,
   side-force arrows (red beyond ``force_warn_fraction`` f_max), the manipulability ellipse
   (from the manipulability node's ``markers``), alpha_m and sigma2 at the head, the goal path
-  and the head trail (:mod:`snake_msgs_py.foxglove_scene`);
+  and the head trail (:mod:`snake_tools.foxglove_scene`);
 * **accepts goals from Foxglove clients** (capability ``clientPublish``): a client channel
   on the node's resolved ``goal_path`` topic, encoding ``cdr`` (schema
   ``nav_msgs/msg/Path``) or ``json`` (the same fields as JSON), is decoded, checked by
@@ -60,15 +60,14 @@ from nav_msgs.msg import Path
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 
-from . import conventions as cv
-from . import conversions as cx
-from .foxglove_config import FoxgloveConfigError, FoxgloveNodeConfig
-from .foxglove_scene import SceneInput, SceneStyle, scene_update
-from .logs import ThrottledLogger
-from .msgdefs import full_definition
-from .params import ParamSpec, declare, parameter_specs
-from .recorder import message_class
-from .runner import run_node, steady_clock
+from snake_bag.msgdefs import full_definition
+from snake_msgs_py import conventions as cv
+from snake_msgs_py import conversions as cx
+from snake_node_kit.logs import ThrottledLogger
+from snake_node_kit.params import ParamSpec, declare, parameter_specs
+from snake_node_kit.runner import run_node, steady_clock
+from snake_tools.foxglove_config import FoxgloveConfigError, FoxgloveNodeConfig
+from snake_tools.foxglove_scene import SceneInput, SceneStyle, scene_update
 
 __all__ = [
     "CLIENT_ENCODINGS",
@@ -245,7 +244,7 @@ class FoxgloveBridgeNode(Node):
                                        context=self._fox)
             self._channels[topic] = channel
             rate = cfg.rate_hz.for_topic(topic)
-            self.create_subscription(message_class(type_name), topic,
+            self.create_subscription(cx.message_class(type_name), topic,
                                      self._forwarder(topic, channel, rate), qos, raw=True)
         self._scene = SceneUpdateChannel(self.resolve_topic_name(SCENE_TOPIC),
                                          context=self._fox)
@@ -326,7 +325,7 @@ class FoxgloveBridgeNode(Node):
         data = self._latest.get(topic)
         if data is None:
             return None
-        return deserialize_message(data, message_class(cv.SUITE_TOPICS[topic][0]))
+        return deserialize_message(data, cx.message_class(cv.SUITE_TOPICS[topic][0]))
 
     def _publish_scene(self) -> None:
         clock = self._message(cv.TOPIC_CLOCK)
@@ -406,7 +405,7 @@ class FoxgloveBridgeNode(Node):
     def _publish_diagnostics(self) -> None:
         bad = self.counters["client_rejected"] + self.counters["rejected_states"]
         self._pub_diag.publish(cx.diagnostics_msg(
-            self.get_clock().now().to_msg(), f"{self.get_name()}: bridge", "snake_msgs_py",
+            self.get_clock().now().to_msg(), f"{self.get_name()}: bridge", "snake_tools",
             "warn" if bad else "ok", f"ws://{self._cfg.host}:{self.port}",
             self.counters | {"port": self.port, "pid": os.getpid()}))
 

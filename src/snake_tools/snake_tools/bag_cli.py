@@ -5,7 +5,7 @@ Usage::
     snake-bag info BAG [--json]    summary of a bag folder or .mcap file (like `ros2 bag info`,
                                    plus per topic the messages expected from the header stamps
                                    and the gaps, the data's duration, and whether it was cut
-                                   short: snake_msgs_py.bag.bag_info)
+                                   short: snake_bag.bag_info)
     snake-bag recover BAG          rewrite killed/truncated files so ROS tools open the bag again
 
 Exit codes: 0 fine; 1 ``info`` found a damaged bag (the summary is printed, then a one-line
@@ -20,8 +20,8 @@ import json
 import sys
 from collections.abc import Sequence
 
-from .bag import BagError, bag_info, format_info, recover_bag
-from .cli import print_error
+from snake_bag import BagError, bag_info, format_info, recover_bag
+from snake_node_kit.cli import print_error
 
 __all__ = ["main"]
 

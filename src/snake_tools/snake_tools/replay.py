@@ -55,9 +55,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, NamedTuple
 
-from .bag import BagError, BagMessage, BagWarning, bag_info, read_bag
-from .cli import non_negative_float, positive_float, print_error, print_warning
-from .runner import ros_process
+from snake_bag import BagError, BagMessage, BagWarning, bag_info, read_bag
+from snake_node_kit.cli import non_negative_float, positive_float, print_error, print_warning
+from snake_node_kit.runner import ros_process
 
 __all__ = [
     "DEFAULT_DEPTH",
@@ -262,7 +262,7 @@ class Replayer:
     """Publishers for a :class:`ReplayPlan` on ``node``, and the timed publishing loop."""
 
     def __init__(self, node, plan: ReplayPlan) -> None:
-        from .recorder import RecorderError, message_class
+        from snake_msgs_py.conversions import MessageError, message_class
 
         self.node = node
         self.plan = plan
@@ -270,7 +270,7 @@ class Replayer:
         for name, topic in plan.topics.items():
             try:
                 cls = message_class(topic.type)
-            except RecorderError as err:
+            except MessageError as err:
                 raise ReplayError(f"topic {name}: {err}") from None
             self.publishers[name] = node.create_publisher(
                 cls, name, publisher_qos(topic.offered_qos)

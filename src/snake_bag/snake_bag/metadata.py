@@ -35,7 +35,7 @@ from typing import TYPE_CHECKING, Any
 
 import yaml
 
-from .errors import BagError
+from snake_bag.errors import BagError
 
 if TYPE_CHECKING:
     from rosbags.rosbag2.metadata import Metadata

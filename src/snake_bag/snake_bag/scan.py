@@ -30,8 +30,8 @@ from mcap.exceptions import EndOfFile
 from mcap.opcode import Opcode
 from mcap.records import Channel, Header, Message, Metadata, Schema
 
-from .errors import BagError
-from .mcap_file import (
+from snake_bag.errors import BagError
+from snake_bag.mcap_file import (
     DAMAGE_ERRORS,
     MAGIC,
     PROFILE,

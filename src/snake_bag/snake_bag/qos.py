@@ -11,7 +11,7 @@ are the integers of version <= 8. Two things of rosbags are not used: its ``pars
 any unknown policy to ``unknown`` without a word, where a bag writer must refuse it, and its
 ``dump_qos_v9`` lives in :mod:`rosbags.rosbag2`, whose import loads rosbags' whole reader and
 writer stack (over 1 s on a loaded 2-core machine, against under 0.1 s for the enums).
-The YAML text is PyYAML's (:func:`snake_msgs_py.bag.metadata.dump_yaml`).
+The YAML text is PyYAML's (:func:`snake_bag.metadata.dump_yaml`).
 """
 
 from __future__ import annotations
@@ -23,8 +23,8 @@ from typing import Any
 import yaml
 from rosbags.interfaces import QosDurability, QosHistory, QosLiveliness, QosReliability
 
-from .errors import BagError
-from .metadata import dump_yaml
+from snake_bag.errors import BagError
+from snake_bag.metadata import dump_yaml
 
 __all__ = [
     "DEFAULT_QOS_PROFILE",

@@ -1,17 +1,16 @@
 """Configuration of the recorder node (``snake-record``), declared once (no rclpy at import).
 
 The ROS parameters of node ``recorder`` are the fields of :class:`RecorderNodeConfig`
-(:mod:`snake_msgs_py.params` declares them); ``config/snake.yaml`` is generated from it.
+(:mod:`snake_node_kit.params` declares them); ``config/snake.yaml`` is generated from it.
 """
 
 from __future__ import annotations
 
 import dataclasses
 
+from snake_bag import DEFAULT_COMPRESSION, DEFAULT_FLUSH_PERIOD_S
 from snake_model import SnakeParams
 from snake_model import schema as sc
-
-from .bag import DEFAULT_COMPRESSION, DEFAULT_FLUSH_PERIOD_S
 
 __all__ = ["COMPRESSIONS", "RecorderError", "RecorderNodeConfig", "suite_topic_names"]
 
@@ -25,7 +24,7 @@ class RecorderError(ValueError):
 
 def suite_topic_names() -> tuple[str, ...]:
     """Every topic of :data:`snake_msgs_py.conventions.SUITE_TOPICS` (imported when called)."""
-    from .conventions import SUITE_TOPICS
+    from snake_msgs_py.conventions import SUITE_TOPICS
 
     return tuple(SUITE_TOPICS)
 

@@ -2,7 +2,7 @@
 
 No rclpy here: the writer takes serialized messages (``bytes`` as a raw subscription delivers
 them) and the reader gives them back; message definitions come from the installed ``.msg``
-files (:mod:`snake_msgs_py.msgdefs`).
+files (:mod:`snake_bag.msgdefs`).
 
 Bag layout (what ``ros2 bag record -s mcap`` writes in Jazzy)::
 
@@ -24,13 +24,18 @@ text) and rosbags (the QoS policy table). Its modules, one job each:
 - :mod:`.errors`: :class:`BagError`, :class:`BagWarning`.
 """
 
-from .errors import BagError, BagWarning
-from .info import bag_info, format_info
-from .metadata import METADATA_VERSION
-from .qos import DEFAULT_QOS_PROFILE, qos_profiles_to_dicts, qos_profiles_yaml
-from .reader import BagMessage, read_bag
-from .recovery import FileRecovery, RecoveryReport, recover_bag
-from .writer import DEFAULT_CHUNK_SIZE, DEFAULT_COMPRESSION, DEFAULT_FLUSH_PERIOD_S, BagWriter
+from snake_bag.errors import BagError, BagWarning
+from snake_bag.info import bag_info, format_info
+from snake_bag.metadata import METADATA_VERSION
+from snake_bag.qos import DEFAULT_QOS_PROFILE, qos_profiles_to_dicts, qos_profiles_yaml
+from snake_bag.reader import BagMessage, read_bag
+from snake_bag.recovery import FileRecovery, RecoveryReport, recover_bag
+from snake_bag.writer import (
+    DEFAULT_CHUNK_SIZE,
+    DEFAULT_COMPRESSION,
+    DEFAULT_FLUSH_PERIOD_S,
+    BagWriter,
+)
 
 __all__ = [
     "BagError",

@@ -43,8 +43,7 @@ from foxglove.messages import (
 )
 
 from snake_model import SnakeParams, joint_positions, wheel_positions
-
-from .conventions import FRAME_ODOM
+from snake_msgs_py.conventions import FRAME_ODOM
 
 __all__ = ["SceneInput", "SceneStyle", "scene_update", "extended_goal", "LINK_PREFIX"]
 

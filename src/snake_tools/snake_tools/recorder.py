@@ -3,10 +3,10 @@
     snake-record [--output DIR] [--topics T ...] [--compression zstd|lz4|none]
                  [--split-size-mb MB] [--split-duration-s S] [--ros-args ...]
 
-also ``python -m snake_msgs_py.recorder`` and ``ros2 run snake_msgs_py snake-record``. A ROS node
-named ``recorder`` (parameters: :class:`snake_msgs_py.recorder_config.RecorderNodeConfig`; the
+also ``python -m snake_tools.recorder`` and ``ros2 run snake_tools snake-record``. A ROS node
+named ``recorder`` (parameters: :class:`snake_tools.recorder_config.RecorderNodeConfig`; the
 command-line options override them)
-that writes what it receives, byte for byte, with :class:`snake_msgs_py.bag.BagWriter`:
+that writes what it receives, byte for byte, with :class:`snake_bag.BagWriter`:
 
 * **Topics.** Every topic of :data:`snake_msgs_py.conventions.SUITE_TOPICS` (default) or the
   given list. Names are resolved like any subscription (namespace, remaps). Suite topics have
@@ -34,7 +34,7 @@ that writes what it receives, byte for byte, with :class:`snake_msgs_py.bag.BagW
   node's fully qualified name), so ``snake-goal`` knows the goal is in the bag.
 * **Crash safety.** The bag's flush thread closes the open chunk every ``flush_period_s``
   (default 0.2 s): after a SIGKILL everything but the last flush period is on disk, and
-  :func:`snake_msgs_py.bag.read_bag` / ``snake-bag recover`` read or repair it.
+  :func:`snake_bag.read_bag` / ``snake-bag recover`` read or repair it.
 * **Stopping.** SIGINT and SIGTERM (handlers of our own: ``rclpy.init`` without rclpy's
   signal handlers) stop spinning, take what DDS has already delivered (up to 5 s, until the
   queues are empty), destroy the subscriptions, then close the bag (summary section and
@@ -76,16 +76,22 @@ from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Header
 
-from . import cdr
-from . import conventions as cv
-from . import conversions as cx
-from .bag import DEFAULT_COMPRESSION, BagError, BagWriter
-from .bag.stamps import CONTROL_BASENAMES, GAP_FACTOR, header_stamp_ns
-from .logs import ThrottledLogger
-from .msgdefs import MsgDefinitionError, full_definition, normalize_type_name
-from .params import ParameterValueError, ParamSpec, declare, parameter_specs, parameter_values
-from .recorder_config import COMPRESSIONS, RecorderError, RecorderNodeConfig
-from .runner import run_node
+from snake_bag import DEFAULT_COMPRESSION, BagError, BagWriter
+from snake_bag.msgdefs import MsgDefinitionError, full_definition, normalize_type_name
+from snake_bag.stamps import CONTROL_BASENAMES, GAP_FACTOR, header_stamp_ns
+from snake_msgs_py import cdr
+from snake_msgs_py import conventions as cv
+from snake_msgs_py import conversions as cx
+from snake_node_kit.logs import ThrottledLogger
+from snake_node_kit.params import (
+    ParameterValueError,
+    ParamSpec,
+    declare,
+    parameter_specs,
+    parameter_values,
+)
+from snake_node_kit.runner import run_node
+from snake_tools.recorder_config import COMPRESSIONS, RecorderError, RecorderNodeConfig
 
 __all__ = [
     "RecorderNode",
@@ -95,7 +101,6 @@ __all__ = [
     "StopCheck",
     "SUBSCRIPTION_DEPTH",
     "default_output",
-    "message_class",
     "recorder_config_schema",
     "recorder_schema",
     "subscription_qos",
@@ -130,28 +135,6 @@ def default_output(now: _dt.datetime | None = None) -> Path:
     return Path("runs") / f"bag-{stamp}"
 
 
-def message_class(type_name: str) -> type:
-    """The Python class of a ROS message type (``pkg/msg/Type`` or ``pkg/Type``).
-
-    Raises:
-        RecorderError: malformed name, or the message package is not installed.
-    """
-    import importlib
-
-    try:
-        pkg, _, name = normalize_type_name(type_name).split("/")
-    except MsgDefinitionError as err:
-        raise RecorderError(str(err)) from None
-    try:
-        module = importlib.import_module(f"{pkg}.msg")
-        return getattr(module, name)
-    except (ImportError, AttributeError):
-        raise RecorderError(
-            f"message type {type_name!r}: Python package {pkg!r} with message {name!r} is not "
-            "installed"
-        ) from None
-
-
 def _is_reliable(qos: Any) -> bool:
     return qos.reliability == ReliabilityPolicy.RELIABLE
 
@@ -182,7 +165,7 @@ def subscription_qos(wanted: QoSProfile | None, offered: Sequence[Any]) -> QoSPr
 
 
 #: Parameters of the simulator node stored in the bag's custom_data (see
-#: :func:`snake_msgs_py.bag.stamps.metadata_period_ns`).
+#: :func:`snake_bag.stamps.metadata_period_ns`).
 SIMULATOR_PERIODS = ("control_period_s", "clock_period_s")
 
 
@@ -283,8 +266,8 @@ class RecorderNode(Node):
             if type_name is not None:
                 try:
                     full_definition(type_name)  # fail now, not at the first message
-                    message_class(type_name)
-                except (MsgDefinitionError, RecorderError) as err:
+                    cx.message_class(type_name)
+                except (MsgDefinitionError, cx.MessageError) as err:
                     raise RecorderError(f"topic {name}: {err}") from None
             self._wanted[name] = _Wanted(name, type_name, suite[1] if suite else None)
         try:
@@ -295,7 +278,7 @@ class RecorderNode(Node):
                 split_size_bytes=int(split_mb * 1024 * 1024) if split_mb > 0 else None,
                 split_duration_s=split_s if split_s > 0 else None,
                 custom_data={
-                    "recorded_by": "snake_msgs_py.recorder",
+                    "recorded_by": "snake_tools.recorder",
                     "use_sim_time": "true" if use_sim_time else "false",
                     **{k: repr(v) for k, v in parameter_values(cfg).items()
                        if k.startswith("robot.")},
@@ -436,7 +419,7 @@ class RecorderNode(Node):
         if wanted.subscription is not None:
             self.destroy_subscription(wanted.subscription)
         wanted.subscription = self.create_subscription(
-            message_class(wanted.type), wanted.name, self._callback(wanted), qos, raw=True
+            cx.message_class(wanted.type), wanted.name, self._callback(wanted), qos, raw=True
         )
         wanted.qos = qos
 
@@ -507,9 +490,9 @@ class RecorderNode(Node):
                     )
                     continue
                 try:
-                    message_class(types[0])
+                    cx.message_class(types[0])
                     full_definition(types[0])
-                except (RecorderError, MsgDefinitionError) as err:
+                except (cx.MessageError, MsgDefinitionError) as err:
                     self.log.warn(
                         f"topic {wanted.name}: {err}; not recorded", throttle_duration_sec=10.0
                     )
@@ -592,7 +575,7 @@ class RecorderNode(Node):
 def _parser():
     import argparse
 
-    from .runner import parameters_help
+    from snake_node_kit.runner import parameters_help
 
     p = argparse.ArgumentParser(
         prog="snake-record",

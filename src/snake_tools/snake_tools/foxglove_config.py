@@ -1,7 +1,7 @@
 """Configuration of the Foxglove bridge node (``snake-foxglove``), declared once (no rclpy).
 
 The ROS parameters of node ``foxglove`` are the fields of :class:`FoxgloveNodeConfig`
-(:mod:`snake_msgs_py.params` declares them); ``config/snake.yaml`` and the table in
+(:mod:`snake_node_kit.params` declares them); ``config/snake.yaml`` and the table in
 ``docs/foxglove.md`` are generated from it (``scripts/gen_config.py``).
 
 Forwarding rates (``rate_hz.<topic>``, one per suite topic, ``/clock`` as ``rate_hz.clock``)
@@ -19,8 +19,7 @@ import ipaddress
 
 from snake_model import SnakeParams
 from snake_model import schema as sc
-
-from .node_fields import diagnostics_period_field, executor_field
+from snake_node_kit.node_fields import diagnostics_period_field, executor_field
 
 __all__ = [
     "DEFAULT_HOST",

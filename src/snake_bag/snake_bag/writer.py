@@ -2,7 +2,7 @@
 
 No rclpy here: the writer takes serialized messages (``bytes`` as a raw subscription delivers
 them); message definitions and type hashes come from the installed ``.msg`` files
-(:mod:`snake_msgs_py.msgdefs`). The MCAP records are written by mcap's ``Writer``; the
+(:mod:`snake_bag.msgdefs`). The MCAP records are written by mcap's ``Writer``; the
 metadata (``metadata.yaml`` and the ``rosbag2`` metadata records) by :mod:`.metadata`.
 
 Inside each MCAP file ``NAME_k.mcap`` (profile ``ros2``):
@@ -31,7 +31,7 @@ rosbag2 cannot combine with chunk compression).
 Crash safety: :class:`BagWriter` closes the current chunk and hands the bytes to the operating
 system every ``flush_period_s`` (default 0.2 s, from a background thread), so after a SIGKILL of
 the writing process everything up to the last flush is on disk. Such a file has no summary and
-rosbag2 tools refuse it; :func:`snake_msgs_py.bag.recover_bag` rewrites it.
+rosbag2 tools refuse it; :func:`snake_bag.recover_bag` rewrites it.
 """
 
 from __future__ import annotations
@@ -46,15 +46,9 @@ from typing import Any
 
 from mcap.writer import CompressionType, IndexType, Writer
 
-from ..msgdefs import (
-    MsgDefinitionError,
-    full_definition,
-    normalize_type_name,
-    type_description_hash,
-)
-from .errors import BagError
-from .mcap_file import LIBRARY, PROFILE
-from .metadata import (
+from snake_bag.errors import BagError
+from snake_bag.mcap_file import LIBRARY, PROFILE
+from snake_bag.metadata import (
     INT64_MAX,
     FileStats,
     TopicInfo,
@@ -63,7 +57,13 @@ from .metadata import (
     dump_yaml,
     write_metadata_yaml,
 )
-from .qos import qos_profiles_to_dicts
+from snake_bag.msgdefs import (
+    MsgDefinitionError,
+    full_definition,
+    normalize_type_name,
+    type_description_hash,
+)
+from snake_bag.qos import qos_profiles_to_dicts
 
 try:  # both come with the mcap package; checked again where used
     import zstandard

@@ -15,7 +15,7 @@ nodes, the recorder); the replay tool, which publishes from its own loop, uses
   signal falls back to the default behaviour (KeyboardInterrupt / terminate).
 * A bad parameter (ParameterException from rclpy's descriptor checks, a
   ValueError of our schemas or cores, a snake_model error) prints one line
-  ``<prog>: error: <message naming the parameter>`` to stderr (:mod:`snake_msgs_py.cli`)
+  ``<prog>: error: <message naming the parameter>`` to stderr (:mod:`snake_node_kit.cli`)
   and exits 2, without a traceback. Any other exception propagates (a crash exits
   non-zero).
 * Stopping: after the spin loop a ``drain(node, executor)`` hook may spin on until the
@@ -24,7 +24,7 @@ nodes, the recorder); the replay tool, which publishes from its own loop, uses
   A node that must finish its work on a second signal too (the recorder) passes
   ``repeat_signal_exits=False``.
 * The executor is the node's ``executor`` parameter
-  (:func:`snake_msgs_py.node_fields.executor_field`):
+  (:func:`snake_node_kit.node_fields.executor_field`):
   ``events`` (``rclpy.experimental.EventsExecutor``, the default: about half
   the round-trip latency, see docs/ros.md) or ``single_threaded``. Both are
   driven by ``spin_once(timeout)`` in a loop: the EventsExecutor of this rclpy
@@ -36,7 +36,7 @@ nodes, the recorder); the replay tool, which publishes from its own loop, uses
   0 before rclpy is initialised: no DDS participant is made.
 * Fast DDS profile: before rclpy is initialised, :func:`select_fastdds_profile` points
   ``FASTRTPS_DEFAULT_PROFILES_FILE`` (the name Fast DDS 2.14 reads) at the shipped
-  ``share/snake_msgs_py/config/fastdds.xml`` (heartbeats every 50 ms, 4 MiB socket buffers;
+  ``share/snake_node_kit/config/fastdds.xml`` (heartbeats every 50 ms, 4 MiB socket buffers;
   see the file) unless a profile file is set already or ``SNAKE_FASTDDS_PROFILE=0``.
 """
 
@@ -48,8 +48,8 @@ import threading
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 
-from .cli import print_error
-from .node_fields import DEFAULT_EXECUTOR, EXECUTORS
+from snake_node_kit.cli import print_error
+from snake_node_kit.node_fields import DEFAULT_EXECUTOR, EXECUTORS
 
 __all__ = ["EXECUTORS", "DEFAULT_EXECUTOR", "bad_input_errors", "help_requested",
            "make_executor", "node_help", "parameters_help", "ros_process", "run_node",
@@ -94,7 +94,7 @@ def select_fastdds_profile(env=None) -> str | None:
     process's first DDS participant is made (before ``rclpy.init``)."""
     import os
 
-    from .share import ShareNotFoundError, share_file
+    from snake_node_kit.share import ShareNotFoundError, share_file
 
     env = os.environ if env is None else env
     for var in PROFILE_VARS:
@@ -103,7 +103,7 @@ def select_fastdds_profile(env=None) -> str | None:
     if env.get("SNAKE_FASTDDS_PROFILE", "1") == "0":
         return None
     try:
-        path = str(share_file("snake_msgs_py", "config/fastdds.xml", env))
+        path = str(share_file("snake_node_kit", "config/fastdds.xml", env))
     except ShareNotFoundError:
         return None  # an install without it (a source tree): Fast DDS's defaults
     env["FASTRTPS_DEFAULT_PROFILES_FILE"] = path  # the variable Fast DDS 2.14 (Jazzy) reads
@@ -175,11 +175,10 @@ def help_requested(args: Sequence[str] | None = None) -> bool:
 
 def parameters_help(config: type, node_name: str | None = None) -> str:
     """How to set the ROS parameters of a node declared by ``config`` (a configuration class of
-    :mod:`snake_model.schema`), then each one (:func:`snake_msgs_py.params.parameter_help`).
+    :mod:`snake_model.schema`), then each one (:func:`snake_node_kit.params.parameter_help`).
     ``node_name`` (default: the configuration's key) names the parameter file's section."""
     from snake_model import schema as sc
-
-    from .params import parameter_help, parameter_specs
+    from snake_node_kit.params import parameter_help, parameter_specs
 
     specs = parameter_specs(config)
     node_name = node_name or sc.config_info(config).key

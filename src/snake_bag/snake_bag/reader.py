@@ -21,11 +21,11 @@ from typing import IO, Any, NamedTuple
 
 from mcap.records import Message
 
-from .errors import BagError, BagWarning
-from .mcap_file import Block, FileIndex, chunk_messages, index_from_summary, read_chunk
-from .metadata import TopicInfo, load_metadata_yaml
-from .qos import qos_profiles_to_dicts
-from .scan import loose_messages, scan_header, scan_records
+from snake_bag.errors import BagError, BagWarning
+from snake_bag.mcap_file import Block, FileIndex, chunk_messages, index_from_summary, read_chunk
+from snake_bag.metadata import TopicInfo, load_metadata_yaml
+from snake_bag.qos import qos_profiles_to_dicts
+from snake_bag.scan import loose_messages, scan_header, scan_records
 
 __all__ = [
     "Bag",

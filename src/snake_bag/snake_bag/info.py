@@ -14,8 +14,8 @@ import os
 from collections.abc import Mapping
 from typing import Any
 
-from .reader import Bag, block_messages, open_bag, topic_table
-from .stamps import (
+from snake_bag.reader import Bag, block_messages, open_bag, topic_table
+from snake_bag.stamps import (
     CONTROL_BASENAMES,
     GAP_FACTOR,
     STATE_BASENAMES,

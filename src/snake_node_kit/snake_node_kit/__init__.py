@@ -1,0 +1,1 @@
+"""snake_node_kit package of the wheeled snake suite."""

@@ -1,0 +1,30 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>snake_tools</name>
+  <version>0.1.0</version>
+  <description>Tool nodes of the wheeled snake suite: the bag recorder, the bag replay, the Foxglove bridge and the snake-bag command.</description>
+  <maintainer email="maintainers@example.org">Snake suite maintainers</maintainer>
+  <license>Apache-2.0</license>
+
+  <exec_depend>snake_model</exec_depend>
+  <exec_depend>snake_bag</exec_depend>
+  <exec_depend>snake_msgs_py</exec_depend>
+  <exec_depend>snake_node_kit</exec_depend>
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>python3-foxglove-sdk</exec_depend>
+
+  <exec_depend>diagnostic_msgs</exec_depend>
+  <exec_depend>geometry_msgs</exec_depend>
+  <exec_depend>nav_msgs</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
+  <exec_depend>rosgraph_msgs</exec_depend>
+  <exec_depend>std_msgs</exec_depend>
+
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

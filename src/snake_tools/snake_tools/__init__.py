@@ -1,0 +1,1 @@
+"""snake_tools package of the wheeled snake suite."""
