@@ -23,13 +23,13 @@ import numpy as np
 from snake_model import SnakeParams, link_angle_rates, manipulability
 
 from .config import ControllerConfig
-from .contract import ControlOutput, check_controller_args, check_state, control_status
+from .contract import ControllerBase, ControlOutput, check_state, control_status
 from .paths import DesiredPath
 
 __all__ = ["SerpenoidController"]
 
 
-class SerpenoidController:
+class SerpenoidController(ControllerBase):
     """Serpenoid gait by joint PD control (module docstring); ``compute`` as the other controllers.
 
     Args:
@@ -43,12 +43,9 @@ class SerpenoidController:
 
     def __init__(self, params: SnakeParams, config: ControllerConfig | None = None,
                  path: DesiredPath | None = None):
-        config, path = check_controller_args(params, config, path)
-        self.params = params
-        self.config = config
-        self.path = path
+        super().__init__(params, config, path)
         n = params.n_links
-        self._wave = 2.0 * math.pi * config.serpenoid.T_waves * np.arange(n - 1) / n
+        self._wave = 2.0 * math.pi * self.config.serpenoid.T_waves * np.arange(n - 1) / n
 
     def reference(self, t_s: float) -> tuple[np.ndarray, np.ndarray]:
         """``(phi_ref (n-1,) [rad], phi_ref_dot (n-1,) [rad/s])`` of eq. (21) at t_s."""

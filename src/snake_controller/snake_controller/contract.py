@@ -29,6 +29,7 @@ __all__ = [
     "STATUS_SEARCH_FAILED",
     "STATUS_INVALID_TORQUE",
     "ControlOutput",
+    "ControllerBase",
     "check_controller_args",
     "check_state",
     "control_status",
@@ -150,3 +151,22 @@ def check_controller_args(params: SnakeParams, config: ControllerConfig | None,
     if not isinstance(path, DesiredPath):
         raise ControllerConfigError(f"path must be a DesiredPath, got {path!r}")
     return config, path
+
+
+class ControllerBase:
+    """What every controller of the suite holds, checked once: the robot, its configuration
+    and the desired path.
+
+    Args:
+        params: the robot (:class:`snake_model.SnakeParams`).
+        config: the controller configuration (default ``ControllerConfig()``).
+        path: the desired path (default ``config.path.build()``).
+
+    Raises:
+        ControllerConfigError: an argument of the wrong type (named).
+    """
+
+    def __init__(self, params: SnakeParams, config: ControllerConfig | None = None,
+                 path: DesiredPath | None = None) -> None:
+        self.config, self.path = check_controller_args(params, config, path)
+        self.params = params

@@ -53,8 +53,8 @@ from .contract import (
     STATUS_SATURATED,
     STATUS_SEARCH_FAILED,
     STATUS_SINGULAR,
+    ControllerBase,
     ControlOutput,
-    check_controller_args,
     check_state,
     control_status,
 )
@@ -92,7 +92,7 @@ __all__ = [
 _MEASURE_CODE = {"none": 0, "ordinary": 1, "proposed": 2}
 
 
-class HeadTrackingController:
+class HeadTrackingController(ControllerBase):
     """Head tracking with the manipulability term (eqs. 22-24); see the module docstring.
 
     Args:
@@ -104,10 +104,8 @@ class HeadTrackingController:
 
     def __init__(self, params: SnakeParams, config: ControllerConfig | None = None,
                  path: DesiredPath | None = None):
-        config, path = check_controller_args(params, config, path)
-        self.params = params
-        self.config = config
-        self.path = path
+        super().__init__(params, config, path)
+        config = self.config
         self.kind = config.measure
         self._code = _MEASURE_CODE[config.measure]
         self._tau_max = math.inf if config.tau_max_Nm is None else config.tau_max_Nm

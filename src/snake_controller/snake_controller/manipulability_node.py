@@ -34,7 +34,6 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Vector3Stamped
 from nav_msgs.msg import Path
-from rclpy.node import Node
 from std_msgs.msg import Float64, Float64MultiArray, Header
 from visualization_msgs.msg import MarkerArray
 
@@ -44,9 +43,8 @@ from snake_msgs_py import conventions as cv
 from snake_msgs_py import conversions as cx
 from snake_msgs_py.markers import manipulability_markers
 from snake_msgs_py.sync import StateAssembler, subscribe_state
+from snake_node_kit.configured import ConfiguredNode
 from snake_node_kit.cpu import CpuMeter
-from snake_node_kit.logs import ThrottledLogger
-from snake_node_kit.params import ParamSpec, declare, parameter_specs
 from snake_node_kit.runner import run_node, steady_clock
 
 from .core import HeadTrackingController
@@ -57,18 +55,14 @@ from .paths import path_from_points
 __all__ = ["ManipulabilityNode", "manipulability_schema", "main"]
 
 
-def manipulability_schema() -> list[ParamSpec]:
-    """Every parameter of the manipulability node (the fields of ManipulabilityNodeConfig)."""
-    return parameter_specs(ManipulabilityNodeConfig)
-
-
-class ManipulabilityNode(Node):
+class ManipulabilityNode(ConfiguredNode):
     """The manipulability monitor as a ROS 2 node. ``kwargs`` go to ``Node``."""
+
+    CONFIG = ManipulabilityNodeConfig
 
     def __init__(self, **kwargs) -> None:
         super().__init__("manipulability", **kwargs)
-        self.log = ThrottledLogger(self.get_logger())  # throttled warnings, cheap when dropped
-        cfg: ManipulabilityNodeConfig = declare(self, ManipulabilityNodeConfig)
+        cfg: ManipulabilityNodeConfig = self.cfg
         self._params = cfg.robot
         self._cfg = cfg
         self._law = HeadTrackingController(cfg.robot, cfg.search)  # its path: none until a goal
@@ -200,6 +194,10 @@ class ManipulabilityNode(Node):
             "snake_controller", "warn" if bad else "ok",
             f"{self._cfg.measure}, {self.counters['states']} states",
             self.counters | {"pid": os.getpid()} | self.cpu.values()))
+
+
+#: Every parameter of the manipulability node (the fields of ManipulabilityNodeConfig).
+manipulability_schema = ManipulabilityNode.schema
 
 
 def main(args=None) -> int:

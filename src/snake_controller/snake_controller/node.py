@@ -33,7 +33,6 @@ import os
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Path
-from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Header
 
@@ -42,9 +41,8 @@ from snake_msgs_py import cdr
 from snake_msgs_py import conventions as cv
 from snake_msgs_py import conversions as cx
 from snake_msgs_py.sync import StateAssembler, subscribe_state
+from snake_node_kit.configured import ConfiguredNode
 from snake_node_kit.cpu import CpuMeter
-from snake_node_kit.logs import ThrottledLogger
-from snake_node_kit.params import ParamSpec, declare, parameter_specs
 from snake_node_kit.runner import run_node, steady_clock
 
 from .errors import PathError
@@ -55,18 +53,14 @@ from .paths import LinePath, path_from_points
 __all__ = ["ControllerNode", "controller_schema", "main"]
 
 
-def controller_schema() -> list[ParamSpec]:
-    """Every parameter of the controller node (the fields of ControllerNodeConfig)."""
-    return parameter_specs(ControllerNodeConfig)
-
-
-class ControllerNode(Node):
+class ControllerNode(ConfiguredNode):
     """The controller as a ROS 2 node. ``kwargs`` go to ``Node``."""
+
+    CONFIG = ControllerNodeConfig
 
     def __init__(self, **kwargs) -> None:
         super().__init__("controller", **kwargs)
-        self.log = ThrottledLogger(self.get_logger())  # throttled warnings, cheap when dropped
-        cfg: ControllerNodeConfig = declare(self, ControllerNodeConfig)
+        cfg: ControllerNodeConfig = self.cfg
         self._params = cfg.robot
         self._kind = cfg.kind
         self._config = cfg.controller
@@ -179,6 +173,10 @@ class ControllerNode(Node):
             "snake_controller", "warn" if bad or self._controller is None else "ok",
             f"{self._kind}: {self._last_status}",
             self.counters | {"pid": os.getpid()} | self.cpu.values()))
+
+
+#: Every parameter of the controller node (the fields of ControllerNodeConfig).
+controller_schema = ControllerNode.schema
 
 
 def main(args=None) -> int:

@@ -72,7 +72,7 @@ from numba import njit
 
 from snake_model import kernels as K
 
-from .integrator import derivative_into, rk4_step
+from .integrator import derivative_into, force_peak, rk4_step
 
 __all__ = [
     "LCP_MAX_SWEEPS",
@@ -614,9 +614,7 @@ def coulomb_hold(z, thd, tau, n_steps, dt_s, m, l, J, D_xy, D_theta, D_phi, f_ma
     q_fric = 0.0
     max_abs_f = 0.0
     if n_steps <= 0:
-        for i in range(n):
-            if min(abs(f[i]), limit) > max_abs_f:
-                max_abs_f = min(abs(f[i]), limit)
+        max_abs_f, _ = force_peak(f, limit, f_max, max_abs_f)
     rdx0 = 0.0
     rdy0 = 0.0
     lcp_steps = 0
@@ -683,13 +681,8 @@ def coulomb_hold(z, thd, tau, n_steps, dt_s, m, l, J, D_xy, D_theta, D_phi, f_ma
                     else:
                         any_sliding = True  # not a wheel state: forces the next slide step
         prev_stick = stick_ok
-        slipped = False
-        for i in range(n):
-            a = min(abs(f[i]), limit)  # what the ground carries (see f_out)
-            if a > max_abs_f:
-                max_abs_f = a
-            if a > f_max:
-                slipped = True
+        # the peak of what the ground carries (see f_out)
+        max_abs_f, slipped = force_peak(f, limit, f_max, max_abs_f)
         if slipped:
             slip_steps += 1
     for i in range(n):

@@ -113,6 +113,24 @@ def rk4_step(z, tau, dt_s, m, l, J, D_xy, D_theta, D_phi, k1, k2, k3, k4, zt):
 
 
 @njit(cache=True)
+def force_peak(f, limit, f_max, peak):
+    """The running peak side force and whether this step's forces exceed f_max.
+
+    Returns ``(max(peak, max_i a_i), any_i a_i > f_max)`` with a_i = min(|f_i|, limit) [N]:
+    ``limit`` is what the ground can carry (inf in the exact contact mode, mu m g in the
+    coulomb mode), ``f_max`` the paper's side-force bound of the slip count.
+    """
+    exceeded = False
+    for i in range(f.shape[0]):
+        a = min(abs(f[i]), limit)
+        if a > peak:
+            peak = a
+        if a > f_max:
+            exceeded = True
+    return peak, exceeded
+
+
+@njit(cache=True)
 def rk4_hold(z, tau, n_steps, dt_s, m, l, J, D_xy, D_theta, D_phi, f_max, f_out, zd_out):
     """Advance ``z`` in place by ``n_steps`` RK4 steps of ``dt_s`` with ``tau`` held.
 
@@ -149,23 +167,14 @@ def rk4_hold(z, tau, n_steps, dt_s, m, l, J, D_xy, D_theta, D_phi, f_max, f_out,
     max_abs_f = 0.0
     if n_steps <= 0:
         f, _ = K.side_force_sweep(lt, rdd, tau, m, l, J, D_xy, D_theta, D_phi)
-        for i in range(n):
-            a = abs(f[i])
-            if a > max_abs_f:
-                max_abs_f = a
+        max_abs_f, _ = force_peak(f, np.inf, f_max, max_abs_f)
     else:
         f = np.empty(n)
     for _ in range(n_steps):
         # k1 becomes the first stage of the next step; side forces at the new state
         lt, rdd = rk4_step(z, tau, dt_s, m, l, J, D_xy, D_theta, D_phi, k1, k2, k3, k4, zt)
         f, _ = K.side_force_sweep(lt, rdd, tau, m, l, J, D_xy, D_theta, D_phi)
-        slipped = False
-        for i in range(n):
-            a = abs(f[i])
-            if a > max_abs_f:
-                max_abs_f = a
-            if a > f_max:
-                slipped = True
+        max_abs_f, slipped = force_peak(f, np.inf, f_max, max_abs_f)
         if slipped:
             slip_steps += 1
     for i in range(n):

@@ -83,7 +83,6 @@ from collections import OrderedDict, deque
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Point, PoseStamped, TwistStamped
-from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, Header
@@ -94,9 +93,8 @@ from snake_msgs_py import cdr
 from snake_msgs_py import conventions as cv
 from snake_msgs_py import conversions as cx
 from snake_msgs_py.markers import robot_markers
+from snake_node_kit.configured import ConfiguredNode
 from snake_node_kit.cpu import CpuMeter
-from snake_node_kit.logs import ThrottledLogger
-from snake_node_kit.params import ParamSpec, declare, parameter_specs
 from snake_node_kit.runner import run_node, steady_clock
 
 from .core import Simulator
@@ -105,11 +103,6 @@ from .node_config import SimulatorNodeConfig
 from .timing import deadline_missed, peers_matched, recorder_allows, window_stats_ms
 
 __all__ = ["SimulatorNode", "simulator_schema", "main"]
-
-
-def simulator_schema() -> list[ParamSpec]:
-    """Every parameter of the simulator node (the fields of SimulatorNodeConfig)."""
-    return parameter_specs(SimulatorNodeConfig)
 
 
 #: Published states remembered for matching their commands (latency, any mode).
@@ -122,7 +115,7 @@ FLUSH_TIMEOUT_S = 2.0
 _PEER_POLL_S = 0.01
 
 
-class SimulatorNode(Node):
+class SimulatorNode(ConfiguredNode):
     """The simulator as a ROS 2 node. ``kwargs`` go to ``Node`` (tests pass ``context=``).
 
     Attributes:
@@ -141,10 +134,11 @@ class SimulatorNode(Node):
             states whose first answer arrived after the next state was published or due.
     """
 
+    CONFIG = SimulatorNodeConfig
+
     def __init__(self, **kwargs) -> None:
         super().__init__("simulator", **kwargs)
-        self.log = ThrottledLogger(self.get_logger())  # throttled warnings, cheap when dropped
-        cfg: SimulatorNodeConfig = declare(self, SimulatorNodeConfig)
+        cfg: SimulatorNodeConfig = self.cfg
         self._params = cfg.robot
         n = self._params.n_links
         self._config = cfg.sim
@@ -554,6 +548,10 @@ class SimulatorNode(Node):
         self._pub_diag.publish(cx.diagnostics_msg(
             cx.time_msg(self._loop.stamp_ns), f"{self.get_name()}: simulator", "snake_sim", level,
             text, c | extra))
+
+
+#: Every parameter of the simulator node (the fields of SimulatorNodeConfig).
+simulator_schema = SimulatorNode.schema
 
 
 def main(args=None) -> int:
