@@ -52,6 +52,17 @@ def test_existing_file_accepts_a_file(tmp_path):
         cli.existing_file(str(tmp_path))  # a folder is not a file
 
 
+def test_new_path_refuses_what_exists(tmp_path):
+    fresh = tmp_path / "bag"
+    assert cli.new_path(str(fresh)) == fresh
+    fresh.mkdir()
+    with pytest.raises(argparse.ArgumentTypeError, match="exists already"):
+        cli.new_path(str(fresh))
+    (tmp_path / "f").write_text("")
+    with pytest.raises(argparse.ArgumentTypeError, match="exists already"):
+        cli.new_path(str(tmp_path / "f"))
+
+
 def test_argparse_reports_the_flag_and_exits_2(capsys):
     ap = argparse.ArgumentParser(prog="snake-x")
     ap.add_argument("--duration", type=cli.positive_float("s"))

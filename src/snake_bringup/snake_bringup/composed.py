@@ -32,7 +32,7 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
-from snake_node_kit.cli import non_negative_float
+from snake_node_kit.cli import new_path, non_negative_float
 
 __all__ = ["PROG", "composed_nodes", "main"]
 
@@ -98,7 +98,7 @@ def _has_goal(nodes) -> bool:
 
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog=PROG, description=__doc__.split("\n\n")[0])
-    p.add_argument("--record", type=Path, default=None, metavar="DIR",
+    p.add_argument("--record", type=new_path, default=None, metavar="DIR",
                    help="also record every suite topic into the bag folder DIR")
     p.add_argument("--no-manipulability", action="store_true",
                    help="leave the manipulability node out")
@@ -114,14 +114,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     from rclpy.utilities import remove_ros_args
 
     from snake_node_kit.cli import print_error
-    from snake_node_kit.runner import bad_input_errors, make_executor, ros_process, spin_until
+    from snake_node_kit.runner import (
+        bad_input_errors,
+        make_executor,
+        ros_process,
+        shutdown_quietly,
+        spin_until,
+    )
     from snake_tools.recorder import RecorderError
 
     argv = list(sys.argv if argv is None else argv)
     args = _parser().parse_args(remove_ros_args(argv)[1:])
-    if args.record is not None and args.record.exists():
-        print_error(PROG, f"--record {str(args.record)!r} exists already")
-        return 2
     bad_input = bad_input_errors(RecorderError)
     # every signal only asks to stop: a second Ctrl-C cannot cut the bag's summary short
     with ros_process(argv, repeat_signal_exits=False) as stop:
@@ -154,10 +157,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             return 2
         finally:
             if executor is not None:
-                try:
-                    executor.shutdown(timeout_sec=1.0)
-                except Exception:  # noqa: BLE001 - best effort on the way out
-                    pass
+                shutdown_quietly(executor)
             if recorder is not None:
                 recorder.close()
             for node in reversed(nodes):

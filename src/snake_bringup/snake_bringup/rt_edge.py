@@ -55,7 +55,7 @@ from typing import Any
 
 import numpy as np
 
-from snake_node_kit.cli import non_negative_float
+from snake_node_kit.cli import new_path, non_negative_float
 
 from .rt_loop import STATUS_CODES, LoopSpec, RecordLayout
 
@@ -511,7 +511,7 @@ def _base(topic: str) -> str:
 
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog=PROG, description=__doc__.split("\n\n")[0])
-    p.add_argument("--record", type=Path, default=None, metavar="DIR",
+    p.add_argument("--record", type=new_path, default=None, metavar="DIR",
                    help="record every period into the bag folder DIR (must not exist)")
     p.add_argument("--duration", type=non_negative_float("s"), default=0.0, metavar="S",
                    help="stop after S seconds of sim time (default 0: until Ctrl-C)")
@@ -550,7 +550,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     from snake_bag import BagError
     from snake_node_kit.cli import print_error
-    from snake_node_kit.runner import bad_input_errors, ros_process
+    from snake_node_kit.runner import bad_input_errors, ros_process, shutdown_quietly
 
     from .rt_loop import loop_process_main
 
@@ -558,9 +558,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = _parser().parse_args(remove_ros_args(argv)[1:])
     if not 0 <= args.rt_priority <= 99:
         print_error(PROG, f"--rt-priority must be in 0..99, got {args.rt_priority}")
-        return 2
-    if args.record is not None and args.record.exists():
-        print_error(PROG, f"--record {str(args.record)!r} exists already")
         return 2
     bad_input = bad_input_errors(BagError)
     with ros_process(argv, repeat_signal_exits=False) as stop:
@@ -658,7 +655,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 import json
 
                 args.stats_json.write_text(json.dumps(summary, indent=2, default=str) + "\n")
-            executor.shutdown(timeout_sec=1.0)
+            shutdown_quietly(executor)
             edge.destroy()
             if proc.is_alive():
                 proc.terminate()

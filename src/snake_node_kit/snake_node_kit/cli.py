@@ -23,6 +23,7 @@ from typing import TextIO
 __all__ = [
     "existing_file",
     "finite_float",
+    "new_path",
     "format_message",
     "int_at_least",
     "non_negative_float",
@@ -99,6 +100,15 @@ def existing_file(text: str) -> Path:
     path = Path(text)
     if not path.is_file():
         raise argparse.ArgumentTypeError(f"no such file: {text!r}")
+    return path
+
+
+def new_path(text: str) -> Path:
+    """A path where nothing is yet (a run's output folder); ``argparse.ArgumentTypeError``
+    when something is there already (a recording is never written over)."""
+    path = Path(text)
+    if path.exists():
+        raise argparse.ArgumentTypeError(f"{text!r} exists already")
     return path
 
 

@@ -47,13 +47,14 @@ import sys
 import threading
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
+from typing import Any
 
 from snake_node_kit.cli import print_error
 from snake_node_kit.node_fields import DEFAULT_EXECUTOR, EXECUTORS
 
 __all__ = ["EXECUTORS", "DEFAULT_EXECUTOR", "bad_input_errors", "help_requested",
            "make_executor", "node_help", "parameters_help", "ros_process", "run_node",
-           "select_fastdds_profile", "spin_until", "steady_clock"]
+           "select_fastdds_profile", "shutdown_quietly", "spin_until", "steady_clock"]
 
 #: Environment variables through which Fast DDS reads an XML profile file.
 PROFILE_VARS = ("FASTDDS_DEFAULT_PROFILES_FILE", "FASTRTPS_DEFAULT_PROFILES_FILE")
@@ -224,6 +225,15 @@ def _module_summary(factory: Callable[[], object]) -> str:
     return re.sub(r"(?::\w+:)?`+([^`]+)`+", r"\1", text)
 
 
+def shutdown_quietly(executor: Any, timeout_s: float = 1.0) -> None:
+    """Shut ``executor`` down on the way out of a process, at most ``timeout_s`` [s] of
+    waiting for its callbacks; an error there is not worth more than the exit itself."""
+    try:
+        executor.shutdown(timeout_sec=timeout_s)
+    except Exception:  # noqa: BLE001 - best effort on the way out
+        pass
+
+
 def run_node(factory: Callable[[], object], prog: str, args: list[str] | None = None, *,
              parameters: type | None = None,
              description: str | None = None,
@@ -280,10 +290,7 @@ def run_node(factory: Callable[[], object], prog: str, args: list[str] | None = 
             return 2
         finally:
             if spinner is not None:
-                try:
-                    spinner.shutdown(timeout_sec=1.0)
-                except Exception:  # noqa: BLE001 - best effort on the way out
-                    pass
+                shutdown_quietly(spinner)
             if node is not None:
                 if finish is not None:
                     finish(node)
