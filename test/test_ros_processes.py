@@ -204,7 +204,10 @@ def test_lockstep_rates_sim_time_and_counters(lockstep):
     cmd = [cx.time_ns(m.header.stamp) for m in rec["cmd"].snapshot()]
     assert sorted(set(cmd))[:n] == [k * PERIOD_NS for k in range(n)]
     assert all(np.isfinite(m.effort).all() for m in rec["cmd"].snapshot())
-    assert len(rec["s2"]) >= n and all(math.isfinite(m.data) for m in rec["s2"].snapshot())
+    # the monitor's counter reached n in the fixture; its last outputs may still be queued in
+    # the observer's executor (topics are not ordered against each other): wait for them
+    obs.wait_until(lambda: len(rec["s2"]) >= n, 20.0, f"{n} manipulability messages")
+    assert all(math.isfinite(m.data) for m in rec["s2"].snapshot())
     sim = obs.latest_diagnostics("simulator")
     assert sim["mode"] == "lockstep"
     for key in ("timeouts", "rejected", "future", "unstable"):

@@ -316,6 +316,16 @@ def damping_matrix(params: SnakeParams, theta) -> np.ndarray:
 # ---------------------------------------------------------------------------
 
 
+def _matrices(params: SnakeParams, theta, r_dot):
+    """``(r_dot, F, Fdot, M, C, D, E)`` of eq. (4) at the state, with ``theta_dot = F r_dot``."""
+    r_dot = np.asarray(r_dot, dtype=float)
+    F = F_matrix(params, theta)
+    theta_dot = F @ r_dot
+    return (r_dot, F, F_dot(params, theta, r_dot), mass_matrix(params, theta),
+            coriolis_matrix(params, theta, theta_dot), damping_matrix(params, theta),
+            E_matrix(params.n_links))
+
+
 def reduced_terms(params: SnakeParams, theta, r_dot):
     """Terms of eq. (5), ``Mt r_ddot + (Ct + Dt) r_dot = F^T E tau``.
 
@@ -332,15 +342,7 @@ def reduced_terms(params: SnakeParams, theta, r_dot):
     ``r_dot`` (and on the choice of ``C``; ``Ct r_dot`` does not).
     Returns ``(Mt, Ct, Dt, FtE)``.
     """
-    n = params.n_links
-    r_dot = np.asarray(r_dot, dtype=float)
-    F = F_matrix(params, theta)
-    Fd = F_dot(params, theta, r_dot)
-    theta_dot = F @ r_dot
-    M = mass_matrix(params, theta)
-    C = coriolis_matrix(params, theta, theta_dot)
-    D = damping_matrix(params, theta)
-    E = E_matrix(n)
+    r_dot, F, Fd, M, C, D, E = _matrices(params, theta, r_dot)
     P = np.vstack([F, np.eye(2)])          # [F; I_2], (n+2, 2)
     Pd = np.vstack([Fd, np.zeros((2, 2))])  # [Fdot; 0], (n+2, 2)
     Mt = P.T @ M @ P
@@ -396,14 +398,7 @@ def side_force_terms(params: SnakeParams, theta, r_dot):
     ``M11 = M[:n, :n]``, ``M12 = M[:n, n:]``, likewise ``D``; ``C1 = C[:n]``.
     """
     n = params.n_links
-    r_dot = np.asarray(r_dot, dtype=float)
-    F = F_matrix(params, theta)
-    Fd = F_dot(params, theta, r_dot)
-    theta_dot = F @ r_dot
-    M = mass_matrix(params, theta)
-    C = coriolis_matrix(params, theta, theta_dot)
-    D = damping_matrix(params, theta)
-    E = E_matrix(n)
+    r_dot, F, Fd, M, C, D, E = _matrices(params, theta, r_dot)
     Mt, Ct, Dt, _ = reduced_terms(params, theta, r_dot)
     M11, M12 = M[:n, :n], M[:n, n:]
     D11, D12 = D[:n, :n], D[:n, n:]
