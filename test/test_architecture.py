@@ -253,3 +253,33 @@ def test_the_bag_library_has_no_ros_import():
     suite = {m for m in reached if m in PACKAGES}
     assert not ros and not suite, (sorted(ros), sorted(suite))
     assert "mcap" in reached
+
+
+def _ros_module(module: str) -> bool:
+    top = module.split(".")[0]
+    return top in ROS_MODULES or top.endswith("_msgs") or top.startswith("rosidl")
+
+
+@pytest.mark.parametrize("start", ["snake_bringup.bag_record", "snake_bringup.report",
+                                   "snake_msgs_py.cdr", "snake_msgs_py.cdr_decode"])
+def test_the_bag_report_and_the_codec_import_no_ros(start):
+    """``snake-report`` reads a bag without rclpy or message packages: no module it reaches
+    (imports inside functions too, and the packages' ``__init__``) imports one. The bytes
+    codec is ROS-free too; test_report.py runs the report where ROS cannot be imported."""
+    graph = _module_graph()
+    modules = {_module_name(p): p for pkg in PACKAGES for p in _sources(pkg)}
+    seen, todo, ros = set(), [start], {}
+    while todo:
+        name = todo.pop()
+        if name in seen or name not in modules:
+            continue
+        seen.add(name)
+        parts = name.split(".")
+        todo += [".".join(parts[:i]) for i in range(1, len(parts))]  # the packages' __init__
+        todo += sorted(graph.get(name, ()))
+        for module, _, line in _imports(modules[name]):
+            if _ros_module(module):
+                ros.setdefault(module, f"{modules[name].relative_to(ROOT)}:{line}")
+    assert not ros, f"{start} reaches ROS imports: {ros}"
+    assert "snake_msgs_py.fields" in seen  # the walk reaches what it should
+    assert start.startswith("snake_msgs_py") or "snake_model" in seen

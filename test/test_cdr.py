@@ -160,3 +160,301 @@ def test_wheel_slip_messages_round_trip_and_refuse_odd_shapes():
         cx.fill_wheel_slip(Float64MultiArray(), v, [True])
     with pytest.raises(cx.MessageError, match="2 x n"):
         cx.wheel_slip_values(Float64MultiArray(data=[1.0, 2.0, 3.0]))
+
+
+# ------------------------------------------------------------------ the report's other types
+
+
+def _same(a, b) -> bool:
+    """Equality of decoded tuples holding arrays."""
+    if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
+        return np.array_equal(np.asarray(a), np.asarray(b))
+    if isinstance(a, tuple) and isinstance(b, tuple):
+        return len(a) == len(b) and all(_same(x, y) for x, y in zip(a, b, strict=True))
+    return a == b
+
+
+def _text(rng, longest=9) -> str:
+    """A random string of 0 .. longest characters (odd lengths move the alignment)."""
+    alphabet = "abcxyz_/0123456789é"
+    return "".join(rng.choice(list(alphabet), size=int(rng.integers(0, longest + 1))))
+
+
+def _stamp(rng) -> tuple[int, int]:
+    sec = int(rng.integers(0, 2**31))
+    return sec, int(rng.integers(0, 1_000_000_000))
+
+
+def _random_array(rng):
+    from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+
+    msg = Float64MultiArray()
+    msg.layout.dim = [MultiArrayDimension(label=_text(rng), size=int(rng.integers(0, 2**32)),
+                                          stride=int(rng.integers(0, 2**32)))
+                      for _ in range(int(rng.integers(0, 4)))]
+    msg.layout.data_offset = int(rng.integers(0, 2**32))
+    msg.data = rng.normal(size=int(rng.integers(0, 10))).tolist()
+    return msg
+
+
+def _random_vector(rng):
+    msg = Vector3Stamped()
+    msg.header.stamp.sec, msg.header.stamp.nanosec = _stamp(rng)
+    msg.header.frame_id = _text(rng)
+    msg.vector.x, msg.vector.y, msg.vector.z = (float(v) for v in rng.normal(size=3))
+    return msg
+
+
+def _random_path(rng):
+    from nav_msgs.msg import Path
+
+    msg = Path()
+    msg.header.stamp.sec, msg.header.stamp.nanosec = _stamp(rng)
+    msg.header.frame_id = _text(rng)
+    for _ in range(int(rng.integers(0, 6))):
+        pose = PoseStamped()
+        pose.header.stamp.sec, pose.header.stamp.nanosec = _stamp(rng)
+        pose.header.frame_id = _text(rng)
+        p, q = pose.pose.position, pose.pose.orientation
+        p.x, p.y, p.z, q.x, q.y, q.z, q.w = (float(v) for v in rng.normal(size=7))
+        msg.poses.append(pose)
+    return msg
+
+
+def _random_diagnostics(rng):
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+
+    msg = DiagnosticArray()
+    msg.header.stamp.sec, msg.header.stamp.nanosec = _stamp(rng)
+    msg.header.frame_id = _text(rng)
+    for _ in range(int(rng.integers(0, 4))):
+        st = DiagnosticStatus(level=bytes([int(rng.integers(0, 4))]), name=_text(rng),
+                              message=_text(rng), hardware_id=_text(rng))
+        st.values = [KeyValue(key=_text(rng), value=_text(rng))
+                     for _ in range(int(rng.integers(0, 4)))]
+        msg.status.append(st)
+    return msg
+
+
+def _ns(stamp) -> int:
+    return stamp.sec * 1_000_000_000 + stamp.nanosec
+
+
+def _expected(msg):
+    """What the decoder of ``msg``'s type must give, built from the message object."""
+    from snake_msgs_py import cdr_decode as cd
+
+    kind = type(msg).__name__
+    if kind == "Float64MultiArray":
+        return cd.ArrayData(tuple(cd.DimensionData(d.label, d.size, d.stride)
+                                  for d in msg.layout.dim),
+                            msg.layout.data_offset, np.array(msg.data, dtype=float))
+    if kind == "Vector3Stamped":
+        v = msg.vector
+        return cd.VectorData(_ns(msg.header.stamp), msg.header.frame_id, np.array([v.x, v.y, v.z]))
+    if kind == "Path":
+        poses = tuple(cd.PoseData(_ns(p.header.stamp), p.header.frame_id,
+                                  np.array([p.pose.position.x, p.pose.position.y,
+                                            p.pose.position.z]),
+                                  np.array([p.pose.orientation.x, p.pose.orientation.y,
+                                            p.pose.orientation.z, p.pose.orientation.w]))
+                      for p in msg.poses)
+        return cd.PathData(_ns(msg.header.stamp), msg.header.frame_id, poses)
+    statuses = tuple(cd.StatusData(msg_level[0], st.name, st.message, st.hardware_id,
+                                   tuple(cd.KeyValueData(kv.key, kv.value) for kv in st.values))
+                     for st in msg.status for msg_level in [st.level])
+    return cd.DiagnosticsData(_ns(msg.header.stamp), msg.header.frame_id, statuses)
+
+
+def _decoders():
+    from snake_msgs_py import cdr_decode as cd
+
+    return [(cd.decode_float64_array, _random_array), (cd.decode_vector, _random_vector),
+            (cd.decode_path, _random_path), (cd.decode_diagnostics, _random_diagnostics)]
+
+
+@pytest.mark.parametrize("which", range(4))
+def test_report_type_decoders_read_rclpys_bytes_of_random_messages(which):
+    decode, make = _decoders()[which]
+    rng = np.random.default_rng(1000 + which)
+    for _ in range(150):
+        msg = make(rng)
+        got = decode(serialize_message(msg))
+        assert _same(got, _expected(msg)), (got, msg)
+
+
+def test_empty_sequences_and_strings_decode():
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+    from nav_msgs.msg import Path
+    from std_msgs.msg import Float64MultiArray
+
+    from snake_msgs_py import cdr_decode as cd
+
+    array = cd.decode_float64_array(serialize_message(Float64MultiArray()))
+    assert array.dim == () and array.data_offset == 0 and array.data.size == 0
+    assert cd.decode_path(serialize_message(Path())) == (0, "", ())
+    diag = cd.decode_diagnostics(serialize_message(DiagnosticArray(status=[DiagnosticStatus()])))
+    assert diag == (0, "", (cd.StatusData(0, "", "", "", ()),))
+
+
+def _first_complete_length(decode, raw: bytes) -> int:
+    """Every prefix shorter than the returned length raises MessageError; every longer one
+    (the rest is rclpy's padding) decodes to what the whole message decodes to."""
+    full = decode(raw)
+    first = None
+    for cut in range(len(raw)):
+        try:
+            got = decode(raw[:cut])
+        except cx.MessageError:
+            assert first is None, f"a {cut}-byte prefix fails after a {first}-byte one decoded"
+            continue
+        assert _same(got, full), cut
+        first = cut if first is None else first
+    return len(raw) if first is None else first
+
+
+@pytest.mark.parametrize("which", range(4))
+def test_every_truncation_of_the_report_types_is_a_message_error(which):
+    decode, make = _decoders()[which]
+    rng = np.random.default_rng(2000 + which)
+    for _ in range(25):
+        raw = serialize_message(make(rng))
+        assert _first_complete_length(decode, raw) >= len(raw) - 8  # at most rclpy's padding
+
+
+def test_every_truncation_of_the_state_types_is_a_message_error():
+    names = _names(4)
+    for msg, decode in ((cx.joint_state_msg(9, names, *RNG.normal(size=(3, 4))),
+                         cdr.decode_joint_state),
+                        (cx.command_msg(9, names[::-1], RNG.normal(size=4)),
+                         cdr.decode_joint_state),
+                        (cx.pose_msg(9, 1.0, 2.0, 0.3), cdr.decode_pose),
+                        (cx.twist_msg(9, 1.0, 2.0, 0.3), cdr.decode_twist)):
+        raw = serialize_message(msg)
+        assert _first_complete_length(decode, raw) >= len(raw) - 8
+
+
+@pytest.mark.parametrize("which", range(4))
+def test_damaged_bytes_give_a_message_error_or_a_value_never_another_exception(which):
+    decode, make = _decoders()[which]
+    rng = np.random.default_rng(3000 + which)
+    for _ in range(300):
+        raw = bytearray(serialize_message(make(rng)))
+        for at in rng.integers(4, len(raw), size=int(rng.integers(1, 4))):
+            raw[at] = int(rng.integers(0, 256))
+        try:
+            decode(bytes(raw))
+        except cx.MessageError:
+            pass
+    for size in range(0, 80):
+        junk = cdr.CDR_LE_HEADER + rng.integers(0, 256, size, dtype=np.uint8).tobytes()
+        try:
+            decode(junk)
+        except cx.MessageError:
+            pass
+    with pytest.raises(cx.MessageError, match="little-endian"):
+        decode(b"\x00\x00\x00\x00" + bytes(64))
+
+
+def test_huge_counts_are_refused_before_any_loop():
+    from snake_msgs_py import cdr_decode as cd
+
+    raw = bytearray(serialize_message(cx.path_msg(1, [[0.0, 0.0], [1.0, 1.0]])))
+    raw[24:28] = (2**32 - 1).to_bytes(4, "little")  # the pose count after "odom\0" + padding
+    with pytest.raises(cx.MessageError, match="poses .* cannot fit"):
+        cd.decode_path(bytes(raw))
+
+
+# ------------------------------------------------------------------ decoded = message objects
+
+
+def _both(fn_msg, fn_decoded, msg, decode, *args):
+    """The object-based and the bytes-based function give the same value or the same error."""
+    try:
+        want = fn_msg(msg, *args)
+    except cx.MessageError as exc:
+        with pytest.raises(cx.MessageError) as got:
+            fn_decoded(decode(serialize_message(msg)), *args)
+        assert str(got.value) == str(exc)
+        return None
+    got = fn_decoded(decode(serialize_message(msg)), *args)
+    assert _same(got, want)
+    return got
+
+
+def _path(points, frame="odom", pose_frame=None):
+    msg = cx.path_msg(5, points)
+    msg.header.frame_id = frame
+    if pose_frame is not None:
+        for p in msg.poses:
+            p.header.frame_id = pose_frame
+    return msg
+
+
+@pytest.mark.parametrize("msg", [
+    _path([[0.0, 0.0], [1.0, 0.5], [2.0, -1.0]]),
+    _path([[0.0, 0.0], [1.0, 0.5]], pose_frame=""),
+    _path([[0.0, 0.0], [1.0, 0.5]], frame="map"),
+    _path([[0.0, 0.0]]),
+    _path([]),
+    _path([[0.0, 0.0], [1.0, 0.5]], pose_frame="base_link"),
+    _path([[0.0, 0.0], [float("nan"), 0.5]]),
+    _path([[1.0, 1.0], [1.0, 1.0]]),
+])
+def test_path_points_of_bytes_equal_those_of_the_message(msg):
+    from snake_msgs_py import cdr_decode as cd
+
+    _both(cx.path_points, cd.path_points_from_decoded, msg, cd.decode_path)
+
+
+@pytest.mark.parametrize("names, effort", [
+    (_names(5), [1.0, 2.0, 3.0, 4.0, 5.0]),
+    (_names(5)[::-1], [1.0, 2.0, 3.0, 4.0, 5.0]),
+    (_names(4), [1.0, 2.0, 3.0, 4.0]),
+    (_names(5), [1.0, 2.0]),
+    (_names(4) + ["joint_1"], [1.0] * 5),
+    (_names(4) + ["wheel"], [1.0] * 5),
+    (_names(5), [1.0, float("inf"), 0.0, 0.0, 0.0]),
+])
+def test_command_torques_of_bytes_equal_those_of_the_message(names, effort):
+    from snake_msgs_py import cdr_decode as cd
+
+    msg = cx.command_msg(3, names, np.array(effort))
+    _both(cx.command_torques, cd.torques_from_decoded, msg, cdr.decode_joint_state, _names(5))
+
+
+@pytest.mark.parametrize("values", [[], [0.1], [0.1, 0.0], [0.1, -0.2, 1.0, 0.0], [1.0] * 7])
+def test_arrays_and_wheel_slip_of_bytes_equal_those_of_the_message(values):
+    from std_msgs.msg import Float64MultiArray
+
+    from snake_msgs_py import cdr_decode as cd
+
+    msg = Float64MultiArray(data=values)
+    _both(cx.labelled_array_values, cd.values_from_decoded, msg, cd.decode_float64_array)
+    _both(cx.wheel_slip_values, cd.wheel_slip_from_decoded, msg, cd.decode_float64_array)
+
+
+def test_diagnostic_values_of_bytes_equal_those_of_the_message():
+    from snake_msgs_py import cdr_decode as cd
+
+    rng = np.random.default_rng(4)
+    for _ in range(50):
+        msg = _random_diagnostics(rng)
+        decoded = cd.decode_diagnostics(serialize_message(msg))
+        for st, got in zip(msg.status, decoded.status, strict=True):
+            assert cd.diagnostic_values_from_decoded(got) == cx.diagnostic_values(st)
+    msg = cx.diagnostics_msg(cx.time_msg(7), "sim", "snake_sim", "warn", "x",
+                             {"slip_steps": 3, "slip_steps ": 4, "a": "b"})
+    decoded = cd.decode_diagnostics(serialize_message(msg))
+    assert decoded.status[0].level == 1 and decoded.stamp_ns == 7
+    assert cd.diagnostic_values_from_decoded(decoded.status[0]) == {
+        "slip_steps": "3", "slip_steps ": "4", "a": "b"}
+
+
+def test_vector_of_bytes_carries_the_alpha_m_stamp():
+    from snake_msgs_py import cdr_decode as cd
+
+    raw = cdr.VectorEncoder().encode(1_234_567_891, 0.5, -0.25)
+    got = cd.decode_vector(raw)
+    assert (got.stamp_ns, got.frame_id) == (1_234_567_891, "odom")
+    assert tuple(got.vector) == (0.5, -0.25, 0.0)

@@ -199,3 +199,82 @@ def test_garbage_missing_and_truncated_input(tmp_path, experiment, capsys, lease
     summary = json.loads((out / "summary.json").read_text())
     assert 10 < summary["n_samples"] < len(experiment.t)
     assert summary["bag"]["damaged"] is True
+
+
+#: Run in a fresh interpreter: no ROS Python package can be imported (rclpy, rosidl, message
+#: packages), then the report reads the bag given as argv[1] and writes argv[2].
+_WITHOUT_ROS = r"""
+import importlib.abc, json, sys
+
+class NoRos(importlib.abc.MetaPathFinder):
+    def find_spec(self, name, path=None, target=None):
+        top = name.split(".")[0]
+        if (top in ("rclpy", "rpyutils", "builtin_interfaces", "rcl_interfaces")
+                or top.startswith("rosidl") or top.endswith("_msgs")):
+            raise ModuleNotFoundError(f"blocked: {name}")
+        return None
+
+sys.meta_path.insert(0, NoRos())
+from snake_bringup.bag_record import load_run
+from snake_bringup.report import main
+
+run = load_run(sys.argv[1])
+assert main([sys.argv[1], "--out", sys.argv[2], "--no-figures"]) == 0
+ros = sorted(m for m in sys.modules if m.split(".")[0] == "rclpy" or m.endswith("_msgs"))
+print(json.dumps({"kind": run.kind, "rows": len(run.t), "tau": run.tau.tolist(),
+                  "sigma2": run.sigma2.tolist(), "slip": run.slip_steps_counter,
+                  "path": run.provenance["path_source"], "problems": list(run.problems),
+                  "ros": ros}))
+"""
+
+
+def test_the_report_reads_a_bag_where_no_ros_package_can_be_imported(tmp_path, experiment):
+    bag = write_suite_bag(tmp_path / "bag", experiment)
+    res = subprocess.run([sys.executable, "-c", _WITHOUT_ROS, str(bag), str(tmp_path / "out")],
+                         capture_output=True, text=True, timeout=120, cwd=str(tmp_path))
+    assert res.returncode == 0, res.stderr
+    got = json.loads(res.stdout.splitlines()[-1])
+    want = load_run(bag)
+    assert got["ros"] == [] and got["problems"] == []
+    assert (got["kind"], got["rows"], got["slip"], got["path"]) == (
+        want.kind, len(want.t), want.slip_steps_counter, want.provenance["path_source"])
+    np.testing.assert_array_equal(got["tau"], want.tau)
+    np.testing.assert_array_equal(got["sigma2"], want.sigma2)
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert summary["n_samples"] == len(want.t)
+
+
+def test_a_topic_of_another_type_is_not_read(tmp_path, experiment):
+    src = write_suite_bag(tmp_path / "full", experiment)
+    from snake_bag import read_bag
+
+    with BagWriter(tmp_path / "other", flush_period_s=None) as w:
+        for m in read_bag(src):
+            kind = "std_msgs/msg/Float64MultiArray" if m.topic == "/alpha_m" else m.type
+            w.add_topic(m.topic, kind)
+            w.write(m.topic, m.data, m.log_time_ns, m.publish_time_ns)
+    run = load_run(tmp_path / "other")
+    assert any("/alpha_m is a std_msgs/msg/Float64MultiArray, expected geometry_msgs/msg/"
+               "Vector3Stamped; not read" in p for p in run.problems)
+    assert run.provenance["sigma2_source"] == "model"
+    with BagWriter(tmp_path / "bad_state", flush_period_s=None) as w:
+        for m in read_bag(src):
+            kind = "geometry_msgs/msg/Vector3Stamped" if m.topic == "/head_twist" else m.type
+            w.add_topic(m.topic, kind)
+            w.write(m.topic, m.data, m.log_time_ns, m.publish_time_ns)
+    with pytest.raises(ReportError, match="/head_twist is a geometry_msgs/msg/Vector3Stamped"):
+        load_run(tmp_path / "bad_state")
+
+
+def test_damaged_messages_in_a_bag_are_skipped_with_a_problem_line(tmp_path, experiment):
+    src = write_suite_bag(tmp_path / "full", experiment)
+    from snake_bag import read_bag
+
+    with BagWriter(tmp_path / "damaged", flush_period_s=None) as w:
+        for i, m in enumerate(read_bag(src)):
+            data = m.data[:9] if m.topic in ("/goal_path", "/diagnostics") and i % 2 else m.data
+            w.add_topic(m.topic, m.type)
+            w.write(m.topic, data, m.log_time_ns, m.publish_time_ns)
+    run = load_run(tmp_path / "damaged")
+    skipped = [p for p in run.problems if "does not deserialize" in p]
+    assert skipped and all("truncated" in p and p.endswith("skipped") for p in skipped)

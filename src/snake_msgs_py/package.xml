@@ -3,7 +3,7 @@
 <package format="3">
   <name>snake_msgs_py</name>
   <version>0.1.0</version>
-  <description>Message layer of the wheeled snake suite: topic names, QoS, conversions, CDR encoders, state assembly and markers.</description>
+  <description>Message layer of the wheeled snake suite: topic names, QoS, conversions, the CDR encoders and decoders (no ROS import), the reading rules over plain fields, state assembly and markers.</description>
   <maintainer email="maintainers@example.org">Snake suite maintainers</maintainer>
   <license>Apache-2.0</license>
 

@@ -2,9 +2,10 @@
 
 Reads a rosbag2 MCAP bag recorded from the ROS suite (``snake-record`` / ``snake-bringup``)
 with :func:`snake_bag.read_bag` (a killed recording is read up to the last flush),
-deserializes the messages with ``rclpy.serialization.deserialize_message``, decodes them
-with :mod:`snake_msgs_py.conversions` and builds the same arrays as ``snake-experiment``
-(one row per control instant), as a RunRecord.
+decodes the messages' CDR bytes with :mod:`snake_msgs_py.cdr_decode` (no rclpy, no message
+classes: the report runs where ROS is not installed) and builds the same arrays as
+``snake-experiment`` (one row per control instant), as a RunRecord. A topic whose type is
+not the suite's is not read (a problem line; for a state topic an error).
 
 Rows (the experiment's convention, :mod:`snake_bringup.run`):
 
@@ -43,7 +44,8 @@ the last steps). Keys the bag cannot give (``joint_work_J``, ``dissipated_J``) a
 from __future__ import annotations
 
 import warnings
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -51,15 +53,37 @@ import numpy as np
 
 import snake_model as sm
 from snake_controller.config import ControllerConfig
+from snake_msgs_py import cdr_decode as cd
+from snake_msgs_py.fields import MessageError
+from snake_msgs_py.names import TOPIC_TYPES as SUITE_TOPIC_TYPES
+from snake_msgs_py.names import joint_names as suite_joint_names
+from snake_msgs_py.names import same_type
 
 from .errors import ReportError
 from .record import RunRecord, goal_in_force
 
-__all__ = ["CONVENTIONS", "STATE_TOPICS", "TOPIC_BASES", "gaps_text", "load_run", "topic_gaps"]
+__all__ = ["CONVENTIONS", "STATE_TOPICS", "TOPIC_BASES", "TOPIC_TYPES", "gaps_text", "load_run",
+           "topic_gaps"]
 
 STATE_TOPICS = ("joint_states", "head_pose", "head_twist")
 TOPIC_BASES = STATE_TOPICS + ("joint_commands", "side_forces", "wheel_slip",
                               "manipulability_detail", "alpha_m", "goal_path", "diagnostics")
+#: The message type of each topic the report reads.
+TOPIC_TYPES = {base: type_name for base in TOPIC_BASES
+               for topic, type_name in SUITE_TOPIC_TYPES.items() if topic.lstrip("/") == base}
+#: The reader of each topic's CDR bytes.
+_DECODERS: dict[str, Callable[[bytes], Any]] = {
+    "joint_states": partial(cd.decode_joint_state, names=False),
+    "head_pose": cd.decode_pose,
+    "head_twist": cd.decode_twist,
+    "joint_commands": partial(cd.decode_joint_state, what="joint_commands"),
+    "side_forces": partial(cd.decode_float64_array, what="side_forces"),
+    "wheel_slip": partial(cd.decode_float64_array, what="wheel_slip"),
+    "manipulability_detail": partial(cd.decode_float64_array, what="manipulability_detail"),
+    "alpha_m": partial(cd.decode_vector, what="alpha_m"),
+    "goal_path": partial(cd.decode_path, what="goal_path"),
+    "diagnostics": partial(cd.decode_diagnostics, what="diagnostics"),
+}
 #: The ``conventions`` entry of a report's summary.json.
 CONVENTIONS = {
     "rows": "the recorded states that have a torque (see bag.tau_source), by stamp",
@@ -196,12 +220,7 @@ def load_run(bag: str | Path, *, config: str | Path | None = None,
         ReportError: no complete state, a malformed state or command, unusable parameters,
             gaps in the state or command topics (unless ``allow_gaps``).
     """
-    from rclpy.serialization import deserialize_message
-
     from snake_bag import BagWarning, bag_info, read_bag
-    from snake_msgs_py import conventions as cv
-    from snake_msgs_py import conversions as cx
-    from snake_msgs_py.conversions import message_class
 
     bag = Path(bag)
     info = bag_info(bag)
@@ -213,7 +232,16 @@ def load_run(bag: str | Path, *, config: str | Path | None = None,
         missing = [b for b in STATE_TOPICS if not names[b]]
         raise ReportError(f"{bag}: no {', '.join(missing)} topic in the bag "
                           f"(topics: {sorted(types)})")
-    classes = {topic: message_class(types[topic]) for topic in wanted}
+    for topic, base in list(wanted.items()):
+        want = TOPIC_TYPES[base]
+        if same_type(types[topic], want):
+            continue
+        if base in STATE_TOPICS:
+            raise ReportError(f"{bag}: {topic} is a {types[topic]}, expected {want}")
+        problems.append(f"{topic} is a {types[topic]}, expected {want}; not read")
+        del wanted[topic]
+        names[base] = None
+    decoders = {topic: _DECODERS[base] for topic, base in wanted.items()}
     checked = [names[b] for b in (*STATE_TOPICS, "joint_commands") if names[b]]
     gaps = topic_gaps(info, checked)
     missing = {t["name"]: t["missing_count"] for t in info["topics"]
@@ -237,8 +265,8 @@ def load_run(bag: str | Path, *, config: str | Path | None = None,
         warnings.simplefilter("always", BagWarning)
         for m in read_bag(bag, topics=set(wanted)):
             try:
-                msg = deserialize_message(m.data, classes[m.topic])
-            except Exception as exc:  # noqa: BLE001 - rclpy raises plain exceptions here
+                msg = decoders[m.topic](m.data)
+            except MessageError as exc:
                 problems.append(f"{m.topic}: a message does not deserialize ({exc}); skipped")
                 continue
             base = wanted[m.topic]
@@ -246,7 +274,7 @@ def load_run(bag: str | Path, *, config: str | Path | None = None,
             if base == "goal_path":
                 goal_logs.append(m.log_time_ns)
             elif base == "joint_states":
-                state_logs.append((m.log_time_ns, cx.time_ns(msg.header.stamp)))
+                state_logs.append((m.log_time_ns, msg.stamp_ns))
     problems += [str(w.message) for w in caught if str(w.message) not in problems]
 
     # States: first message of each stamp, complete triples only.
@@ -254,7 +282,7 @@ def load_run(bag: str | Path, *, config: str | Path | None = None,
     last_pub: dict[int, int] = {}  # a re-published state: the last publication is the one used
     for base in STATE_TOPICS:
         for msg, pub_ns in by_base[base]:
-            stamp = cx.time_ns(msg.header.stamp)
+            stamp = msg.stamp_ns
             parts.setdefault(stamp, {}).setdefault(base, (msg, pub_ns))
             if base == "joint_states":
                 last_pub[stamp] = pub_ns
@@ -274,26 +302,26 @@ def load_run(bag: str | Path, *, config: str | Path | None = None,
     if params.n_links != n:
         raise ReportError(f"{bag}: the states have {n - 1} joints but the robot parameters "
                           f"({params_source}) have n_links = {params.n_links}")
-    joint_names = cv.joint_names(n)
+    joint_names = suite_joint_names(n)
 
     states: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, int]] = {}
     for s in stamps:
         js, pub_ns = parts[s]["joint_states"]
         try:
-            theta, r, r_dot = cx.state_from_messages(js, parts[s]["head_pose"][0],
-                                                     parts[s]["head_twist"][0], n)
-        except cx.MessageError as exc:
+            theta, r, r_dot = cd.state_from_decoded(js, parts[s]["head_pose"][0],
+                                                    parts[s]["head_twist"][0], n)
+        except MessageError as exc:
             raise ReportError(f"{bag}: state at {s * 1e-9:.3f} s: {exc}") from None
-        effort = cx.joint_efforts(js)
+        effort = js.effort
         states[s] = (theta, r, r_dot, effort, last_pub.get(s, pub_ns))
 
     commands: dict[int, np.ndarray] = {}
     for msg, _ in by_base["joint_commands"]:
-        s = cx.time_ns(msg.header.stamp)
+        s = msg.stamp_ns
         if s in states and s not in commands:
             try:
-                commands[s] = cx.command_torques(msg, joint_names)
-            except cx.MessageError as exc:
+                commands[s] = cd.torques_from_decoded(msg, joint_names)
+            except MessageError as exc:
                 problems.append(f"joint_commands at {s * 1e-9:.3f} s: {exc}; skipped")
     if len(commands) >= 2:
         rows = sorted(commands)
@@ -317,9 +345,9 @@ def load_run(bag: str | Path, *, config: str | Path | None = None,
     # Check of the parameters against the simulator's own side forces. side_forces has no
     # header: the simulator publishes it right after the joint_states of the same state, so
     # it belongs to the last joint_states published (DDS source time, same process) before it.
-    recorded_f = [(cx.labelled_array_values(m), pub) for m, pub in by_base["side_forces"]]
+    recorded_f = [(cd.values_from_decoded(m), pub) for m, pub in by_base["side_forces"]]
     recorded_max = max((float(np.abs(x).max()) for x, _ in recorded_f if x.size), default=None)
-    js_pub = [(pub, cx.time_ns(m.header.stamp)) for m, pub in by_base["joint_states"]]
+    js_pub = [(pub, m.stamp_ns) for m, pub in by_base["joint_states"]]
     # A joint_states missing after stamp s leaves the side_forces of the missing state next to
     # s; if the side_forces of s is missing too, the pairing would be wrong: such pairs are
     # not checked.
@@ -347,8 +375,8 @@ def load_run(bag: str | Path, *, config: str | Path | None = None,
 
     # sigma2: manipulability_detail has no header either; the manipulability node publishes
     # it just before the alpha_m (stamped) of the same state.
-    alpha_pub = [(pub, cx.time_ns(m.header.stamp)) for m, pub in by_base["alpha_m"]]
-    details = [(cx.labelled_array_values(m), pub)
+    alpha_pub = [(pub, m.stamp_ns) for m, pub in by_base["alpha_m"]]
+    details = [(cd.values_from_decoded(m), pub)
                for m, pub in by_base["manipulability_detail"]]
     detail_by_stamp = _pair_by_publish_time(alpha_pub, details, after=True)
     rcond = ControllerConfig().pinv_rcond  # the controllers' and the experiment's default
@@ -381,8 +409,8 @@ def load_run(bag: str | Path, *, config: str | Path | None = None,
     goals: list[tuple[float, Any]] = []
     for (msg, _), logged in zip(by_base["goal_path"], goal_logs, strict=True):
         try:
-            goal = path_from_points(cx.path_points(msg))
-        except (cx.MessageError, PathError) as exc:
+            goal = path_from_points(cd.path_points_from_decoded(msg))
+        except (MessageError, PathError) as exc:
             problems.append(f"goal_path logged at {logged * 1e-9:.3f} s: {exc}; ignored")
             continue
         k = int(np.searchsorted(log_ns, logged, side="left"))
@@ -402,7 +430,7 @@ def load_run(bag: str | Path, *, config: str | Path | None = None,
             if st.hardware_id == "snake_controller" and ":" in st.message:
                 kind = st.message.split(":", 1)[0].strip()
             if st.hardware_id == "snake_sim":
-                values = cx.diagnostic_values(st)
+                values = cd.diagnostic_values_from_decoded(st)
                 if values.get("slip_steps", "").isdigit():
                     slip = int(values["slip_steps"])
     if goals:
@@ -424,8 +452,8 @@ def load_run(bag: str | Path, *, config: str | Path | None = None,
     for stamp, msg in _pair_by_publish_time(
             js_pub, [(m, pub) for m, pub in by_base["wheel_slip"]], after=False).items():
         try:
-            v_lat, sliding = cx.wheel_slip_values(msg)
-        except cx.MessageError as exc:
+            v_lat, sliding = cd.wheel_slip_from_decoded(msg)
+        except MessageError as exc:
             problems.append(f"wheel_slip at {stamp * 1e-9:.3f} s skipped: {exc}")
             continue
         if v_lat.shape == (n,):

@@ -8,9 +8,10 @@ frame ``odom`` and the array lengths never change), so:
 
 * the encoders hold one serialized message (a template made once) and write the stamp and the
   numpy values into it at fixed offsets; ``Publisher.publish`` takes the bytes as they are;
-* the decoders read a raw subscription's bytes with ``struct`` and ``numpy.frombuffer`` and
-  check every length against the buffer (a short or inconsistent message raises
-  :class:`snake_msgs_py.conversions.MessageError`, like any unusable message).
+* the decoders (:mod:`snake_msgs_py.cdr_decode`, re-exported here) read a raw subscription's
+  or a bag's bytes with ``struct`` and ``numpy.frombuffer`` and check every length against
+  the buffer (a short or inconsistent message raises
+  :class:`snake_msgs_py.fields.MessageError`, like any unusable message).
 
 The format is what rclpy's ``serialize_message`` writes (test_cdr.py compares byte for byte
 and decodes rclpy's own bytes): a 4-byte encapsulation header ``00 01 00 00`` (plain CDR,
@@ -24,12 +25,22 @@ from __future__ import annotations
 import math
 import struct
 from collections.abc import Sequence
-from typing import NamedTuple
 
 import numpy as np
 
-from snake_msgs_py.conventions import FRAME_ODOM
-from snake_msgs_py.conversions import MessageError, state_from_parts
+from snake_msgs_py.cdr_decode import (
+    CDR_LE_HEADER,
+    JointStateData,
+    PoseData,
+    TwistData,
+    decode_header,
+    decode_joint_state,
+    decode_pose,
+    decode_state_part,
+    decode_twist,
+    state_from_decoded,
+)
+from snake_msgs_py.names import FRAME_ODOM
 
 __all__ = [
     "CDR_LE_HEADER",
@@ -49,8 +60,6 @@ __all__ = [
     "state_from_decoded",
 ]
 
-#: Encapsulation header of plain little-endian CDR (what Fast DDS writes on x86 and ARM).
-CDR_LE_HEADER = b"\x00\x01\x00\x00"
 _HDR = len(CDR_LE_HEADER)
 _U32 = struct.Struct("<I")
 _STAMP = struct.Struct("<iI")
@@ -237,166 +246,3 @@ class Float64Encoder(_Encoder):
     def encode(self, value: float) -> bytes:
         self._values[0] = value
         return bytes(self._buf)
-
-
-# ------------------------------------------------------------------------------ decoding
-
-
-class JointStateData(NamedTuple):
-    """A decoded sensor_msgs/JointState: stamp [ns], names, and the three arrays (copies)."""
-
-    stamp_ns: int
-    name: tuple[str, ...]
-    position: np.ndarray
-    velocity: np.ndarray
-    effort: np.ndarray
-
-
-class PoseData(NamedTuple):
-    """A decoded geometry_msgs/PoseStamped: stamp [ns], frame, position (3,), orientation
-    (x, y, z, w)."""
-
-    stamp_ns: int
-    frame_id: str
-    position: np.ndarray
-    orientation: np.ndarray
-
-
-class TwistData(NamedTuple):
-    """A decoded geometry_msgs/TwistStamped: stamp [ns], frame, linear (3,), angular (3,)."""
-
-    stamp_ns: int
-    frame_id: str
-    linear: np.ndarray
-    angular: np.ndarray
-
-
-def _check_header(data: bytes) -> None:
-    if len(data) < _HDR + 8 or data[:2] != CDR_LE_HEADER[:2]:
-        raise MessageError(f"not a little-endian CDR message ({bytes(data[:4])!r}, "
-                           f"{len(data)} bytes)")
-
-
-def _aligned(at: int, size: int) -> int:
-    """``at`` (absolute offset) moved up to a multiple of ``size`` counted from the payload."""
-    return at + (-(at - _HDR) % size)
-
-
-def _string(data: bytes, at: int, keep: bool) -> tuple[str | None, int]:
-    """The string whose uint32 length is at ``at`` (aligned already); (text, next offset)."""
-    size = _U32.unpack_from(data, at)[0]
-    end = at + 4 + size
-    if size == 0 or end > len(data) or data[end - 1] != 0:
-        raise MessageError(f"malformed string at byte {at}")
-    return (bytes(data[at + 4:end - 1]).decode(errors="replace") if keep else None), end
-
-
-def _doubles(data: bytes, at: int, count: int) -> tuple[np.ndarray, int]:
-    """``count`` float64 at ``at`` (aligned here when count > 0); (copy, next offset)."""
-    if count == 0:
-        return np.empty(0), at
-    at = _aligned(at, 8)
-    end = at + 8 * count
-    if end > len(data):
-        raise MessageError(f"{count} float64 at byte {at} run past the end ({len(data)} bytes)")
-    return np.frombuffer(data, dtype="<f8", count=count, offset=at).astype(np.float64), end
-
-
-def _sequence(data: bytes, at: int) -> tuple[np.ndarray, int]:
-    at = _aligned(at, 4)
-    return _doubles(data, at + 4, _U32.unpack_from(data, at)[0])
-
-
-def _stamp_frame(data: bytes) -> tuple[int, str, int]:
-    _check_header(data)
-    sec, nanosec = _STAMP.unpack_from(data, _HDR)
-    frame, at = _string(data, _HDR + 8, True)
-    return sec * 1_000_000_000 + nanosec, frame, at
-
-
-def decode_header(data: bytes) -> tuple[int, str]:
-    """(stamp [ns], frame_id) of a serialized message whose first field is a std_msgs/Header
-    (any stamped message: nav_msgs/Path, PoseStamped, ...); the rest is not read.
-
-    Raises:
-        MessageError: not little-endian CDR, or too short for a header.
-    """
-    try:
-        stamp, frame, _ = _stamp_frame(data)
-    except struct.error as exc:
-        raise MessageError(f"truncated header ({len(data)} bytes): {exc}") from None
-    return stamp, frame
-
-
-def decode_joint_state(data: bytes, *, names: bool = True) -> JointStateData:
-    """Decode a serialized sensor_msgs/JointState (arrays copied; ``names=False`` skips the
-    names, which a state reader does not need: ``name`` is then empty)."""
-    try:
-        stamp, _, at = _stamp_frame(data)
-        at = _aligned(at, 4)
-        count = _U32.unpack_from(data, at)[0]
-        if 5 * count > len(data):
-            raise MessageError(f"{count} names cannot fit in {len(data)} bytes")
-        at += 4
-        found = []
-        if names:
-            for _ in range(count):
-                text, at = _string(data, _aligned(at, 4), True)
-                found.append(text)
-        else:  # skip them: lengths only
-            unpack = _U32.unpack_from
-            for _ in range(count):
-                at += -(at - _HDR) % 4
-                at += 4 + unpack(data, at)[0]
-        position, at = _sequence(data, at)
-        velocity, at = _sequence(data, at)
-        effort, at = _sequence(data, at)
-    except struct.error as exc:
-        raise MessageError(f"joint_states: truncated message ({len(data)} bytes): {exc}") from None
-    except MessageError as exc:
-        raise MessageError(f"joint_states: {exc}") from None
-    return JointStateData(stamp, tuple(found) if names else (), position, velocity, effort)
-
-
-def decode_pose(data: bytes) -> PoseData:
-    """Decode a serialized geometry_msgs/PoseStamped."""
-    try:
-        stamp, frame, at = _stamp_frame(data)
-        values, _ = _doubles(data, at, 7)
-    except struct.error as exc:
-        raise MessageError(f"head_pose: truncated message ({len(data)} bytes): {exc}") from None
-    except MessageError as exc:
-        raise MessageError(f"head_pose: {exc}") from None
-    return PoseData(stamp, frame, values[:3], values[3:])
-
-
-def decode_twist(data: bytes) -> TwistData:
-    """Decode a serialized geometry_msgs/TwistStamped."""
-    try:
-        stamp, frame, at = _stamp_frame(data)
-        values, _ = _doubles(data, at, 6)
-    except struct.error as exc:
-        raise MessageError(f"head_twist: truncated message ({len(data)} bytes): {exc}") from None
-    except MessageError as exc:
-        raise MessageError(f"head_twist: {exc}") from None
-    return TwistData(stamp, frame, values[:3], values[3:])
-
-
-def decode_state_part(key: str, data: bytes):
-    """One of the simulator's three state messages, by ``key`` of
-    :class:`snake_msgs_py.sync.StateAssembler` ("joints" without names, "pose", "twist")."""
-    if key == "joints":
-        return decode_joint_state(data, names=False)
-    if key == "pose":
-        return decode_pose(data)
-    if key == "twist":
-        return decode_twist(data)
-    raise KeyError(key)
-
-
-def state_from_decoded(joints: JointStateData, pose: PoseData, twist: TwistData,
-                       n_links: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Robot state (theta, r, r_dot) from the three decoded state messages
-    (:func:`snake_msgs_py.conversions.state_from_parts`)."""
-    return state_from_parts(joints.position, pose.position, pose.orientation, twist.linear,
-                            n_links)

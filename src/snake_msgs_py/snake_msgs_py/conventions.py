@@ -1,5 +1,8 @@
 """Topic names, frames and QoS profiles of the suite: the one place they are defined.
 
+The names, frames and type names live in :mod:`snake_msgs_py.names` (no ROS import) and are
+re-exported here with the QoS profiles.
+
 Every node, the recorder, the replay tool and the tests import these, so a
 publisher and its subscriber cannot drift apart. Names are relative, so
 ``--ros-args -r __ns:=/snake1`` and remaps work; only ``/clock`` is absolute.
@@ -15,6 +18,30 @@ from rclpy.qos import (
     HistoryPolicy,
     QoSProfile,
     ReliabilityPolicy,
+)
+
+from snake_msgs_py.names import (
+    FRAME_ODOM,
+    MANIPULABILITY_DETAIL_LABELS,
+    SERVICE_PAUSE,
+    SERVICE_RESET,
+    TOPIC_ALPHA_M,
+    TOPIC_CLOCK,
+    TOPIC_DIAGNOSTICS,
+    TOPIC_GOAL_ACCEPTED,
+    TOPIC_GOAL_PATH,
+    TOPIC_HEAD_POSE,
+    TOPIC_HEAD_TWIST,
+    TOPIC_JOINT_COMMANDS,
+    TOPIC_JOINT_STATES,
+    TOPIC_MANIPULABILITY,
+    TOPIC_MANIPULABILITY_DETAIL,
+    TOPIC_MARKERS,
+    TOPIC_RECORD_PROGRESS,
+    TOPIC_SIDE_FORCES,
+    TOPIC_TYPES,
+    TOPIC_WHEEL_SLIP,
+    joint_names,
 )
 
 __all__ = [
@@ -47,50 +74,10 @@ __all__ = [
     "QOS_MARKERS",
     "reliable_qos",
     "SUITE_TOPICS",
+    "TOPIC_TYPES",
     "joint_names",
 ]
 
-FRAME_ODOM = "odom"
-
-TOPIC_JOINT_STATES = "joint_states"
-TOPIC_HEAD_POSE = "head_pose"
-TOPIC_HEAD_TWIST = "head_twist"
-TOPIC_SIDE_FORCES = "side_forces"
-#: Per-wheel lateral velocity and stick/slide state (std_msgs/Float64MultiArray, 2 x n:
-#: snake_msgs_py.conversions.fill_wheel_slip), with side_forces, at side_forces_period_s.
-TOPIC_WHEEL_SLIP = "wheel_slip"
-TOPIC_CLOCK = "/clock"
-TOPIC_MARKERS = "markers"
-TOPIC_MANIPULABILITY = "manipulability"
-TOPIC_MANIPULABILITY_DETAIL = "manipulability_detail"
-TOPIC_ALPHA_M = "alpha_m"
-TOPIC_GOAL_PATH = "goal_path"
-#: Acknowledgments of goals (std_msgs/Header): stamp = the accepted goal's header.stamp,
-#: frame_id = the fully qualified name of the node that took it (built by
-#: :func:`snake_msgs_py.conversions.goal_ack_msg`). The controller and the manipulability node
-#: publish one per accepted goal (none for a rejected one), the recorder one per goal written
-#: into its bag; ``snake-goal`` waits for them.
-TOPIC_GOAL_ACCEPTED = "goal_accepted"
-#: The recorder's progress: the newest joint_states stamp it has written (std_msgs/Header); a
-#: lockstep simulator with recorder_window_states > 0 does not step further ahead than that.
-TOPIC_RECORD_PROGRESS = "record_progress"
-TOPIC_JOINT_COMMANDS = "joint_commands"
-TOPIC_DIAGNOSTICS = "/diagnostics"
-
-SERVICE_RESET = "reset"
-SERVICE_PAUSE = "pause"
-
-#: Entries of ``manipulability_detail`` (std_msgs/Float64MultiArray, in this order).
-MANIPULABILITY_DETAIL_LABELS = (
-    "sigma1_proposed",
-    "sigma2_proposed",
-    "sigma1_ordinary",
-    "sigma2_ordinary",
-    "alpha_m_x",
-    "alpha_m_y",
-    "n_clamped",
-    "near_x_rank_loss",
-)
 
 def reliable_qos(depth: int, *, latched: bool = False) -> QoSProfile:
     """A reliable KEEP_LAST profile of ``depth``; ``latched`` makes it transient local.
@@ -133,25 +120,26 @@ QOS_CLOCK = reliable_qos(1000)
 #: Markers: visualisation only.
 QOS_MARKERS = reliable_qos(5)
 
-#: Every suite topic with its type name and QoS (used by the recorder and replay).
-SUITE_TOPICS: dict[str, tuple[str, QoSProfile]] = {
-    TOPIC_CLOCK: ("rosgraph_msgs/msg/Clock", QOS_CLOCK),
-    TOPIC_JOINT_STATES: ("sensor_msgs/msg/JointState", QOS_STATE),
-    TOPIC_HEAD_POSE: ("geometry_msgs/msg/PoseStamped", QOS_STATE),
-    TOPIC_HEAD_TWIST: ("geometry_msgs/msg/TwistStamped", QOS_STATE),
-    TOPIC_SIDE_FORCES: ("std_msgs/msg/Float64MultiArray", QOS_STATE),
-    TOPIC_WHEEL_SLIP: ("std_msgs/msg/Float64MultiArray", QOS_STATE),
-    TOPIC_MARKERS: ("visualization_msgs/msg/MarkerArray", QOS_MARKERS),
-    TOPIC_MANIPULABILITY: ("std_msgs/msg/Float64", QOS_STATE),
-    TOPIC_MANIPULABILITY_DETAIL: ("std_msgs/msg/Float64MultiArray", QOS_STATE),
-    TOPIC_ALPHA_M: ("geometry_msgs/msg/Vector3Stamped", QOS_STATE),
-    TOPIC_GOAL_PATH: ("nav_msgs/msg/Path", QOS_LATCHED),
-    TOPIC_GOAL_ACCEPTED: ("std_msgs/msg/Header", QOS_GOAL_ACCEPTED),
-    TOPIC_JOINT_COMMANDS: ("sensor_msgs/msg/JointState", QOS_COMMAND),
-    TOPIC_DIAGNOSTICS: ("diagnostic_msgs/msg/DiagnosticArray", QOS_STATE),
+#: QoS of each suite topic.
+_TOPIC_QOS: dict[str, QoSProfile] = {
+    TOPIC_CLOCK: QOS_CLOCK,
+    TOPIC_JOINT_STATES: QOS_STATE,
+    TOPIC_HEAD_POSE: QOS_STATE,
+    TOPIC_HEAD_TWIST: QOS_STATE,
+    TOPIC_SIDE_FORCES: QOS_STATE,
+    TOPIC_WHEEL_SLIP: QOS_STATE,
+    TOPIC_MARKERS: QOS_MARKERS,
+    TOPIC_MANIPULABILITY: QOS_STATE,
+    TOPIC_MANIPULABILITY_DETAIL: QOS_STATE,
+    TOPIC_ALPHA_M: QOS_STATE,
+    TOPIC_GOAL_PATH: QOS_LATCHED,
+    TOPIC_GOAL_ACCEPTED: QOS_GOAL_ACCEPTED,
+    TOPIC_JOINT_COMMANDS: QOS_COMMAND,
+    TOPIC_DIAGNOSTICS: QOS_STATE,
 }
 
-
-def joint_names(n_links: int) -> list[str]:
-    """``joint_1`` .. ``joint_{n-1}``: joint j joins links j and j+1."""
-    return [f"joint_{j}" for j in range(1, n_links)]
+#: Every suite topic with its type name (:data:`snake_msgs_py.names.TOPIC_TYPES`) and QoS
+#: (used by the recorder and replay).
+SUITE_TOPICS: dict[str, tuple[str, QoSProfile]] = {
+    topic: (type_name, _TOPIC_QOS[topic]) for topic, type_name in TOPIC_TYPES.items()
+}

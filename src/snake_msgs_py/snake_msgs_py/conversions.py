@@ -3,6 +3,8 @@
 Functions that read a message raise :class:`MessageError` with a one-line
 reason when the message is unusable (wrong length or names, NaN/inf, wrong
 frame); nodes catch it, count the rejection, log it throttled and carry on.
+The rules themselves are :mod:`snake_msgs_py.fields` (functions over plain fields), which
+the readers of CDR bytes (:mod:`snake_msgs_py.cdr_decode`) apply too.
 """
 
 from __future__ import annotations
@@ -20,7 +22,16 @@ from nav_msgs.msg import Path
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, Header, MultiArrayDimension
 
-from snake_msgs_py.conventions import FRAME_ODOM
+from snake_msgs_py.fields import (
+    MessageError,
+    float_values,
+    key_value_dict,
+    path_points_from,
+    state_from_parts,
+    torques_by_name,
+    wheel_slip_split,
+)
+from snake_msgs_py.names import FRAME_ODOM
 
 __all__ = [
     "MessageError",
@@ -56,10 +67,6 @@ __all__ = [
     "joint_efforts",
     "diagnostic_values",
 ]
-
-
-class MessageError(ValueError):
-    """A received message cannot be used; the text says why."""
 
 
 #: ``pkg/msg/Type`` or ``pkg/Type``: a ROS package name and a message name.
@@ -147,30 +154,14 @@ def command_msg(state_stamp_ns: int, names: Sequence[str], tau_Nm) -> JointState
 
 
 def command_torques(msg: JointState, names: Sequence[str]) -> np.ndarray:
-    """Torques (n-1,) [N m] of a joint command, in the order of ``names``.
+    """Torques (n-1,) [N m] of a joint command, in the order of ``names``
+    (:func:`snake_msgs_py.fields.torques_by_name` of its ``name`` and ``effort``).
 
     ``msg`` is a JointState or anything with ``name`` and ``effort`` (a decoded
-    :class:`snake_msgs_py.cdr.JointStateData`). The command must name every joint exactly
-    once (any order) and carry one finite effort per name.
+    :class:`snake_msgs_py.cdr_decode.JointStateData`). The command must name every joint
+    exactly once (any order) and carry one finite effort per name.
     """
-    n = len(names)
-    if len(msg.effort) == n and list(msg.name) == list(names):  # the usual order
-        tau = np.array(msg.effort, dtype=np.float64)
-        if not np.isfinite(tau).all():
-            raise MessageError("command effort holds NaN or inf")
-        return tau
-    if len(msg.effort) != len(msg.name):
-        raise MessageError(f"command has {len(msg.name)} names but {len(msg.effort)} efforts")
-    if len(msg.name) != n:
-        raise MessageError(f"command has {len(msg.name)} joints, expected {n}")
-    index = {name: i for i, name in enumerate(msg.name)}
-    if len(index) != n or set(index) != set(names):
-        unknown = sorted(set(msg.name) - set(names))
-        raise MessageError(f"command joint names do not match: unknown {unknown[:5]}")
-    tau = np.array([msg.effort[index[name]] for name in names], dtype=np.float64)
-    if not np.isfinite(tau).all():
-        raise MessageError("command effort holds NaN or inf")
-    return tau
+    return torques_by_name(msg.name, msg.effort, names)
 
 
 def fill_pose(msg: PoseStamped, t_ns: int, x_m: float, y_m: float,
@@ -247,7 +238,7 @@ def labelled_array_msg(values, label: str) -> Float64MultiArray:
 
 def labelled_array_values(msg: Float64MultiArray) -> np.ndarray:
     """The data of a one-dimensional Float64MultiArray as an array."""
-    return np.asarray(msg.data, dtype=np.float64)
+    return float_values(msg.data)
 
 
 #: Labels of the two dimensions of a ``wheel_slip`` message.
@@ -274,16 +265,13 @@ def fill_wheel_slip(msg: Float64MultiArray, lateral_velocity_mps, sliding) -> Fl
 
 
 def wheel_slip_values(msg: Float64MultiArray) -> tuple[np.ndarray, np.ndarray]:
-    """``(lateral_velocity_mps (n,), sliding (n,) bool)`` of a ``wheel_slip`` message.
+    """``(lateral_velocity_mps (n,), sliding (n,) bool)`` of a ``wheel_slip`` message
+    (:func:`snake_msgs_py.fields.wheel_slip_split`).
 
     Raises:
         MessageError: not a 2 x n array.
     """
-    data = np.asarray(msg.data, dtype=np.float64)
-    if data.size % 2 or data.size == 0:
-        raise MessageError(f"wheel_slip must hold 2 x n values, got {data.size}")
-    n = data.size // 2
-    return data[:n].copy(), data[n:] != 0.0
+    return wheel_slip_split(msg.data)
 
 
 def path_msg(t_ns: int, points_xy_m) -> Path:
@@ -303,23 +291,10 @@ def path_msg(t_ns: int, points_xy_m) -> Path:
 
 
 def path_points(msg: Path) -> np.ndarray:
-    """(k, 2) points [m] of a goal path, k >= 2, in frame odom, finite, not all equal."""
-    frame = msg.header.frame_id
-    if frame != FRAME_ODOM:
-        raise MessageError(f"goal path frame is {frame!r}, expected {FRAME_ODOM!r}")
-    if len(msg.poses) < 2:
-        raise MessageError(f"goal path has {len(msg.poses)} poses, needs at least 2")
-    for pose in msg.poses:
-        if pose.header.frame_id not in ("", FRAME_ODOM):
-            raise MessageError(
-                f"goal path pose frame is {pose.header.frame_id!r}, expected {FRAME_ODOM!r}"
-            )
-    pts = np.array([[p.pose.position.x, p.pose.position.y] for p in msg.poses], dtype=float)
-    if not np.isfinite(pts).all():
-        raise MessageError("goal path holds NaN or inf coordinates")
-    if np.max(np.linalg.norm(pts - pts[0], axis=1)) <= 1e-9:
-        raise MessageError("goal path points are all the same")
-    return pts
+    """(k, 2) points [m] of a goal path, k >= 2, in frame odom, finite, not all equal
+    (:func:`snake_msgs_py.fields.path_points_from`)."""
+    return path_points_from(msg.header.frame_id, [p.header.frame_id for p in msg.poses],
+                            [(p.pose.position.x, p.pose.position.y) for p in msg.poses])
 
 
 def goal_ack_msg(stamp_ns: int, node_name: str) -> Header:
@@ -344,29 +319,6 @@ def goal_ack_msg(stamp_ns: int, node_name: str) -> Header:
 def goal_ack(msg: Header) -> tuple[int, str]:
     """(goal stamp [ns], fully qualified node name) of a goal acknowledgment."""
     return time_ns(msg.stamp), msg.frame_id
-
-
-def state_from_parts(phi_rad, head_xy_m, quaternion_xyzw, r_dot_mps,
-                     n_links: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Robot state (theta (n,), r (2,), r_dot (2,)) from the joint angles phi (n-1,), the head
-    point, the head orientation as a quaternion (x, y, z, w) and the head velocity.
-
-    theta_1 is the yaw of the quaternion, theta_{j+1} = theta_j + phi_j.
-
-    Raises:
-        MessageError: phi has not n-1 entries, or anything is NaN/inf.
-    """
-    if len(phi_rad) != n_links - 1:
-        raise MessageError(f"joint_states has {len(phi_rad)} positions, expected {n_links - 1}")
-    phi = np.asarray(phi_rad, dtype=np.float64)
-    qx, qy, qz, qw = (float(v) for v in quaternion_xyzw)
-    yaw = math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
-    r = np.array([float(head_xy_m[0]), float(head_xy_m[1])])
-    r_dot = np.array([float(r_dot_mps[0]), float(r_dot_mps[1])])
-    theta = yaw + np.concatenate(([0.0], np.cumsum(phi)))
-    if not (np.isfinite(theta).all() and np.isfinite(r).all() and np.isfinite(r_dot).all()):
-        raise MessageError("state messages hold NaN or inf")
-    return theta, r, r_dot
 
 
 def state_from_messages(
@@ -406,9 +358,9 @@ def diagnostics_msg(stamp: Time, name: str, hardware_id: str, level: str, messag
 def joint_efforts(msg: JointState) -> np.ndarray:
     """The ``effort`` entries of a JointState as a float array (any length, possibly empty:
     the caller checks it against the number of joints) [N m]."""
-    return np.asarray(msg.effort, dtype=np.float64)
+    return float_values(msg.effort)
 
 
 def diagnostic_values(status) -> dict[str, str]:
     """The key/value pairs of one diagnostic_msgs/DiagnosticStatus as a dict (last key wins)."""
-    return {kv.key: kv.value for kv in status.values}
+    return key_value_dict((kv.key, kv.value) for kv in status.values)
