@@ -27,6 +27,7 @@
   <exec_depend>python3-lz4</exec_depend>
   <exec_depend>python3-rosbags</exec_depend>
   <exec_depend>python3-foxglove-sdk</exec_depend>
+  <exec_depend>python3-foxglove-websocket</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

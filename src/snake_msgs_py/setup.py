@@ -23,8 +23,11 @@ setup(
     version="0.1.0",
     packages=find_packages(exclude=["test"]),
     data_files=data_files,
+    # message definitions of types not on PyPI (msgdefs.FALLBACK_SHARE)
+    package_data={package_name: ["share/*/msg/*.msg"]},
     # zstandard and lz4 come with mcap; rosbags gives the QoS policy table (bag/qos.py).
-    install_requires=["mcap>=1.6", "PyYAML", "rosbags", "foxglove-sdk"],
+    install_requires=["mcap>=1.6", "PyYAML", "rosbags", "foxglove-sdk",
+                      "foxglove-websocket"],
     python_requires=">=3.10",
     zip_safe=False,
     maintainer="Snake suite maintainers",

@@ -142,6 +142,7 @@ class RealtimeEdge:
         self._js = cdr.JointStateEncoder(names)
         self._cmd = cdr.JointStateEncoder(names, command=True)
         self._pose = cdr.PoseEncoder()
+        self._tf = cdr.TransformEncoder(((cv.FRAME_ODOM, cv.FRAME_HEAD),))  # /tf in the bag
         self._twist = cdr.TwistEncoder()
         self._s2 = cdr.Float64Encoder()
         self._am = cdr.VectorEncoder()
@@ -243,6 +244,8 @@ class RealtimeEdge:
             self._topic[key] = name
             writer.add_topic(name, cv.SUITE_TOPICS[_base(name)][0],
                              cv.SUITE_TOPICS[_base(name)][1])
+        # the head's frame from every head_pose, as the recorder writes it (docs/foxglove.md)
+        writer.add_topic(cv.TOPIC_TF, cv.TF_TYPE, cv.QOS_STATE)
         return writer
 
     # ------------------------------------------------------------ from the loop
@@ -295,6 +298,7 @@ class RealtimeEdge:
             with self._lock:
                 w.write(t["js"], js, stamp, wall_ns)
                 w.write(t["pose"], pose, stamp, wall_ns)
+                w.write(cv.TOPIC_TF, cdr.tf_from_head_pose(pose, self._tf), stamp, wall_ns)
                 w.write(t["twist"], twist, stamp, wall_ns)
                 if f_due:
                     w.write(t["f"], serialize_message(self._msg_f), stamp, wall_ns + 1)

@@ -28,7 +28,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .conventions import FRAME_ODOM
+from .conventions import FRAME_HEAD, FRAME_ODOM
 from .conversions import MessageError, state_from_parts
 
 __all__ = [
@@ -38,6 +38,8 @@ __all__ = [
     "TwistEncoder",
     "VectorEncoder",
     "Float64Encoder",
+    "TransformEncoder",
+    "tf_from_head_pose",
     "JointStateData",
     "PoseData",
     "TwistData",
@@ -237,6 +239,66 @@ class Float64Encoder(_Encoder):
     def encode(self, value: float) -> bytes:
         self._values[0] = value
         return bytes(self._buf)
+
+
+class TransformEncoder(_Encoder):
+    """tf2_msgs/msg/TFMessage with fixed frames: one geometry_msgs/TransformStamped per
+    ``(parent, child)`` pair of ``frames``, all with the same stamp.
+
+    ``TFMessage`` is ``geometry_msgs/TransformStamped[] transforms``; a TransformStamped is a
+    Header (stamp, frame_id = the parent), child_frame_id, then the translation (x, y, z) and
+    the rotation (x, y, z, w) as float64 (docs/topics.md, ``/tf``).
+    """
+
+    __slots__ = ("_stamps", "_values")
+
+    def __init__(self, frames: Sequence[tuple[str, str]]) -> None:
+        lay = _Layout()
+        lay.u32(len(frames))
+        stamps, values = [], []
+        for parent, child in frames:
+            stamps.append(_HDR + lay.stamp())
+            lay.string(parent)
+            lay.string(child)
+            values.append(_HDR + lay.doubles(7))
+        self._buf = lay.message()
+        self._stamp_at = stamps[0] if stamps else _HDR
+        self._stamps = tuple(stamps)
+        self._values = [self.view(at, 7) for at in values]
+
+    def encode(self, t_ns: int, translations, rotations_xyzw) -> bytes:
+        """The message at ``t_ns`` [ns]: translation (k, 3) [m] and rotation (k, 4) (unit
+        quaternions x, y, z, w) of each child frame in its parent."""
+        t_ns = int(t_ns)
+        sec, nsec = t_ns // 1_000_000_000, t_ns % 1_000_000_000
+        for at, v, p, q in zip(self._stamps, self._values, translations, rotations_xyzw,
+                               strict=True):
+            _STAMP.pack_into(self._buf, at, sec, nsec)
+            v[:3] = p
+            v[3:] = q
+        return bytes(self._buf)
+
+
+#: The transform derived from ``head_pose``: odom -> head.
+_HEAD_FRAMES = ((FRAME_ODOM, FRAME_HEAD),)
+
+
+def tf_from_head_pose(data: bytes, encoder: TransformEncoder | None = None) -> bytes:
+    """The ``/tf`` message (tf2_msgs/msg/TFMessage) of a serialized ``head_pose``
+    (geometry_msgs/PoseStamped in ``odom``): the transform odom -> head with the pose's stamp,
+    position and orientation. ``encoder``: a ``TransformEncoder(((odom, head),))`` to reuse.
+
+    Raises:
+        MessageError: the bytes are not a PoseStamped, its frame is not ``odom``, or a value
+            is not finite.
+    """
+    pose = decode_pose(data)
+    if pose.frame_id != FRAME_ODOM:
+        raise MessageError(f"head_pose: frame_id must be {FRAME_ODOM!r}, got {pose.frame_id!r}")
+    if not (np.all(np.isfinite(pose.position)) and np.all(np.isfinite(pose.orientation))):
+        raise MessageError("head_pose: position and orientation must be finite")
+    enc = encoder if encoder is not None else TransformEncoder(_HEAD_FRAMES)
+    return enc.encode(pose.stamp_ns, (pose.position,), (pose.orientation,))
 
 
 # ------------------------------------------------------------------------------ decoding

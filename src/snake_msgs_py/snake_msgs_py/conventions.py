@@ -19,6 +19,9 @@ from rclpy.qos import (
 
 __all__ = [
     "FRAME_ODOM",
+    "FRAME_HEAD",
+    "TOPIC_TF",
+    "TF_TYPE",
     "TOPIC_JOINT_STATES",
     "TOPIC_HEAD_POSE",
     "TOPIC_HEAD_TWIST",
@@ -51,6 +54,16 @@ __all__ = [
 ]
 
 FRAME_ODOM = "odom"
+#: The head's frame (child of ``odom``: the head point, x along the head link's heading).
+#: Its transform is written on :data:`TOPIC_TF` from every ``head_pose``: by the Foxglove
+#: bridge (live) and into bags (the recorder, the real-time edge), so a viewer's camera can
+#: follow the robot (docs/foxglove.md).
+FRAME_HEAD = "head"
+#: Frame transforms (``tf2_msgs/msg/TFMessage``). No node publishes it on DDS (the type is
+#: not on PyPI); the bridge and the bag writers derive it from ``head_pose``
+#: (:func:`snake_msgs_py.cdr.tf_from_head_pose`). Absolute, as in ROS.
+TOPIC_TF = "/tf"
+TF_TYPE = "tf2_msgs/msg/TFMessage"
 
 TOPIC_JOINT_STATES = "joint_states"
 TOPIC_HEAD_POSE = "head_pose"

@@ -5,9 +5,10 @@
 also ``python -m snake_msgs_py.foxglove_bridge`` and ``ros2 run snake_msgs_py snake-foxglove``;
 ``snake-bringup --foxglove [PORT]`` starts it with the suite. A ROS node named ``foxglove``
 (parameters: :class:`snake_msgs_py.foxglove_config.FoxgloveNodeConfig`) that runs a
-foxglove-sdk WebSocket server (subprotocol ``foxglove.sdk.v1``) on ``host:port``
-(default ``127.0.0.1:8765``; **the server is unauthenticated**: bind another address only on
-a network you trust) and
+Foxglove WebSocket server on ``host:port`` (default ``127.0.0.1:8765``; **the server is
+unauthenticated**: bind another address only on a network you trust) that serves clients
+offering either ``foxglove.websocket.v1`` (Studio 1.x, Lichtblick) or ``foxglove.sdk.v1``
+(the current Foxglove app) on that one port (:mod:`snake_msgs_py.foxglove_ws`), and
 
 * **forwards every suite topic** (:data:`snake_msgs_py.conventions.SUITE_TOPICS`) byte for
   byte: a raw subscription per topic (resolved against the node's namespace and remaps) and a
@@ -17,11 +18,16 @@ a network you trust) and
   ``rate_hz.<topic>`` times a second of wall time (0 = every message). A message's log time
   is the node clock's ``now()`` on arrival (sim time with ``use_sim_time:=true``), and the
   server broadcasts the latest ``/clock`` as its time (capability ``time``);
+* **publishes the head's frame** on ``/tf`` (``tf2_msgs/msg/TFMessage``, the transform
+  odom -> head of every forwarded ``head_pose``: :func:`snake_msgs_py.cdr.tf_from_head_pose`,
+  the same bytes the bags carry), so a 3D panel can follow ``head``;
 * **publishes a 3D scene** on the channel ``scene`` (``foxglove.SceneUpdate``, protobuf,
   frame ``odom``) every ``scene_period_s`` of wall time after a new state: links and wheels,
-  side-force arrows (red beyond ``force_warn_fraction`` f_max), the manipulability ellipse
-  (from the manipulability node's ``markers``), alpha_m and sigma2 at the head, the goal path
-  and the head trail (:mod:`snake_msgs_py.foxglove_scene`);
+  side-force arrows (red beyond ``force_warn_fraction`` f_max; ``force_scale_m_per_N``, or
+  0: scaled from the run's recent forces, the scale written in the scene), the manipulability
+  ellipse (the newest ``markers`` message that carries one: the simulator's markers do not
+  replace it), alpha_m and sigma2 at the head, the goal path and the head trail
+  (:mod:`snake_msgs_py.foxglove_scene`);
 * **accepts goals from Foxglove clients** (capability ``clientPublish``): a client channel
   on the node's resolved ``goal_path`` topic, encoding ``cdr`` (schema
   ``nav_msgs/msg/Path``) or ``json`` (the same fields as JSON), is decoded, checked by
@@ -35,35 +41,38 @@ a network you trust) and
 
 Diagnostics (``/diagnostics``, status ``foxglove: bridge``) every ``diagnostics_period_s``:
 ``forwarded``, ``skipped`` (over the rate bound), ``scenes``, ``client_messages``,
-``client_goals``, ``client_rejected``, ``rejected_states``, ``port`` and ``pid``. Exit code 0
+``client_goals``, ``client_rejected``, ``rejected_states``, ``transforms`` (``/tf``
+messages), ``send_dropped`` (messages the server's send queue had no room for: a client
+slower than the data), ``port`` and ``pid``. Exit code 0
 after SIGINT or SIGTERM; 2 for a bad parameter or a port that cannot be bound (one line on
 stderr).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import sys
-import threading
 import time
 from collections import deque
 from typing import Any
 
-import foxglove
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
-from foxglove.channels import SceneUpdateChannel
-from foxglove.websocket import Capability, ServerListener, StatusLevel
+from foxglove.messages import SceneUpdate
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
+from visualization_msgs.msg import MarkerArray
 
+from . import cdr
 from . import conventions as cv
 from . import conversions as cx
 from .foxglove_config import FoxgloveConfigError, FoxgloveNodeConfig
-from .foxglove_scene import SceneInput, SceneStyle, scene_update
+from .foxglove_scene import SceneInput, SceneStyle, auto_force_scale_m_per_N, scene_update
+from .foxglove_ws import SUBPROTOCOLS, ClientInbox, FoxgloveWsServer, ServerStartError
 from .logs import ThrottledLogger
 from .msgdefs import full_definition
 from .params import ParamSpec, declare, parameter_specs
@@ -95,7 +104,9 @@ CLIENT_PERIOD_S = 0.05
 #: Topics the scene is drawn from (their latest bytes are kept).
 _SCENE_TOPICS = (cv.TOPIC_JOINT_STATES, cv.TOPIC_HEAD_POSE, cv.TOPIC_HEAD_TWIST,
                  cv.TOPIC_SIDE_FORCES, cv.TOPIC_WHEEL_SLIP, cv.TOPIC_ALPHA_M,
-                 cv.TOPIC_MANIPULABILITY, cv.TOPIC_MARKERS, cv.TOPIC_CLOCK)
+                 cv.TOPIC_MANIPULABILITY, cv.TOPIC_CLOCK)
+#: Scenes over which the automatic side-force scale takes the largest |f_i| (10 s at 0.1 s).
+FORCE_WINDOW_SCENES = 100
 
 
 def foxglove_schema() -> list[ParamSpec]:
@@ -173,44 +184,6 @@ def goal_from_client(topic: str, encoding: str, schema_name: str, data: bytes,
     return msg, cx.path_points(msg)
 
 
-class _ClientInbox(ServerListener):
-    """The server listener: client channels and messages, handed over to the node's timer.
-
-    The server calls these methods from its own threads; they only store (under a lock). The
-    other callbacks of the protocol keep its do-nothing defaults.
-    """
-
-    def __init__(self) -> None:
-        self.lock = threading.Lock()
-        self.channels: dict[tuple[int, int], tuple[str, str, str]] = {}
-        self.messages: deque[tuple[int, int, bytes]] = deque()
-        self.overflow = 0
-
-    def on_client_advertise(self, client, channel) -> None:
-        with self.lock:
-            self.channels[(client.id, channel.id)] = (channel.topic, channel.encoding,
-                                                      channel.schema_name)
-
-    def on_client_unadvertise(self, client, client_channel_id: int) -> None:
-        with self.lock:
-            self.channels.pop((client.id, client_channel_id), None)
-
-    def on_message_data(self, client, client_channel_id: int, data: bytes) -> None:
-        with self.lock:
-            if len(self.messages) >= CLIENT_QUEUE:
-                self.overflow += 1
-                return
-            self.messages.append((client.id, client_channel_id, bytes(data)))
-
-    def take(self) -> tuple[list[tuple[tuple[str, str, str] | None, bytes]], int]:
-        """The waiting messages with their channel (None: not advertised) and the overflow."""
-        with self.lock:
-            out = [(self.channels.get((c, ch)), data) for c, ch, data in self.messages]
-            self.messages.clear()
-            overflow, self.overflow = self.overflow, 0
-        return out, overflow
-
-
 class FoxgloveBridgeNode(Node):
     """The bridge (see the module docstring). ``close()`` stops the server."""
 
@@ -225,44 +198,46 @@ class FoxgloveBridgeNode(Node):
                                  alpha_m_scale_m_per_mps2=cfg.alpha_m_scale_m_per_mps2,
                                  goal_ray_m=cfg.goal_ray_m)
         self.counters = dict(forwarded=0, skipped=0, scenes=0, rejected_states=0,
-                             client_messages=0, client_goals=0, client_rejected=0)
-        self._fox = foxglove.Context()
-        self._inbox = _ClientInbox()
+                             client_messages=0, client_goals=0, client_rejected=0,
+                             transforms=0)
+        self._inbox = ClientInbox(CLIENT_QUEUE)
         self._latest: dict[str, bytes] = {}
         self._fresh = False
         self._trail: deque[tuple[float, float]] = deque(maxlen=cfg.trail_points)
         self._trail_next_ns: int | None = None
         self._trail_last_ns: int | None = None
         self._goal_xy: np.ndarray | None = None
+        self._ellipse_xy: np.ndarray | None = None
+        self._force_peaks: deque[float] = deque(maxlen=FORCE_WINDOW_SCENES)
+        self._tf_encoder = cdr.TransformEncoder(((cv.FRAME_ODOM, cv.FRAME_HEAD),))
         self._goal_topic = self.resolve_topic_name(cv.TOPIC_GOAL_PATH)
-        self._server = None
-        self._channels: dict[str, Any] = {}
-        for topic, (type_name, qos) in cv.SUITE_TOPICS.items():
-            resolved = self.resolve_topic_name(topic)
-            schema = foxglove.Schema(name=type_name, encoding="ros2msg",
-                                     data=full_definition(type_name).encode())
-            channel = foxglove.Channel(resolved, schema=schema, message_encoding="cdr",
-                                       context=self._fox)
-            self._channels[topic] = channel
-            rate = cfg.rate_hz.for_topic(topic)
-            self.create_subscription(message_class(type_name), topic,
-                                     self._forwarder(topic, channel, rate), qos, raw=True)
-        self._scene = SceneUpdateChannel(self.resolve_topic_name(SCENE_TOPIC),
-                                         context=self._fox)
-        self._pub_goal = self.create_publisher(Path, cv.TOPIC_GOAL_PATH, cv.QOS_LATCHED)
-        self._pub_diag = self.create_publisher(DiagnosticArray, cv.TOPIC_DIAGNOSTICS,
-                                               cv.QOS_STATE)
+        self._server = FoxgloveWsServer(
+            cfg.host, cfg.port, "snake-foxglove", capabilities=["clientPublish", "time"],
+            supported_encodings=list(CLIENT_ENCODINGS), inbox=self._inbox)
         try:
-            self._server = foxglove.start_server(
-                name="snake-foxglove", host=cfg.host, port=cfg.port,
-                capabilities=[Capability.ClientPublish, Capability.Time],
-                server_listener=self._inbox, supported_encodings=list(CLIENT_ENCODINGS),
-                context=self._fox)
-        except RuntimeError as exc:
+            self.port = self._server.start()
+        except ServerStartError as exc:
             raise FoxgloveConfigError(
                 f"cannot start the Foxglove server on {cfg.host}:{cfg.port} (parameters "
                 f"'host', 'port'): {exc}") from None
-        self.port = int(self._server.port)
+        self._channels: dict[str, int] = {}
+        for topic, (type_name, _) in cv.SUITE_TOPICS.items():
+            self._channels[topic] = self._ros2_channel(self.resolve_topic_name(topic),
+                                                       type_name)
+        self._tf_channel = self._ros2_channel(cv.TOPIC_TF, cv.TF_TYPE)
+        schema = SceneUpdate.get_schema()
+        self._scene_topic = self.resolve_topic_name(SCENE_TOPIC)
+        self._scene_channel = self._server.add_channel(
+            self._scene_topic, encoding="protobuf", schema_name=schema.name,
+            schema=bytes(schema.data), schema_encoding="protobuf")
+        for topic, (type_name, qos) in cv.SUITE_TOPICS.items():
+            rate = cfg.rate_hz.for_topic(topic)
+            self.create_subscription(message_class(type_name), topic,
+                                     self._forwarder(topic, self._channels[topic], rate),
+                                     qos, raw=True)
+        self._pub_goal = self.create_publisher(Path, cv.TOPIC_GOAL_PATH, cv.QOS_LATCHED)
+        self._pub_diag = self.create_publisher(DiagnosticArray, cv.TOPIC_DIAGNOSTICS,
+                                               cv.QOS_STATE)
         clock = steady_clock()
         self.create_timer(cfg.scene_period_s, self._publish_scene, clock=clock)
         self.create_timer(CLIENT_PERIOD_S, self._handle_clients, clock=clock)
@@ -270,35 +245,65 @@ class FoxgloveBridgeNode(Node):
         exposed = "" if cfg.host in ("127.0.0.1", "::1") else \
             " (not loopback: the server is unauthenticated)"
         self.get_logger().info(f"listening on ws://{cfg.host}:{self.port}{exposed}; "
-                               f"{len(self._channels)} topics, scene on "
-                               f"{self._scene.topic()}")
+                               f"subprotocols {', '.join(SUBPROTOCOLS)}; "
+                               f"{len(self._channels)} topics, scene on {self._scene_topic}, "
+                               f"frames on {cv.TOPIC_TF}")
+
+    def _ros2_channel(self, resolved: str, type_name: str) -> int:
+        return self._server.add_channel(
+            resolved, encoding="cdr", schema_name=type_name,
+            schema=full_definition(type_name).encode(), schema_encoding="ros2msg")
 
     # ------------------------------------------------------------------ forwarding
 
-    def _forwarder(self, topic: str, channel, rate_hz: float):
+    def _forwarder(self, topic: str, channel: int, rate_hz: float):
         min_gap_s = 1.0 / rate_hz if rate_hz > 0.0 else 0.0
         last = [-float("inf")]
         keep = topic in _SCENE_TOPICS
-        trail = topic == cv.TOPIC_HEAD_POSE
+        head = topic == cv.TOPIC_HEAD_POSE
         goal = topic == cv.TOPIC_GOAL_PATH
+        markers = topic == cv.TOPIC_MARKERS
+        server = self._server
 
         def on_bytes(data: bytes) -> None:
             if keep:
                 self._latest[topic] = data
                 self._fresh = self._fresh or topic == cv.TOPIC_JOINT_STATES
-            if trail:
+            if head:
                 self._add_trail(data)
             if goal:
                 self._set_goal(data)
+            if markers:
+                self._take_ellipse(data)
             now = time.monotonic()
             if now - last[0] < min_gap_s:
                 self.counters["skipped"] += 1
                 return
             last[0] = now
-            channel.log(data, log_time=self.get_clock().now().nanoseconds)
+            log_time = self.get_clock().now().nanoseconds
+            server.log(channel, data, log_time)
             self.counters["forwarded"] += 1
+            if head:
+                self._log_transform(data, log_time)
 
         return on_bytes
+
+    def _log_transform(self, pose_bytes: bytes, log_time: int) -> None:
+        try:
+            tf = cdr.tf_from_head_pose(pose_bytes, self._tf_encoder)
+        except cx.MessageError as exc:
+            self.counters["rejected_states"] += 1
+            self.log.warn(f"no /tf: {exc}", throttle_duration_sec=1.0)
+            return
+        self._server.log(self._tf_channel, tf, log_time)
+        self.counters["transforms"] += 1
+
+    def _take_ellipse(self, data: bytes) -> None:
+        """Keep the ellipse of the newest markers message that has one (the simulator's
+        markers, which have none, arrive in between)."""
+        for m in deserialize_message(data, MarkerArray).markers:
+            if m.ns == "ellipse":
+                self._ellipse_xy = np.array([(p.x, p.y) for p in m.points], dtype=np.float64)
 
     def _add_trail(self, data: bytes) -> None:
         msg = deserialize_message(data, PoseStamped)
@@ -330,7 +335,7 @@ class FoxgloveBridgeNode(Node):
 
     def _publish_scene(self) -> None:
         clock = self._message(cv.TOPIC_CLOCK)
-        if clock is not None and self._server is not None:
+        if clock is not None:
             self._server.broadcast_time(cx.time_ns(clock.clock))
         if not self._fresh:
             return
@@ -356,21 +361,21 @@ class FoxgloveBridgeNode(Node):
                 sliding = None  # drawn without it; the other parts of the scene still are
         alpha = self._message(cv.TOPIC_ALPHA_M)
         sigma = self._message(cv.TOPIC_MANIPULABILITY)
-        markers = self._message(cv.TOPIC_MARKERS)
-        ellipse = None
-        if markers is not None:
-            for m in markers.markers:
-                if m.ns == "ellipse":
-                    ellipse = np.array([(p.x, p.y) for p in m.points], dtype=np.float64)
+        side = None if forces is None else cx.labelled_array_values(forces)
+        style = self._style
+        if side is not None and len(side):
+            self._force_peaks.append(float(np.max(np.abs(side))))
+        if self._cfg.force_scale_m_per_N == 0.0:  # from the run's own recent forces
+            style = dataclasses.replace(style, force_scale_m_per_N=auto_force_scale_m_per_N(
+                max(self._force_peaks, default=0.0), self._cfg.force_arrow_m))
         t_ns = cx.time_ns(joints.header.stamp)
         scene = SceneInput(
-            t_ns=t_ns, theta=theta, r=r,
-            side_forces=None if forces is None else cx.labelled_array_values(forces),
-            ellipse_xy=ellipse,
+            t_ns=t_ns, theta=theta, r=r, side_forces=side, ellipse_xy=self._ellipse_xy,
             alpha_m=None if alpha is None else np.array([alpha.vector.x, alpha.vector.y]),
             sigma2=None if sigma is None else float(sigma.data),
             goal_xy=self._goal_xy, trail_xy=list(self._trail), sliding=sliding)
-        self._scene.log(scene_update(self._params, scene, self._style), log_time=t_ns)
+        self._server.log(self._scene_channel,
+                         scene_update(self._params, scene, style).encode(), t_ns)
         self.counters["scenes"] += 1
 
     # ------------------------------------------------------------------ clients
@@ -378,9 +383,8 @@ class FoxgloveBridgeNode(Node):
     def _reject(self, reason: str) -> None:
         self.counters["client_rejected"] += 1
         self.log.warn(f"ignored a client message: {reason}", throttle_duration_sec=1.0)
-        if self._server is not None:
-            self._server.publish_status(f"snake-foxglove ignored a message: {reason}",
-                                        StatusLevel.Warning, id="snake-foxglove-client")
+        self._server.publish_status(f"snake-foxglove ignored a message: {reason}",
+                                    "warning", "snake-foxglove-client")
 
     def _handle_clients(self) -> None:
         messages, overflow = self._inbox.take()
@@ -408,13 +412,12 @@ class FoxgloveBridgeNode(Node):
         self._pub_diag.publish(cx.diagnostics_msg(
             self.get_clock().now().to_msg(), f"{self.get_name()}: bridge", "snake_msgs_py",
             "warn" if bad else "ok", f"ws://{self._cfg.host}:{self.port}",
-            self.counters | {"port": self.port, "pid": os.getpid()}))
+            self.counters | {"port": self.port, "pid": os.getpid(),
+                             "send_dropped": self._server.dropped}))
 
     def close(self) -> None:
         """Stop the WebSocket server (idempotent)."""
-        if self._server is not None:
-            self._server.stop()
-            self._server = None
+        self._server.stop()
 
 
 def _finish(node: FoxgloveBridgeNode) -> None:

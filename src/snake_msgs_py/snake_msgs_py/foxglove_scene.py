@@ -9,6 +9,8 @@ Entities (ids; every update replaces the entities of the same id):
   direction (-sin theta_i, cos theta_i) times the sign of f_i, ``force_scale_m_per_N``
   metres per newton long; blue while |f_i| <= ``force_warn_fraction`` f_max, red beyond
   (the no-sideslip condition of eq. (18) needs |f_i| <= f_max).
+* ``force_scale``: a text at the tail giving the arrows' scale (``1 m = X N``);
+  :func:`auto_force_scale_m_per_N` picks a scale from the forces of the run.
 * ``manipulability``: the manipulability ellipse at the head (the points the manipulability
   node draws, ``markers`` namespace ``ellipse``), the alpha_m arrow from the head
   (``alpha_m_scale_m_per_mps2`` metres per m/s^2) and a text with alpha_m and sigma2.
@@ -46,7 +48,8 @@ from snake_model import SnakeParams, joint_positions, wheel_positions
 
 from .conventions import FRAME_ODOM
 
-__all__ = ["SceneInput", "SceneStyle", "scene_update", "extended_goal", "LINK_PREFIX"]
+__all__ = ["SceneInput", "SceneStyle", "scene_update", "extended_goal", "LINK_PREFIX",
+           "auto_force_scale_m_per_N", "force_scale_text"]
 
 #: Id prefix of the link entities (``link_1`` .. ``link_n``).
 LINK_PREFIX = "link_"
@@ -122,6 +125,32 @@ def _arrow(x: float, y: float, dx: float, dy: float, rgba, diameter_m: float) ->
                           head_length=head, head_diameter=2.0 * diameter_m, color=_color(rgba))
 
 
+def auto_force_scale_m_per_N(peak_N: float, arrow_m: float) -> float:
+    """A side-force scale [m/N] that draws a force of ``peak_N`` [N] at most ``arrow_m`` [m]
+    long and at least 0.4 ``arrow_m``: newtons per metre rounded up to 1, 2 or 5 times a
+    power of ten, so the scale reads well and changes only in steps. A peak of 0 (no force
+    yet, or not finite) gives 1 m per newton.
+
+    Raises:
+        ValueError: ``arrow_m`` is not positive and finite.
+    """
+    if not (math.isfinite(arrow_m) and arrow_m > 0.0):
+        raise ValueError(f"force arrow length must be positive and finite, got {arrow_m!r} m")
+    if not (math.isfinite(peak_N) and peak_N > 0.0):
+        return 1.0
+    n_per_m = peak_N / arrow_m
+    decade = 10.0 ** math.floor(math.log10(n_per_m))
+    for step in (1.0, 2.0, 5.0, 10.0):
+        if step * decade >= n_per_m * (1.0 - 1e-12):
+            return 1.0 / (step * decade)
+    return 1.0 / (10.0 * decade)  # not reached: 10 decade >= n_per_m always
+
+
+def force_scale_text(force_scale_m_per_N: float) -> str:
+    """How the scene labels the side-force scale: ``side force: 1 m = X N``."""
+    return f"side force: 1 m = {1.0 / force_scale_m_per_N:.3g} N"
+
+
 def extended_goal(goal_xy: np.ndarray, ray_m: float) -> np.ndarray:
     """The goal's points (k, 2) with the first point moved back and the last moved on by
     ``ray_m`` along their segments [m] (a segment of zero length is left as it is)."""
@@ -175,6 +204,11 @@ def scene_update(params: SnakeParams, scene: SceneInput, style: SceneStyle) -> S
                 arrow = _arrow(x, y, -math.sin(th) * length, math.cos(th) * length, rgba,
                                0.05 * l)
                 out.append(entity(f"side_force_{i}", arrows=[arrow]))
+            tail = joint_positions(params, theta, scene.r)[-1]
+            out.append(entity("force_scale", texts=[TextPrimitive(
+                pose=_pose(tail[0], tail[1] - 0.4 * l), billboard=True, font_size=14.0,
+                scale_invariant=True, color=_color(_DARK),
+                text=force_scale_text(style.force_scale_m_per_N))]))
         head = joint_positions(params, theta, scene.r)[0]
         parts: dict[str, list] = {"lines": [], "arrows": [], "texts": []}
         if scene.ellipse_xy is not None and len(scene.ellipse_xy) >= 3:

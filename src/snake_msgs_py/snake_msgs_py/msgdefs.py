@@ -18,7 +18,10 @@ whole text (depth-first, first visit wins). Field types without a package are ta
 package of the message that uses them.
 
 Where the package share folders are searched, in order: every prefix of ``AMENT_PREFIX_PATH``
-(the ament index, as ``ros2`` tools do), then ``sys.prefix`` and ``sys.base_prefix``.
+(the ament index, as ``ros2`` tools do), then ``sys.prefix`` and ``sys.base_prefix``, and last
+:data:`FALLBACK_SHARE`: definitions this package carries for types that are not on PyPI
+(``tf2_msgs/msg/TFMessage``, for the ``/tf`` the bridge and the bags carry). A real install of
+that package comes first; the fallback has no ``.json``, so its type hash is ``""``.
 """
 
 from __future__ import annotations
@@ -37,7 +40,11 @@ __all__ = [
     "full_definition",
     "type_description_hash",
     "DELIMITER",
+    "FALLBACK_SHARE",
 ]
+
+#: Share folder of message definitions carried by this package (searched last).
+FALLBACK_SHARE = Path(__file__).resolve().parent / "share"
 
 #: Line between two definitions in a full definition text (80 '=' characters).
 DELIMITER = "=" * 80
@@ -82,6 +89,7 @@ def _share_roots() -> list[Path]:
             roots.append(Path(prefix) / "share")
     for prefix in (sys.prefix, sys.base_prefix):
         roots.append(Path(prefix) / "share")
+    roots.append(FALLBACK_SHARE)
     unique: list[Path] = []
     for root in roots:
         if root not in unique:

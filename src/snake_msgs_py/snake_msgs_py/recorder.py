@@ -315,6 +315,9 @@ class RecorderNode(Node):
         self._stamped_topics = {self.resolve_topic_name(b) for b in CONTROL_BASENAMES}
         self._stamped_topics.add(self.resolve_topic_name(cv.TOPIC_CLOCK))
         self._goal_topic = self.resolve_topic_name(cv.TOPIC_GOAL_PATH)
+        self._head_topic = self.resolve_topic_name(cv.TOPIC_HEAD_POSE)
+        self._tf_encoder = cdr.TransformEncoder(((cv.FRAME_ODOM, cv.FRAME_HEAD),))
+        self._tf_added = False
         self._pub_goal_ack = self.create_publisher(Header, cv.TOPIC_GOAL_ACCEPTED,
                                                    cv.QOS_GOAL_ACCEPTED)
         for wanted in self._wanted.values():
@@ -395,8 +398,11 @@ class RecorderNode(Node):
                     note(stamp)
             if goal:
                 self._acknowledge_goal(data)
+            if head:
+                self._write_tf(data, now_ns, publish_ns)
 
         goal = name == self._goal_topic
+        head = name == self._head_topic
 
         def on_message(data: bytes, info: dict) -> None:
             now_ns = clock.now().nanoseconds
@@ -406,6 +412,22 @@ class RecorderNode(Node):
             record(data, clock.now().nanoseconds, time.time_ns())
 
         return on_bytes if self._config.executor == "events" else on_message
+
+    def _write_tf(self, pose: bytes, now_ns: int, publish_ns: int) -> None:
+        """``/tf`` (odom -> head) of a head_pose just written, at the same times, so a bag
+        plays back with the frame a viewer's camera follows (docs/foxglove.md)."""
+        try:
+            data = cdr.tf_from_head_pose(pose, self._tf_encoder)
+        except cx.MessageError:
+            return  # the pose is recorded as it came; it has no transform
+        if not self._tf_added:
+            self._writer.add_topic(cv.TOPIC_TF, cv.TF_TYPE, [cv.QOS_STATE])
+            self._tf_added = True
+        try:
+            self._writer.write(cv.TOPIC_TF, data, now_ns, publish_ns)
+        except BagError:
+            if not self._writer.closed:
+                raise
 
     def _report_progress(self) -> None:
         last = self._stop_check.last_state_ns
