@@ -30,7 +30,7 @@ ROS_ENV := AMENT_PREFIX_PATH=$(CURDIR)/$(VENV) ROS_AUTOMATIC_DISCOVERY_RANGE=LOC
 LINT_PATHS := $(wildcard src test bench launch)
 DEMO_CMD ?= bash scripts/demo.sh
 
-.PHONY: venv test lint demo bench colcon clean distclean
+.PHONY: venv test lint demo bench colcon clean distclean viewer-check
 
 venv: $(INSTALL_STAMP)
 
@@ -82,6 +82,11 @@ bench: $(INSTALL_STAMP)
 		echo "+ $(PY) $$f"; \
 		$(ROS_ENV) $(PY) "$$f"; \
 	done
+
+# The suite in Foxglove Studio 1.48 (web, headless Chromium), live and from a bag; installs its
+# tools into .cache/viewer-check on first use. Not part of `make test` (README: "Viewer check").
+viewer-check: $(INSTALL_STAMP)
+	bash scripts/viewer-check.sh $(if $(OUT),$(OUT),)
 
 # `colcon build --merge-install` of src/ in a new temporary workspace (COLCON_WS=DIR: there
 # instead; it must not exist), with the venv's colcon; prints how to source it.

@@ -187,7 +187,7 @@ def _studio1_config(p) -> dict:
             "topics": {t: {"visible": True} for t in p.topics},
             "layers": {"grid": {"visible": True, "layerId": "foxglove.Grid",
                                 "frameId": p.fixed, "size": 20, "divisions": 20,
-                                "lineWidth": 1, "color": "#248eff80", "position": [0, 0, 0],
+                                "lineWidth": 1, "color": "#a0a0a080", "position": [0, 0, 0],
                                 "rotation": [0, 0, 0], "order": 1}},
             "publish": {"type": "point", "poseTopic": "/move_base_simple/goal",
                         "pointTopic": "/clicked_point", "poseEstimateTopic": "/initialpose",
