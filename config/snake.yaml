@@ -220,7 +220,13 @@ foxglove:
     trail_period_s: 0.05            # [s] >= 0, <= 60; add a head position to the trail every this
                                     #   much sim time (0 = every head_pose)
     trail_points: 2000              # [-] >= 2, <= 1000000; head positions kept in the trail
-    force_scale_m_per_N: 0.2        # [m/N] > 0; drawn length of a side-force arrow per newton
+    force_scale_m_per_N: 0.0        # [m/N] >= 0; drawn length of a side-force arrow per newton; 0 =
+                                    #   from the run's own forces (the median over the last 100 scenes
+                                    #   of each scene's largest |f_i| is drawn 0.4-1 force_arrow_m
+                                    #   long; the scene shows the scale)
+    force_arrow_m: 1.0              # [m] > 0, <= 100; with force_scale_m_per_N = 0: drawn length of
+                                    #   a typical largest side force (the scale is rounded to 1, 2 or
+                                    #   5 times a power of ten newtons per metre)
     force_warn_fraction: 0.8        # [-] > 0, <= 1; a side-force arrow turns red when |f_i| exceeds
                                     #   this fraction of f_max
     alpha_m_scale_m_per_mps2: 0.5   # [m/(m/s^2)] > 0; drawn length of the alpha_m arrow per m/s^2

@@ -5,7 +5,9 @@ Foxglove client sees it.
   ``side_force_*`` entity per link, and red arrows exactly beyond the warning fraction of
   f_max; client goals are decoded (CDR and JSON) and checked like every goal.
 * Processes (one leased ROS domain, loopback only): simulator + controller + bridge, started
-  like ``ros2 run``. A ``websockets`` client speaking ``foxglove.sdk.v1`` sees every suite
+  like ``ros2 run``. A ``websockets`` client offering only ``foxglove.websocket.v1`` gets the
+  head's frame on ``/tf`` and the scene on the same port; one speaking ``foxglove.sdk.v1`` sees
+  every suite
   topic advertised with its ``ros2msg`` schema, subscribes, decodes live ``joint_states``
   with mcap_ros2 from the advertised schema, decodes the protobuf scene from its advertised
   descriptor set and counts n_links links, then publishes bad messages (ignored, counted,
@@ -45,6 +47,7 @@ from snake_msgs_py.foxglove_scene import (  # noqa: E402
 from snake_msgs_py.msgdefs import full_definition  # noqa: E402
 
 SUBPROTOCOL = "foxglove.sdk.v1"
+SUBPROTOCOL_V1 = "foxglove.websocket.v1"
 N_LINKS = SnakeParams().n_links
 
 
@@ -126,6 +129,78 @@ def test_extended_goal_moves_the_ends_along_the_segments() -> None:
     np.testing.assert_allclose(pts, [[-10.0, 0.0], [1.0, 0.0], [1.0, 11.0]])
 
 
+def test_the_force_scale_comes_from_the_runs_forces() -> None:
+    from snake_msgs_py.foxglove_scene import auto_force_scale_m_per_N, force_scale_text
+
+    # typical forces of a run are a few tenths of a newton (f_max = 500 N)
+    assert auto_force_scale_m_per_N(0.1, 1.0) == pytest.approx(10.0)
+    assert auto_force_scale_m_per_N(0.37, 1.0) == pytest.approx(2.0)  # 5 N/m
+    assert auto_force_scale_m_per_N(0.0, 1.0) == 1.0
+    assert auto_force_scale_m_per_N(float("nan"), 1.0) == 1.0
+    rng = np.random.default_rng(17)
+    for peak in 10.0 ** rng.uniform(-4, 4, 200):
+        arrow = float(rng.uniform(0.1, 3.0))
+        drawn = auto_force_scale_m_per_N(peak, arrow) * peak
+        assert 0.4 * arrow * (1 - 1e-9) <= drawn <= arrow * (1 + 1e-9), (peak, arrow)
+        n_per_m = 1.0 / auto_force_scale_m_per_N(peak, arrow)
+        mantissa = n_per_m / 10.0 ** np.floor(np.log10(n_per_m) + 1e-12)
+        assert min(abs(mantissa - m) for m in (1.0, 2.0, 5.0, 10.0)) < 1e-6, n_per_m
+    with pytest.raises(ValueError, match="force arrow length must be positive.*-1"):
+        auto_force_scale_m_per_N(1.0, -1.0)
+    assert force_scale_text(10.0) == "side force: 1 m = 0.1 N"
+    update = _scene(np.full(SnakeParams().n_links, 0.1))
+    texts = [e.texts[0].text for e in update.entities if e.id == "force_scale"]
+    assert texts == [force_scale_text(SceneStyle().force_scale_m_per_N)]
+
+
+def test_the_ellipse_survives_the_simulators_markers() -> None:
+    from snake_msgs_py.foxglove_bridge import ellipse_points
+    from snake_msgs_py.markers import manipulability_markers, robot_markers
+
+    p = SnakeParams()
+    robot = robot_markers(p, np.zeros(p.n_links), np.zeros(2), 0)
+    manip = manipulability_markers(0, (1.0, 2.0), 2.0, 1.0, (1.0, 0.0), (0.1, 0.0))
+    assert ellipse_points(robot) is None  # the bridge then keeps the previous ellipse
+    pts = ellipse_points(manip)
+    assert pts.shape == (49, 2)
+    np.testing.assert_allclose(pts[0], [1.5, 2.0])  # head + 0.5 m along the major axis
+
+
+def test_tf_from_head_pose_decodes_with_an_independent_decoder() -> None:
+    pytest.importorskip("mcap_ros2")
+    from mcap.records import Schema
+    from mcap_ros2.decoder import DecoderFactory
+
+    from snake_msgs_py import cdr
+
+    pose = cdr.PoseEncoder().encode(12_345_000_000, 1.5, -2.0, 0.7)
+    data = cdr.tf_from_head_pose(pose)
+    schema = Schema(id=1, name=cv.TF_TYPE, encoding="ros2msg",
+                    data=full_definition(cv.TF_TYPE).encode())
+    msg = DecoderFactory().decoder_for("cdr", schema)(data)
+    (tf,) = msg.transforms
+    assert (tf.header.frame_id, tf.child_frame_id) == ("odom", "head")
+    assert (tf.header.stamp.sec, tf.header.stamp.nanosec) == (12, 345_000_000)
+    assert (tf.transform.translation.x, tf.transform.translation.y,
+            tf.transform.translation.z) == (1.5, -2.0, 0.0)
+    q = tf.transform.rotation
+    np.testing.assert_allclose([q.x, q.y, q.z, q.w], [0.0, 0.0, np.sin(0.35), np.cos(0.35)])
+    enc = cdr.TransformEncoder((("odom", "a"), ("a", "bb")))
+    two = DecoderFactory().decoder_for("cdr", schema)(
+        enc.encode(7, [(1, 2, 3), (4, 5, 6)], [(0, 0, 0, 1), (0, 0, 1, 0)]))
+    assert [(t.header.frame_id, t.child_frame_id, t.transform.translation.z)
+            for t in two.transforms] == [("odom", "a", 3.0), ("a", "bb", 6.0)]
+    from geometry_msgs.msg import PoseStamped
+    from rclpy.serialization import serialize_message
+
+    in_map = PoseStamped()
+    in_map.header.frame_id = "map"
+    with pytest.raises(cx.MessageError, match="frame_id must be 'odom', got 'map'"):
+        cdr.tf_from_head_pose(serialize_message(in_map))
+    with pytest.raises(cx.MessageError, match="finite"):
+        cdr.tf_from_head_pose(cdr.PoseEncoder().encode(0, float("nan"), 0.0, 0.0))
+
+
 def test_client_goals_are_checked_like_every_goal() -> None:
     from rclpy.serialization import serialize_message
 
@@ -158,7 +233,7 @@ def test_client_goals_are_checked_like_every_goal() -> None:
             goal_from_client(*args, goal)
 
 
-def test_the_shipped_layout_is_the_generators_output() -> None:
+def _layout_module():
     import importlib.util
     import sys
 
@@ -168,15 +243,56 @@ def test_the_shipped_layout_is_the_generators_output() -> None:
     sys.modules[spec.name] = module  # dataclasses look their module up here
     try:
         spec.loader.exec_module(module)
-        text = module.layout_json()
+        texts = module.layout_json(), module.studio1_layout_json()
     finally:
         sys.modules.pop(spec.name, None)
+    return module, texts
+
+
+def test_the_shipped_layouts_are_the_generators_output() -> None:
+    module, (text, studio1_text) = _layout_module()
     assert module.LAYOUT_PATH.read_text() == text, "run scripts/gen_foxglove_layout.py"
+    assert module.STUDIO1_LAYOUT_PATH.read_text() == studio1_text, \
+        "run scripts/gen_foxglove_layout.py"
+    joints = [f"/joint_states.position[{j}]" for j in range(N_LINKS - 1)]
+
+    # the current app's format
     layout = json.loads(text)
+    assert set(layout) >= {"content", "userScripts"}
     panels = json.dumps(layout["content"])
-    for needle in ('"ThreeDee"', '"/scene"', "/manipulability.data", "/joint_states.position",
-                   "/head_pose.pose.position.x", "f_norm_N", "tau_norm_Nm"):
+    for needle in ('"ThreeDee"', '"/scene"', '"/markers"', "/manipulability.data",
+                   *joints, "/head_pose.pose.position.x", "f_norm_N", "tau_norm_Nm"):
         assert needle in panels, needle
+    scene = re.search(r'"panelType": "ThreeDee",\s*"config": (\{.*?"followTf": "head"[^}]*\})',
+                      json.dumps(layout["content"], indent=1), re.S)
+    assert scene, "the 3D panel follows the frame head"
+
+    # Studio 1.x / Lichtblick: configById, a mosaic, userNodes
+    old = json.loads(studio1_text)
+    assert set(old) >= {"configById", "layout", "userNodes", "globalVariables"}
+    ids = set(old["configById"])
+    assert ids == {p.id for p in module.PANELS}
+    assert {i.split("!")[0] for i in ids} == {"3D", "Plot"}
+
+    def leaves(node):
+        return [node] if isinstance(node, str) else leaves(node["first"]) + leaves(node["second"])
+
+    assert sorted(leaves(old["layout"])) == sorted(ids)  # every panel placed once
+    three_d = old["configById"]["3D!snake"]
+    assert (three_d["followTf"], three_d["followMode"]) == ("head", "follow-position")
+    assert three_d["topics"] == {"/scene": {"visible": True}, "/markers": {"visible": True}}
+    assert [p["value"] for p in old["configById"]["Plot!joints"]["paths"]] == joints
+    for both in (text, studio1_text):
+        assert "arrayExpansion" not in both  # Studio 1.x does not understand it
+
+    # user scripts: the same source in both; imports without the .ts extension
+    scripts_new = {k: v["sourceCode"] for k, v in layout["userScripts"].items()}
+    scripts_old = {k: v["sourceCode"] for k, v in old["userNodes"].items()}
+    assert scripts_new == scripts_old and set(scripts_new) == {"f_norm", "tau_norm"}
+    for src in scripts_new.values():
+        imports = re.findall(r'^import .* from "([^"]+)";$', src, re.M)
+        assert imports == ["./types"], imports
+        assert re.search(r'^export const output = "/snake_script/\w+";$', src, re.M)
 
 
 # ------------------------------------------------------------------------ the process
@@ -241,12 +357,32 @@ class FoxgloveClient:
         await self.ws.send(struct.pack("<BI", 0x01, channel_id) + payload)
 
 
+async def _v1_client_session(uri: str) -> dict:
+    """A client offering only ``foxglove.websocket.v1`` (Studio 1.x, Lichtblick): the same
+    port serves it; it gets the head's frame on /tf and the scene."""
+    import websockets
+
+    out: dict = {}
+    async with websockets.connect(uri, subprotocols=[SUBPROTOCOL_V1], max_size=None) as ws:
+        out["subprotocol"] = ws.subprotocol
+        c = FoxgloveClient(ws)
+        await c.pump(lambda: {"/tf", "/scene", "/joint_states"} <= set(c.channels), 15.0,
+                     "the advertisements (v1 client)")
+        out["channels"] = dict(c.channels)
+        await c.subscribe(["/tf", "/scene"])
+        await c.pump(lambda: c.messages.get("/tf") and c.messages.get("/scene"), 30.0,
+                     "/tf and a scene (v1 client)")
+        out["tf"] = list(c.messages["/tf"])
+    return out
+
+
 async def _client_session(port: int, observer, bridge_pid: int) -> dict:
     import websockets
     from rclpy.serialization import serialize_message
 
     out: dict = {}
     uri = f"ws://127.0.0.1:{port}"
+    out["v1"] = await _v1_client_session(uri)
     async with websockets.connect(uri, subprotocols=[SUBPROTOCOL], max_size=None) as ws:
         assert ws.subprotocol == SUBPROTOCOL
         c = FoxgloveClient(ws)
@@ -376,3 +512,13 @@ def test_bridge_process_as_a_foxglove_client_sees_it(lease, tmp_path: Path) -> N
     goal = _ros2_decoder(out["channels"]["/goal_path"])(out["goal_back"][-1][1])
     assert goal.header.frame_id == "odom" and len(goal.poses) == 2
     assert re.search(r"ignored a client message", procs["fox"].output())
+
+    # a v1-only client on the same port: /tf carries odom -> head
+    v1 = out["v1"]
+    assert v1["subprotocol"] == SUBPROTOCOL_V1
+    tf_channel = v1["channels"]["/tf"]
+    assert (tf_channel["schemaName"], tf_channel["schemaEncoding"]) == (cv.TF_TYPE, "ros2msg")
+    assert tf_channel["schema"] == full_definition(cv.TF_TYPE)
+    (transform,) = _ros2_decoder(tf_channel)(v1["tf"][-1][1]).transforms
+    assert (transform.header.frame_id, transform.child_frame_id) == ("odom", "head")
+    assert np.isfinite(transform.transform.translation.x)

@@ -85,6 +85,7 @@ __all__ = [
     "MAX_CLIENT_MESSAGE_BYTES",
     "SCENE_TOPIC",
     "FoxgloveBridgeNode",
+    "ellipse_points",
     "foxglove_schema",
     "goal_from_client",
     "path_from_json",
@@ -105,7 +106,8 @@ CLIENT_PERIOD_S = 0.05
 _SCENE_TOPICS = (cv.TOPIC_JOINT_STATES, cv.TOPIC_HEAD_POSE, cv.TOPIC_HEAD_TWIST,
                  cv.TOPIC_SIDE_FORCES, cv.TOPIC_WHEEL_SLIP, cv.TOPIC_ALPHA_M,
                  cv.TOPIC_MANIPULABILITY, cv.TOPIC_CLOCK)
-#: Scenes over which the automatic side-force scale takes the largest |f_i| (10 s at 0.1 s).
+#: Scenes over which the automatic side-force scale takes the median of each scene's largest
+#: |f_i| (10 s at 0.1 s).
 FORCE_WINDOW_SCENES = 100
 
 
@@ -151,6 +153,16 @@ def path_from_json(data: bytes) -> Path:
         pose.pose.orientation.w = 1.0
         msg.poses.append(pose)
     return msg
+
+
+def ellipse_points(markers: MarkerArray) -> np.ndarray | None:
+    """The manipulability ellipse's points (k, 2) [m] of a ``markers`` message (namespace
+    ``ellipse``, as the manipulability node draws it), or None when it has none (the
+    simulator's links, wheels and trail)."""
+    for m in markers.markers:
+        if m.ns == "ellipse":
+            return np.array([(p.x, p.y) for p in m.points], dtype=np.float64).reshape(-1, 2)
+    return None
 
 
 def goal_from_client(topic: str, encoding: str, schema_name: str, data: bytes,
@@ -301,9 +313,9 @@ class FoxgloveBridgeNode(Node):
     def _take_ellipse(self, data: bytes) -> None:
         """Keep the ellipse of the newest markers message that has one (the simulator's
         markers, which have none, arrive in between)."""
-        for m in deserialize_message(data, MarkerArray).markers:
-            if m.ns == "ellipse":
-                self._ellipse_xy = np.array([(p.x, p.y) for p in m.points], dtype=np.float64)
+        ellipse = ellipse_points(deserialize_message(data, MarkerArray))
+        if ellipse is not None:
+            self._ellipse_xy = ellipse
 
     def _add_trail(self, data: bytes) -> None:
         msg = deserialize_message(data, PoseStamped)
@@ -366,8 +378,11 @@ class FoxgloveBridgeNode(Node):
         if side is not None and len(side):
             self._force_peaks.append(float(np.max(np.abs(side))))
         if self._cfg.force_scale_m_per_N == 0.0:  # from the run's own recent forces
+            # the median of the recent scenes' largest |f_i|: a typical scene's longest
+            # arrow is drawn 0.4-1 force_arrow_m long; the rare spikes are longer
+            peak = float(np.median(self._force_peaks)) if self._force_peaks else 0.0
             style = dataclasses.replace(style, force_scale_m_per_N=auto_force_scale_m_per_N(
-                max(self._force_peaks, default=0.0), self._cfg.force_arrow_m))
+                peak, self._cfg.force_arrow_m))
         t_ns = cx.time_ns(joints.header.stamp)
         scene = SceneInput(
             t_ns=t_ns, theta=theta, r=r, side_forces=side, ellipse_xy=self._ellipse_xy,

@@ -116,13 +116,13 @@ class FoxgloveNodeConfig:
     force_scale_m_per_N: float = sc.field(0.0, unit="m/N", low=0.0,
                                           description="drawn length of a side-force arrow "
                                                       "per newton; 0 = from the run's own "
-                                                      "forces (the largest |f_i| of the last "
-                                                      "100 scenes is drawn about "
-                                                      "force_arrow_m long; the scene shows "
-                                                      "the scale)")
+                                                      "forces (the median over the last 100 "
+                                                      "scenes of each scene's largest |f_i| "
+                                                      "is drawn 0.4-1 force_arrow_m long; "
+                                                      "the scene shows the scale)")
     force_arrow_m: float = sc.field(1.0, unit="m", low=0.0, low_open=True, high=100.0,
                                     description="with force_scale_m_per_N = 0: drawn length "
-                                                "of the largest recent side force (the scale "
+                                                "of a typical largest side force (the scale "
                                                 "is rounded to 1, 2 or 5 times a power of "
                                                 "ten newtons per metre)")
     force_warn_fraction: float = sc.field(0.8, unit="-", low=0.0, low_open=True, high=1.0,
