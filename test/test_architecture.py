@@ -34,6 +34,7 @@ PYTHON_KEYS = {
     "lz4": "python3-lz4",
     "rosbags": "python3-rosbags",
     "foxglove": "python3-foxglove-sdk",
+    "foxglove_websocket": "python3-foxglove-websocket",
     "distributed": "python3-distributed",
     "faster_fifo": "python3-faster-fifo",
 }

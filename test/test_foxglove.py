@@ -201,6 +201,57 @@ def test_tf_from_head_pose_decodes_with_an_independent_decoder() -> None:
         cdr.tf_from_head_pose(cdr.PoseEncoder().encode(0, float("nan"), 0.0, 0.0))
 
 
+def test_one_port_serves_both_subprotocol_names() -> None:
+    import websockets
+
+    from snake_msgs_py.foxglove_ws import ClientInbox, FoxgloveWsServer, ServerStartError
+
+    inbox = ClientInbox(10)
+    server = FoxgloveWsServer("127.0.0.1", 0, "test", capabilities=["clientPublish"],
+                              supported_encodings=["json"], inbox=inbox)
+    port = server.start()
+    try:
+        chan = server.add_channel("/x", encoding="cdr", schema_name="std_msgs/msg/String",
+                                  schema=b"string data\n", schema_encoding="ros2msg")
+        with pytest.raises(ServerStartError, match=f"cannot listen on 127.0.0.1:{port}"):
+            FoxgloveWsServer("127.0.0.1", port, "second", capabilities=[],
+                             supported_encodings=[], inbox=ClientInbox(1)).start()
+
+        async def session(offer):
+            try:
+                async with websockets.connect(f"ws://127.0.0.1:{port}",
+                                              subprotocols=offer) as ws:
+                    c = FoxgloveClient(ws)
+                    await c.pump(lambda: "/x" in c.channels, 5.0, "the advertisement")
+                    await ws.send("{not json")  # answered with a status; the server lives
+                    await ws.send(b"\x01\x07\x00\x00\x00payload")  # unadvertised channel
+                    await c.advertise([{"id": 7, "topic": "/goal_path", "encoding": "json",
+                                        "schemaName": "nav_msgs/msg/Path"}])
+                    await c.subscribe(["/x"])
+                    await c.pump(lambda: chan in inbox.subscribed, 5.0, "the subscription")
+                    server.log(chan, b"\x00\x01\x00\x00abc", 42)
+                    await c.publish(7, b"{}")
+                    await c.pump(lambda: c.messages.get("/x"), 5.0, "a message")
+                    return ws.subprotocol, c.messages["/x"][0]
+            except websockets.exceptions.InvalidStatus as exc:
+                return exc.response.status_code, None
+
+        for offer, want in ((["foxglove.websocket.v1"], "foxglove.websocket.v1"),
+                            (["foxglove.sdk.v1"], "foxglove.sdk.v1"),
+                            (["foxglove.websocket.v1", "foxglove.sdk.v1"], "foxglove.sdk.v1"),
+                            (["example.v1"], 400)):
+            got, message = asyncio.run(session(offer))
+            assert got == want, offer
+            if message is not None:
+                assert message == (42, b"\x00\x01\x00\x00abc")
+        taken, overflow = inbox.take()
+        # each accepted client's message on its own channel 7; the unadvertised one is not
+        assert [(ch, data) for ch, data in taken] == \
+            [(("/goal_path", "json", "nav_msgs/msg/Path"), b"{}")] * 3 and overflow == 0
+    finally:
+        server.stop()
+
+
 def test_client_goals_are_checked_like_every_goal() -> None:
     from rclpy.serialization import serialize_message
 

@@ -6,7 +6,8 @@ current Foxglove app and foxglove-sdk servers; Foxglove's stance is that the two
 the same protocol under a new name). The server is ``foxglove-websocket``'s
 :class:`~foxglove_websocket.server.FoxgloveServer` (asyncio, v1 protocol) in a thread of its
 own, with the ``websockets`` handshake option ``select_subprotocol`` accepting either name
-(:data:`SUBPROTOCOLS`); docs/foxglove.md gives the measurements behind this choice.
+(:data:`SUBPROTOCOLS`; a client offering neither gets HTTP 400, as from foxglove-sdk);
+docs/foxglove.md gives the measurements behind this choice.
 
 Threads: the ROS node calls :meth:`FoxgloveWsServer.log`, :meth:`broadcast_time` and
 :meth:`publish_status` from its executor; they only put work on a bounded queue that one
@@ -58,11 +59,24 @@ class ServerStartError(RuntimeError):
 
 def select_subprotocol(client_offers: Sequence[str], _server_offers: Sequence[str] = ()):
     """The subprotocol for a client offering ``client_offers``: the first of
-    :data:`SUBPROTOCOLS` it offers, or None (then the handshake has no subprotocol and a
-    Foxglove client closes the connection)."""
+    :data:`SUBPROTOCOLS` it offers, or None."""
     for name in SUBPROTOCOLS:
         if name in client_offers:
             return name
+    return None
+
+
+def _offered(headers) -> list[str]:
+    return [p.strip() for value in headers.get_all("Sec-WebSocket-Protocol")
+            for p in value.split(",") if p.strip()]
+
+
+async def refuse_other_clients(_path: str, request_headers):
+    """The handshake's ``process_request``: HTTP 400 to a client offering neither name of
+    :data:`SUBPROTOCOLS` (as foxglove-sdk answers), None (go on) otherwise."""
+    if select_subprotocol(_offered(request_headers)) is None:
+        return (400, [("Content-Type", "text/plain")],
+                f"offer one of the subprotocols {', '.join(SUBPROTOCOLS)}\n".encode())
     return None
 
 
@@ -164,7 +178,7 @@ class FoxgloveWsServer:
             self.host, self.requested_port, self.name, capabilities=self._capabilities,
             supported_encodings=self._encodings, logger=logger,
             server_kwargs={"compression": None, "select_subprotocol": select_subprotocol,
-                           "max_size": 1 << 21})
+                           "process_request": refuse_other_clients, "max_size": 1 << 21})
         server.set_listener(self.inbox)
         server.start()
         opened = asyncio.ensure_future(server.wait_opened())
