@@ -17,7 +17,7 @@
 
 import { createServer } from "node:http";
 import { mkdtempSync, readFileSync, writeFileSync, mkdirSync, statSync } from "node:fs";
-import { tmpdir } from "node:os";
+import { tmpdir, loadavg } from "node:os";
 import { join, extname, resolve, basename } from "node:path";
 import { createRequire } from "node:module";
 
@@ -70,7 +70,7 @@ function serve() {
   return new Promise((ok) => server.listen(0, "127.0.0.1", () => ok(server)));
 }
 
-const report = { checks: [], screenshots: [] };
+const report = { checks: [], screenshots: [], load_average_1min: loadavg()[0] };
 function check(name, ok, detail) {
   report.checks.push({ name, ok: Boolean(ok), detail });
   console.log(`${ok ? "PASS" : "FAIL"} ${name}: ${JSON.stringify(detail)}`);
