@@ -39,7 +39,7 @@ from rclpy.qos import (  # noqa: E402
     QoSProfile,
     ReliabilityPolicy,
 )
-from rclpy.serialization import deserialize_message  # noqa: E402
+from rclpy.serialization import deserialize_message, serialize_message  # noqa: E402
 from rclpy.signals import SignalHandlerOptions  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
@@ -52,6 +52,7 @@ from std_msgs.msg import (  # noqa: E402
 )
 from test_bag import rosbags_read  # noqa: E402
 
+from snake_msgs_py import cdr  # noqa: E402
 from snake_msgs_py import conventions as cv  # noqa: E402
 from snake_msgs_py import conversions as cx  # noqa: E402
 from snake_msgs_py.bag import BagWarning, bag_info, read_bag, recover_bag  # noqa: E402
@@ -400,8 +401,9 @@ def test_recorded_bag_opens_in_independent_readers(tmp_path, procs, ros_side_fac
     assert rec.stop(signal.SIGINT) == 0, rec.text()
 
     # the recorder's own acknowledgment of the goal is on the bus, so in the bag too
+    # /tf: the recorder's transform odom -> head of every head_pose (docs/foxglove.md)
     expected = {name: n for name in pubs} | {"/goal_path": 1, "/goal_accepted": 1,
-                                             "/late/text": 7}
+                                             "/late/text": 7, cv.TOPIC_TF: n}
     meta = yaml.safe_load((folder / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
     assert meta["version"] == 9 and meta["relative_file_paths"] == ["suite_0.mcap"]
     assert {t["topic_metadata"]["name"]: t["message_count"]
@@ -437,6 +439,10 @@ def test_recorded_bag_opens_in_independent_readers(tmp_path, procs, ros_side_fac
         assert goal_qos[0]["durability"] == "transient_local"
         log_times, decoded = [], {}
         for schema, channel, message in reader.iter_messages(log_time_order=False):
+            if channel.topic == cv.TOPIC_TF:  # no Python class here: compared as bytes below
+                decoded.setdefault(channel.topic, []).append(message.data)
+                log_times.append(message.log_time)
+                continue
             cls = message_class(schema.name)
             decoded.setdefault(channel.topic, []).append(deserialize_message(message.data, cls))
             log_times.append(message.log_time)
@@ -449,6 +455,10 @@ def test_recorded_bag_opens_in_independent_readers(tmp_path, procs, ros_side_fac
     assert {k: len(v) for k, v in decoded.items()} == expected
     assert decoded["/joint_states"] == sent["/joint_states"]
     assert decoded["/head_pose"] == sent["/head_pose"]
+    # the transform of each head_pose, byte for byte (the recorder derives /tf from them)
+    assert decoded[cv.TOPIC_TF] == [cdr.tf_from_head_pose(serialize_message(m))
+                                    for m in sent["/head_pose"]]
+    assert [m.transforms[0].child_frame_id for m in by_topic[cv.TOPIC_TF]] == ["head"] * n
     assert [cx.goal_ack(a) for a in decoded["/goal_accepted"]] == [(0, "/recorder")]
     assert log_times == sorted(log_times)
 

@@ -24,7 +24,7 @@ setup(
     packages=find_packages(exclude=["test"]),
     data_files=data_files,
     # message definitions of types not on PyPI (msgdefs.FALLBACK_SHARE)
-    package_data={package_name: ["share/*/msg/*.msg"]},
+    package_data={package_name: ["share/*/msg/*.msg", "share/*/msg/*.json"]},
     # zstandard and lz4 come with mcap; rosbags gives the QoS policy table (bag/qos.py).
     install_requires=["mcap>=1.6", "PyYAML", "rosbags", "foxglove-sdk",
                       "foxglove-websocket"],

@@ -142,7 +142,10 @@ class RealtimeEdge:
         self._js = cdr.JointStateEncoder(names)
         self._cmd = cdr.JointStateEncoder(names, command=True)
         self._pose = cdr.PoseEncoder()
-        self._tf = cdr.TransformEncoder(((cv.FRAME_ODOM, cv.FRAME_HEAD),))  # /tf in the bag
+        # /tf in the bag: odom -> head of every head_pose, as the recorder writes it
+        self._tf = cdr.TransformEncoder(((cv.FRAME_ODOM, cv.FRAME_HEAD),))
+        self._tf_of_pose = cdr.tf_from_head_pose
+        self._tf_topic = cv.TOPIC_TF
         self._twist = cdr.TwistEncoder()
         self._s2 = cdr.Float64Encoder()
         self._am = cdr.VectorEncoder()
@@ -298,7 +301,7 @@ class RealtimeEdge:
             with self._lock:
                 w.write(t["js"], js, stamp, wall_ns)
                 w.write(t["pose"], pose, stamp, wall_ns)
-                w.write(cv.TOPIC_TF, cdr.tf_from_head_pose(pose, self._tf), stamp, wall_ns)
+                w.write(self._tf_topic, self._tf_of_pose(pose, self._tf), stamp, wall_ns)
                 w.write(t["twist"], twist, stamp, wall_ns)
                 if f_due:
                     w.write(t["f"], serialize_message(self._msg_f), stamp, wall_ns + 1)

@@ -21,7 +21,9 @@ Where the package share folders are searched, in order: every prefix of ``AMENT_
 (the ament index, as ``ros2`` tools do), then ``sys.prefix`` and ``sys.base_prefix``, and last
 :data:`FALLBACK_SHARE`: definitions this package carries for types that are not on PyPI
 (``tf2_msgs/msg/TFMessage``, for the ``/tf`` the bridge and the bags carry). A real install of
-that package comes first; the fallback has no ``.json``, so its type hash is ``""``.
+that package comes first. The fallback's ``.json`` holds only the type hash, computed from the
+definition with rosbags' RIHS01 implementation (which gives the wheels' own hashes for their
+types, e.g. geometry_msgs/msg/TransformStamped).
 """
 
 from __future__ import annotations

@@ -74,8 +74,10 @@ __all__ = [
 #: History depth of a replay publisher when the bag does not say (volatile topics). Deep, so
 #: that reliable delivery to a subscriber that falls behind for a moment can repair from it.
 DEFAULT_DEPTH = 1000
-#: Topics left out unless named in --topics (by their last name component).
-DEFAULT_EXCLUDED = ("joint_commands",)
+#: Topics left out unless named in --topics (by their last name component): the commands, and
+#: ``/tf``, which the bag writers derive from ``head_pose`` for viewers (no node publishes it,
+#: and its type, tf2_msgs, is not on PyPI; with a ROS install ``--topics /tf`` replays it).
+DEFAULT_EXCLUDED = ("joint_commands", "tf")
 CLOCK_TOPIC = "/clock"
 CLOCK_TYPE = "rosgraph_msgs/msg/Clock"
 #: Sleep until this long before a deadline, then busy-wait [s].
