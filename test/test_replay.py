@@ -209,8 +209,11 @@ def test_record_replay_record_gives_the_same_messages(tmp_path, procs, ros_side_
 
     a, b = list(read_bag(first, strict=True)), list(read_bag(second, strict=True))
     topics = sorted({m.topic for m in a})
+    # /tf: each recorder derives it from the head_pose it records (the replay leaves it out),
+    # so the second bag's equals the first's byte for byte too
     assert topics == sorted({m.topic for m in b}) == [
-        "/clock", "/goal_accepted", "/goal_path", "/head_pose", "/joint_states", "/side_forces"]
+        "/clock", "/goal_accepted", "/goal_path", "/head_pose", "/joint_states", "/side_forces",
+        "/tf"]
     # the acknowledgments of the goal: the first recorder's (replayed), and the second
     # recorder's own of the replayed goal (same stamp, same node name; the bytes may differ
     # in trailing CDR padding, so compared decoded)

@@ -16,7 +16,7 @@
 // --out; a JSON report to --out/report.json. Exit 0 when every check passed, 1 otherwise.
 
 import { createServer } from "node:http";
-import { mkdtempSync, readFileSync, writeFileSync, mkdirSync, statSync } from "node:fs";
+import { mkdtempSync, readFileSync, writeFileSync, mkdirSync, statSync, rmSync } from "node:fs";
 import { tmpdir, loadavg } from "node:os";
 import { join, extname, resolve, basename } from "node:path";
 import { createRequire } from "node:module";
@@ -254,6 +254,7 @@ async function main() {
     writeFileSync(join(out, "report.json"), JSON.stringify(report, null, 2));
     await context.close();
     server.close();
+    rmSync(profile, { recursive: true, force: true });  // the fresh Chromium profile
   }
   const failed = report.checks.filter((c) => !c.ok).length;
   console.log(`${report.checks.length - failed} of ${report.checks.length} checks passed; ` +
