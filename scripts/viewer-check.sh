@@ -11,7 +11,10 @@
 # 2. Starts `snake-bringup --foxglove PORT --mode free_running --record OUT_DIR/bag` (real-time
 #    pacing, so the viewer sees the run as a user would), on a ROS domain of its own and
 #    loopback only.
-# 3. Runs scripts/viewer_check/check.mjs: imports docs/foxglove/snake-studio1.json through
+# 3. Connects @foxglove/ws-protocol 0.8.0's FoxgloveClient once offering only
+#    foxglove.websocket.v1 and once only foxglove.sdk.v1 (scripts/viewer_check/ws_client.mjs):
+#    each must negotiate its name and receive /joint_states, /tf and /scene.
+#    Then runs scripts/viewer_check/check.mjs: imports docs/foxglove/snake-studio1.json through
 #    Studio's own "Import layout", connects to the bridge, and at sim time 60 s checks that the
 #    3D panel shows the robot and every plot panel has data; after the run it opens the bag
 #    (Open local file, the MCAP data source) and checks the same panels.
@@ -30,6 +33,7 @@ DURATION_S=$((SIM_TIME_S + 15))
 STUDIO_VERSION=1.48.0
 REACT_VERSION=17.0.2
 PLAYWRIGHT_VERSION=1.66.0
+WS_PROTOCOL_VERSION=0.8.0
 
 need() { command -v "$1" >/dev/null || { echo "viewer-check: $1 is needed ($2)" >&2; exit 2; }; }
 need node "Node.js 20 or newer"
@@ -48,10 +52,11 @@ if [[ ! -f "$CACHE/react/package/umd/react-dom.production.min.js" ]]; then
     tar xzf "$CACHE/react-$REACT_VERSION.tgz" -C "$CACHE/react"
     tar xzf "$CACHE/react-dom-$REACT_VERSION.tgz" -C "$CACHE/react"
 fi
-if [[ ! -d "$CACHE/node_modules/playwright-core" ]]; then
-    # the library only: it drives the system's Chromium (never `playwright install`)
+if [[ ! -d "$CACHE/node_modules/playwright-core" || ! -d "$CACHE/node_modules/@foxglove/ws-protocol" ]]; then
+    # playwright-core is the library only: it drives the system's Chromium (never
+    # `playwright install`); @foxglove/ws-protocol is Foxglove's own protocol client
     npm install --silent --no-save --no-audit --no-fund --prefix "$CACHE" \
-        "playwright-core@$PLAYWRIGHT_VERSION"
+        "playwright-core@$PLAYWRIGHT_VERSION" "@foxglove/ws-protocol@$WS_PROTOCOL_VERSION"
 fi
 if [[ ! -x "$CHROMIUM" ]]; then
     if [[ $(id -u) -eq 0 ]] && command -v apt-get >/dev/null; then
@@ -83,6 +88,11 @@ until grep -qs "listening on ws://127.0.0.1:$PORT" "$OUT/bag-logs/foxglove.log";
 done
 
 rc=0
+# Foxglove's protocol client offering each subprotocol name, on the one port
+for proto in foxglove.websocket.v1 foxglove.sdk.v1; do
+    node --experimental-websocket --no-warnings scripts/viewer_check/ws_client.mjs "$CACHE" \
+        "ws://127.0.0.1:$PORT" "$proto" 5 | tee -a "$OUT/ws-protocol.jsonl" || rc=1
+done
 node --experimental-websocket scripts/viewer_check/check.mjs --cache "$CACHE" \
     --chromium "$CHROMIUM" --layout docs/foxglove/snake-studio1.json --out "$OUT/live" \
     --ws "ws://127.0.0.1:$PORT" --sim-time-s "$SIM_TIME_S" || rc=1
