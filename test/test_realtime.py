@@ -44,8 +44,9 @@ def test_lockstep_bag_holds_every_period_and_equals_the_offline_experiment(tmp_p
         assert (meta["record_overflows"], meta["periods_stepped"], meta["records_written"],
                 meta["cut_short"]) == ("0", "200", "200", "false")
         counts = _topic_counts(bag)
+        # /tf: the head's frame of every head_pose, for viewers (docs/foxglove.md)
         for topic in ("/joint_states", "/head_pose", "/head_twist", "/joint_commands",
-                      "/manipulability", "/alpha_m"):
+                      "/manipulability", "/alpha_m", "/tf"):
             assert counts[topic] == 200, (topic, counts)
         # the independent readers take the bag as it is: rosbags from its stored definitions,
         # Foxglove's ROS 2 decoder every message
