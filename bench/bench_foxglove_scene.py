@@ -82,7 +82,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seconds", type=float, default=20.0)
     args = parser.parse_args(argv)
     print(f"load average {os.getloadavg()[0]:.2f}")
-    print(json.dumps(asyncio.run(census(args.port, args.seconds)), indent=1))
+    try:
+        result = asyncio.run(census(args.port, args.seconds))
+    except OSError as exc:  # nothing to count (make bench runs every bench without a suite)
+        print(f"bench_foxglove_scene: no bridge on 127.0.0.1:{args.port} ({exc}); start "
+              f"snake-bringup --foxglove {args.port} first")
+        return 0
+    print(json.dumps(result, indent=1))
     return 0
 
 
