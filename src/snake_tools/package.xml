@@ -13,6 +13,7 @@
   <exec_depend>snake_node_kit</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>python3-foxglove-sdk</exec_depend>
+  <exec_depend>python3-foxglove-websocket</exec_depend>
 
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
@@ -21,6 +22,7 @@
   <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>std_msgs</exec_depend>
+  <exec_depend>visualization_msgs</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 
