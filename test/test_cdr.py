@@ -458,3 +458,28 @@ def test_vector_of_bytes_carries_the_alpha_m_stamp():
     got = cd.decode_vector(raw)
     assert (got.stamp_ns, got.frame_id) == (1_234_567_891, "odom")
     assert tuple(got.vector) == (0.5, -0.25, 0.0)
+
+
+def test_float64_and_clock_decoders_read_rclpys_bytes():
+    """The scalars the Foxglove scene takes (sigma2, the clock) from rclpy's bytes; every
+    shorter prefix is a MessageError."""
+    from builtin_interfaces.msg import Time
+    from rosgraph_msgs.msg import Clock
+
+    from snake_msgs_py import cdr_decode as cd
+
+    rng = np.random.default_rng(3001)
+    for value in [0.0, -0.0, 1e-300, -2.5, np.inf, *rng.normal(size=20) * 1e3]:
+        raw = serialize_message(Float64(data=float(value)))
+        got = cd.decode_float64(raw)
+        assert got == value and np.signbit(got) == np.signbit(value)
+        for cut in range(len(raw)):
+            with pytest.raises(cx.MessageError, match="Float64"):
+                cd.decode_float64(raw[:cut])
+    for t_ns in STAMPS:
+        sec, nsec = divmod(t_ns, 1_000_000_000)
+        raw = serialize_message(Clock(clock=Time(sec=sec, nanosec=nsec)))
+        assert cd.decode_clock(raw) == t_ns
+        for cut in range(len(raw)):
+            with pytest.raises(cx.MessageError, match="clock"):
+                cd.decode_clock(raw[:cut])

@@ -50,6 +50,8 @@ __all__ = [
     "StatusData",
     "DiagnosticsData",
     "decode_header",
+    "decode_float64",
+    "decode_clock",
     "decode_joint_state",
     "decode_pose",
     "decode_twist",
@@ -253,6 +255,25 @@ def decode_header(data: bytes) -> tuple[int, str]:
     except struct.error as exc:
         raise MessageError(f"truncated header ({len(data)} bytes): {exc}") from None
     return stamp, frame
+
+
+def decode_float64(data: bytes, *, what: str = "Float64") -> float:
+    """Decode a serialized std_msgs/Float64: one float64."""
+
+    def read(data: bytes) -> float:
+        return float(_doubles(data, _HDR, 1)[0][0])
+
+    return _decoding(what, read, data)
+
+
+def decode_clock(data: bytes, *, what: str = "clock") -> int:
+    """Decode a serialized rosgraph_msgs/Clock: builtin_interfaces/Time clock; [ns]."""
+
+    def read(data: bytes) -> int:
+        sec, nanosec = _STAMP.unpack_from(data, _HDR)
+        return sec * 1_000_000_000 + nanosec
+
+    return _decoding(what, read, data)
 
 
 def decode_joint_state(data: bytes, *, names: bool = True,

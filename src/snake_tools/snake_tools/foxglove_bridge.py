@@ -68,7 +68,7 @@ from rclpy.serialization import deserialize_message
 from visualization_msgs.msg import MarkerArray
 
 from snake_bag.msgdefs import full_definition
-from snake_msgs_py import cdr
+from snake_msgs_py import cdr, cdr_decode
 from snake_msgs_py import conventions as cv
 from snake_msgs_py import conversions as cx
 from snake_node_kit.logs import ThrottledLogger
@@ -322,62 +322,68 @@ class FoxgloveBridgeNode(Node):
             self._ellipse_xy = ellipse
 
     def _add_trail(self, data: bytes) -> None:
-        msg = deserialize_message(data, PoseStamped)
-        t_ns = cx.time_ns(msg.header.stamp)
+        try:
+            pose = cdr_decode.decode_pose(data)
+        except cx.MessageError:
+            return  # counted and named where the scene is built
+        t_ns = pose.stamp_ns
         if self._trail_last_ns is not None and t_ns < self._trail_last_ns:
             self._trail.clear()  # time went back (a reset): a new trail
             self._trail_next_ns = None
         self._trail_last_ns = t_ns
         if self._trail_next_ns is not None and t_ns < self._trail_next_ns:
             return
-        x, y = msg.pose.position.x, msg.pose.position.y
+        x, y = pose.position[0], pose.position[1]
         if np.isfinite(x) and np.isfinite(y):
             self._trail.append((float(x), float(y)))
         self._trail_next_ns = t_ns + round(self._cfg.trail_period_s * 1e9)
 
     def _set_goal(self, data: bytes) -> None:
         try:
-            self._goal_xy = cx.path_points(deserialize_message(data, Path))
+            self._goal_xy = cdr_decode.path_points_from_decoded(cdr_decode.decode_path(data))
         except cx.MessageError:
             pass  # the controller rejects it too; the drawn goal stays the previous one
 
     # ------------------------------------------------------------------ scene
 
-    def _message(self, topic: str):
+    def _decoded(self, topic: str, decode):
+        """``decode`` of the newest bytes on ``topic``; None when there are none yet or they
+        do not decode (that part is left out of the scene, the rest is drawn)."""
         data = self._latest.get(topic)
         if data is None:
             return None
-        return deserialize_message(data, cx.message_class(cv.SUITE_TOPICS[topic][0]))
+        try:
+            return decode(data)
+        except cx.MessageError as exc:
+            self.log.warn(f"scene without {topic}: {exc}", throttle_duration_sec=1.0)
+            return None
 
     def _publish_scene(self) -> None:
-        clock = self._message(cv.TOPIC_CLOCK)
-        if clock is not None:
-            self._server.broadcast_time(cx.time_ns(clock.clock))
+        clock_ns = self._decoded(cv.TOPIC_CLOCK, cdr_decode.decode_clock)
+        if clock_ns is not None:
+            self._server.broadcast_time(clock_ns)
         if not self._fresh:
             return
         self._fresh = False
-        joints = self._message(cv.TOPIC_JOINT_STATES)
-        pose = self._message(cv.TOPIC_HEAD_POSE)
-        twist = self._message(cv.TOPIC_HEAD_TWIST)
-        if joints is None or pose is None or twist is None:
+        parts = [self._latest.get(t) for t in
+                 (cv.TOPIC_JOINT_STATES, cv.TOPIC_HEAD_POSE, cv.TOPIC_HEAD_TWIST)]
+        if any(p is None for p in parts):
             return
         try:
-            theta, r, _ = cx.state_from_messages(joints, pose, twist, self._params.n_links)
+            joints = cdr_decode.decode_joint_state(parts[0], names=False)
+            theta, r, _ = cdr_decode.state_from_decoded(
+                joints, cdr_decode.decode_pose(parts[1]), cdr_decode.decode_twist(parts[2]),
+                self._params.n_links)
         except cx.MessageError as exc:
             self.counters["rejected_states"] += 1
             self.log.warn(f"no scene: {exc}", throttle_duration_sec=1.0)
             return
-        forces = self._message(cv.TOPIC_SIDE_FORCES)
-        slip = self._message(cv.TOPIC_WHEEL_SLIP)
-        sliding = None
-        if slip is not None:
-            try:
-                sliding = cx.wheel_slip_values(slip)[1]
-            except cx.MessageError:
-                sliding = None  # drawn without it; the other parts of the scene still are
-        alpha = self._message(cv.TOPIC_ALPHA_M)
-        sigma = self._message(cv.TOPIC_MANIPULABILITY)
-        side = None if forces is None else cx.labelled_array_values(forces)
+        sliding = self._decoded(cv.TOPIC_WHEEL_SLIP, lambda d: cdr_decode.wheel_slip_from_decoded(
+            cdr_decode.decode_float64_array(d, what="wheel_slip"))[1])
+        alpha = self._decoded(cv.TOPIC_ALPHA_M, cdr_decode.decode_vector)
+        sigma = self._decoded(cv.TOPIC_MANIPULABILITY, cdr_decode.decode_float64)
+        side = self._decoded(cv.TOPIC_SIDE_FORCES, lambda d: cdr_decode.values_from_decoded(
+            cdr_decode.decode_float64_array(d, what="side_forces")))
         style = self._style
         if side is not None and len(side):
             self._force_peaks.append(float(np.max(np.abs(side))))
@@ -387,11 +393,11 @@ class FoxgloveBridgeNode(Node):
             peak = float(np.median(self._force_peaks)) if self._force_peaks else 0.0
             style = dataclasses.replace(style, force_scale_m_per_N=auto_force_scale_m_per_N(
                 peak, self._cfg.force_arrow_m))
-        t_ns = cx.time_ns(joints.header.stamp)
+        t_ns = joints.stamp_ns
         scene = SceneInput(
             t_ns=t_ns, theta=theta, r=r, side_forces=side, ellipse_xy=self._ellipse_xy,
-            alpha_m=None if alpha is None else np.array([alpha.vector.x, alpha.vector.y]),
-            sigma2=None if sigma is None else float(sigma.data),
+            alpha_m=None if alpha is None else alpha.vector[:2].copy(),
+            sigma2=sigma,
             goal_xy=self._goal_xy, trail_xy=list(self._trail), sliding=sliding)
         self._server.log(self._scene_channel,
                          scene_update(self._params, scene, style).encode(), t_ns)
