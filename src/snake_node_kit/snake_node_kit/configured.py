@@ -15,7 +15,7 @@ from typing import Any, ClassVar
 from rclpy.node import Node
 
 from snake_node_kit.logs import ThrottledLogger
-from snake_node_kit.params import ParamSpec, declare, parameter_specs
+from snake_node_kit.params import ParameterValueError, ParamSpec, declare, parameter_specs
 
 __all__ = ["ConfiguredNode"]
 
@@ -33,11 +33,19 @@ class ConfiguredNode(Node):
     """
 
     CONFIG: ClassVar[type]
+    #: When set, a bad parameter raises this (with the same message) instead of
+    #: :class:`snake_node_kit.params.ParameterValueError` (a tool's own error type).
+    CONFIG_ERROR: ClassVar[type[Exception] | None] = None
 
     def __init__(self, name: str, **kwargs: Any) -> None:
         super().__init__(name, **kwargs)
         self.log = ThrottledLogger(self.get_logger())
-        self.cfg = declare(self, self.CONFIG)
+        try:
+            self.cfg = declare(self, self.CONFIG)
+        except ParameterValueError as err:
+            if self.CONFIG_ERROR is None:
+                raise
+            raise self.CONFIG_ERROR(str(err)) from None
 
     @classmethod
     def schema(cls) -> list[ParamSpec]:

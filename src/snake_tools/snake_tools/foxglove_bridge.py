@@ -63,7 +63,6 @@ from diagnostic_msgs.msg import DiagnosticArray
 from foxglove.messages import SceneUpdate
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path
-from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 from visualization_msgs.msg import MarkerArray
 
@@ -71,8 +70,7 @@ from snake_bag.msgdefs import full_definition
 from snake_msgs_py import cdr, cdr_decode
 from snake_msgs_py import conventions as cv
 from snake_msgs_py import conversions as cx
-from snake_node_kit.logs import ThrottledLogger
-from snake_node_kit.params import ParamSpec, declare, parameter_specs
+from snake_node_kit.configured import ConfiguredNode
 from snake_node_kit.runner import run_node, steady_clock
 from snake_tools.foxglove_config import FoxgloveConfigError, FoxgloveNodeConfig
 from snake_tools.foxglove_scene import (
@@ -113,11 +111,6 @@ _SCENE_TOPICS = (cv.TOPIC_JOINT_STATES, cv.TOPIC_HEAD_POSE, cv.TOPIC_HEAD_TWIST,
 #: Scenes over which the automatic side-force scale takes the median of each scene's largest
 #: |f_i| (10 s at 0.1 s).
 FORCE_WINDOW_SCENES = 100
-
-
-def foxglove_schema() -> list[ParamSpec]:
-    """Every parameter of the bridge node (the fields of FoxgloveNodeConfig)."""
-    return parameter_specs(FoxgloveNodeConfig)
 
 
 def path_from_json(data: bytes) -> Path:
@@ -200,13 +193,14 @@ def goal_from_client(topic: str, encoding: str, schema_name: str, data: bytes,
     return msg, cx.path_points(msg)
 
 
-class FoxgloveBridgeNode(Node):
+class FoxgloveBridgeNode(ConfiguredNode):
     """The bridge (see the module docstring). ``close()`` stops the server."""
+
+    CONFIG = FoxgloveNodeConfig
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("foxglove", **kwargs)
-        self.log = ThrottledLogger(self.get_logger())
-        cfg: FoxgloveNodeConfig = declare(self, FoxgloveNodeConfig)
+        cfg: FoxgloveNodeConfig = self.cfg
         self._cfg = cfg
         self._params = cfg.robot
         self._style = SceneStyle(force_scale_m_per_N=cfg.force_scale_m_per_N,
@@ -447,6 +441,10 @@ class FoxgloveBridgeNode(Node):
 
 def _finish(node: FoxgloveBridgeNode) -> None:
     node.close()
+
+
+#: Every parameter of the bridge node (the fields of FoxgloveNodeConfig).
+foxglove_schema = FoxgloveBridgeNode.schema
 
 
 def main(args: list[str] | None = None) -> int:

@@ -71,7 +71,6 @@ from pathlib import Path
 from typing import Any
 
 from rclpy.clock import Clock, ClockType
-from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Header
@@ -82,12 +81,9 @@ from snake_bag.stamps import CONTROL_BASENAMES, GAP_FACTOR, header_stamp_ns
 from snake_msgs_py import cdr
 from snake_msgs_py import conventions as cv
 from snake_msgs_py import conversions as cx
-from snake_node_kit.logs import ThrottledLogger
+from snake_node_kit.configured import ConfiguredNode
 from snake_node_kit.params import (
-    ParameterValueError,
     ParamSpec,
-    declare,
-    parameter_specs,
     parameter_values,
 )
 from snake_node_kit.runner import run_node
@@ -111,11 +107,6 @@ __all__ = [
 SUBSCRIPTION_DEPTH = 1000
 #: The recorder reports the newest state it wrote (record_progress) this often [s, wall].
 PROGRESS_PERIOD_S = 0.01
-
-
-def recorder_schema() -> list[ParamSpec]:
-    """Every parameter of the recorder node (the fields of RecorderNodeConfig)."""
-    return parameter_specs(RecorderNodeConfig)
 
 
 def recorder_config_schema() -> list[ParamSpec]:
@@ -227,7 +218,7 @@ class _Wanted:
     matched: int = 0  # publishers matched by the subscription at the last discovery
 
 
-class RecorderNode(Node):
+class RecorderNode(ConfiguredNode):
     """The recorder as a ROS 2 node; ``kwargs`` go to ``Node`` (tests pass ``context=``).
 
     ``output`` and ``topics`` override the parameters of the same names when given.
@@ -238,6 +229,9 @@ class RecorderNode(Node):
         RecorderError: unusable parameters or output folder (the message names them).
     """
 
+    CONFIG = RecorderNodeConfig
+    CONFIG_ERROR = RecorderError
+
     def __init__(self, *, output: str | Path | None = None,
                  topics: Sequence[str] | None = None, **kwargs) -> None:
         overrides = list(kwargs.pop("parameter_overrides", None) or [])
@@ -246,11 +240,7 @@ class RecorderNode(Node):
         if topics is not None:
             overrides.append(Parameter("topics", Parameter.Type.STRING_ARRAY, list(topics)))
         super().__init__("recorder", parameter_overrides=overrides, **kwargs)
-        self.log = ThrottledLogger(self.get_logger())
-        try:
-            cfg: RecorderNodeConfig = declare(self, RecorderNodeConfig)
-        except ParameterValueError as err:
-            raise RecorderError(str(err)) from None
+        cfg: RecorderNodeConfig = self.cfg
         self._config = cfg
         folder = Path(cfg.output) if cfg.output else default_output()
         split_mb = cfg.split_size_mb
@@ -617,6 +607,10 @@ def _parser():
     p.add_argument("--split-duration-s", type=float, default=None, metavar="S",
                    help="start a new file after this much log time [s] (default: no split)")
     return p
+
+
+#: Every parameter of the recorder node (the fields of RecorderNodeConfig).
+recorder_schema = RecorderNode.schema
 
 
 def main(argv: Sequence[str] | None = None) -> int:
