@@ -15,7 +15,7 @@ from .jsonutil import jsonable
 from .record import RunRecord, goal_in_force
 
 __all__ = ["LOCK_IN_HOLD_S", "as_array", "compare_summaries", "run_summary",
-           "sliding_metrics", "summarize"]
+           "sliding_metrics", "slip_text", "summarize"]
 
 #: A robot has locked into its gait once no wheel slides for this long [s] (or to the end).
 LOCK_IN_HOLD_S = 1.0
@@ -58,6 +58,32 @@ def sliding_metrics(t, sliding, lateral_velocity_mps) -> dict[str, Any]:
             break
     return {"sliding_fraction": float(s.mean()),
             "slip_distance_m": [float(d) for d in distance], "lock_in_s": lock_in}
+
+
+def slip_text(summary: Mapping[str, Any]) -> str:
+    """The slip part of a run's one-line text (``snake-experiment``, ``snake-report``).
+
+    Empty when the summary has no sliding metrics (the exact contact mode, or a bag without
+    ``wheel_slip``: ``sliding_fraction`` null); otherwise, from the keys of
+    :func:`sliding_metrics`,
+
+        ", sliding 2.31 % of wheel-steps, slip 0.412 m (all wheels, most 0.101 m on wheel 1),
+         lock-in at 1.23 s"
+
+    with "never locked in" when ``lock_in_s`` is null (a wheel still slides at the end).
+    """
+    fraction = summary.get("sliding_fraction")
+    if fraction is None:
+        return ""
+    text = f", sliding {100.0 * fraction:.2f} % of wheel-steps"
+    distance = summary.get("slip_distance_m") or []
+    if distance:
+        worst = max(range(len(distance)), key=lambda i: distance[i])
+        text += (f", slip {sum(distance):.3f} m (all wheels, most {distance[worst]:.3f} m "
+                 f"on wheel {worst + 1})")
+    lock_in = summary.get("lock_in_s")
+    text += ", never locked in" if lock_in is None else f", lock-in at {lock_in:.2f} s"
+    return text
 
 
 def summarize(t, r, r_dot, tau, f, *, sigma2=None, path: DesiredPath | None = None,

@@ -42,7 +42,7 @@ from snake_msgs_py.cli import print_error, print_warning
 
 from .bag_record import load_run
 from .errors import ReportError
-from .metrics import run_summary
+from .metrics import run_summary, slip_text
 from .record import RunRecord
 from .writers import write_run
 
@@ -119,6 +119,7 @@ def main(argv: Sequence[str] | None = None) -> int:
           f"{summary['simulated_s']:.2f} s, winding {summary['winding_amplitude_m']:.3f} m, "
           f"mean |f| {summary['mean_side_force_N']:.3f} N, mean |tau| "
           f"{summary['mean_torque_Nm']:.3f} N m, x {summary['distance_x_m']:.2f} m"
+          + slip_text(summary)
           + (f", {rtf:.1f}x real time" if rtf is not None and math.isfinite(rtf) else "")
           + f" -> {out}")
     return 0
