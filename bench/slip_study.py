@@ -131,11 +131,13 @@ def point_document(point: str, claims_doc: Mapping[str, Any], *, mu: float | Non
 
 
 def window_metrics(t, r, cross_track_m, tau, f, sliding, lateral_velocity_mps,
-                   bounds: tuple[float, float]) -> dict[str, Any]:
+                   bounds: tuple[float, float], weight_N: float = 1.0) -> dict[str, Any]:
     """Metrics of the rows with a <= t <= b (``bounds`` = (a, b) [s]); formulas: module doc.
 
     ``sliding`` / ``lateral_velocity_mps`` None (the exact mode): no wheel slides, every row
-    counts for mean |f|.
+    counts for mean |f|. ``weight_N`` = m g, the normal load of a wheel [N]: the friction
+    coefficient a wheel needs on a stuck row is max_i |f_i| / (m g); ``mu_needed_max`` and
+    ``mu_needed_p99`` are its maximum and 99th percentile over the stuck rows.
     """
     t = np.asarray(t, dtype=np.float64)
     a, b = bounds
@@ -152,6 +154,7 @@ def window_metrics(t, r, cross_track_m, tau, f, sliding, lateral_velocity_mps,
         s = np.asarray(sliding, dtype=bool)[rows]
         v = np.abs(np.asarray(lateral_velocity_mps, dtype=np.float64)[rows])
     stuck = ~s.any(axis=1)
+    need = np.abs(np.asarray(f, dtype=np.float64)[rows][stuck]).max(axis=1) / weight_N
     tw = t[rows]
     dt = np.diff(tw)
     return {
@@ -159,6 +162,8 @@ def window_metrics(t, r, cross_track_m, tau, f, sliding, lateral_velocity_mps,
         "slip_distance_m": float((v[:-1] * dt[:, None]).sum()) if tw.size > 1 else 0.0,
         "winding_m": float(np.ptp(c)),
         "mean_side_force_stuck_N": float(f_n[stuck].mean()) if stuck.any() else None,
+        "mu_needed_max": float(need.max()) if need.size else None,
+        "mu_needed_p99": float(np.percentile(need, 99.0)) if need.size else None,
         "stuck_rows": int(stuck.sum()),
         "rows": int(rows.sum()),
         "mean_torque_Nm": float(tau_n.mean()),
@@ -194,9 +199,10 @@ def run_metrics(record, duration_s: float, tau_max_Nm: float | None) -> dict[str
         sat = np.abs(record.tau).max(axis=1) >= (1.0 - SAT_RTOL) * tau_max_Nm
         out["saturated_fraction"] = float(sat.mean())
     out["max_abs_torque_Nm"] = float(np.abs(record.tau).max())
+    weight_N = record.params.m * record.setup.sim.contact.g_mps2
     for name, bounds in window_bounds(duration_s).items():
         w = window_metrics(t, record.r, record.cross_track_m, record.tau, record.f, sliding,
-                           v_lat, bounds)
+                           v_lat, bounds, weight_N)
         for key, value in w.items():
             out[f"{name}.{key}"] = value
     return out
@@ -370,6 +376,21 @@ def motion_table(rows, tau_max_Nm, dt_s) -> str:
     return "\n".join(lines)
 
 
+def needs_md(rows, tau_max_Nm, dt_s) -> str:
+    """Markdown: the friction coefficient the no-slip (exact) runs need, max |f_i| / (m g)."""
+    two = window_label(rows, ("start", "paper", "late"))
+    lines = [f"| point | controller | μ needed, max ({two}) | μ needed, 99th percentile "
+             f"({two}) |", "|---|---|---|---|"]
+    for r in rows:
+        if (r["tau_max_Nm"] != tau_max_Nm or r["dt_s"] != dt_s or r["contact"] != "exact"
+                or r["status"] != "ok"):
+            continue
+        mx = " / ".join(fmt(r[f"{w}.mu_needed_max"]) for w in WINDOWS)
+        p99 = " / ".join(fmt(r[f"{w}.mu_needed_p99"]) for w in WINDOWS)
+        lines.append(f"| {r['point']} | {r['kind']} | {mx} | {p99} |")
+    return "\n".join(lines)
+
+
 def claims_md(table, tau_max_Nm, dt_s) -> str:
     """Markdown: the three ratios per point and mu, both windows (bold: all three hold)."""
     b = window_bounds(table[0]["duration_s"] if table else DURATION_S)
@@ -492,6 +513,7 @@ def print_tables(rows, table, meta) -> None:
     print(f"## Sliding (τ_max = {lim}, dt = {dt0:g} s)\n\n{sliding_table(rows, tau_max, dt0)}")
     print(f"\n## Winding, progress, force, torque\n\n{motion_table(rows, tau_max, dt0)}")
     print(f"\n## Claims\n\n{claims_md(table, tau_max, dt0)}")
+    print(f"\n## What the exact runs need\n\n{needs_md(rows, tau_max, dt0)}")
     if meta.get("sensitivity_tau_max_Nm"):
         print(f"\n## Torque limit (dt = {dt0:g} s)\n\n{sensitivity_md(rows, dt0)}")
     dts = meta.get("dt_check_s")

@@ -100,7 +100,8 @@ def test_window_metrics_by_hand(study):
     f = np.array([[1.0, 0.0], [0.0, 2.0], [10.0, 0.0], [0.0, 4.0]])
     sliding = np.array([[False, False], [False, False], [True, False], [False, False]])
     v = np.array([[0.0, 0.0], [0.0, 0.0], [0.5, 0.0], [0.0, 0.0]])
-    w = study.window_metrics(t, r, c, tau, f, sliding, v, (1.0, 3.0))
+    w = study.window_metrics(t, r, c, tau, f, sliding, v, (1.0, 3.0), weight_N=2.0)
+    assert w["mu_needed_max"] == 2.0  # max |f_i| = 4 N on the stuck rows, m g = 2 N
     assert w["rows"] == 3 and w["stuck_rows"] == 2
     assert w["sliding_fraction"] == 1 / 6
     assert w["slip_distance_m"] == 0.5  # 0.5 m/s over the 1 s after t = 2
