@@ -18,7 +18,8 @@ and ``--dt-check`` for a smaller physics step.
 
 Windows (closed intervals of row times, D = duration): start [0, D/4], paper [D/4, D/2]
 (15-30 s of a 60 s run: the second half of the paper's 30 s, which a 30 s run's summary uses),
-late [D/2, D] (30-60 s: the second half of summary.json). Per run, from the RunRecord:
+late [D/2, D] (30-60 s: the second half of summary.json), gait [D/4, D] (both). Per run, from
+the RunRecord:
 
     sliding fraction   sum_k sum_i s_ki / (N n) over a window's rows  (s_ki: wheel i slides)
     slip distance      sum_i sum_k |u_ki| (t_{k+1} - t_k)  [m]        (u: lateral velocity)
@@ -81,6 +82,8 @@ TAU_MAX_NM = 1.0
 #: A row is saturated when some |tau_j| >= (1 - SAT_RTOL) tau_max.
 SAT_RTOL = 1e-9
 WINDOWS = ("start", "paper", "late")
+#: The start-up transient [s]: the largest torque after it is reported on its own.
+START_TRANSIENT_S = 1.0
 #: The claims of docs/robustness.md: W_p/W_o >= 5, F_o/F_p >= 2, 1/2 <= T_p/T_o <= 2.
 WINDING_RATIO_MIN = 5.0
 FORCE_RATIO_MIN = 2.0
@@ -93,7 +96,8 @@ TORQUE_RATIO_BAND = (0.5, 2.0)
 def window_bounds(duration_s: float) -> dict[str, tuple[float, float]]:
     """The three windows [a, b] (closed) of a run of ``duration_s`` [s]."""
     d = float(duration_s)
-    return {"start": (0.0, d / 4), "paper": (d / 4, d / 2), "late": (d / 2, d)}
+    return {"start": (0.0, d / 4), "paper": (d / 4, d / 2), "late": (d / 2, d),
+            "gait": (d / 4, d)}
 
 
 def merged(base: Mapping[str, Any], over: Mapping[str, Any]) -> dict[str, Any]:
@@ -199,6 +203,9 @@ def run_metrics(record, duration_s: float, tau_max_Nm: float | None) -> dict[str
         sat = np.abs(record.tau).max(axis=1) >= (1.0 - SAT_RTOL) * tau_max_Nm
         out["saturated_fraction"] = float(sat.mean())
     out["max_abs_torque_Nm"] = float(np.abs(record.tau).max())
+    after = t >= t[0] + START_TRANSIENT_S
+    out["max_abs_torque_after_start_Nm"] = (float(np.abs(record.tau[after]).max())
+                                            if after.any() else None)
     weight_N = record.params.m * record.setup.sim.contact.g_mps2
     for name, bounds in window_bounds(duration_s).items():
         w = window_metrics(t, record.r, record.cross_track_m, record.tau, record.f, sliding,
@@ -378,16 +385,19 @@ def motion_table(rows, tau_max_Nm, dt_s) -> str:
 
 def needs_md(rows, tau_max_Nm, dt_s) -> str:
     """Markdown: the friction coefficient the no-slip (exact) runs need, max |f_i| / (m g)."""
-    two = window_label(rows, ("start", "paper", "late"))
+    two = window_label(rows)
     lines = [f"| point | controller | μ needed, max ({two}) | μ needed, 99th percentile "
-             f"({two}) |", "|---|---|---|---|"]
+             f"({two}) | max \\|τ_j\\| [N m], all / after {START_TRANSIENT_S:g} s |",
+             "|---|---|---|---|---|"]
     for r in rows:
         if (r["tau_max_Nm"] != tau_max_Nm or r["dt_s"] != dt_s or r["contact"] != "exact"
                 or r["status"] != "ok"):
             continue
         mx = " / ".join(fmt(r[f"{w}.mu_needed_max"]) for w in WINDOWS)
         p99 = " / ".join(fmt(r[f"{w}.mu_needed_p99"]) for w in WINDOWS)
-        lines.append(f"| {r['point']} | {r['kind']} | {mx} | {p99} |")
+        lines.append(f"| {r['point']} | {r['kind']} | {mx} | {p99} "
+                     f"| {fmt(r['max_abs_torque_Nm'])} / "
+                     f"{fmt(r['max_abs_torque_after_start_Nm'])} |")
     return "\n".join(lines)
 
 
@@ -411,7 +421,8 @@ def claims_md(table, tau_max_Nm, dt_s) -> str:
 
 
 def sensitivity_md(rows, dt_s) -> str:
-    """Markdown: sliding % over the run, x(60 s) and divergence for every torque limit."""
+    """Markdown: sliding % over the run (and the gait window), x(end), late winding and
+    divergence for every torque limit."""
     limits = sorted({r["tau_max_Nm"] for r in rows if r["dt_s"] == dt_s},
                     key=lambda v: math.inf if v is None else v)
     lines = ["| point | controller | μ | " + " | ".join(
@@ -433,8 +444,9 @@ def sensitivity_md(rows, dt_s) -> str:
             elif r["contact"] == "exact":
                 cells.append(f"x {r['distance_x_m']:.2f} m, W {fmt(r['late.winding_m'])} m")
             else:
-                cells.append(f"{100 * r['sliding_fraction']:.3g} %, x {r['distance_x_m']:.2f} m"
-                             f", W {fmt(r['late.winding_m'])} m")
+                cells.append(f"{100 * r['sliding_fraction']:.3g} % ("
+                             f"{100 * r['gait.sliding_fraction']:.3g} %), x "
+                             f"{r['distance_x_m']:.2f} m, W {fmt(r['late.winding_m'])} m")
         lines.append(f"| {point} | {kind} | {mu_label(mu)} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
@@ -513,7 +525,11 @@ def print_tables(rows, table, meta) -> None:
     print(f"## Sliding (τ_max = {lim}, dt = {dt0:g} s)\n\n{sliding_table(rows, tau_max, dt0)}")
     print(f"\n## Winding, progress, force, torque\n\n{motion_table(rows, tau_max, dt0)}")
     print(f"\n## Claims\n\n{claims_md(table, tau_max, dt0)}")
-    print(f"\n## What the exact runs need\n\n{needs_md(rows, tau_max, dt0)}")
+    for lim_v in sorted({r["tau_max_Nm"] for r in rows},
+                        key=lambda v: math.inf if v is None else v):
+        name = "none" if lim_v is None else f"{lim_v:g} N m"
+        print(f"\n## What the exact runs need (τ_max = {name})\n\n"
+              f"{needs_md(rows, lim_v, dt0)}")
     if meta.get("sensitivity_tau_max_Nm"):
         print(f"\n## Torque limit (dt = {dt0:g} s)\n\n{sensitivity_md(rows, dt0)}")
     dts = meta.get("dt_check_s")

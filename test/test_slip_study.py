@@ -145,6 +145,14 @@ def test_the_claims_config_is_the_point_of_robustness_md(study, claims_doc):
     assert late["holds.all"]
 
 
+def test_the_slip_config_is_a_cell_of_the_study(study, claims_doc):
+    shipped = load_experiment_setup(CLAIMS_FILE.with_name("section4_paper_claims_slip.yaml"))
+    cell = setup_from_mapping(study.point_document("claims", claims_doc, mu=0.3,
+                                                   tau_max_Nm=study.TAU_MAX_NM))
+    assert shipped.sim == cell.sim and shipped.controller == cell.controller
+    assert shipped.params == cell.params
+
+
 def test_the_claims_config_runs_in_one_command(tmp_path, capsys):
     assert experiment.main(["--compare", "--duration", "0.5", "--no-figures", "--quiet",
                             "--config", str(CLAIMS_FILE), "--out", str(tmp_path)]) == 0
