@@ -464,7 +464,7 @@ def write_csv(rows: Sequence[Mapping[str, Any]], path: Path) -> None:
 
 
 def write_figure(rows, tau_max_Nm, dt_s, path: Path) -> None:
-    """Six panels against mu: sliding %, slip distance, lock-in, late winding, x(D), mean |f|.
+    """Six panels against mu: sliding % (run, gait), slip distance, late winding, x(D), mean |f|.
 
     The exact mode is drawn at the right, at mu = 'exact'.
     """
@@ -476,9 +476,10 @@ def write_figure(rows, tau_max_Nm, dt_s, path: Path) -> None:
     mus = sorted({r["mu"] for r in sel if r["mu"] is not None})
     x_exact = mus[-1] * 2.5 if mus else 1.0
     late = window_label(sel, ("late",))
-    panels = [("sliding_fraction", "wheel-rows sliding [%]", 100.0, False),
+    gait = window_label(sel, ("gait",))
+    panels = [("sliding_fraction", "wheel-rows sliding, whole run [%]", 100.0, False),
               ("slip_distance_m", "slip distance, all wheels [m]", 1.0, False),
-              ("lock_in_s", "lock-in [s]", 1.0, False),
+              ("gait.sliding_fraction", f"wheel-rows sliding {gait} [%]", 100.0, False),
               ("late.winding_m", f"winding {late} [m]", 1.0, True),
               ("distance_x_m", "x(end) − x(0) [m]", 1.0, True),
               ("late.mean_side_force_stuck_N", f"mean ‖f‖ {late}, stuck rows [N]", 1.0,

@@ -202,3 +202,12 @@ def test_report_line_names_the_slip_of_a_coulomb_run(tmp_path, capsys, monkeypat
         assert ("% of wheel-steps" in line) is slips and ("lock-in" in line
                                                          or "never locked in" in line) is slips
         assert "winding" in line
+
+
+def test_a_diverging_coulomb_run_without_torque_limit_names_the_fix(tmp_path, capsys):
+    cfg = tmp_path / "nolimit.yaml"
+    cfg.write_text("sim:\n  contact:\n    model: coulomb\n    mu: 0.3\n")
+    assert experiment.main(["--controller", "ordinary", "--duration", "0.5", "--no-figures",
+                            "--quiet", "--config", str(cfg), "--out", str(tmp_path / "o")]) == 1
+    err = capsys.readouterr().err
+    assert "the simulation failed" in err and "set controller.tau_max_Nm" in err

@@ -129,7 +129,12 @@ def main(argv: Sequence[str] | None = None) -> int:
                                         n_snapshots=args.snapshots)
             results[kind] = res
     except StateError as exc:
-        print(f"snake-experiment: the simulation failed: {exc}", file=sys.stderr)
+        hint = ""
+        if setup.sim.contact.model == "coulomb" and setup.controller.tau_max_Nm is None:
+            hint = (" (coulomb contact without a torque limit: the controller's inverse dynamics "
+                    "assume no sideslip and answer sliding wheels with ever larger torques; "
+                    "set controller.tau_max_Nm, docs/slip.md)")
+        print(f"snake-experiment: the simulation failed: {exc}{hint}", file=sys.stderr)
         return 1
     if args.compare:
         write_summary(compare_summaries(summaries), args.out / "compare_summary.json")
