@@ -635,7 +635,9 @@ def main(argv: Sequence[str] | None = None) -> int:
                                                                    else argv)),
             "machine": machine(), "wall_s": total_s, "duration_s": args.duration,
             "tau_max_Nm": args.tau_max, "windows_s": window_bounds(args.duration),
-            "claims_config": str(args.claims_config), "dt_check_s": args.dt_check,
+            "claims_config": (str(args.claims_config.resolve().relative_to(ROOT))
+                              if args.claims_config.resolve().is_relative_to(ROOT)
+                              else str(args.claims_config)), "dt_check_s": args.dt_check,
             "sensitivity_tau_max_Nm": list(args.sensitivity)}
     write_csv(rows, args.out / "slip_study.csv")
     (args.out / "slip_study.json").write_text(
