@@ -31,14 +31,21 @@ CLAIMS_FILE = ROOT / "config" / "experiments" / "section4_paper_claims.yaml"
 
 @pytest.fixture(scope="module")
 def study():
+    """bench/slip_study.py; its pure core and tables (slip_study_core, slip_study_tables) are
+    reachable as ``study.core`` and ``study.tables``."""
+    path = list(sys.path)
     spec = importlib.util.spec_from_file_location("slip_study", STUDY)
     module = importlib.util.module_from_spec(spec)
     sys.modules["slip_study"] = module
     try:
         spec.loader.exec_module(module)
+        module.core = sys.modules["slip_study_core"]
+        module.tables = sys.modules["slip_study_tables"]
         yield module
     finally:
-        sys.modules.pop("slip_study", None)
+        for name in ("slip_study", "slip_study_core", "slip_study_tables"):
+            sys.modules.pop(name, None)
+        sys.path[:] = path
 
 
 @pytest.fixture(scope="module")
@@ -72,24 +79,24 @@ def test_a_diverging_run_is_a_row_with_the_time_it_reached(study, claims_doc):
     row = study.one_run("defaults", "ordinary", 0.3, None, claims_doc, 0.5)
     assert row["status"] == "diverged" and 0.0 <= row["reached_s"] < 0.5
     assert "non-finite" in row["error"]
-    assert study.claims_table([row]) == []
+    assert study.core.claims_table([row]) == []
 
 
 def test_point_documents(study, claims_doc):
-    doc = study.point_document("claims", claims_doc, mu=0.5, tau_max_Nm=1.0, dt_s=5e-4)
+    doc = study.core.point_document("claims", claims_doc, mu=0.5, tau_max_Nm=1.0, dt_s=5e-4)
     setup = setup_from_mapping(doc)
     assert setup.controller.alpha_m_frame == "world"
     assert setup.sim.initial.serpenoid_a_rad == 0.1
     assert setup.sim.contact.model == "coulomb" and setup.sim.contact.mu == 0.5
     assert setup.controller.tau_max_Nm == 1.0 and setup.sim.dt_s == 5e-4
-    plain = setup_from_mapping(study.point_document("defaults", claims_doc, mu=None,
+    plain = setup_from_mapping(study.core.point_document("defaults", claims_doc, mu=None,
                                                     tau_max_Nm=None))
     assert plain.sim == ExperimentSetup().sim and plain.controller == ExperimentSetup().controller
     assert claims_doc == yaml.safe_load(CLAIMS_FILE.read_text())  # not changed by the merge
     with pytest.raises(ValueError, match="mu must be a finite number > 0, got -1"):
-        study.point_document("defaults", claims_doc, mu=-1.0, tau_max_Nm=None)
+        study.core.point_document("defaults", claims_doc, mu=-1.0, tau_max_Nm=None)
     with pytest.raises(ValueError, match="point must be one of"):
-        study.point_document("elsewhere", claims_doc, mu=None, tau_max_Nm=None)
+        study.core.point_document("elsewhere", claims_doc, mu=None, tau_max_Nm=None)
 
 
 def test_window_metrics_by_hand(study):
@@ -100,7 +107,7 @@ def test_window_metrics_by_hand(study):
     f = np.array([[1.0, 0.0], [0.0, 2.0], [10.0, 0.0], [0.0, 4.0]])
     sliding = np.array([[False, False], [False, False], [True, False], [False, False]])
     v = np.array([[0.0, 0.0], [0.0, 0.0], [0.5, 0.0], [0.0, 0.0]])
-    w = study.window_metrics(t, r, c, tau, f, sliding, v, (1.0, 3.0), weight_N=2.0)
+    w = study.core.window_metrics(t, r, c, tau, f, sliding, v, (1.0, 3.0), weight_N=2.0)
     assert w["mu_needed_max"] == 2.0  # max |f_i| = 4 N on the stuck rows, m g = 2 N
     assert w["rows"] == 3 and w["stuck_rows"] == 2
     assert w["sliding_fraction"] == 1 / 6
@@ -108,23 +115,23 @@ def test_window_metrics_by_hand(study):
     assert w["winding_m"] == 0.75 and w["distance_x_m"] == 5.0
     assert w["mean_side_force_stuck_N"] == 3.0  # (2 + 4) / 2: the sliding row is left out
     assert w["mean_torque_Nm"] == 2.0
-    exact = study.window_metrics(t, r, c, tau, f, None, None, (0.0, 3.0))
+    exact = study.core.window_metrics(t, r, c, tau, f, None, None, (0.0, 3.0))
     assert exact["sliding_fraction"] == 0.0 and exact["mean_side_force_stuck_N"] == 4.25
     with pytest.raises(ValueError, match="no row in the window"):
-        study.window_metrics(t, r, c, tau, f, None, None, (5.0, 6.0))
+        study.core.window_metrics(t, r, c, tau, f, None, None, (5.0, 6.0))
 
 
 def test_claims_arithmetic(study):
     p = {"late.winding_m": 0.6, "late.mean_side_force_stuck_N": 0.5, "late.mean_torque_Nm": 0.06}
     o = {"late.winding_m": 0.05, "late.mean_side_force_stuck_N": 2.0,
          "late.mean_torque_Nm": 0.1}
-    c = study.claims(p, o, "late")
+    c = study.core.claims(p, o, "late")
     assert c["W_p/W_o"] == pytest.approx(12.0) and c["F_o/F_p"] == 4.0
     assert c["T_p/T_o"] == pytest.approx(0.6) and c["holds.all"]
-    c = study.claims({**p, "late.mean_torque_Nm": 0.04}, o, "late")
+    c = study.core.claims({**p, "late.mean_torque_Nm": 0.04}, o, "late")
     assert c["holds.winding"] and c["holds.side_force"] and not c["holds.torque"]
     assert not c["holds.all"]
-    c = study.claims({**p, "late.mean_side_force_stuck_N": None}, o, "late")
+    c = study.core.claims({**p, "late.mean_side_force_stuck_N": None}, o, "late")
     assert c["F_o/F_p"] is None and not c["holds.side_force"]
 
 
@@ -137,8 +144,8 @@ def test_the_claims_config_is_the_point_of_robustness_md(study, claims_doc):
     assert setup.controller == dataclasses.replace(base.controller, alpha_m_frame="world")
     assert setup.params == base.params
     # the three claims over 15-30 s (docs/robustness.md: 11.0, 3.35, 0.62 at this point)
-    rows = [study.one_run("claims", k, None, None, claims_doc, 30.0) for k in study.KINDS]
-    (late,) = [c for c in study.claims_table(rows) if c["window"] == "late"]
+    rows = [study.one_run("claims", k, None, None, claims_doc, 30.0) for k in study.core.KINDS]
+    (late,) = [c for c in study.core.claims_table(rows) if c["window"] == "late"]
     assert late["W_p/W_o"] == pytest.approx(11.0, abs=0.05)
     assert late["F_o/F_p"] == pytest.approx(3.35, abs=0.005)
     assert late["T_p/T_o"] == pytest.approx(0.62, abs=0.005)
@@ -147,8 +154,8 @@ def test_the_claims_config_is_the_point_of_robustness_md(study, claims_doc):
 
 def test_the_slip_config_is_a_cell_of_the_study(study, claims_doc):
     shipped = load_experiment_setup(CLAIMS_FILE.with_name("section4_paper_claims_slip.yaml"))
-    cell = setup_from_mapping(study.point_document("claims", claims_doc, mu=0.3,
-                                                   tau_max_Nm=study.TAU_MAX_NM))
+    cell = setup_from_mapping(study.core.point_document("claims", claims_doc, mu=0.3,
+                                                   tau_max_Nm=study.core.TAU_MAX_NM))
     assert shipped.sim == cell.sim and shipped.controller == cell.controller
     assert shipped.params == cell.params
 
@@ -211,3 +218,19 @@ def test_a_diverging_coulomb_run_without_torque_limit_names_the_fix(tmp_path, ca
                             "--quiet", "--config", str(cfg), "--out", str(tmp_path / "o")]) == 1
     err = capsys.readouterr().err
     assert "the simulation failed" in err and "set controller.tau_max_Nm" in err
+
+
+def test_start_phases_stay_below_the_mirror_phase(study, claims_doc):
+    import math
+
+    assert study.core.start_phases(4) == [0.0, math.pi / 4, math.pi / 2, 3 * math.pi / 4]
+    with pytest.raises(ValueError, match="start phases must be >= 1, got 0"):
+        study.core.start_phases(0)
+    # the phase pi mirrors the start (phi -> -phi), and a mirrored start slides the same
+    a = study.one_run("defaults", "ordinary", 0.3, 1.0, claims_doc, 1.0, phase_rad=0.0)
+    b = study.one_run("defaults", "ordinary", 0.3, 1.0, claims_doc, 1.0, phase_rad=math.pi)
+    c = study.one_run("defaults", "ordinary", 0.3, 1.0, claims_doc, 1.0,
+                      phase_rad=math.pi / 2)
+    assert b["sliding_fraction"] == pytest.approx(a["sliding_fraction"], abs=1e-3)
+    assert b["distance_x_m"] == pytest.approx(a["distance_x_m"], abs=1e-6)
+    assert c["distance_x_m"] != pytest.approx(a["distance_x_m"], abs=1e-3)
