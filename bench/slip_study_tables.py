@@ -153,19 +153,26 @@ def sensitivity_md(rows, dt_s) -> str:
 
 
 def samples_md(rows, tau_max_Nm, dt_s) -> str:
-    """Markdown: over the start phases, per point and mu, the median [range] of each
-    controller's sliding % (run, gait) and x(end), and in how many phases the proposed
-    controller slid less than the ordinary one (over the run / in the gait)."""
-    sel = [r for r in rows if r["tau_max_Nm"] == tau_max_Nm and r["dt_s"] == dt_s
-           and r["contact"] == "coulomb"]
+    """Markdown: over the start phases, per point and mu (exact: the no-slip runs), the median
+    [range] of each controller's sliding % over the run and over the gait window and of x(end),
+    and in how many phases the proposed controller slid less / as much / more than the
+    ordinary one, over the run and in the gait."""
+    sel = [r for r in rows if r["tau_max_Nm"] == tau_max_Nm and r["dt_s"] == dt_s]
     lines = ["| point | μ | phases | proposed: sliding %, gait sliding %, x [m] "
              "| ordinary: sliding %, gait sliding %, x [m] "
-             "| proposed slid less: run / gait | diverged |", "|---|---|---|---|---|---|---|"]
+             "| proposed slid less / as much / more: run; gait | diverged |",
+             "|---|---|---|---|---|---|---|"]
 
     def spread(values, spec):
         v = np.asarray(values, dtype=np.float64)
         return (f"{format(float(np.median(v)), spec)} [{format(float(v.min()), spec)}–"
                 f"{format(float(v.max()), spec)}]")
+
+    def order(key, ok):
+        p = [v["proposed"][key] for v in ok]
+        o = [v["ordinary"][key] for v in ok]
+        return "/".join(str(sum(f(a, b) for a, b in zip(p, o, strict=True))) for f in (
+            lambda a, b: a < b, lambda a, b: a == b, lambda a, b: a > b))
 
     cells = []
     for r in sel:
@@ -181,16 +188,17 @@ def samples_md(rows, tau_max_Nm, dt_s) -> str:
         text = []
         for kind in KINDS:
             runs = [v[kind] for v in ok]
+            x = spread([r["distance_x_m"] for r in runs], ".1f") if runs else "-"
+            if mu is None or not runs:
+                text.append(f"x {x}")
+                continue
             text.append(", ".join((
                 spread([100 * r["sliding_fraction"] for r in runs], ".3g") + " %",
-                spread([100 * r["gait.sliding_fraction"] for r in runs], ".3g") + " %",
-                spread([r["distance_x_m"] for r in runs], ".1f"))) if runs else "-")
-        less = sum(v["proposed"]["sliding_fraction"] < v["ordinary"]["sliding_fraction"]
-                   for v in ok)
-        less_gait = sum(v["proposed"]["gait.sliding_fraction"]
-                        < v["ordinary"]["gait.sliding_fraction"] for v in ok)
+                spread([100 * r["gait.sliding_fraction"] for r in runs], ".3g") + " %", x)))
+        count = ("-" if mu is None else
+                 f"{order('sliding_fraction', ok)}; {order('gait.sliding_fraction', ok)}")
         lines.append(f"| {point} | {mu_label(mu)} | {len(ok)} | {text[0]} | {text[1]} "
-                     f"| {less} / {less_gait} of {len(ok)} | {diverged} |")
+                     f"| {count} | {diverged} |")
     return "\n".join(lines)
 
 
