@@ -23,6 +23,7 @@ pytest.importorskip("rclpy")
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue  # noqa: E402
 from rclpy.serialization import serialize_message  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
+from std_msgs.msg import Float64MultiArray  # noqa: E402
 from test_recorder import ros_env  # noqa: E402
 
 import snake_model as sm  # noqa: E402
@@ -49,8 +50,15 @@ def _diag(hardware_id: str, message: str, **values) -> DiagnosticArray:
     return DiagnosticArray(status=[st])
 
 
-def write_suite_bag(folder: Path, res, *, chunk_size: int = 1 << 20) -> Path:
-    """The topics the simulator, controller and manipulability nodes publish for ``res``."""
+def write_suite_bag(folder: Path, res, *, chunk_size: int = 1 << 20,
+                    wheel_slip: bool = True) -> Path:
+    """The topics the simulator, controller and manipulability nodes publish for ``res``.
+
+    A coulomb run (``res.sliding`` not None) also gets ``wheel_slip`` (unless ``wheel_slip`` is
+    False), and its ``side_forces`` are what the simulator reports: the ground's force, which
+    after a physics step with a sliding wheel is the friction impulse / dt, not eq. (16) (here:
+    eq. (16) clipped to mu m g on the rows where a wheel slides or slid at the row before).
+    """
     p = res.params
     n = p.n_links
     names = cv.joint_names(n)
@@ -79,7 +87,13 @@ def write_suite_bag(folder: Path, res, *, chunk_size: int = 1 << 20) -> Path:
             put(cv.TOPIC_HEAD_POSE, cx.pose_msg(t_ns, *res.r[k], res.theta[k, 0]), t_ns)
             put(cv.TOPIC_HEAD_TWIST, cx.twist_msg(t_ns, *res.r_dot[k], 0.0), t_ns)
             f_sim = sm.side_forces(p, res.theta[k], res.r_dot[k], applied)  # previous torque
+            if res.sliding is not None and res.sliding[max(k - 1, 0):k + 1].any():
+                grip = res.setup.sim.contact.mu * p.m * res.setup.sim.contact.g_mps2
+                f_sim = np.clip(f_sim, -grip, grip)
             put(cv.TOPIC_SIDE_FORCES, cx.labelled_array_msg(f_sim, "wheel"), t_ns)
+            if res.sliding is not None and wheel_slip:
+                put(cv.TOPIC_WHEEL_SLIP, cx.fill_wheel_slip(
+                    Float64MultiArray(), res.lateral_velocity_mps[k], res.sliding[k]), t_ns)
             put(cv.TOPIC_JOINT_COMMANDS, cx.command_msg(t_ns, names, res.tau[k]), t_ns)
             detail = [0.0, res.sigma2[k], 0.0, res.sigma2_ordinary[k], 0.0, 0.0, 0.0, 0.0]
             put(cv.TOPIC_MANIPULABILITY_DETAIL, cx.labelled_array_msg(detail, "m"), t_ns)
@@ -199,3 +213,31 @@ def test_garbage_missing_and_truncated_input(tmp_path, experiment, capsys, lease
     summary = json.loads((out / "summary.json").read_text())
     assert 10 < summary["n_samples"] < len(experiment.t)
     assert summary["bag"]["damaged"] is True
+
+
+def test_a_coulomb_bag_is_checked_only_where_the_wheels_stick(tmp_path):
+    """The parameter check compares side_forces with eq. (16): in the coulomb mode only at the
+    states where no wheel slides (there and at the state before), where the two agree."""
+    import dataclasses
+
+    from snake_bringup.scenario import ExperimentSetup
+
+    base = ExperimentSetup()
+    setup = dataclasses.replace(
+        base, sim=dataclasses.replace(base.sim, contact=dataclasses.replace(
+            base.sim.contact, model="coulomb", mu=0.3)),
+        controller=dataclasses.replace(base.controller, tau_max_Nm=1.0))
+    res = run_experiment("ordinary", setup, 3.0)
+    assert res.sliding[:100].any() and not res.sliding[-50:].any()  # skids, then sticks
+    run = load_run(write_suite_bag(tmp_path / "coulomb", res))
+    assert not [p for p in run.problems if "differ from the model" in p], run.problems
+    s = run_summary(run)
+    assert s["sliding_fraction"] == pytest.approx(run_summary(res)["sliding_fraction"])
+    # without wheel_slip the report cannot tell the friction force from eq. (16)
+    blind = load_run(write_suite_bag(tmp_path / "blind", res, wheel_slip=False))
+    assert [p for p in blind.problems if "differ from the model" in p]
+    # and where the wheels stick, wrong robot parameters are still found
+    wrong = tmp_path / "robot.yaml"
+    wrong.write_text("robot:\n  m: 0.9\n")
+    bad = load_run(tmp_path / "coulomb", config=wrong)
+    assert [p for p in bad.problems if "are not the simulator's" in p], bad.problems

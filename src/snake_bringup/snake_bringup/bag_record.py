@@ -320,6 +320,24 @@ def load_run(bag: str | Path, *, config: str | Path | None = None,
     recorded_f = [(cx.labelled_array_values(m), pub) for m, pub in by_base["side_forces"]]
     recorded_max = max((float(np.abs(x).max()) for x, _ in recorded_f if x.size), default=None)
     js_pub = [(pub, cx.time_ns(m.header.stamp)) for m, pub in by_base["joint_states"]]
+    # wheel_slip (coulomb mode) has no header either: published with side_forces, after the
+    # joint_states of its state
+    slip_by_stamp = {}
+    for stamp, msg in _pair_by_publish_time(
+            js_pub, [(m, pub) for m, pub in by_base["wheel_slip"]], after=False).items():
+        try:
+            v_lat, sliding = cx.wheel_slip_values(msg)
+        except cx.MessageError as exc:
+            problems.append(f"wheel_slip at {stamp * 1e-9:.3f} s skipped: {exc}")
+            continue
+        if v_lat.shape == (n,):
+            slip_by_stamp[stamp] = (v_lat, sliding)
+    # In the coulomb mode side_forces is the ground's force: after a physics step in which a
+    # wheel slid it is the friction impulse / dt, not eq. (16). Such states (a wheel sliding at
+    # the state or at the state before) are not checked.
+    slid = sorted(slip_by_stamp)
+    unchecked = {s for i, s in enumerate(slid)
+                 if slip_by_stamp[s][1].any() or (i > 0 and slip_by_stamp[slid[i - 1]][1].any())}
     # A joint_states missing after stamp s leaves the side_forces of the missing state next to
     # s; if the side_forces of s is missing too, the pairing would be wrong: such pairs are
     # not checked.
@@ -327,7 +345,7 @@ def load_run(bag: str | Path, *, config: str | Path | None = None,
                      if g["topic"] == names["joint_states"]}
     diffs = []
     for stamp, fr in _pair_by_publish_time(js_pub, recorded_f, after=False).items():
-        if stamp in js_gap_starts:
+        if stamp in js_gap_starts or stamp in unchecked:
             continue
         if stamp in states and fr.shape == (n,) and states[stamp][3].shape == (n - 1,):
             theta_s, _, rd_s, effort, _ = states[stamp]
@@ -418,18 +436,6 @@ def load_run(bag: str | Path, *, config: str | Path | None = None,
         peak = max(peak, recorded_max)
     ke = (float(sm.kinetic_energy(params, theta[0], r_dot[0])),
           float(sm.kinetic_energy(params, theta[-1], r_dot[-1])))
-    # wheel_slip (coulomb mode) has no header either: published with side_forces, after the
-    # joint_states of its state
-    slip_by_stamp = {}
-    for stamp, msg in _pair_by_publish_time(
-            js_pub, [(m, pub) for m, pub in by_base["wheel_slip"]], after=False).items():
-        try:
-            v_lat, sliding = cx.wheel_slip_values(msg)
-        except cx.MessageError as exc:
-            problems.append(f"wheel_slip at {stamp * 1e-9:.3f} s skipped: {exc}")
-            continue
-        if v_lat.shape == (n,):
-            slip_by_stamp[stamp] = (v_lat, sliding)
     slip_stamps = sorted(s for s in slip_by_stamp if rows[0] <= s <= rows[-1])
     sliding_t = sliding_arr = v_lat_arr = None
     if slip_stamps:
