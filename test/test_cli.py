@@ -1,4 +1,4 @@
-"""snake_msgs_py.cli: the argument types and the error format every command shares."""
+"""snake_node_kit.cli: the argument types and the error format every command shares."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ import sys
 
 import pytest
 
-from snake_msgs_py import cli
+from snake_node_kit import cli
 
 
 @pytest.mark.parametrize(
@@ -52,6 +52,17 @@ def test_existing_file_accepts_a_file(tmp_path):
         cli.existing_file(str(tmp_path))  # a folder is not a file
 
 
+def test_new_path_refuses_what_exists(tmp_path):
+    fresh = tmp_path / "bag"
+    assert cli.new_path(str(fresh)) == fresh
+    fresh.mkdir()
+    with pytest.raises(argparse.ArgumentTypeError, match="exists already"):
+        cli.new_path(str(fresh))
+    (tmp_path / "f").write_text("")
+    with pytest.raises(argparse.ArgumentTypeError, match="exists already"):
+        cli.new_path(str(tmp_path / "f"))
+
+
 def test_argparse_reports_the_flag_and_exits_2(capsys):
     ap = argparse.ArgumentParser(prog="snake-x")
     ap.add_argument("--duration", type=cli.positive_float("s"))
@@ -71,7 +82,7 @@ def test_error_and_warning_lines_fold_whitespace():
 
 
 def test_importing_it_pulls_in_neither_rclpy_nor_numpy():
-    code = ("import sys, snake_msgs_py.cli; "
+    code = ("import sys, snake_node_kit.cli; "
             "print(sorted(m for m in ('rclpy', 'numpy') if m in sys.modules))")
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          timeout=60, check=True)

@@ -19,7 +19,7 @@ every callback of every node takes turns on one thread (one core), so the physic
 control law and the sigma2 search must fit in one control period together. docs/ros.md
 compares the two with bench/bench_ros.py and says when to pick which.
 
-Stopping is as for the separate nodes (:mod:`snake_msgs_py.runner`): SIGINT/SIGTERM end the
+Stopping is as for the separate nodes (:mod:`snake_node_kit.runner`): SIGINT/SIGTERM end the
 spin loop, the recorder takes what DDS has delivered and closes its bag, the nodes are
 destroyed; exit 0, or 2 with one line for a bad parameter.
 """
@@ -32,7 +32,7 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
-from snake_msgs_py.cli import non_negative_float
+from snake_node_kit.cli import new_path, non_negative_float
 
 __all__ = ["PROG", "composed_nodes", "main"]
 
@@ -65,7 +65,7 @@ def composed_nodes(*, record: Path | None = None, manipulability: bool = True,
     nodes = []
     try:
         if record is not None:
-            from snake_msgs_py.recorder import RecorderNode
+            from snake_tools.recorder import RecorderNode
 
             nodes.append(RecorderNode(
                 output=record, context=context,
@@ -98,7 +98,7 @@ def _has_goal(nodes) -> bool:
 
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog=PROG, description=__doc__.split("\n\n")[0])
-    p.add_argument("--record", type=Path, default=None, metavar="DIR",
+    p.add_argument("--record", type=new_path, default=None, metavar="DIR",
                    help="also record every suite topic into the bag folder DIR")
     p.add_argument("--no-manipulability", action="store_true",
                    help="leave the manipulability node out")
@@ -113,15 +113,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     import rclpy
     from rclpy.utilities import remove_ros_args
 
-    from snake_msgs_py.cli import print_error
-    from snake_msgs_py.recorder import RecorderError
-    from snake_msgs_py.runner import bad_input_errors, make_executor, ros_process, spin_until
+    from snake_node_kit.cli import print_error
+    from snake_node_kit.runner import (
+        bad_input_errors,
+        make_executor,
+        ros_process,
+        shutdown_quietly,
+        spin_until,
+    )
+    from snake_tools.recorder import RecorderError
 
     argv = list(sys.argv if argv is None else argv)
     args = _parser().parse_args(remove_ros_args(argv)[1:])
-    if args.record is not None and args.record.exists():
-        print_error(PROG, f"--record {str(args.record)!r} exists already")
-        return 2
     bad_input = bad_input_errors(RecorderError)
     # every signal only asks to stop: a second Ctrl-C cannot cut the bag's summary short
     with ros_process(argv, repeat_signal_exits=False) as stop:
@@ -154,10 +157,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             return 2
         finally:
             if executor is not None:
-                try:
-                    executor.shutdown(timeout_sec=1.0)
-                except Exception:  # noqa: BLE001 - best effort on the way out
-                    pass
+                shutdown_quietly(executor)
             if recorder is not None:
                 recorder.close()
             for node in reversed(nodes):

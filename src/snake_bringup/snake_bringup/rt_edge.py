@@ -55,7 +55,7 @@ from typing import Any
 
 import numpy as np
 
-from snake_msgs_py.cli import non_negative_float
+from snake_node_kit.cli import new_path, non_negative_float
 
 from .rt_loop import STATUS_CODES, LoopSpec, RecordLayout
 
@@ -99,8 +99,8 @@ class RealtimeEdge:
         from snake_msgs_py import conventions as cv
         from snake_msgs_py import conversions as cx
         from snake_msgs_py.markers import robot_markers
-        from snake_msgs_py.params import declare
-        from snake_msgs_py.runner import steady_clock
+        from snake_node_kit.params import declare
+        from snake_node_kit.runner import steady_clock
         from snake_sim.node_config import SimulatorNodeConfig
 
         # imported here, not at module level: the spawned loop process imports this module
@@ -216,8 +216,8 @@ class RealtimeEdge:
         return self._spec
 
     def _open_bag(self, folder: Path):
-        from snake_msgs_py.bag import BagWriter
-        from snake_msgs_py.params import parameter_values
+        from snake_bag import BagWriter
+        from snake_node_kit.params import parameter_values
 
         cv = self._cv
         writer = BagWriter(folder, custom_data={
@@ -511,7 +511,7 @@ def _base(topic: str) -> str:
 
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog=PROG, description=__doc__.split("\n\n")[0])
-    p.add_argument("--record", type=Path, default=None, metavar="DIR",
+    p.add_argument("--record", type=new_path, default=None, metavar="DIR",
                    help="record every period into the bag folder DIR (must not exist)")
     p.add_argument("--duration", type=non_negative_float("s"), default=0.0, metavar="S",
                    help="stop after S seconds of sim time (default 0: until Ctrl-C)")
@@ -548,9 +548,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.utilities import remove_ros_args
 
-    from snake_msgs_py.bag import BagError
-    from snake_msgs_py.cli import print_error
-    from snake_msgs_py.runner import bad_input_errors, ros_process
+    from snake_bag import BagError
+    from snake_node_kit.cli import print_error
+    from snake_node_kit.runner import bad_input_errors, ros_process, shutdown_quietly
 
     from .rt_loop import loop_process_main
 
@@ -558,9 +558,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = _parser().parse_args(remove_ros_args(argv)[1:])
     if not 0 <= args.rt_priority <= 99:
         print_error(PROG, f"--rt-priority must be in 0..99, got {args.rt_priority}")
-        return 2
-    if args.record is not None and args.record.exists():
-        print_error(PROG, f"--record {str(args.record)!r} exists already")
         return 2
     bad_input = bad_input_errors(BagError)
     with ros_process(argv, repeat_signal_exits=False) as stop:
@@ -658,7 +655,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 import json
 
                 args.stats_json.write_text(json.dumps(summary, indent=2, default=str) + "\n")
-            executor.shutdown(timeout_sec=1.0)
+            shutdown_quietly(executor)
             edge.destroy()
             if proc.is_alive():
                 proc.terminate()
