@@ -21,10 +21,12 @@ from rclpy.qos import (
 )
 
 from snake_msgs_py.names import (
+    FRAME_HEAD,
     FRAME_ODOM,
     MANIPULABILITY_DETAIL_LABELS,
     SERVICE_PAUSE,
     SERVICE_RESET,
+    TF_TYPE,
     TOPIC_ALPHA_M,
     TOPIC_CLOCK,
     TOPIC_DIAGNOSTICS,
@@ -39,6 +41,7 @@ from snake_msgs_py.names import (
     TOPIC_MARKERS,
     TOPIC_RECORD_PROGRESS,
     TOPIC_SIDE_FORCES,
+    TOPIC_TF,
     TOPIC_TYPES,
     TOPIC_WHEEL_SLIP,
     joint_names,
@@ -46,6 +49,9 @@ from snake_msgs_py.names import (
 
 __all__ = [
     "FRAME_ODOM",
+    "FRAME_HEAD",
+    "TOPIC_TF",
+    "TF_TYPE",
     "TOPIC_JOINT_STATES",
     "TOPIC_HEAD_POSE",
     "TOPIC_HEAD_TWIST",
