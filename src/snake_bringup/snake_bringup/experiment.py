@@ -28,7 +28,7 @@ from snake_node_kit.cli import existing_file, int_at_least, positive_float
 from snake_sim.core import SimConfigError
 
 from .errors import ExperimentError
-from .metrics import compare_summaries
+from .metrics import compare_summaries, slip_text
 from .record import RunRecord
 from .run import COMPARE_KINDS, DEFAULT_DURATION_S, control_periods, run_experiment
 from .scenario import load_experiment_setup
@@ -129,7 +129,12 @@ def main(argv: Sequence[str] | None = None) -> int:
                                         n_snapshots=args.snapshots)
             results[kind] = res
     except StateError as exc:
-        print(f"snake-experiment: the simulation failed: {exc}", file=sys.stderr)
+        hint = ""
+        if setup.sim.contact.model == "coulomb" and setup.controller.tau_max_Nm is None:
+            hint = (" (coulomb contact without a torque limit: the controller's inverse dynamics "
+                    "assume no sideslip and answer sliding wheels with ever larger torques; "
+                    "set controller.tau_max_Nm, docs/slip.md)")
+        print(f"snake-experiment: the simulation failed: {exc}{hint}", file=sys.stderr)
         return 1
     if args.compare:
         write_summary(compare_summaries(summaries), args.out / "compare_summary.json")
@@ -143,7 +148,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         rtf = s["real_time_factor"]
         print(f"{kind}: winding {s['winding_amplitude_m']:.3f} m, mean |f| "
               f"{s['mean_side_force_N']:.3f} N, mean |tau| {s['mean_torque_Nm']:.3f} N m, "
-              f"x {s['distance_x_m']:.2f} m, slip steps {s['slip_steps']}, "
+              f"x {s['distance_x_m']:.2f} m, slip steps {s['slip_steps']}{slip_text(s)}, "
               f"{rtf:.1f}x real time -> {where}")
     return 0
 
