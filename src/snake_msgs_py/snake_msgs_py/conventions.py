@@ -20,56 +20,13 @@ from rclpy.qos import (
     ReliabilityPolicy,
 )
 
-from snake_msgs_py.names import (
-    FRAME_HEAD,
-    FRAME_ODOM,
-    MANIPULABILITY_DETAIL_LABELS,
-    SERVICE_PAUSE,
-    SERVICE_RESET,
-    TF_TYPE,
-    TOPIC_ALPHA_M,
-    TOPIC_CLOCK,
-    TOPIC_DIAGNOSTICS,
-    TOPIC_GOAL_ACCEPTED,
-    TOPIC_GOAL_PATH,
-    TOPIC_HEAD_POSE,
-    TOPIC_HEAD_TWIST,
-    TOPIC_JOINT_COMMANDS,
-    TOPIC_JOINT_STATES,
-    TOPIC_MANIPULABILITY,
-    TOPIC_MANIPULABILITY_DETAIL,
-    TOPIC_MARKERS,
-    TOPIC_RECORD_PROGRESS,
-    TOPIC_SIDE_FORCES,
-    TOPIC_TF,
-    TOPIC_TYPES,
-    TOPIC_WHEEL_SLIP,
-    joint_names,
-)
+from snake_msgs_py import names
+
+# every name of snake_msgs_py.names is one of this module's too (the suite imports either)
+from snake_msgs_py.names import *  # noqa: F403
 
 __all__ = [
-    "FRAME_ODOM",
-    "FRAME_HEAD",
-    "TOPIC_TF",
-    "TF_TYPE",
-    "TOPIC_JOINT_STATES",
-    "TOPIC_HEAD_POSE",
-    "TOPIC_HEAD_TWIST",
-    "TOPIC_SIDE_FORCES",
-    "TOPIC_WHEEL_SLIP",
-    "TOPIC_CLOCK",
-    "TOPIC_MARKERS",
-    "TOPIC_MANIPULABILITY",
-    "TOPIC_MANIPULABILITY_DETAIL",
-    "TOPIC_ALPHA_M",
-    "TOPIC_GOAL_PATH",
-    "TOPIC_GOAL_ACCEPTED",
-    "TOPIC_RECORD_PROGRESS",
-    "TOPIC_JOINT_COMMANDS",
-    "TOPIC_DIAGNOSTICS",
-    "SERVICE_RESET",
-    "SERVICE_PAUSE",
-    "MANIPULABILITY_DETAIL_LABELS",
+    *names.__all__,
     "QOS_STATE",
     "QOS_COMMAND",
     "QOS_LATCHED",
@@ -80,8 +37,6 @@ __all__ = [
     "QOS_MARKERS",
     "reliable_qos",
     "SUITE_TOPICS",
-    "TOPIC_TYPES",
-    "joint_names",
 ]
 
 
@@ -128,24 +83,24 @@ QOS_MARKERS = reliable_qos(5)
 
 #: QoS of each suite topic.
 _TOPIC_QOS: dict[str, QoSProfile] = {
-    TOPIC_CLOCK: QOS_CLOCK,
-    TOPIC_JOINT_STATES: QOS_STATE,
-    TOPIC_HEAD_POSE: QOS_STATE,
-    TOPIC_HEAD_TWIST: QOS_STATE,
-    TOPIC_SIDE_FORCES: QOS_STATE,
-    TOPIC_WHEEL_SLIP: QOS_STATE,
-    TOPIC_MARKERS: QOS_MARKERS,
-    TOPIC_MANIPULABILITY: QOS_STATE,
-    TOPIC_MANIPULABILITY_DETAIL: QOS_STATE,
-    TOPIC_ALPHA_M: QOS_STATE,
-    TOPIC_GOAL_PATH: QOS_LATCHED,
-    TOPIC_GOAL_ACCEPTED: QOS_GOAL_ACCEPTED,
-    TOPIC_JOINT_COMMANDS: QOS_COMMAND,
-    TOPIC_DIAGNOSTICS: QOS_STATE,
+    names.TOPIC_CLOCK: QOS_CLOCK,
+    names.TOPIC_JOINT_STATES: QOS_STATE,
+    names.TOPIC_HEAD_POSE: QOS_STATE,
+    names.TOPIC_HEAD_TWIST: QOS_STATE,
+    names.TOPIC_SIDE_FORCES: QOS_STATE,
+    names.TOPIC_WHEEL_SLIP: QOS_STATE,
+    names.TOPIC_MARKERS: QOS_MARKERS,
+    names.TOPIC_MANIPULABILITY: QOS_STATE,
+    names.TOPIC_MANIPULABILITY_DETAIL: QOS_STATE,
+    names.TOPIC_ALPHA_M: QOS_STATE,
+    names.TOPIC_GOAL_PATH: QOS_LATCHED,
+    names.TOPIC_GOAL_ACCEPTED: QOS_GOAL_ACCEPTED,
+    names.TOPIC_JOINT_COMMANDS: QOS_COMMAND,
+    names.TOPIC_DIAGNOSTICS: QOS_STATE,
 }
 
 #: Every suite topic with its type name (:data:`snake_msgs_py.names.TOPIC_TYPES`) and QoS
 #: (used by the recorder and replay).
 SUITE_TOPICS: dict[str, tuple[str, QoSProfile]] = {
-    topic: (type_name, _TOPIC_QOS[topic]) for topic, type_name in TOPIC_TYPES.items()
+    topic: (type_name, _TOPIC_QOS[topic]) for topic, type_name in names.TOPIC_TYPES.items()
 }
