@@ -97,6 +97,30 @@ def test_state_from_decoded_equals_state_from_messages():
         np.testing.assert_array_equal(g, w)
 
 
+def test_a_state_whose_orientation_is_not_a_unit_quaternion_is_refused():
+    names = _names(3)
+    js = serialize_message(cx.joint_state_msg(3, names, *RNG.normal(size=(3, 3))))
+    twist = serialize_message(cx.twist_msg(3, 0.1, 0.2, -0.3))
+    for q, ok in (((0.0, 0.0, 0.0, 0.0), False), ((0.0, 0.0, 0.6, 0.8), True),
+                  ((0.0, 0.0, 0.6, 0.8 * (1 + 5e-4)), True), ((0.0, 0.0, 1.2, 1.6), False),
+                  ((0.0, 0.0, 0.0, np.nan), False)):
+        pose = cx.pose_msg(3, 0.4, -1.2, 0.0)
+        o = pose.pose.orientation
+        o.x, o.y, o.z, o.w = q
+        parts = [cdr.decode_state_part(k, d)
+                 for k, d in (("joints", js), ("pose", serialize_message(pose)), ("twist", twist))]
+        if ok:
+            theta = cdr.state_from_decoded(*parts, 4)[0]
+            assert theta[0] == pytest.approx(2 * np.arctan2(0.6, 0.8), abs=1e-3)
+        else:
+            with pytest.raises(cx.MessageError, match="unit quaternion"):
+                cdr.state_from_decoded(*parts, 4)
+            msg = deserialize_message(serialize_message(pose), PoseStamped)
+            with pytest.raises(cx.MessageError, match="unit quaternion"):
+                cx.state_from_messages(cx.joint_state_msg(3, names, *RNG.normal(size=(3, 3))),
+                                       msg, cx.twist_msg(3, 0.1, 0.2, -0.3), 4)
+
+
 def test_encoders_reuse_their_buffer_but_return_independent_bytes():
     enc = cdr.JointStateEncoder(_names(3))
     first = enc.encode(1, [1.0, 2.0, 3.0], [0.0] * 3, [0.0] * 3)

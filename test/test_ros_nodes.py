@@ -596,6 +596,15 @@ def test_controller_rejects_malformed_states_and_survives_a_sim_restart(h):
     bad[2] = math.nan
     feed.publish(51 * PERIOD_NS, phi=bad)
     h.spin_until(lambda: ctl.counters["rejected_states"] == 2, what="two rejected states")
+    # a zero quaternion (an orientation never set) has no heading: rejected, not read as yaw 0
+    t_ns = 51 * PERIOD_NS + PERIOD_NS // 2
+    rep = feed.rep
+    feed.js.publish(cx.joint_state_msg(t_ns, NAMES, rep.phi, rep.phi_dot, rep.tau_Nm))
+    zero = cx.pose_msg(t_ns, rep.r[0], rep.r[1], rep.yaw_rad)
+    zero.pose.orientation.z = zero.pose.orientation.w = 0.0
+    feed.pose.publish(zero)
+    feed.twist.publish(cx.twist_msg(t_ns, rep.r_dot[0], rep.r_dot[1], rep.yaw_rate_radps))
+    h.spin_until(lambda: ctl.counters["rejected_states"] == 3, what="the zero quaternion")
     assert cmds == []
     feed.publish(52 * PERIOD_NS)
     h.spin_until(lambda: len(cmds) == 1, what="a command")

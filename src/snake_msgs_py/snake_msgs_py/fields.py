@@ -17,6 +17,7 @@ import numpy as np
 from snake_msgs_py.names import FRAME_ODOM
 
 __all__ = [
+    "QUATERNION_NORM_TOL",
     "MessageError",
     "float_values",
     "torques_by_name",
@@ -25,6 +26,11 @@ __all__ = [
     "key_value_dict",
     "state_from_parts",
 ]
+
+
+#: Largest accepted deviation of a head orientation quaternion's norm from 1 (float32
+#: rounding of a normalized quaternion is about 1e-7).
+QUATERNION_NORM_TOL = 1e-3
 
 
 class MessageError(ValueError):
@@ -109,12 +115,17 @@ def state_from_parts(phi_rad, head_xy_m, quaternion_xyzw, r_dot_mps,
     theta_1 is the yaw of the quaternion, theta_{j+1} = theta_j + phi_j.
 
     Raises:
-        MessageError: phi has not n-1 entries, or anything is NaN/inf.
+        MessageError: phi has not n-1 entries, anything is NaN/inf, or the quaternion is not a
+            unit one (|q| off 1 by more than :data:`QUATERNION_NORM_TOL`: a zero quaternion,
+            the default of an unset orientation, has no heading).
     """
     if len(phi_rad) != n_links - 1:
         raise MessageError(f"joint_states has {len(phi_rad)} positions, expected {n_links - 1}")
     phi = np.asarray(phi_rad, dtype=np.float64)
     qx, qy, qz, qw = (float(v) for v in quaternion_xyzw)
+    norm = math.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
+    if not abs(norm - 1.0) <= QUATERNION_NORM_TOL:  # NaN fails too
+        raise MessageError(f"head_pose orientation is not a unit quaternion: |q| = {norm:.6g}")
     yaw = math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
     r = np.array([float(head_xy_m[0]), float(head_xy_m[1])])
     r_dot = np.array([float(r_dot_mps[0]), float(r_dot_mps[1])])
