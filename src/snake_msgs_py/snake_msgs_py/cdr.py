@@ -8,6 +8,8 @@ frame ``odom`` and the array lengths never change), so:
 
 * the encoders hold one serialized message (a template made once) and write the stamp and the
   numpy values into it at fixed offsets; ``Publisher.publish`` takes the bytes as they are;
+* the encoders of the other published messages (labelled arrays, diagnostics, goal
+  acknowledgments, paths: :mod:`snake_msgs_py.cdr_encode`) are re-exported here too;
 * the decoders (:mod:`snake_msgs_py.cdr_decode`, re-exported here) read a raw subscription's
   or a bag's bytes with ``struct`` and ``numpy.frombuffer`` and check every length against
   the buffer (a short or inconsistent message raises
@@ -40,6 +42,16 @@ from snake_msgs_py.cdr_decode import (
     decode_twist,
     state_from_decoded,
 )
+from snake_msgs_py.cdr_encode import (
+    DIAGNOSTIC_LEVEL_BYTES,
+    LabelledArrayEncoder,
+    Layout,
+    WheelSlipEncoder,
+    diagnostics_bytes,
+    goal_ack_bytes,
+    header_bytes,
+    path_bytes,
+)
 from snake_msgs_py.fields import MessageError
 from snake_msgs_py.names import FRAME_HEAD, FRAME_ODOM
 
@@ -52,6 +64,13 @@ __all__ = [
     "Float64Encoder",
     "TransformEncoder",
     "tf_from_head_pose",
+    "LabelledArrayEncoder",
+    "WheelSlipEncoder",
+    "DIAGNOSTIC_LEVEL_BYTES",
+    "diagnostics_bytes",
+    "header_bytes",
+    "goal_ack_bytes",
+    "path_bytes",
     "JointStateData",
     "PoseData",
     "TwistData",
@@ -64,48 +83,7 @@ __all__ = [
 ]
 
 _HDR = len(CDR_LE_HEADER)
-_U32 = struct.Struct("<I")
 _STAMP = struct.Struct("<iI")
-
-
-class _Layout:
-    """Builds a serialized message field by field and remembers where the values go."""
-
-    def __init__(self) -> None:
-        self.payload = bytearray()
-
-    def align(self, size: int) -> None:
-        self.payload += b"\x00" * (-len(self.payload) % size)
-
-    def u32(self, value: int) -> None:
-        self.align(4)
-        self.payload += _U32.pack(value)
-
-    def stamp(self) -> int:
-        """A zero builtin_interfaces/Time; returns its offset (payload)."""
-        self.align(4)
-        at = len(self.payload)
-        self.payload += _STAMP.pack(0, 0)
-        return at
-
-    def string(self, text: str) -> None:
-        raw = text.encode()
-        self.u32(len(raw) + 1)
-        self.payload += raw + b"\x00"
-
-    def doubles(self, count: int) -> int:
-        """``count`` zero float64 (aligned); returns the offset of the first."""
-        self.align(8)
-        at = len(self.payload)
-        self.payload += bytes(8 * count)
-        return at
-
-    def double_sequence(self, count: int) -> int:
-        self.u32(count)
-        return self.doubles(count) if count else len(self.payload)
-
-    def message(self) -> bytearray:
-        return bytearray(CDR_LE_HEADER) + self.payload
 
 
 class _Encoder:
@@ -133,7 +111,7 @@ class JointStateEncoder(_Encoder):
 
     def __init__(self, names: Sequence[str], *, command: bool = False) -> None:
         n = len(names)
-        lay = _Layout()
+        lay = Layout()
         stamp = lay.stamp()
         lay.string("")
         lay.u32(n)
@@ -170,7 +148,7 @@ class PoseEncoder(_Encoder):
     __slots__ = ("_values",)
 
     def __init__(self) -> None:
-        lay = _Layout()
+        lay = Layout()
         stamp = lay.stamp()
         lay.string(FRAME_ODOM)
         at = lay.doubles(7)  # position x y z, orientation x y z w
@@ -194,7 +172,7 @@ class TwistEncoder(_Encoder):
     __slots__ = ("_values",)
 
     def __init__(self) -> None:
-        lay = _Layout()
+        lay = Layout()
         stamp = lay.stamp()
         lay.string(FRAME_ODOM)
         at = lay.doubles(6)  # linear x y z, angular x y z
@@ -217,7 +195,7 @@ class VectorEncoder(_Encoder):
     __slots__ = ("_values",)
 
     def __init__(self) -> None:
-        lay = _Layout()
+        lay = Layout()
         stamp = lay.stamp()
         lay.string(FRAME_ODOM)
         at = lay.doubles(3)
@@ -240,7 +218,7 @@ class Float64Encoder(_Encoder):
     __slots__ = ("_values",)
 
     def __init__(self) -> None:
-        lay = _Layout()
+        lay = Layout()
         at = lay.doubles(1)
         self._buf = lay.message()
         self._stamp_at = -1
@@ -263,7 +241,7 @@ class TransformEncoder(_Encoder):
     __slots__ = ("_stamps", "_values")
 
     def __init__(self, frames: Sequence[tuple[str, str]]) -> None:
-        lay = _Layout()
+        lay = Layout()
         lay.u32(len(frames))
         stamps, values = [], []
         for parent, child in frames:

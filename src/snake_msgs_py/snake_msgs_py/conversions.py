@@ -23,7 +23,9 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, Header, MultiArrayDimension
 
 from snake_msgs_py.fields import (
+    WHEEL_SLIP_LABELS,
     MessageError,
+    check_goal_ack,
     float_values,
     key_value_dict,
     path_points_from,
@@ -241,10 +243,6 @@ def labelled_array_values(msg: Float64MultiArray) -> np.ndarray:
     return float_values(msg.data)
 
 
-#: Labels of the two dimensions of a ``wheel_slip`` message.
-WHEEL_SLIP_LABELS = ("lateral_velocity_mps|sliding", "wheel")
-
-
 def fill_wheel_slip(msg: Float64MultiArray, lateral_velocity_mps, sliding) -> Float64MultiArray:
     """A ``wheel_slip`` message: a 2 x n Float64MultiArray, row 0 the lateral velocity of each
     wheel [m/s], row 1 whether it slides (1.0) or sticks (0.0); dimensions labelled
@@ -306,13 +304,7 @@ def goal_ack_msg(stamp_ns: int, node_name: str) -> Header:
         ValueError: a stamp that is not an integer in [0, 2^63) ns, or a name that is not
             absolute.
     """
-    if isinstance(stamp_ns, bool) or not isinstance(stamp_ns, (int, np.integer)) \
-            or not 0 <= int(stamp_ns) < 2**63:
-        raise ValueError(f"goal acknowledgment stamp must be an integer >= 0 [ns], "
-                         f"got {stamp_ns!r}")
-    if not isinstance(node_name, str) or not node_name.startswith("/"):
-        raise ValueError(f"goal acknowledgment node name must be fully qualified "
-                         f"(/namespace/name), got {node_name!r}")
+    check_goal_ack(stamp_ns, node_name)
     return Header(stamp=time_msg(stamp_ns), frame_id=node_name)
 
 

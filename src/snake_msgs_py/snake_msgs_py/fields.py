@@ -20,7 +20,9 @@ __all__ = [
     "MessageError",
     "float_values",
     "torques_by_name",
+    "WHEEL_SLIP_LABELS",
     "wheel_slip_split",
+    "check_goal_ack",
     "path_points_from",
     "key_value_dict",
     "state_from_parts",
@@ -29,6 +31,26 @@ __all__ = [
 
 class MessageError(ValueError):
     """A received message cannot be used; the text says why."""
+
+
+#: Labels of the two dimensions of a ``wheel_slip`` message (2 x n Float64MultiArray).
+WHEEL_SLIP_LABELS = ("lateral_velocity_mps|sliding", "wheel")
+
+
+def check_goal_ack(stamp_ns, node_name) -> None:
+    """The rule of a goal acknowledgment (``goal_accepted``): the goal's stamp, an integer in
+    [0, 2^63) ns, and the fully qualified (absolute) name of the node that took it.
+
+    Raises:
+        ValueError: either is not so (the text names it).
+    """
+    if isinstance(stamp_ns, bool) or not isinstance(stamp_ns, (int, np.integer)) \
+            or not 0 <= int(stamp_ns) < 2**63:
+        raise ValueError(f"goal acknowledgment stamp must be an integer >= 0 [ns], "
+                         f"got {stamp_ns!r}")
+    if not isinstance(node_name, str) or not node_name.startswith("/"):
+        raise ValueError(f"goal acknowledgment node name must be fully qualified "
+                         f"(/namespace/name), got {node_name!r}")
 
 
 def float_values(data) -> np.ndarray:
