@@ -302,7 +302,8 @@ def main(argv: list[str] | None = None) -> int:
         from rosgraph_msgs.msg import Clock
 
         from snake_msgs_py import conventions as cv
-        from snake_msgs_py.conversions import path_msg, time_ns
+        from snake_msgs_py.cdr import path_bytes
+        from snake_msgs_py.conversions import time_ns
 
         node = rclpy.create_node("snake_bringup")
         executor = SingleThreadedExecutor()
@@ -315,7 +316,7 @@ def main(argv: list[str] | None = None) -> int:
         node.create_subscription(Clock, cv.TOPIC_CLOCK, on_clock, cv.QOS_CLOCK)
         if not args.no_goal:
             goal_pub = node.create_publisher(PathMsg, cv.TOPIC_GOAL_PATH, cv.QOS_LATCHED)
-            goal_pub.publish(path_msg(0, [[0.0, 0.0], [1.0, 0.0]]))
+            goal_pub.publish(path_bytes(0, [[0.0, 0.0], [1.0, 0.0]]))
 
         def first_dead() -> list[str]:
             return [f"{n.name} (exit code {n.poll()})" for n in nodes if n.poll() is not None]

@@ -217,6 +217,7 @@ def main(argv: list[str] | None = None) -> int:
     from rclpy.executors import SingleThreadedExecutor
     from std_msgs.msg import Header
 
+    from snake_msgs_py import cdr
     from snake_msgs_py import conventions as cv
     from snake_msgs_py import conversions as cx
     from snake_node_kit.runner import ros_process
@@ -256,7 +257,7 @@ def main(argv: list[str] | None = None) -> int:
                     and time.monotonic() < deadline:
                 executor.spin_once(timeout_sec=_TURN_S)
                 look()
-            pub.publish(cx.path_msg(stamp_ns, pts))
+            pub.publish(cdr.path_bytes(stamp_ns, pts))
             while not stop.is_set():
                 look()
                 if not tracker.missing or time.monotonic() >= deadline:

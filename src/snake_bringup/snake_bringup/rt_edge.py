@@ -107,6 +107,7 @@ class RealtimeEdge:
         # (as its __main__ under ``python -m``) and must not load rclpy
         self._cv = cv
         self._cx = cx
+        self._cdr = cdr
         self._serialize = serialize_message
         self._point = Point
         self._robot_markers = robot_markers
@@ -149,8 +150,8 @@ class RealtimeEdge:
         self._twist = cdr.TwistEncoder()
         self._s2 = cdr.Float64Encoder()
         self._am = cdr.VectorEncoder()
-        self._msg_f = Float64MultiArray()
-        self._msg_slip = Float64MultiArray()
+        self._f = cdr.LabelledArrayEncoder.labelled("wheel", self.params.n_links)
+        self._slip = cdr.WheelSlipEncoder(self.params.n_links)
         # the wheels' lateral velocities and states: the coulomb contact mode only
         self._coulomb = sim_cfg.sim.contact.model == "coulomb"
         self._msg_clock = Clock()
@@ -287,10 +288,9 @@ class RealtimeEdge:
         f_due = stamp >= self._next_record_f
         if f_due:
             self._next_record_f = stamp + self._every["f"]
-            cx.fill_labelled_array(self._msg_f, rec[sl["side_force_N"]], "wheel")
+            fmsg = self._f.encode(rec[sl["side_force_N"]])
             if self._coulomb:
-                cx.fill_wheel_slip(self._msg_slip, rec[sl["lateral_velocity_mps"]],
-                                   rec[sl["sliding"]])
+                slip = self._slip.encode(rec[sl["lateral_velocity_mps"]], rec[sl["sliding"]])
         clock_due = stamp >= self._next_record_clock
         if clock_due:
             self._next_record_clock = stamp + self._every["clock"]
@@ -304,10 +304,9 @@ class RealtimeEdge:
                 w.write(self._tf_topic, self._tf_of_pose(pose, self._tf), stamp, wall_ns)
                 w.write(t["twist"], twist, stamp, wall_ns)
                 if f_due:
-                    w.write(t["f"], serialize_message(self._msg_f), stamp, wall_ns + 1)
+                    w.write(t["f"], fmsg, stamp, wall_ns + 1)
                     if self._coulomb:
-                        w.write(t["slip"], serialize_message(self._msg_slip), stamp,
-                                wall_ns + 1)
+                        w.write(t["slip"], slip, stamp, wall_ns + 1)
                 if clock_due:
                     w.write(t["clock"], serialize_message(self._msg_clock), stamp, wall_ns)
                 w.write(t["s2"], s2, stamp, wall_ns + 2)
@@ -327,9 +326,9 @@ class RealtimeEdge:
             p["am"].publish(amsg)
         if f_due and stamp >= self._next["f"]:
             self._next["f"] = stamp + self._every["f"]
-            p["f"].publish(self._msg_f)
+            p["f"].publish(fmsg)
             if self._coulomb:
-                p["slip"].publish(self._msg_slip)
+                p["slip"].publish(slip)
         if clock_due and stamp >= self._next["clock"]:
             self._next["clock"] = stamp + self._every["clock"]
             p["clock"].publish(self._msg_clock)
@@ -360,11 +359,10 @@ class RealtimeEdge:
             self.goals_taken.append((stamp, ok, text))
             clog = self.ctl_node.get_logger()
             if ok:
-                cx = self._cx
                 self.counts["goals"] += 1
                 clog.info(f"new goal in force in the loop: {text}")
                 # the goal is in the bag (written on arrival) and in force: acknowledge it
-                self._pub_goal_ack.publish(cx.goal_ack_msg(
+                self._pub_goal_ack.publish(self._cdr.goal_ack_bytes(
                     stamp, self.ctl_node.get_fully_qualified_name()))
             else:
                 self.counts["rejected_goals"] += 1
@@ -423,26 +421,24 @@ class RealtimeEdge:
         return self.loop_values | {f"edge_{k}": v for k, v in self.counts.items()}
 
     def _publish_diagnostics(self) -> None:
-        cx = self._cx
+        cdr = self._cdr
         v = self.diagnostics_values()
         bad = v.get("record_overflows", 0) or v.get("diverged", 0)
         text = (f"real-time loop, {v.get('mode', '?')}, t = {v.get('sim_time_s', 0.0):.2f} s, "
                 f"{v.get('scheduling', '?')}")
-        msg = cx.diagnostics_msg(cx.time_msg(self._latest_stamp), "simulator: simulator",
-                                 "snake_sim", "error" if bad else "ok", text, v)
+        msg = cdr.diagnostics_bytes(self._latest_stamp, "simulator: simulator",
+                                    "snake_sim", "error" if bad else "ok", text, v)
         self._pub_diag.publish(msg)
-        ctl = cx.diagnostics_msg(cx.time_msg(self._latest_stamp), "controller: controller",
-                                 "snake_controller", "ok", f"{self.kind}: in the loop",
-                                 {"goals": self.counts["goals"],
-                                  "rejected_goals": self.counts["rejected_goals"]})
+        ctl = cdr.diagnostics_bytes(self._latest_stamp, "controller: controller",
+                                    "snake_controller", "ok", f"{self.kind}: in the loop",
+                                    {"goals": self.counts["goals"],
+                                     "rejected_goals": self.counts["rejected_goals"]})
         self._pub_goal_diag.publish(ctl)
         if self.writer is not None:
             with self._lock:
                 now = time.time_ns()
-                self.writer.write(self._topic["diag"], self._serialize(msg),
-                                  self._latest_stamp, now)
-                self.writer.write(self._topic["diag"], self._serialize(ctl),
-                                  self._latest_stamp, now + 1)
+                self.writer.write(self._topic["diag"], msg, self._latest_stamp, now)
+                self.writer.write(self._topic["diag"], ctl, self._latest_stamp, now + 1)
 
     def summary(self) -> dict[str, Any]:
         """The run in numbers: the loop's final counters, the edge's, the tick lateness."""

@@ -77,7 +77,7 @@ class ManipulabilityNode(ConfiguredNode):
         self._sig = np.empty(cfg.search.n_directions)
         # messages published for every state: allocated once, rewritten in place
         self._s2_encoder = cdr.Float64Encoder()
-        self._msg_detail = Float64MultiArray()
+        self._detail_encoder = cdr.LabelledArrayEncoder.labelled("manipulability", 8)
         self._am_encoder = cdr.VectorEncoder()
         self.cpu = CpuMeter()
         stream = cv.QOS_STREAM_PUBLISHER
@@ -106,8 +106,8 @@ class ManipulabilityNode(ConfiguredNode):
             return
         self._has_goal = True
         self.counters["goals"] += 1
-        self._pub_goal_ack.publish(cx.goal_ack_msg(cx.time_ns(msg.header.stamp),
-                                                   self.get_fully_qualified_name()))
+        self._pub_goal_ack.publish(cdr.goal_ack_bytes(cx.time_ns(msg.header.stamp),
+                                                      self.get_fully_qualified_name()))
 
     def _measure(self, theta: np.ndarray, r_dot: np.ndarray, alpha_t: np.ndarray,
                  both: bool) -> tuple[float, float, dict]:
@@ -175,8 +175,7 @@ class ManipulabilityNode(ConfiguredNode):
                 float(ells["proposed"].near_x_rank_loss),
             ]
             detail = [x if np.isfinite(x) else 0.0 for x in detail]
-            self._pub_detail.publish(
-                cx.fill_labelled_array(self._msg_detail, detail, "manipulability"))
+            self._pub_detail.publish(self._detail_encoder.encode(detail))
         self._pub_am.publish(self._am_encoder.encode(stamp, amx, amy))
         self.counters["states"] += 1
         if self._marker_period_ns > 0 and stamp >= self._next_marker_ns:
@@ -189,8 +188,8 @@ class ManipulabilityNode(ConfiguredNode):
 
     def _publish_diagnostics(self) -> None:
         bad = self.counters["rejected_states"] + self.counters["rejected_goals"]
-        self._pub_diag.publish(cx.diagnostics_msg(
-            self.get_clock().now().to_msg(), f"{self.get_name()}: manipulability",
+        self._pub_diag.publish(cdr.diagnostics_bytes(
+            self.get_clock().now().nanoseconds, f"{self.get_name()}: manipulability",
             "snake_controller", "warn" if bad else "ok",
             f"{self._cfg.measure}, {self.counters['states']} states",
             self.counters | {"pid": os.getpid()} | self.cpu.values()))

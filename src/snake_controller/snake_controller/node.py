@@ -113,8 +113,8 @@ class ControllerNode(ConfiguredNode):
         if self._kind != "serpenoid":
             self._controller = make_controller(self._kind, self._params, self._config, path)
         self.get_logger().info(f"new goal: {type(path).__name__} of {len(msg.poses)} poses")
-        self._pub_goal_ack.publish(cx.goal_ack_msg(cx.time_ns(msg.header.stamp),
-                                                   self.get_fully_qualified_name()))
+        self._pub_goal_ack.publish(cdr.goal_ack_bytes(cx.time_ns(msg.header.stamp),
+                                                      self.get_fully_qualified_name()))
 
     def _on_part(self, key: str, data: bytes) -> None:
         try:
@@ -168,8 +168,8 @@ class ControllerNode(ConfiguredNode):
 
     def _publish_diagnostics(self) -> None:
         bad = self.counters["rejected_states"] + self.counters["rejected_goals"]
-        self._pub_diag.publish(cx.diagnostics_msg(
-            self.get_clock().now().to_msg(), f"{self.get_name()}: controller",
+        self._pub_diag.publish(cdr.diagnostics_bytes(
+            self.get_clock().now().nanoseconds, f"{self.get_name()}: controller",
             "snake_controller", "warn" if bad or self._controller is None else "ok",
             f"{self._kind}: {self._last_status}",
             self.counters | {"pid": os.getpid()} | self.cpu.values()))

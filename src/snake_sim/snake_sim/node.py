@@ -157,13 +157,13 @@ class SimulatorNode(ConfiguredNode):
         self._names = cv.joint_names(n)
         self._stepping = False  # the loop is in a period (CPU metering)
         self._seen = dict(unstable=0, diverged=0)  # loop counters already logged
-        # the state messages, serialized once and rewritten in place for every period
-        # (snake_msgs_py.cdr); /clock and side_forces as message objects, reused
+        # the state messages and side_forces / wheel_slip, serialized once and rewritten in
+        # place for every period (snake_msgs_py.cdr); /clock as a message object, reused
         self._js_encoder = cdr.JointStateEncoder(self._names)
         self._pose_encoder = cdr.PoseEncoder()
         self._twist_encoder = cdr.TwistEncoder()
         self._msg_clock = Clock()
-        self._msg_f = Float64MultiArray()
+        self._f_encoder = cdr.LabelledArrayEncoder.labelled("wheel", n)
         self._clock_period_ns = int(round(cfg.clock_period_s * 1e9))
         self._f_period_ns = int(round(cfg.side_forces_period_s * 1e9))
         self._next_clock_ns = 0
@@ -181,7 +181,7 @@ class SimulatorNode(ConfiguredNode):
         # the wheels' lateral velocities and stick/slide states: the coulomb contact mode only
         # (in the exact mode no wheel ever slides)
         self._coulomb = self._config.contact.model == "coulomb"
-        self._msg_slip = Float64MultiArray()
+        self._slip_encoder = cdr.WheelSlipEncoder(n)
         self._pub_slip = (self.create_publisher(Float64MultiArray, cv.TOPIC_WHEEL_SLIP, stream)
                           if self._coulomb else None)
         self._pub_markers = self.create_publisher(MarkerArray, cv.TOPIC_MARKERS, cv.QOS_MARKERS)
@@ -359,10 +359,10 @@ class SimulatorNode(ConfiguredNode):
             if not again:
                 self._next_f_ns = t_ns + self._f_period_ns
                 self._last_f_ns = t_ns
-            self._pub_f.publish(cx.fill_labelled_array(self._msg_f, rep.side_force_N, "wheel"))
+            self._pub_f.publish(self._f_encoder.encode(rep.side_force_N))
             if self._pub_slip is not None:
-                self._pub_slip.publish(cx.fill_wheel_slip(
-                    self._msg_slip, rep.lateral_velocity_mps, rep.sliding))
+                self._pub_slip.publish(self._slip_encoder.encode(rep.lateral_velocity_mps,
+                                                                 rep.sliding))
         now = time.monotonic()
         self._last_publish_wall = now
         if again:
@@ -545,8 +545,8 @@ class SimulatorNode(ConfiguredNode):
             jitter_p99_ms=f"{jit['p99_ms']:.4f}", jitter_max_ms=f"{jit['max_ms']:.4f}",
             connected=self._connected, **self.cpu.values(),
         )
-        self._pub_diag.publish(cx.diagnostics_msg(
-            cx.time_msg(self._loop.stamp_ns), f"{self.get_name()}: simulator", "snake_sim", level,
+        self._pub_diag.publish(cdr.diagnostics_bytes(
+            self._loop.stamp_ns, f"{self.get_name()}: simulator", "snake_sim", level,
             text, c | extra))
 
 

@@ -428,8 +428,8 @@ class FoxgloveBridgeNode(ConfiguredNode):
 
     def _publish_diagnostics(self) -> None:
         bad = self.counters["client_rejected"] + self.counters["rejected_states"]
-        self._pub_diag.publish(cx.diagnostics_msg(
-            self.get_clock().now().to_msg(), f"{self.get_name()}: bridge", "snake_tools",
+        self._pub_diag.publish(cdr.diagnostics_bytes(
+            self.get_clock().now().nanoseconds, f"{self.get_name()}: bridge", "snake_tools",
             "warn" if bad else "ok", f"ws://{self._cfg.host}:{self.port}",
             self.counters | {"port": self.port, "pid": os.getpid(),
                              "send_dropped": self._server.dropped}))

@@ -425,7 +425,7 @@ class RecorderNode(ConfiguredNode):
             if self._writer.closed:
                 return
             raise
-        self._pub_goal_ack.publish(cx.goal_ack_msg(stamp_ns, self.get_fully_qualified_name()))
+        self._pub_goal_ack.publish(cdr.goal_ack_bytes(stamp_ns, self.get_fully_qualified_name()))
 
     def _subscribe(self, wanted: _Wanted, qos: QoSProfile) -> None:
         if wanted.subscription is not None:
