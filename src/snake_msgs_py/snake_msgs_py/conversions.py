@@ -5,6 +5,11 @@ reason when the message is unusable (wrong length or names, NaN/inf, wrong
 frame); nodes catch it, count the rejection, log it throttled and carry on.
 The rules themselves are :mod:`snake_msgs_py.fields` (functions over plain fields), which
 the readers of CDR bytes (:mod:`snake_msgs_py.cdr_decode`) apply too.
+
+The nodes publish CDR bytes (:mod:`snake_msgs_py.cdr`); the message builders here
+(``*_msg``, ``fill_*``) have no user left in the packages but are kept as the messages the
+byte encoders are checked against (test_cdr.py, test_cdr_encode.py) and for tests and
+scripts that want message objects.
 """
 
 from __future__ import annotations

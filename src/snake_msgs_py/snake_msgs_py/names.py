@@ -51,7 +51,7 @@ TOPIC_HEAD_POSE = "head_pose"
 TOPIC_HEAD_TWIST = "head_twist"
 TOPIC_SIDE_FORCES = "side_forces"
 #: Per-wheel lateral velocity and stick/slide state (std_msgs/Float64MultiArray, 2 x n:
-#: snake_msgs_py.conversions.fill_wheel_slip), with side_forces, at side_forces_period_s.
+#: snake_msgs_py.cdr.WheelSlipEncoder), with side_forces, at side_forces_period_s.
 TOPIC_WHEEL_SLIP = "wheel_slip"
 TOPIC_CLOCK = "/clock"
 TOPIC_MARKERS = "markers"
@@ -61,7 +61,7 @@ TOPIC_ALPHA_M = "alpha_m"
 TOPIC_GOAL_PATH = "goal_path"
 #: Acknowledgments of goals (std_msgs/Header): stamp = the accepted goal's header.stamp,
 #: frame_id = the fully qualified name of the node that took it (built by
-#: :func:`snake_msgs_py.conversions.goal_ack_msg`). The controller and the manipulability node
+#: :func:`snake_msgs_py.cdr.goal_ack_bytes`). The controller and the manipulability node
 #: publish one per accepted goal (none for a rejected one), the recorder one per goal written
 #: into its bag; ``snake-goal`` waits for them.
 TOPIC_GOAL_ACCEPTED = "goal_accepted"
