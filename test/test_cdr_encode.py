@@ -182,3 +182,13 @@ def test_path_bytes_is_serialize_message_of_path_msg(k):
     back = decode_path(cdr.path_bytes(t_ns, pts))  # and the decoder reads it back
     assert back.stamp_ns == t_ns and back.frame_id == "odom" and len(back.poses) == k
     np.testing.assert_array_equal(np.reshape([p.position[:2] for p in back.poses], (k, 2)), pts)
+
+
+def test_clock_encoder_matches_rclpy():
+    from rosgraph_msgs.msg import Clock
+
+    rng = np.random.default_rng(4000)
+    enc = cdr.ClockEncoder()
+    for t_ns in [0, 1, 999_999_999, 2**31 * 1_000_000_000 - 1,
+                 *(_stamp_ns(rng) for _ in range(20))]:
+        _check(enc.encode(t_ns), Clock(clock=cx.time_msg(t_ns)))

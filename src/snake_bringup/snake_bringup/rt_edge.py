@@ -154,7 +154,7 @@ class RealtimeEdge:
         self._slip = cdr.WheelSlipEncoder(self.params.n_links)
         # the wheels' lateral velocities and states: the coulomb contact mode only
         self._coulomb = sim_cfg.sim.contact.model == "coulomb"
-        self._msg_clock = Clock()
+        self._clock = cdr.ClockEncoder()
         stream = cv.QOS_STREAM_PUBLISHER
         sn, cn = self.sim_node, self.ctl_node
         mn = self.man_node or self.ctl_node
@@ -283,8 +283,6 @@ class RealtimeEdge:
         am = rec[sl["alpha_m"]]
         amsg = self._am.encode(stamp, am[0], am[1])
         wall_ns = int((float(rec[sl["wall_s"]][0]) + self._wall_offset_s) * 1e9)
-        cx = self._cx
-        serialize_message = self._serialize
         f_due = stamp >= self._next_record_f
         if f_due:
             self._next_record_f = stamp + self._every["f"]
@@ -294,7 +292,7 @@ class RealtimeEdge:
         clock_due = stamp >= self._next_record_clock
         if clock_due:
             self._next_record_clock = stamp + self._every["clock"]
-            cx.set_stamp(self._msg_clock.clock, stamp)
+            clock = self._clock.encode(stamp)
         if self.writer is not None:
             t = self._topic
             w = self.writer
@@ -308,7 +306,7 @@ class RealtimeEdge:
                     if self._coulomb:
                         w.write(t["slip"], slip, stamp, wall_ns + 1)
                 if clock_due:
-                    w.write(t["clock"], serialize_message(self._msg_clock), stamp, wall_ns)
+                    w.write(t["clock"], clock, stamp, wall_ns)
                 w.write(t["s2"], s2, stamp, wall_ns + 2)
                 w.write(t["am"], amsg, stamp, wall_ns + 3)
                 w.write(t["cmd"], cmd, stamp, wall_ns + 4)
@@ -331,7 +329,7 @@ class RealtimeEdge:
                 p["slip"].publish(slip)
         if clock_due and stamp >= self._next["clock"]:
             self._next["clock"] = stamp + self._every["clock"]
-            p["clock"].publish(self._msg_clock)
+            p["clock"].publish(clock)
         if self._every["markers"] > 0 and stamp >= self._next["markers"]:
             self._next["markers"] = stamp + self._every["markers"]
             self._trail.append(self._point(x=float(r[0]), y=float(r[1]), z=0.0))

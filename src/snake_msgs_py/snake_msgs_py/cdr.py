@@ -62,6 +62,7 @@ __all__ = [
     "TwistEncoder",
     "VectorEncoder",
     "Float64Encoder",
+    "ClockEncoder",
     "TransformEncoder",
     "tf_from_head_pose",
     "LabelledArrayEncoder",
@@ -226,6 +227,22 @@ class Float64Encoder(_Encoder):
 
     def encode(self, value: float) -> bytes:
         self._values[0] = value
+        return bytes(self._buf)
+
+
+class ClockEncoder(_Encoder):
+    """rosgraph_msgs/Clock: one builtin_interfaces/Time ``clock`` (int32 sec, uint32 nanosec)."""
+
+    __slots__ = ()
+
+    def __init__(self) -> None:
+        lay = Layout()
+        stamp = lay.stamp()
+        self._buf = lay.message()
+        self._stamp_at = _HDR + stamp
+
+    def encode(self, t_ns: int) -> bytes:
+        self._write_stamp(t_ns)
         return bytes(self._buf)
 
 

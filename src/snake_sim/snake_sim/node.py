@@ -157,12 +157,12 @@ class SimulatorNode(ConfiguredNode):
         self._names = cv.joint_names(n)
         self._stepping = False  # the loop is in a period (CPU metering)
         self._seen = dict(unstable=0, diverged=0)  # loop counters already logged
-        # the state messages and side_forces / wheel_slip, serialized once and rewritten in
-        # place for every period (snake_msgs_py.cdr); /clock as a message object, reused
+        # the state messages, /clock and side_forces / wheel_slip, serialized once and
+        # rewritten in place for every period (snake_msgs_py.cdr)
         self._js_encoder = cdr.JointStateEncoder(self._names)
         self._pose_encoder = cdr.PoseEncoder()
         self._twist_encoder = cdr.TwistEncoder()
-        self._msg_clock = Clock()
+        self._clock_encoder = cdr.ClockEncoder()
         self._f_encoder = cdr.LabelledArrayEncoder.labelled("wheel", n)
         self._clock_period_ns = int(round(cfg.clock_period_s * 1e9))
         self._f_period_ns = int(round(cfg.side_forces_period_s * 1e9))
@@ -353,8 +353,7 @@ class SimulatorNode(ConfiguredNode):
         if again or t_ns >= self._next_clock_ns:
             if not again:
                 self._next_clock_ns = t_ns + self._clock_period_ns
-            cx.set_stamp(self._msg_clock.clock, t_ns)
-            self._pub_clock.publish(self._msg_clock)
+            self._pub_clock.publish(self._clock_encoder.encode(t_ns))
         if t_ns >= self._next_f_ns or (again and t_ns == self._last_f_ns):
             if not again:
                 self._next_f_ns = t_ns + self._f_period_ns

@@ -407,9 +407,7 @@ class RecorderNode(ConfiguredNode):
         if last is None or last <= self._progress_sent:
             return
         self._progress_sent = last
-        msg = Header(frame_id=self.get_fully_qualified_name())
-        msg.stamp = cx.time_msg(last)
-        self._pub_progress.publish(msg)
+        self._pub_progress.publish(cdr.header_bytes(last, self.get_fully_qualified_name()))
 
     def _acknowledge_goal(self, data: bytes) -> None:
         """Flush the goal just written to the file, then acknowledge it on goal_accepted."""
