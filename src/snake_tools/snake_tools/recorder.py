@@ -407,9 +407,7 @@ class RecorderNode(ConfiguredNode):
         if last is None or last <= self._progress_sent:
             return
         self._progress_sent = last
-        msg = Header(frame_id=self.get_fully_qualified_name())
-        msg.stamp = cx.time_msg(last)
-        self._pub_progress.publish(msg)
+        self._pub_progress.publish(cdr.header_bytes(last, self.get_fully_qualified_name()))
 
     def _acknowledge_goal(self, data: bytes) -> None:
         """Flush the goal just written to the file, then acknowledge it on goal_accepted."""
@@ -425,7 +423,7 @@ class RecorderNode(ConfiguredNode):
             if self._writer.closed:
                 return
             raise
-        self._pub_goal_ack.publish(cx.goal_ack_msg(stamp_ns, self.get_fully_qualified_name()))
+        self._pub_goal_ack.publish(cdr.goal_ack_bytes(stamp_ns, self.get_fully_qualified_name()))
 
     def _subscribe(self, wanted: _Wanted, qos: QoSProfile) -> None:
         if wanted.subscription is not None:
