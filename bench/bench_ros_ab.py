@@ -2,10 +2,10 @@
 """Two installs of the suite side by side: bench_ros.run_world alternating between prefixes.
 
 For "no worse than before" checks: build the other commit's install (e.g. ``git worktree add
-/tmp/old <commit>`` and ``make -C /tmp/old VENV=/tmp/oldvenv venv``), then
+../old <commit>`` and ``make -C ../old venv``), then
 
     AMENT_PREFIX_PATH=$PWD/.venv .venv/bin/python bench/bench_ros_ab.py \\
-        --prefix new=$PWD/.venv --prefix old=/tmp/oldvenv --rounds 3
+        --prefix new=$PWD/.venv --prefix old=$PWD/../old/.venv --rounds 3
 
 Each round runs every prefix once (in turn, so slow drifts of the machine hit both), with the
 nodes of that prefix (its ``lib/<pkg>/<exe>`` through AMENT_PREFIX_PATH), the bench's observer

@@ -221,6 +221,21 @@ def test_nothing_cites_a_file_outside_the_repository():
     assert not cites, cites
 
 
+def test_no_text_file_names_a_machine_path():
+    """Docs, configs and scripts give paths relative to the repository (or placeholders), never
+    a folder of one machine (the tests and scripts may still create temporary folders)."""
+    import re
+    import subprocess
+
+    machine = re.compile(r"(^|[^A-Za-z0-9_.$/])/(work|tmp|root|home|Users)/")
+    files = subprocess.run(["git", "ls-files", "*.md", "*.yaml", "*.txt", "*.cfg", "*.xml"],
+                           cwd=ROOT, capture_output=True, text=True, check=True).stdout.split()
+    found = [f"{name}:{i}" for name in files if (ROOT / name).is_file()
+             for i, line in enumerate((ROOT / name).read_text().splitlines(), 1)
+             if machine.search(line)]
+    assert files and not found, found
+
+
 def _closure(pkg: str) -> dict[str, str]:
     """Every top-level module ``pkg`` reaches through the suite's packages: {module: via}."""
     seen: dict[str, str] = {}
