@@ -507,3 +507,19 @@ def test_float64_and_clock_decoders_read_rclpys_bytes():
         for cut in range(len(raw)):
             with pytest.raises(cx.MessageError, match="clock"):
                 cd.decode_clock(raw[:cut])
+
+
+def test_goal_from_bytes_gives_the_stamp_the_pose_count_and_the_checked_points():
+    from snake_msgs_py import cdr_decode as cd
+
+    points = [[0.0, 0.0], [1.0, 0.5], [3.0, -0.25]]
+    msg = cx.path_msg(123_456_789_012, points)
+    stamp, count, got = cd.goal_from_bytes(serialize_message(msg))
+    assert (stamp, count) == (123_456_789_012, 3)
+    np.testing.assert_array_equal(got, cx.path_points(msg))
+    msg.header.frame_id = "map"
+    with pytest.raises(cx.MessageError) as from_bytes:
+        cd.goal_from_bytes(serialize_message(msg))
+    with pytest.raises(cx.MessageError) as from_object:
+        cx.path_points(msg)
+    assert str(from_object.value) in str(from_bytes.value)

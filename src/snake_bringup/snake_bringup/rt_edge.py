@@ -87,7 +87,6 @@ class RealtimeEdge:
         from geometry_msgs.msg import Point, PoseStamped, TwistStamped, Vector3Stamped
         from nav_msgs.msg import Path as PathMsg
         from rclpy.node import Node
-        from rclpy.serialization import serialize_message
         from rosgraph_msgs.msg import Clock
         from sensor_msgs.msg import JointState
         from std_msgs.msg import Float64, Float64MultiArray, Header
@@ -108,7 +107,6 @@ class RealtimeEdge:
         self._cv = cv
         self._cx = cx
         self._cdr = cdr
-        self._serialize = serialize_message
         self._point = Point
         self._robot_markers = robot_markers
         self.nodes: list = []
@@ -174,7 +172,8 @@ class RealtimeEdge:
         self._pub_diag = sn.create_publisher(DiagnosticArray, cv.TOPIC_DIAGNOSTICS, cv.QOS_STATE)
         self._pub_goal_diag = cn.create_publisher(DiagnosticArray, cv.TOPIC_DIAGNOSTICS,
                                                   cv.QOS_STATE)
-        cn.create_subscription(PathMsg, cv.TOPIC_GOAL_PATH, self._on_goal, cv.QOS_LATCHED)
+        cn.create_subscription(PathMsg, cv.TOPIC_GOAL_PATH, self._on_goal, cv.QOS_LATCHED,
+                               raw=True)
         self._pub_goal_ack = cn.create_publisher(Header, cv.TOPIC_GOAL_ACCEPTED,
                                                  cv.QOS_GOAL_ACCEPTED)
         sn.create_service(Trigger, cv.SERVICE_RESET, self._on_reset)
@@ -380,25 +379,25 @@ class RealtimeEdge:
         if self.inbox is not None:
             self.inbox.put(event, block=True, timeout=1.0)
 
-    def _on_goal(self, msg) -> None:
+    def _on_goal(self, data: bytes) -> None:
         from snake_controller.errors import PathError
         from snake_controller.paths import path_from_points
+        from snake_msgs_py.cdr_decode import goal_from_bytes
 
         cx = self._cx
 
         try:
-            points = cx.path_points(msg)
+            stamp, _, points = goal_from_bytes(data)
             path_from_points(points)
         except (cx.MessageError, PathError) as exc:
             self.counts["rejected_goals"] += 1
             self.ctl_node.get_logger().warn(f"rejected goal_path: {exc}")
             return
-        stamp = cx.time_ns(msg.header.stamp)
         self.counts["goals_received"] += 1
         if self.writer is not None:
             with self._lock:
-                self.writer.write(self._topic["goal"], self._serialize(msg),
-                                  self._latest_stamp, time.time_ns())
+                self.writer.write(self._topic["goal"], bytes(data), self._latest_stamp,
+                                  time.time_ns())
         self._send(("goal", stamp, np.asarray(points, dtype=np.float64)))
 
     def _on_reset(self, request, response):

@@ -38,7 +38,7 @@ from std_msgs.msg import Float64, Float64MultiArray, Header
 from visualization_msgs.msg import MarkerArray
 
 import snake_model as sm
-from snake_msgs_py import cdr
+from snake_msgs_py import cdr, cdr_decode
 from snake_msgs_py import conventions as cv
 from snake_msgs_py import conversions as cx
 from snake_msgs_py.markers import manipulability_markers
@@ -94,20 +94,21 @@ class ManipulabilityNode(ConfiguredNode):
         subscribe_state(self, self._on_part, cv.QOS_STATE)
         self._pub_goal_ack = self.create_publisher(Header, cv.TOPIC_GOAL_ACCEPTED,
                                                    cv.QOS_GOAL_ACCEPTED)
-        self.create_subscription(Path, cv.TOPIC_GOAL_PATH, self._on_goal, cv.QOS_LATCHED)
+        self.create_subscription(Path, cv.TOPIC_GOAL_PATH, self._on_goal, cv.QOS_LATCHED,
+                                 raw=True)
 
-    def _on_goal(self, msg: Path) -> None:
+    def _on_goal(self, data: bytes) -> None:
         try:
+            stamp_ns, _, points = cdr_decode.goal_from_bytes(data)
             self._law = HeadTrackingController(self._params, self._cfg.search,
-                                               path_from_points(cx.path_points(msg)))
+                                               path_from_points(points))
         except (cx.MessageError, PathError) as exc:
             self.counters["rejected_goals"] += 1
             self.log.warn(f"rejected goal_path: {exc}", throttle_duration_sec=1.0)
             return
         self._has_goal = True
         self.counters["goals"] += 1
-        self._pub_goal_ack.publish(cdr.goal_ack_bytes(cx.time_ns(msg.header.stamp),
-                                                      self.get_fully_qualified_name()))
+        self._pub_goal_ack.publish(cdr.goal_ack_bytes(stamp_ns, self.get_fully_qualified_name()))
 
     def _measure(self, theta: np.ndarray, r_dot: np.ndarray, alpha_t: np.ndarray,
                  both: bool) -> tuple[float, float, dict]:

@@ -37,7 +37,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Header
 
 import snake_model as sm
-from snake_msgs_py import cdr
+from snake_msgs_py import cdr, cdr_decode
 from snake_msgs_py import conventions as cv
 from snake_msgs_py import conversions as cx
 from snake_msgs_py.sync import StateAssembler, subscribe_state
@@ -82,7 +82,8 @@ class ControllerNode(ConfiguredNode):
         subscribe_state(self, self._on_part, cv.QOS_STATE)
         self._pub_goal_ack = self.create_publisher(Header, cv.TOPIC_GOAL_ACCEPTED,
                                                    cv.QOS_GOAL_ACCEPTED)
-        self.create_subscription(Path, cv.TOPIC_GOAL_PATH, self._on_goal, cv.QOS_LATCHED)
+        self.create_subscription(Path, cv.TOPIC_GOAL_PATH, self._on_goal, cv.QOS_LATCHED,
+                                 raw=True)
         self.create_timer(cfg.diagnostics_period_s, self._publish_diagnostics,
                           clock=steady_clock())
         # last: the simulator starts once this publisher is matched, so everything else of
@@ -102,9 +103,10 @@ class ControllerNode(ConfiguredNode):
         except sm.StateError:
             pass  # the kernels are loaded all the same
 
-    def _on_goal(self, msg: Path) -> None:
+    def _on_goal(self, data: bytes) -> None:
         try:
-            path = path_from_points(cx.path_points(msg))
+            stamp_ns, n_poses, points = cdr_decode.goal_from_bytes(data)
+            path = path_from_points(points)
         except (cx.MessageError, PathError) as exc:
             self.counters["rejected_goals"] += 1
             self.log.warn(f"rejected goal_path: {exc}", throttle_duration_sec=1.0)
@@ -112,9 +114,8 @@ class ControllerNode(ConfiguredNode):
         self.counters["goals"] += 1
         if self._kind != "serpenoid":
             self._controller = make_controller(self._kind, self._params, self._config, path)
-        self.get_logger().info(f"new goal: {type(path).__name__} of {len(msg.poses)} poses")
-        self._pub_goal_ack.publish(cdr.goal_ack_bytes(cx.time_ns(msg.header.stamp),
-                                                      self.get_fully_qualified_name()))
+        self.get_logger().info(f"new goal: {type(path).__name__} of {n_poses} poses")
+        self._pub_goal_ack.publish(cdr.goal_ack_bytes(stamp_ns, self.get_fully_qualified_name()))
 
     def _on_part(self, key: str, data: bytes) -> None:
         try:

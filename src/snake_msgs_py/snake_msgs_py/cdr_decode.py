@@ -65,6 +65,7 @@ __all__ = [
     "values_from_decoded",
     "wheel_slip_from_decoded",
     "path_points_from_decoded",
+    "goal_from_bytes",
     "diagnostic_values_from_decoded",
 ]
 
@@ -451,6 +452,17 @@ def path_points_from_decoded(path: PathData) -> np.ndarray:
     as ``conversions.path_points``)."""
     return path_points_from(path.frame_id, [p.frame_id for p in path.poses],
                             [p.position[:2] for p in path.poses])
+
+
+def goal_from_bytes(data: bytes) -> tuple[int, int, np.ndarray]:
+    """``(stamp [ns], number of poses, (k, 2) points [m])`` of a serialized goal
+    (nav_msgs/Path), checked as every goal is (:func:`path_points_from_decoded`).
+
+    Raises:
+        MessageError: not a Path, or not a usable goal (the message says why).
+    """
+    path = decode_path(data, what="goal_path")
+    return path.stamp_ns, len(path.poses), path_points_from_decoded(path)
 
 
 def diagnostic_values_from_decoded(status: StatusData) -> dict[str, str]:
