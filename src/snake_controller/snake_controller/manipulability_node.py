@@ -202,8 +202,7 @@ manipulability_schema = ManipulabilityNode.schema
 
 def main(args=None) -> int:
     """Entry point of ``ros2 run snake_controller manipulability``."""
-    return run_node(ManipulabilityNode, "manipulability", args,
-                    parameters=ManipulabilityNodeConfig)
+    return run_node(ManipulabilityNode, "manipulability", args)
 
 
 if __name__ == "__main__":

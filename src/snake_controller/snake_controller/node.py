@@ -182,7 +182,7 @@ controller_schema = ControllerNode.schema
 
 def main(args=None) -> int:
     """Entry point of ``ros2 run snake_controller controller``."""
-    return run_node(ControllerNode, "controller", args, parameters=ControllerNodeConfig)
+    return run_node(ControllerNode, "controller", args)
 
 
 if __name__ == "__main__":

@@ -52,7 +52,7 @@ from snake_msgs_py.cdr_encode import (
     header_bytes,
     path_bytes,
 )
-from snake_msgs_py.fields import MessageError
+from snake_msgs_py.fields import MessageError, stamp_parts
 from snake_msgs_py.names import FRAME_HEAD, FRAME_ODOM
 
 __all__ = [
@@ -93,8 +93,7 @@ class _Encoder:
     __slots__ = ("_buf", "_stamp_at")
 
     def _write_stamp(self, t_ns: int) -> None:
-        t_ns = int(t_ns)
-        _STAMP.pack_into(self._buf, self._stamp_at, t_ns // 1_000_000_000, t_ns % 1_000_000_000)
+        _STAMP.pack_into(self._buf, self._stamp_at, *stamp_parts(t_ns))
 
     def view(self, at: int, count: int) -> np.ndarray:
         return np.frombuffer(self._buf, dtype="<f8", count=count, offset=at)
@@ -275,7 +274,7 @@ class TransformEncoder(_Encoder):
         """The message at ``t_ns`` [ns]: translation (k, 3) [m] and rotation (k, 4) (unit
         quaternions x, y, z, w) of each child frame in its parent."""
         t_ns = int(t_ns)
-        sec, nsec = t_ns // 1_000_000_000, t_ns % 1_000_000_000
+        sec, nsec = stamp_parts(t_ns)
         for at, v, p, q in zip(self._stamps, self._values, translations, rotations_xyzw,
                                strict=True):
             _STAMP.pack_into(self._buf, at, sec, nsec)

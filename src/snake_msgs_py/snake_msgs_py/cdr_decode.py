@@ -32,6 +32,7 @@ from snake_msgs_py.fields import (
     MessageError,
     key_value_dict,
     path_points_from,
+    stamp_ns,
     state_from_parts,
     torques_by_name,
     wheel_slip_split,
@@ -226,7 +227,7 @@ def _stamp_frame(data: bytes, at: int) -> tuple[int, str, int]:
     at = _aligned(at, 4)
     sec, nanosec = _STAMP.unpack_from(data, at)
     frame, at = _string(data, at + 8)
-    return sec * 1_000_000_000 + nanosec, frame, at
+    return stamp_ns(sec, nanosec), frame, at
 
 
 def _decoding(what: str, read: Callable[[bytes], _T], data: bytes) -> _T:
@@ -272,7 +273,7 @@ def decode_clock(data: bytes, *, what: str = "clock") -> int:
 
     def read(data: bytes) -> int:
         sec, nanosec = _STAMP.unpack_from(data, _HDR)
-        return sec * 1_000_000_000 + nanosec
+        return stamp_ns(sec, nanosec)
 
     return _decoding(what, read, data)
 

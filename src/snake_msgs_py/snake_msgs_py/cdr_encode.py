@@ -27,7 +27,7 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 
 from snake_msgs_py.cdr_decode import CDR_LE_HEADER
-from snake_msgs_py.fields import WHEEL_SLIP_LABELS, MessageError, check_goal_ack
+from snake_msgs_py.fields import WHEEL_SLIP_LABELS, MessageError, check_goal_ack, stamp_parts
 from snake_msgs_py.names import FRAME_ODOM
 
 __all__ = [
@@ -45,12 +45,6 @@ _HDR = len(CDR_LE_HEADER)
 _U32 = struct.Struct("<I")
 _STAMP = struct.Struct("<iI")
 _POINT_POSE = struct.Struct("<7d")
-
-
-def _stamp_parts(t_ns: int) -> tuple[int, int]:
-    """(sec, nanosec) of integer nanoseconds (builtin_interfaces/Time: int32, uint32)."""
-    t_ns = int(t_ns)
-    return t_ns // 1_000_000_000, t_ns % 1_000_000_000
 
 
 class Layout:
@@ -80,7 +74,7 @@ class Layout:
         """A builtin_interfaces/Time (int32 sec, uint32 nanosec); returns its offset."""
         self.align(4)
         at = len(self.payload)
-        self.payload += _STAMP.pack(*_stamp_parts(t_ns))
+        self.payload += _STAMP.pack(*stamp_parts(t_ns))
         return at
 
     def string(self, text: str) -> None:

@@ -34,6 +34,8 @@ from snake_msgs_py.fields import (
     float_values,
     key_value_dict,
     path_points_from,
+    stamp_ns,
+    stamp_parts,
     state_from_parts,
     torques_by_name,
     wheel_slip_split,
@@ -101,20 +103,18 @@ def message_class(type_name: str) -> type:
 
 def time_msg(t_ns: int) -> Time:
     """builtin_interfaces/Time from integer nanoseconds."""
-    t_ns = int(t_ns)
-    return Time(sec=t_ns // 1_000_000_000, nanosec=t_ns % 1_000_000_000)
+    sec, nanosec = stamp_parts(t_ns)
+    return Time(sec=sec, nanosec=nanosec)
 
 
 def time_ns(stamp: Time) -> int:
     """Integer nanoseconds of a builtin_interfaces/Time."""
-    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+    return stamp_ns(stamp.sec, stamp.nanosec)
 
 
 def set_stamp(stamp: Time, t_ns: int) -> None:
     """Write integer nanoseconds into an existing builtin_interfaces/Time (no allocation)."""
-    t_ns = int(t_ns)
-    stamp.sec = t_ns // 1_000_000_000
-    stamp.nanosec = t_ns % 1_000_000_000
+    stamp.sec, stamp.nanosec = stamp_parts(t_ns)
 
 
 def _float_array(values) -> np.ndarray:

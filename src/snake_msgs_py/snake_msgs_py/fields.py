@@ -19,6 +19,9 @@ from snake_msgs_py.names import FRAME_ODOM
 __all__ = [
     "QUATERNION_NORM_TOL",
     "MessageError",
+    "NS_PER_S",
+    "stamp_parts",
+    "stamp_ns",
     "float_values",
     "torques_by_name",
     "WHEEL_SLIP_LABELS",
@@ -57,6 +60,22 @@ def check_goal_ack(stamp_ns, node_name) -> None:
     if not isinstance(node_name, str) or not node_name.startswith("/"):
         raise ValueError(f"goal acknowledgment node name must be fully qualified "
                          f"(/namespace/name), got {node_name!r}")
+
+
+#: Nanoseconds per second.
+NS_PER_S = 1_000_000_000
+
+
+def stamp_parts(t_ns: int) -> tuple[int, int]:
+    """``(sec, nanosec)`` of builtin_interfaces/Time (int32, uint32) for integer
+    nanoseconds ``t_ns``; every stamp the suite writes goes through here."""
+    t_ns = int(t_ns)
+    return t_ns // NS_PER_S, t_ns % NS_PER_S
+
+
+def stamp_ns(sec: int, nanosec: int) -> int:
+    """Integer nanoseconds of a builtin_interfaces/Time (the inverse of :func:`stamp_parts`)."""
+    return int(sec) * NS_PER_S + int(nanosec)
 
 
 def float_values(data) -> np.ndarray:

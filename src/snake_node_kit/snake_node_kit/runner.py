@@ -248,7 +248,8 @@ def run_node(factory: Callable[[], object], prog: str, args: list[str] | None = 
         factory: builds the node (after rclpy is initialised).
         prog: the executable's name in error lines.
         args: the command line for rclpy (``--ros-args ...``); None = ``sys.argv``.
-        parameters: the node's declared configuration class, listed by ``--help``.
+        parameters: the node's declared configuration class, listed by ``--help``; None =
+            the factory's own ``CONFIG`` (a :class:`snake_node_kit.configured.ConfiguredNode`).
         description: the first part of ``--help``; None = the first paragraph of the
             docstring of the factory's module.
         executor: executor kind; None = the node's ``executor`` parameter, else
@@ -260,6 +261,8 @@ def run_node(factory: Callable[[], object], prog: str, args: list[str] | None = 
 
     Returns 0 after a signal or ``--help``, 2 for bad input (one line on stderr).
     """
+    if parameters is None:
+        parameters = getattr(factory, "CONFIG", None)
     if help_requested(args):
         print(node_help(prog, parameters, _module_summary(factory) if description is None
                         else description), end="")

@@ -555,7 +555,7 @@ simulator_schema = SimulatorNode.schema
 
 def main(args=None) -> int:
     """Entry point of ``ros2 run snake_sim simulator``."""
-    return run_node(SimulatorNode, "simulator", args, parameters=SimulatorNodeConfig,
+    return run_node(SimulatorNode, "simulator", args,
                     drain=lambda node, _executor: node.flush())
 
 

@@ -450,7 +450,7 @@ foxglove_schema = FoxgloveBridgeNode.schema
 def main(args: list[str] | None = None) -> int:
     """Entry point of ``snake-foxglove``: 0 after a signal, 2 for a bad parameter."""
     return run_node(FoxgloveBridgeNode, "snake-foxglove",
-                    sys.argv if args is None else args, parameters=FoxgloveNodeConfig,
+                    sys.argv if args is None else args,
                     finish=_finish,
                     errors=(FoxgloveConfigError,))
 
