@@ -11,7 +11,7 @@ PY := $(VENV)/bin/python
 PIP := $(PY) -m pip --disable-pip-version-check
 PKGS := snake_model snake_bag snake_msgs_py snake_node_kit snake_sim snake_controller snake_tools snake_bringup
 
-# Stamps: requirements installed; the five packages installed from the current src/ tree.
+# Stamps: requirements installed; the eight packages installed from the current src/ tree.
 REQ_STAMP := $(VENV)/.requirements-installed
 INSTALL_STAMP := $(VENV)/.snake-installed
 
@@ -30,9 +30,27 @@ ROS_ENV := AMENT_PREFIX_PATH=$(CURDIR)/$(VENV) ROS_AUTOMATIC_DISCOVERY_RANGE=LOC
 LINT_PATHS := $(wildcard src test bench launch)
 DEMO_CMD ?= bash scripts/demo.sh
 
-.PHONY: venv test lint demo bench colcon clean distclean viewer-check
+.PHONY: venv ros2cli test lint demo bench colcon clean distclean viewer-check
 
 venv: $(INSTALL_STAMP)
+
+# The real ROS 2 Jazzy command line (ros2 launch / run / topic / param / service) and launch_ros,
+# from the jazzy sources beside the repository when they are there (CI has them): `make test`
+# adds it to .venv so that the tests drive the suite the way users do; without the folder those
+# tests skip, naming it. `make venv` alone does not install it.
+ROS2CLI_DIR ?= $(abspath $(CURDIR)/../shared/ros2cli)
+ROS2CLI_STAMP := $(VENV)/.ros2cli-installed
+
+ros2cli: $(INSTALL_STAMP)
+	@if [[ -f "$(ROS2CLI_DIR)/install.sh" ]]; then \
+		if [[ ! -f $(ROS2CLI_STAMP) || ! -x $(VENV)/bin/ros2 ]]; then \
+			echo "+ bash $(ROS2CLI_DIR)/install.sh $(VENV)"; \
+			bash "$(ROS2CLI_DIR)/install.sh" $(VENV) | tail -n 1 | grep -qx ok; \
+			touch $(ROS2CLI_STAMP); \
+		fi; \
+	else \
+		echo "no $(ROS2CLI_DIR)/install.sh: the tests of the ros2 command line will skip"; \
+	fi
 
 $(PY):
 	$(PYTHON) -m venv $(VENV)
@@ -62,7 +80,7 @@ lint: $(INSTALL_STAMP)
 	$(VENV)/bin/ruff check $(LINT_PATHS)
 
 # ruff, then pytest even when ruff found something (both reports are shown); fails if either did.
-test: $(INSTALL_STAMP)
+test: $(INSTALL_STAMP) ros2cli
 	@rc=0; \
 	echo "+ ruff check $(LINT_PATHS)"; \
 	$(VENV)/bin/ruff check $(LINT_PATHS) || rc=1; \
