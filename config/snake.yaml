@@ -3,6 +3,7 @@
 # shows the same description, unit and range, docs/ros.md tables them. A null of
 # the configuration classes is spelled as the comment says (ROS cannot hold None).
 # The recorder's output (the bag folder) is per run: --output DIR / -p output:=DIR.
+# A section '/**/NAME:' is the node NAME in any namespace (also under -r __ns:=/snake1).
 # Generated from the declared schema by scripts/gen_config.py (edit the dataclass, then run it);
 # test/test_config_schema.py checks that this file equals its output.
 
@@ -18,7 +19,7 @@
       D_phi: 0.0                    # [kg m^2/s] >= 0; joint friction
       f_max: 500.0                  # [N] > 0; side force a wheel carries without slipping
 
-simulator:
+/**/simulator:
   ros__parameters:
     dt_s: 0.001                     # [s] > 0, <= 1; physics step of the fixed-step RK4 integrator
     control_period_s: 0.01          # [s] > 0, <= 10; torque zero-order hold and report period; an
@@ -85,7 +86,7 @@ simulator:
                                     #   rclpy.experimental.EventsExecutor (lower latency),
                                     #   single_threaded = rclpy.executors.SingleThreadedExecutor
 
-controller:
+/**/controller:
   ros__parameters:
     kind: proposed                  # proposed | ordinary | none | serpenoid; controller: head
                                     #   tracking with the proposed or ordinary manipulability term,
@@ -119,7 +120,7 @@ controller:
                                     #   rclpy.experimental.EventsExecutor (lower latency),
                                     #   single_threaded = rclpy.executors.SingleThreadedExecutor
 
-manipulability:
+/**/manipulability:
   ros__parameters:
     measure: proposed               # proposed | ordinary; measure of sigma2 and of the alpha_m
                                     #   search
@@ -145,7 +146,7 @@ manipulability:
                                     #   rclpy.experimental.EventsExecutor (lower latency),
                                     #   single_threaded = rclpy.executors.SingleThreadedExecutor
 
-recorder:
+/**/recorder:
   ros__parameters:
     topics:                         # at least 1 entry; topics to record (resolved against the
                                     #   node's namespace and remaps); default: every suite topic
@@ -179,7 +180,7 @@ recorder:
                                     #   several times the message rate) cannot pass message info in
                                     #   this rclpy, so publish_time is the wall time of reception
 
-foxglove:
+/**/foxglove:
   ros__parameters:
     host: 127.0.0.1                 # address the WebSocket server binds (an IP address; the server
                                     #   is unauthenticated, so anything but loopback exposes the suite

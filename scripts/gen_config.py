@@ -79,7 +79,8 @@ HEADERS = {
         "Every value is the node's declared default; `ros2 param describe <node> <name>`\n"
         "shows the same description, unit and range, docs/ros.md tables them. A null of\n"
         "the configuration classes is spelled as the comment says (ROS cannot hold None).\n"
-        "The recorder's output (the bag folder) is per run: --output DIR / -p output:=DIR."
+        "The recorder's output (the bag folder) is per run: --output DIR / -p output:=DIR.\n"
+        "A section '/**/NAME:' is the node NAME in any namespace (also under -r __ns:=/snake1)."
     ),
 }
 

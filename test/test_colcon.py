@@ -145,13 +145,15 @@ def test_the_launch_file_starts_installed_executables_with_the_config_node_names
     assert {(n["package"], n["executable"]) for n in nodes} == {
         ("snake_sim", "simulator"), ("snake_controller", "controller"),
         ("snake_controller", "manipulability"), ("snake_tools", "snake-record"),
-        ("snake_bringup", "snake-goal")}
+        ("snake_bringup", "snake-goal"), ("snake_bringup", "snake-realtime"),
+        ("snake_tools", "snake-foxglove")}
     for n in nodes:
         exe = PREFIX / "lib" / n["package"] / n["executable"]
         assert exe.is_file(), f"launch file starts {n}, but {exe} is not installed"
     sections = set(yaml.safe_load((REPO / "config" / "snake.yaml").read_text()))
-    named = {n["name"] for n in nodes if n["executable"] != "snake-goal"}
-    assert named == {"simulator", "controller", "manipulability", "recorder"}
+    named = {f"/**/{n['name']}" for n in nodes if "name" in n and n["executable"] != "snake-goal"}
+    assert named == {"/**/simulator", "/**/controller", "/**/manipulability", "/**/recorder",
+                     "/**/foxglove"}
     assert named <= sections, f"nodes without a section in config/snake.yaml: {named - sections}"
 
 

@@ -77,9 +77,9 @@ def test_bad_files_name_the_file_and_the_line(tmp_path, name):
 
 def test_shipped_and_hand_written_good_files_are_read(tmp_path):
     values = read_parameter_file(CONFIG)
-    assert {"/**", "simulator", "controller", "manipulability", "recorder", "foxglove"} <= \
-        set(values)
-    assert values["controller"]["kind"] in ("proposed", "ordinary", "serpenoid")
+    assert {"/**", "/**/simulator", "/**/controller", "/**/manipulability", "/**/recorder",
+            "/**/foxglove"} <= set(values)
+    assert values["/**/controller"]["kind"] in ("proposed", "ordinary", "serpenoid")
     got = read_parameter_file(_write(tmp_path, "ns", GOOD["namespaces"]))
     assert got == {"/ns/controller": {"kind": "proposed", "v": [1.0, "1e-10"]},
                    "/**": {"robot.m": 1.0}}

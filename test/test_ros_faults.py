@@ -300,8 +300,8 @@ def bad_yaml(path: Path, *, simulator: bool = True) -> Path:
     """The shipped snake.yaml with a bad controller value (and a bad simulator value)."""
     data = yaml.safe_load(CONFIG.read_text())
     if simulator:
-        data["simulator"]["ros__parameters"]["lockstep_timeout_s"] = -2.0
-    data["controller"]["ros__parameters"]["kind"] = "pid"
+        data["/**/simulator"]["ros__parameters"]["lockstep_timeout_s"] = -2.0
+    data["/**/controller"]["ros__parameters"]["kind"] = "pid"
     path.write_text(yaml.safe_dump(data))
     return path
 

@@ -59,6 +59,9 @@ from snake_node_kit.cli import new_path, non_negative_float
 
 from .rt_loop import STATUS_CODES, LoopSpec, RecordLayout
 
+#: Default size [MiB] of the loop -> edge queue by simulator mode (``--queue-mb``).
+QUEUE_MB = {"free_running": 16.0, "lockstep": 1.0}
+
 __all__ = ["PROG", "RealtimeEdge", "main"]
 
 PROG = "snake-realtime"
@@ -521,9 +524,12 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--cpu-latency-qos", action="store_true",
                    help="hold /dev/cpu_dma_latency at 0 us while the loop runs (idle CPUs poll "
                         "instead of halting: fewer late wake-ups on a VM, idle CPUs spin)")
-    p.add_argument("--queue-mb", type=non_negative_float("MiB"), default=16.0, metavar="MB",
-                   help="size of the loop -> edge queue (default 16 MiB: about 30 s of "
-                        "records at 1 kHz, n = 10)")
+    p.add_argument("--queue-mb", type=non_negative_float("MiB"), default=None, metavar="MB",
+                   help="size of the loop -> edge queue (default: free running "
+                        f"{QUEUE_MB['free_running']:g} MiB, about 30 s of records at 1 kHz, "
+                        f"n = 10; lockstep {QUEUE_MB['lockstep']:g} MiB: the loop waits for "
+                        "the edge there, and a short queue bounds how far the bag lags the "
+                        "loop, so a stop writes the rest within a second)")
     p.add_argument("--wait-for-goal", type=non_negative_float("s"), default=0.0, metavar="S",
                    help="start the loop once a goal_path is in, waiting at most S seconds "
                         "(wall; default 0: at once, on the configured path)")
@@ -576,7 +582,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         executor = SingleThreadedExecutor(context=context)
         for node in edge.nodes:
             executor.add_node(node)
-        size = max(1, int(args.queue_mb * 1024 * 1024))
+        queue_mb = QUEUE_MB[edge.spec().mode] if args.queue_mb is None else args.queue_mb
+        size = max(1, int(queue_mb * 1024 * 1024))
         out_q = faster_fifo.Queue(max_size_bytes=size)
         in_q = faster_fifo.Queue(max_size_bytes=1024 * 1024)
         edge.inbox = in_q  # a goal taken before the loop starts waits there for period 0

@@ -41,6 +41,7 @@ __all__ = [
     "ParameterFileError",
     "ParameterValueError",
     "declare",
+    "NODE_SECTION",
     "markdown_table",
     "parameter_help",
     "parameter_specs",
@@ -248,14 +249,20 @@ def _tree_lines(tree: Mapping[str, Any], indent: int, column: int) -> list[str]:
     return lines
 
 
+#: The section of a node in the shipped parameter file: ``/**/NAME`` is the node ``NAME`` in
+#: any namespace (a plain ``NAME:`` is ``/NAME`` only, lost under ``-r __ns:=/snake1``).
+NODE_SECTION = "/**/{}"
+
+
 def ros_parameter_file(nodes: Mapping[str, type], *, shared_prefix: str = "robot.",
                        omit: Mapping[str, Sequence[str]] | None = None, header: str = "",
-                       column: int = 36) -> str:
+                       column: int = 36, section: str = NODE_SECTION) -> str:
     """A ROS 2 parameter file of the declared defaults of several nodes.
 
     Parameters whose names start with ``shared_prefix`` go once into the ``/**`` section
     (taken from the first node; every node must declare the same ones); the others into
-    a section per node name. ``omit`` lists per node parameters left out of the file.
+    a section per node, keyed ``section.format(name)`` (:data:`NODE_SECTION`: any namespace).
+    ``omit`` lists per node parameters left out of the file.
     Every key carries its description, unit and range as a comment.
 
     Raises:
@@ -277,7 +284,7 @@ def ros_parameter_file(nodes: Mapping[str, type], *, shared_prefix: str = "robot
         lines += ["", "/**:", "  ros__parameters:"]
         lines += _tree_lines(_nest(shared), 4, column)
     for node, specs in sections:
-        lines += ["", f"{node}:", "  ros__parameters:"]
+        lines += ["", f"{section.format(node)}:", "  ros__parameters:"]
         lines += _tree_lines(_nest(specs), 4, column)
     return "\n".join(lines) + "\n"
 

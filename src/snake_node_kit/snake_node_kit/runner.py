@@ -12,7 +12,10 @@ nodes, the recorder); the replay tool, which publishes from its own loop, uses
   signal handler shut down under it (its publish would raise "publisher's
   context is invalid"), and no KeyboardInterrupt is raised at an arbitrary
   point (inside a compiled kernel it would surface as a SystemError). A second
-  signal falls back to the default behaviour (KeyboardInterrupt / terminate).
+  signal falls back to the default behaviour (KeyboardInterrupt / terminate), unless it
+  comes within :data:`REPEAT_WINDOW_S` of the first: Ctrl-C of ``ros2 launch`` reaches a
+  node twice at once (the terminal signals the whole process group, and launch forwards
+  the signal to each process), and that is one request to stop, not two.
 * A bad parameter (ParameterException from rclpy's descriptor checks, a
   ValueError of our schemas or cores, a snake_model error) prints one line
   ``<prog>: error: <message naming the parameter>`` to stderr (:mod:`snake_node_kit.cli`)
@@ -45,6 +48,7 @@ from __future__ import annotations
 import signal
 import sys
 import threading
+import time
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from typing import Any
@@ -54,13 +58,16 @@ from snake_node_kit.node_fields import DEFAULT_EXECUTOR, EXECUTORS
 
 __all__ = ["EXECUTORS", "DEFAULT_EXECUTOR", "bad_input_errors", "help_requested",
            "make_executor", "node_help", "parameters_help", "ros_process", "run_node",
-           "select_fastdds_profile", "shutdown_quietly", "spin_until", "steady_clock"]
+           "select_fastdds_profile", "shutdown_quietly", "spin_until", "steady_clock",
+           "stop_handler"]
 
 #: Environment variables through which Fast DDS reads an XML profile file.
 PROFILE_VARS = ("FASTDDS_DEFAULT_PROFILES_FILE", "FASTRTPS_DEFAULT_PROFILES_FILE")
 
 #: Longest wait of one spin turn [s]: bounds the reaction time to a signal when idle.
 _SPIN_TIMEOUT_S = 0.1
+#: A repeated SIGINT/SIGTERM within this long [s] of the first is the same stop request.
+REPEAT_WINDOW_S = 1.0
 
 
 def steady_clock():
@@ -127,27 +134,45 @@ def spin_until(executor, stop: threading.Event, context) -> None:
         executor.spin_once(timeout_sec=_SPIN_TIMEOUT_S)
 
 
+def stop_handler(stop: threading.Event, previous: dict, repeat_signal_exits: bool,
+                 clock: Callable[[], float] = time.monotonic):
+    """The SIGINT/SIGTERM handler of :func:`ros_process`: sets ``stop``; a repeat more than
+    :data:`REPEAT_WINDOW_S` after the first signal (by ``clock``), with
+    ``repeat_signal_exits``, restores the ``previous`` handlers and raises the signal again
+    under them."""
+    first: list[float] = []
+
+    def on_signal(signum, frame):  # noqa: ARG001 - signal handler signature
+        stop.set()
+        now = clock()
+        if not first:
+            first.append(now)
+            return
+        if repeat_signal_exits and now - first[0] > REPEAT_WINDOW_S:
+            for sig, handler in previous.items():
+                signal.signal(sig, handler)
+            signal.raise_signal(signum)
+
+    return on_signal
+
+
 @contextmanager
 def ros_process(args: list[str] | None = None, *,
                 repeat_signal_exits: bool = True) -> Iterator[threading.Event]:
     """rclpy initialised without its signal handlers; yields the event SIGINT/SIGTERM set.
 
     The first signal only sets the event: the caller finishes its loop and cleans up. With
-    ``repeat_signal_exits`` a second signal takes the previous handlers' way out
-    (KeyboardInterrupt / terminate); without, every signal just sets the event. On exit
-    rclpy is shut down and the previous handlers are restored.
+    ``repeat_signal_exits`` a second signal, more than :data:`REPEAT_WINDOW_S` after the
+    first, takes the previous handlers' way out (KeyboardInterrupt / terminate); without,
+    every signal just sets the event. On exit rclpy is shut down and the previous handlers
+    are restored.
     """
     import rclpy
     from rclpy.signals import SignalHandlerOptions
 
     stop = threading.Event()
     previous = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
-
-    def on_signal(signum, frame):  # noqa: ARG001 - signal handler signature
-        stop.set()
-        if repeat_signal_exits:
-            for sig, handler in previous.items():
-                signal.signal(sig, handler)
+    on_signal = stop_handler(stop, previous, repeat_signal_exits)
 
     for sig in previous:
         signal.signal(sig, on_signal)
