@@ -324,13 +324,12 @@ def test_goal_cli_without_subscriber_exits_1(cli):
 
 
 def test_ros2_run_finds_the_executables(cli):
-    """With a real ROS 2 install, ``ros2 run`` resolves the same files."""
-    import shutil
+    """The real ``ros2 run`` (ros2_command.py) resolves the same files."""
     import subprocess
 
-    ros2 = shutil.which("ros2")
-    if ros2 is None:
-        pytest.skip("the ros2 CLI (ros2cli) is not installed here (not on PyPI)")
+    from ros2_command import ros2
+
+    ros2 = str(ros2())
     out = subprocess.run([ros2, "pkg", "executables", "snake_sim"], capture_output=True,
                          text=True, env=cli.env(), timeout=60)
     assert "snake_sim simulator" in out.stdout, out

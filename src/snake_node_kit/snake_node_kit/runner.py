@@ -165,7 +165,8 @@ def ros_process(args: list[str] | None = None, *,
     ``repeat_signal_exits`` a second signal, more than :data:`REPEAT_WINDOW_S` after the
     first, takes the previous handlers' way out (KeyboardInterrupt / terminate); without,
     every signal just sets the event. On exit rclpy is shut down and the previous handlers
-    are restored.
+    are restored (after a stop signal the handler stays, so a repeat arriving while the
+    process exits is still one request).
     """
     import rclpy
     from rclpy.signals import SignalHandlerOptions
@@ -182,8 +183,11 @@ def ros_process(args: list[str] | None = None, *,
         yield stop
     finally:
         rclpy.try_shutdown()
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
+        if not stop.is_set():
+            for sig, handler in previous.items():
+                signal.signal(sig, handler)
+        # else the handler stays: the repeat of the signal that stopped the process (the
+        # terminal's and launch's Ctrl-C) may come after the stop, while the process exits
 
 
 def help_requested(args: Sequence[str] | None = None) -> bool:
