@@ -150,6 +150,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             nodes.append(simulator_node(context))
             executor.add_node(nodes[-1])
             spin_until(executor, stop, context)
+            # the simulator steps no more (in lockstep it would go on answering the
+            # controller while the recorder drains): its last state is the bag's last
+            nodes[-1].stop_stepping()
+            nodes[-1].log_stop()
             if recorder is not None:
                 recorder.drain(executor)
         except bad_input as exc:

@@ -224,6 +224,7 @@ class SimulatorNode(ConfiguredNode):
             cfg.start_joint_commands_publishers)
         self._start_timeout_s = cfg.start_timeout_s
         self._connected = False
+        self._stopping = False  # stop_stepping(): a stop was requested
         self._peer_timer = self.create_timer(_PEER_POLL_S, self._wait_for_peers,
                                              clock=steady_clock())
         self.create_timer(cfg.diagnostics_period_s, self._publish_diagnostics,
@@ -334,6 +335,15 @@ class SimulatorNode(ConfiguredNode):
                 f"stopping: not every reader acknowledged the last states within {timeout_s:g} s "
                 "(a recorder may miss them; snake-bag info shows it)")
         return acked
+
+    def stop_stepping(self) -> None:
+        """Step and publish no more (on a stop request: the last state stays the last)."""
+        self._stopping = True
+
+    def log_stop(self) -> None:
+        """Log the stamp of the last state published: a bag of the run must end with it."""
+        self.get_logger().info(f"stopped: the last state is t = {self._loop.stamp_ns * 1e-9:.3f}"
+                               f" s (stamp {self._loop.stamp_ns} ns)")
 
     # ------------------------------------------------------------------ helpers
     def _publish_state(self, again: bool = False) -> None:
@@ -449,6 +459,8 @@ class SimulatorNode(ConfiguredNode):
     def _lockstep_service(self) -> int:
         """Step a lockstep period if one is due and the recorder is not too far behind."""
         loop = self._loop
+        if self._stopping:
+            return 0
         if not recorder_allows(loop.stamp_ns, self._recorded_ns, self._record_window_ns):
             now = time.monotonic()
             if self._record_wait_since is None:
@@ -470,7 +482,7 @@ class SimulatorNode(ConfiguredNode):
 
     def _lockstep_watchdog(self) -> None:
         loop = self._loop
-        if loop.paused or not self._connected:
+        if loop.paused or not self._connected or self._stopping:
             return
         waited_for = loop.stamp_ns
         if self._lockstep_service():  # an answer that came while paused, or a timeout
@@ -490,7 +502,7 @@ class SimulatorNode(ConfiguredNode):
 
     def _free_tick(self) -> None:
         loop = self._loop
-        if loop.paused:
+        if loop.paused or self._stopping:
             return
         before = loop.counters["timeouts"]
         loop.service()
@@ -556,7 +568,8 @@ simulator_schema = SimulatorNode.schema
 def main(args=None) -> int:
     """Entry point of ``ros2 run snake_sim simulator``."""
     return run_node(SimulatorNode, "simulator", args,
-                    drain=lambda node, _executor: node.flush())
+                    drain=lambda node, _executor: (node.stop_stepping(), node.flush(),
+                                                   node.log_stop()))
 
 
 if __name__ == "__main__":
