@@ -319,13 +319,27 @@ def test_runtime_changes_run_the_same_checks():
     node = None
     try:
         node = Node("demo", context=ctx, start_parameter_services=False)
-        assert declare(node, Demo) == Demo()
+        applied = []
+        assert declare(node, Demo, on_change=lambda old, new: applied.append((old, new))) \
+            == Demo()
         bad, cross, good = node.set_parameters([Parameter("gain", value=0.0)]) + \
             node.set_parameters([Parameter("gain", value=3.0)]) + \
             node.set_parameters([Parameter("gain", value=1.5)])
         assert not bad.successful and "parameter 'gain' must be > 0" in bad.reason
         assert not cross.successful and "demo.gain must be <= demo.limit" in cross.reason
         assert good.successful and node.get_parameter("gain").value == 1.5
+        # only the accepted change is applied, after rclpy set it, with both objects
+        assert applied == [(Demo(), Demo(gain=1.5))]
+        # the cross-field rule sees the values in force: limit 1.2 < gain 1.5 is refused
+        low = node.set_parameters([Parameter("limit", value=1.2)])[0]
+        assert not low.successful and "demo.gain must be <= demo.limit" in low.reason
+        assert len(applied) == 1 and node.get_parameter("limit").value == 2.0
+        # a node that applies nothing keeps every parameter read-only
+        frozen = Node("frozen", context=ctx, start_parameter_services=False)
+        declare(frozen, Demo)
+        refused = frozen.set_parameters([Parameter("gain", value=1.5)])[0]
+        frozen.destroy_node()
+        assert refused.reason == "Trying to set a read-only parameter: gain."
     finally:
         if node is not None:
             node.destroy_node()

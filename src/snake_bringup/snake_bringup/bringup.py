@@ -2,7 +2,7 @@
 
     snake-bringup [--config FILE] [--duration SIM_SECONDS] [--record DIR | --no-record]
                   [--no-goal] [--mode lockstep|free_running] [--composed | --loop in-process]
-                  [--log-dir DIR] [--foxglove [PORT]]
+                  [--log-dir DIR] [--foxglove [PORT]] [--print-config]
 
 Starts ``simulator``, ``manipulability`` and ``controller`` (and the recorder
 unless ``--no-record``) as child processes of this Python, with the ROS
@@ -13,7 +13,13 @@ reaches ``--duration`` or Ctrl-C; then stops every node with SIGINT (SIGKILL
 after a grace period) and exits 0. If a node dies, or the simulator's clock
 does not start, it stops the rest and exits 1 naming the node. A ``--config`` that rcl
 would refuse (a YAML syntax error, a top level that is not node name -> ``ros__parameters``)
-is refused with one line naming the file and the line, exit 2, before any node starts. Each
+is refused with one line naming the file and the line, exit 2, before any node starts, and
+so is a key that no node would use: under a section naming a node (``controller:``,
+``/**/controller:``) one that node does not declare, under ``/**:`` one that no node of the
+suite declares, or a section matching no node (:mod:`snake_bringup.config_check`; the nodes
+themselves refuse the same at start). ``--print-config`` prints, per node, each parameter's
+value and whether it came from the file (its line), from snake-bringup's ``-p`` or from the
+default, and exits 0 without starting anything. Each
 node's output goes to ``LOG_DIR/<node>.log``. ``--foxglove [PORT]`` also starts the Foxglove bridge
 (``snake-foxglove``, node ``foxglove``, on 127.0.0.1:PORT, default 8765).
 
@@ -154,6 +160,9 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--foxglove", type=int, nargs="?", const=8765, default=None, metavar="PORT",
                    help="also start the Foxglove bridge on ws://127.0.0.1:PORT (default 8765; "
                         "unauthenticated, loopback only)")
+    p.add_argument("--print-config", action="store_true",
+                   help="print each node's parameters, with where each value comes from (the "
+                        "file and its line, -p or the default), and exit without starting")
     return p
 
 
@@ -191,11 +200,18 @@ def main(argv: list[str] | None = None) -> int:
     if not config.is_file():
         print_error(PROG, f"parameter file {str(config)!r} not found")
         return 2
-    from snake_node_kit.params import ParameterFileError, read_parameter_file
+    from snake_node_kit.params import ParameterFileError, ParameterValueError
 
+    from .config_check import check_config, config_report
+
+    started = ["simulator", "manipulability", "controller"]
+    started += ["foxglove"] if args.foxglove is not None else []
+    if not args.no_record and (args.record is not None or recorder_available()) \
+            and args.loop != "in-process":
+        started.append("recorder")
     try:  # every node gets the file: refuse it here, not in each node's log
-        read_parameter_file(config)
-    except ParameterFileError as exc:
+        check_config(config, started)
+    except (ParameterFileError, ParameterValueError) as exc:
         print_error(PROG, exc)
         return 2
     stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
@@ -254,6 +270,10 @@ def main(argv: list[str] | None = None) -> int:
     if args.composed and args.loop == "in-process":
         print_error(PROG, "--composed and --loop in-process exclude each other")
         return 2
+    if args.print_config:
+        shown = [n for n in nodes if args.loop != "in-process" or n.name != "recorder"]
+        print(config_report({n.name: n.argv for n in shown}), end="")
+        return 0
     if args.loop == "in-process":
         argv = [sys.executable, "-m", "snake_bringup.rt_edge"]
         if record_dir is not None:

@@ -98,7 +98,8 @@ class RealtimeEdge:
         from snake_msgs_py import conventions as cv
         from snake_msgs_py import conversions as cx
         from snake_msgs_py.markers import robot_markers
-        from snake_node_kit.params import declare
+        from snake_node_kit.overrides import check_node_overrides
+        from snake_node_kit.params import declare, parameter_specs
         from snake_node_kit.runner import steady_clock
         from snake_sim.node_config import SimulatorNodeConfig
 
@@ -121,6 +122,11 @@ class RealtimeEdge:
             self.man_node = Node("manipulability", context=context)
             self.nodes.append(self.man_node)
             declare(self.man_node, ManipulabilityNodeConfig)
+        for node, cls in zip(self.nodes, (SimulatorNodeConfig, ControllerNodeConfig,
+                                          ManipulabilityNodeConfig), strict=False):
+            # a key of the parameter file that the node does not declare: refused, as the
+            # separate nodes refuse it
+            check_node_overrides(node, [spec.name for spec in parameter_specs(cls)])
         if ctl_cfg.robot != sim_cfg.robot:
             raise ValueError(
                 "the controller's robot.* parameters differ from the simulator's: "

@@ -61,17 +61,18 @@ class SerpenoidConfig:
     """
 
     a_rad: float = sc.field(0.3, unit="rad", low=0.0, high=math.pi, high_open=True,
-                            description="joint amplitude a")
+                            description="joint amplitude a", read_only=False)
     T_waves: float = sc.field(1.0, unit="-", low=0.0, low_open=True,
-                              description="body waves T along the n links")
+                              description="body waves T along the n links", read_only=False)
     omega_radps: float = sc.field(-0.22, unit="rad/s", low=-100.0, high=100.0,
-                                  description="angular frequency omega; < 0 moves head first")
+                                  description="angular frequency omega; < 0 moves head first",
+                                  read_only=False)
     kp_Nm_per_rad: float = sc.field(5.0, unit="N m/rad", low=0.0,
-                                    description="joint PD proportional gain Kp")
+                                    description="joint PD proportional gain Kp", read_only=False)
     kd_Nms_per_rad: float = sc.field(0.5, unit="N m s/rad", low=0.0,
-                                     description="joint PD derivative gain Kd")
+                                     description="joint PD derivative gain Kd", read_only=False)
     phase0_rad: float = sc.field(0.0, unit="rad", low=-100.0, high=100.0,
-                                 description="phase at t = 0")
+                                 description="phase at t = 0", read_only=False)
 
     def __post_init__(self) -> None:
         sc.check_fields(self)
@@ -158,30 +159,35 @@ class ControllerConfig:
     """
 
     k_per_s: float = sc.field(1.0, unit="1/s", low=0.0, low_open=True,
-                              description="velocity gain k of eq. (22)")
+                              description="velocity gain k of eq. (22)", read_only=False)
     v_mps: float = sc.field(0.35, unit="m/s", low=0.0, low_open=True,
-                            description="desired head speed v = |v_t|")
-    w_t: float = sc.field(1.0, unit="-", low=0.0, description="weight of alpha_t in eq. (23)")
-    c_wm: float = sc.field(0.3, unit="-", low=0.0, description="c in w_m = c |r_dot| / v")
+                            description="desired head speed v = |v_t|", read_only=False)
+    w_t: float = sc.field(1.0, unit="-", low=0.0, description="weight of alpha_t in eq. (23)",
+                          read_only=False)
+    c_wm: float = sc.field(0.3, unit="-", low=0.0, description="c in w_m = c |r_dot| / v",
+                           read_only=False)
     measure: str = sc.field("proposed", choices=MEASURES,
                             description="manipulability measure: proposed (side force, "
                                         "eq. 20), ordinary (eq. 13), none (alpha_m = 0)")
     n_directions: int = sc.field(16, unit="-", low=2, high=360,
-                                 description="candidate directions K of alpha_m")
+                                 description="candidate directions K of alpha_m", read_only=False)
     alpha_m_frame: str = sc.field("velocity", choices=ALPHA_M_FRAMES,
                                   description="frame of the alpha_m candidate directions: "
                                               "velocity (start at r_dot), world (start at +x)")
     horizon_s: float = sc.field(0.5, unit="s", low=0.0, low_open=True, high=60.0,
-                                description="rollout horizon H of the alpha_m search")
+                                description="rollout horizon H of the alpha_m search",
+                                read_only=False)
     rollout_steps: int = sc.field(5, unit="-", low=1, high=10000,
-                                  description="RK4 steps over the horizon")
+                                  description="RK4 steps over the horizon", read_only=False)
     alpha_m_norm_mps2: float = sc.field(1.0, unit="m/s^2", low=0.0, low_open=True,
-                                        description="|alpha_m|")
+                                        description="|alpha_m|", read_only=False)
     lookahead_m: float = sc.field(DEFAULT_LOOKAHEAD_M, unit="m", low=0.0, low_open=True,
-                                  description="look-ahead distance L of the guidance law")
+                                  description="look-ahead distance L of the guidance law",
+                                  read_only=False)
     tau_max_Nm: float | None = sc.field(None, kind="float", unit="N m", low=0.0, low_open=True,
                                         nullable=True, ros_none=0.0, none_means="no limit",
-                                        description="per-joint torque limit |tau_j| <= tau_max")
+                                        description="per-joint torque limit |tau_j| <= tau_max",
+                                        read_only=False)
     rcond: float = sc.field(1e-10, unit="-", low=0.0, high=1.0, high_open=True,
                             description="relative eigenvalue cut-off of (F^T E)^+ in eq. (24)")
     pinv_rcond: float = sc.field(1e-10, unit="-", low=0.0, high=1.0, high_open=True,

@@ -20,6 +20,9 @@ with one stamp) it publishes
 * ``markers``: the ellipse of ``measure`` and the alpha_m arrow at the head,
   every ``marker_period_s`` of sim time.
 
+The search settings, ``marker_period_s``, ``detail_period_s``, ``ellipse_scale_m`` and
+``diagnostics_period_s`` can be changed while it runs (``ros2 param set``).
+
 Counters (states, rejected states and goals, goals, simulator restarts) are
 published on ``/diagnostics``. It is the suite's monitor of locomotability;
 the controller node runs the same search itself (so that its command needs no
@@ -88,14 +91,32 @@ class ManipulabilityNode(ConfiguredNode):
         self._pub_am = self.create_publisher(Vector3Stamped, cv.TOPIC_ALPHA_M, stream)
         self._pub_markers = self.create_publisher(MarkerArray, cv.TOPIC_MARKERS, cv.QOS_MARKERS)
         self._pub_diag = self.create_publisher(DiagnosticArray, cv.TOPIC_DIAGNOSTICS, cv.QOS_STATE)
-        self.create_timer(cfg.diagnostics_period_s, self._publish_diagnostics,
-                          clock=steady_clock())
+        self._diag_timer = self.create_timer(cfg.diagnostics_period_s, self._publish_diagnostics,
+                                             clock=steady_clock())
         self._warm_up()  # before the state subscriptions: the simulator starts once they match
         subscribe_state(self, self._on_part, cv.QOS_STATE)
         self._pub_goal_ack = self.create_publisher(Header, cv.TOPIC_GOAL_ACCEPTED,
                                                    cv.QOS_GOAL_ACCEPTED)
         self.create_subscription(Path, cv.TOPIC_GOAL_PATH, self._on_goal, cv.QOS_LATCHED,
                                  raw=True)
+
+    def on_config_changed(self, old: ManipulabilityNodeConfig,
+                          new: ManipulabilityNodeConfig) -> None:
+        """A run-time change: the search runs with the new settings on the goal in force, and
+        the next marker / detail is due one new period after the last one."""
+        self._cfg = new
+        self._law = HeadTrackingController(self._params, new.search, self._law.path)
+        if new.search.n_directions != old.search.n_directions:
+            self._sig = np.empty(new.search.n_directions)
+        marker_ns = int(round(new.marker_period_s * 1e9))
+        detail_ns = int(round(new.detail_period_s * 1e9))
+        self._next_marker_ns += marker_ns - self._marker_period_ns
+        self._next_detail_ns += detail_ns - self._detail_period_ns
+        self._marker_period_ns, self._detail_period_ns = marker_ns, detail_ns
+        if new.diagnostics_period_s != old.diagnostics_period_s:
+            self.destroy_timer(self._diag_timer)
+            self._diag_timer = self.create_timer(new.diagnostics_period_s,
+                                                 self._publish_diagnostics, clock=steady_clock())
 
     def _on_goal(self, data: bytes) -> None:
         try:

@@ -19,6 +19,11 @@ as soon as the state is in: about 0.1-0.2 ms of compute at n = 10.
   command is sent for it.
 * A state older than the last one answered (the simulator restarted) is taken
   as a new start.
+* The gains (``k_per_s``, ``v_mps``, ``w_t``, ``c_wm``, the alpha_m search, ``lookahead_m``,
+  ``tau_max_Nm``, ``serpenoid.*``) and ``diagnostics_period_s`` can be changed while it runs
+  (``ros2 param set /controller k_per_s 2.0``): the next state is answered with them, on the
+  goal in force. A serpenoid change of ``omega_radps`` or ``phase0_rad`` makes the reference
+  jump (phi_ref depends on omega t). The rest is read-only.
 * Before its endpoints exist, the node computes one throwaway command (loading the
   compiled kernels takes about a second), so the simulator, which waits for the
   ``joint_commands`` publisher, finds a controller that answers its first state at once.
@@ -84,13 +89,25 @@ class ControllerNode(ConfiguredNode):
                                                    cv.QOS_GOAL_ACCEPTED)
         self.create_subscription(Path, cv.TOPIC_GOAL_PATH, self._on_goal, cv.QOS_LATCHED,
                                  raw=True)
-        self.create_timer(cfg.diagnostics_period_s, self._publish_diagnostics,
-                          clock=steady_clock())
+        self._diag_timer = self.create_timer(cfg.diagnostics_period_s, self._publish_diagnostics,
+                                             clock=steady_clock())
         # last: the simulator starts once this publisher is matched, so everything else of
         # the node exists by then
         self._pub_cmd = self.create_publisher(JointState, cv.TOPIC_JOINT_COMMANDS,
                                               cv.QOS_STREAM_PUBLISHER)
         self.get_logger().info(f"controller: {self._kind}, {self._params.n_links} links")
+
+    def on_config_changed(self, old: ControllerNodeConfig, new: ControllerNodeConfig) -> None:
+        """A run-time change (``ros2 param set``): the next state is answered with the new
+        gains, on the goal in force (the controller core keeps no state between states)."""
+        self._config = new.controller
+        if self._controller is not None:
+            self._controller = make_controller(self._kind, self._params, self._config,
+                                               self._controller.path)
+        if new.diagnostics_period_s != old.diagnostics_period_s:
+            self.destroy_timer(self._diag_timer)
+            self._diag_timer = self.create_timer(new.diagnostics_period_s,
+                                                 self._publish_diagnostics, clock=steady_clock())
 
     def _warm_up(self) -> None:
         """Compute one command on a generic posture with a throwaway controller (discarded)."""

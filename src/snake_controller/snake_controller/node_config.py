@@ -77,7 +77,7 @@ class ManipulabilityNodeConfig:
         description="the alpha_m search")
     marker_period_s: float = marker_period_field()
     detail_period_s: float = stream_period_field("manipulability_detail (both measures)")
-    ellipse_scale_m: float = sc.field(0.5, unit="m", low=0.0, low_open=True,
+    ellipse_scale_m: float = sc.field(0.5, unit="m", low=0.0, low_open=True, read_only=False,
                                       description="drawn length of the ellipse's major "
                                                   "semi-axis")
     diagnostics_period_s: float = diagnostics_period_field()

@@ -30,19 +30,19 @@ def executor_field() -> Any:
 
 def diagnostics_period_field() -> Any:
     """The ``diagnostics_period_s`` parameter (wall time)."""
-    return sc.field(1.0, unit="s", low=0.0, low_open=True, high=3600.0,
+    return sc.field(1.0, unit="s", low=0.0, low_open=True, high=3600.0, read_only=False,
                     description="diagnostics every this much wall time")
 
 
 def marker_period_field() -> Any:
     """The ``marker_period_s`` parameter (sim time; 0 = no markers)."""
-    return sc.field(0.1, unit="s", low=0.0, high=3600.0,
+    return sc.field(0.1, unit="s", low=0.0, high=3600.0, read_only=False,
                     description="markers every this much sim time; 0 = none")
 
 
 def stream_period_field(what: str, note: str = "") -> Any:
     """A per-state stream decimated by sim time (``clock_period_s``, ``side_forces_period_s``,
     ``detail_period_s``): default 0.01 s, with every state at the default 100 Hz control."""
-    return sc.field(0.01, unit="s", low=0.0, high=3600.0,
+    return sc.field(0.01, unit="s", low=0.0, high=3600.0, read_only=False,
                     description=f"publish {what} with the first state at or after every this "
                                 f"much sim time{note}; 0 = with every state")

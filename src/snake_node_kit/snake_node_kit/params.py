@@ -11,7 +11,8 @@ their flat dotted names (``robot.m``, ``dt_s``, ``initial.phi_rad``). From that 
 * :func:`declare` declares them on a node, so rclpy rejects an out-of-range value at start-up,
   checks every value and builds the configuration object back through
   :func:`snake_model.schema.from_flat` (the same ``from_mapping`` as the YAML files), and
-  installs an on-set callback running the same checks on runtime changes;
+  installs an on-set callback running the same checks on run-time changes of the writable
+  ones (``read_only=False`` fields, when the node applies changes: ``on_change``);
 * :func:`ros_parameter_file` and :func:`markdown_table` write the shipped parameter file
   ``config/snake.yaml`` and the tables of ``docs/ros.md`` (``scripts/gen_config.py``);
   :func:`parameter_help` the list that ``--help`` of a node executable prints;
@@ -22,7 +23,8 @@ their flat dotted names (``robot.m``, ``dt_s``, ``initial.phi_rad``). From that 
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+import dataclasses
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -86,6 +88,7 @@ class ParamSpec:
 
     @property
     def read_only(self) -> bool:
+        """Whether ``ros2 param set`` is refused (the field's ``read_only``)."""
         return self.spec.read_only
 
     @property
@@ -117,7 +120,7 @@ class ParamSpec:
         if s.kind not in _TYPES:
             raise TypeError(f"parameter {self.name!r}: kind {s.kind!r} has no ROS type")
         d = ParameterDescriptor(name=self.name, type=_TYPES[s.kind],
-                                description=self.description, read_only=s.read_only,
+                                description=self.description, read_only=self.read_only,
                                 additional_constraints=sc.rule_text(s))
         low, high = s.low, s.high
         if s.nullable and isinstance(s.ros_none, (int, float)):  # the None spelling is valid
@@ -151,9 +154,15 @@ class ParamSpec:
         return _ros_value(sc.check_value(s, value, label, ParameterValueError))
 
 
-def parameter_specs(cls: type) -> list[ParamSpec]:
-    """The ROS parameters of a declared configuration class, in declaration order."""
-    return [ParamSpec(f.name, _ros_value(f.default), f.spec) for f in sc.flat_fields(cls)]
+def parameter_specs(cls: type, *, read_only: bool = False) -> list[ParamSpec]:
+    """The ROS parameters of a declared configuration class, in declaration order.
+
+    With ``read_only`` every parameter is read-only, whatever its field declares (a node that
+    does not apply changes at run time: :func:`declare` without ``on_change``).
+    """
+    return [ParamSpec(f.name, _ros_value(f.default),
+                      dataclasses.replace(f.spec, read_only=True) if read_only else f.spec)
+            for f in sc.flat_fields(cls)]
 
 
 def schema_defaults(specs: Sequence[ParamSpec]) -> dict[str, Any]:
@@ -172,21 +181,27 @@ def parameter_values(config: Any) -> dict[str, Any]:
     return out
 
 
-def declare(node, cls: type) -> Any:
+def declare(node, cls: type, *,
+            on_change: Callable[[Any, Any], None] | None = None) -> Any:
     """Declare the parameters of ``cls`` on ``node``; return the configuration they give.
 
     Each value is checked by its field's rule (:meth:`ParamSpec.check`), then the object is
     built with :func:`snake_model.schema.from_flat`, which runs the class's own checks
-    (cross-field rules included). An on-set callback applies both to runtime changes of
-    writable parameters (the suite's are all read-only); the returned object is the
-    configuration at start-up.
+    (cross-field rules included).
+
+    Run-time changes: the fields declared ``read_only=False`` are writable when ``on_change``
+    is given (without it every parameter is read-only: nothing would apply a change). An
+    on-set callback runs the same two checks on the changed values and refuses a change that
+    breaks either, with the message as the reason (rclpy then sets nothing); once rclpy has
+    set an accepted change, a post-set callback calls ``on_change(old, new)`` with the
+    configuration objects before and after it.
 
     Raises:
         ParameterValueError: a value breaks its field's rule (rclpy raises its own
             exceptions for a wrong type or a value outside a descriptor range);
         the class's error: the values together break a rule of the class.
     """
-    specs = parameter_specs(cls)
+    specs = parameter_specs(cls, read_only=on_change is None)
     by_name = {s.name: s for s in specs}
     values: dict[str, Any] = {}
     for spec in specs:
@@ -194,25 +209,38 @@ def declare(node, cls: type) -> Any:
         values[spec.name] = spec.check(param.value)
     source = f"the parameters of node {node.get_name()!r}"
     config = sc.from_flat(cls, values, source=source)
+    current = [config]
 
-    def on_set(params) -> SetParametersResult:
+    def changed_config(params) -> tuple[dict[str, Any], Any]:
+        """The values and the configuration with ``params`` applied (raises ValueError)."""
         changed = dict(values)
         for p in params:
             spec = by_name.get(p.name)
-            if spec is None:
-                continue
-            try:
+            if spec is not None:
                 changed[p.name] = spec.check(p.value)
-            except ParameterValueError as exc:
-                return SetParametersResult(successful=False, reason=str(exc))
+        return changed, sc.from_flat(cls, changed, source=source)
+
+    def on_set(params) -> SetParametersResult:
+        if not any(p.name in by_name for p in params):
+            return SetParametersResult(successful=True)  # rclpy's own (use_sim_time, ...)
         try:
-            sc.from_flat(cls, changed, source=source)
-        except ValueError as exc:
+            changed_config(params)
+        except ValueError as exc:  # ParameterValueError and the class's errors
             return SetParametersResult(successful=False, reason=str(exc))
-        values.update(changed)
         return SetParametersResult(successful=True)
 
+    def post_set(params) -> None:
+        if not any(p.name in by_name for p in params):
+            return
+        changed, new = changed_config(params)  # accepted by on_set: it passes again
+        old = current[0]
+        values.update(changed)
+        current[0] = new
+        on_change(old, new)
+
     node.add_on_set_parameters_callback(on_set)
+    if on_change is not None:
+        node.add_post_set_parameters_callback(post_set)
     return config
 
 
@@ -293,7 +321,8 @@ def markdown_table(specs: Sequence[ParamSpec]) -> str:
         rule = " / ".join(f"`{c}`" for c in s.spec.choices) if s.spec.choices else \
             sc.rule_text(s.spec)
         default = sc.format_yaml_value(s.default)
-        rows.append(f"| `{s.name}` | `{cell(default)}` | {cell(rule)} | {cell(s.meaning)} |")
+        meaning = s.meaning + ("" if s.read_only else " Writable at run time.")
+        rows.append(f"| `{s.name}` | `{cell(default)}` | {cell(rule)} | {cell(meaning)} |")
     return "\n".join(rows) + "\n"
 
 
@@ -350,7 +379,8 @@ def _kind(node) -> str:
     return f"value {node.value!r}"
 
 
-def read_parameter_file(path) -> dict[str, dict[str, Any]]:
+def read_parameter_file(path, *, lines: dict[tuple[str, str], int] | None = None
+                        ) -> dict[str, dict[str, Any]]:
     """Check a ROS 2 parameter file as rcl reads it; its values by node name and flat name.
 
     The file must be YAML whose top level maps node names (``controller``, ``/**``,
@@ -359,7 +389,8 @@ def read_parameter_file(path) -> dict[str, dict[str, Any]]:
     a list of values of one of those types.
 
     Returns ``{node key: {parameter name: value}}`` (node keys joined with ``/``, values as
-    PyYAML reads them).
+    PyYAML reads them). ``lines``, when given, receives the line (1-based) of each key:
+    ``lines[(node key, parameter name)]``.
 
     Raises:
         ParameterFileError: unreadable file, YAML syntax error, a file rcl would refuse, or
@@ -402,11 +433,11 @@ def read_parameter_file(path) -> dict[str, dict[str, Any]]:
             fail(node, f"a key must be a non-empty name, got a {_kind(node)}")
         return node.value
 
-    def parameters(mapping, prefix: str, values: dict[str, Any]) -> None:
+    def parameters(mapping, prefix: str, values: dict[str, Any], section: str) -> None:
         for key_node, value in mapping.value:
             name = prefix + key_of(key_node)
             if isinstance(value, yaml.MappingNode):
-                parameters(value, name + ".", values)
+                parameters(value, name + ".", values, section)
                 continue
             if isinstance(value, yaml.SequenceNode):
                 types = []
@@ -421,6 +452,8 @@ def read_parameter_file(path) -> dict[str, dict[str, Any]]:
             elif value.value == "" and value.style is None:
                 fail(key_node, f"parameter {name!r} has no value")
             values[name] = yaml.safe_load(yaml.serialize(value))
+            if lines is not None:
+                lines[(section, name)] = key_node.start_mark.line + 1
 
     sections = [0]  # ros__parameters sections read so far
 
@@ -434,7 +467,7 @@ def read_parameter_file(path) -> dict[str, dict[str, Any]]:
                 if not isinstance(value, yaml.MappingNode):
                     fail(value, f"{prefix}: '{_PARAMS_KEY}' must map parameter names to "
                                 f"values, got a {_kind(value)}")
-                parameters(value, "", out.setdefault(prefix, {}))
+                parameters(value, "", out.setdefault(prefix, {}), prefix)
                 sections[0] += 1
                 continue
             node = f"{prefix}/{key}" if prefix else key

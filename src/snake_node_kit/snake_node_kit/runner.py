@@ -152,6 +152,9 @@ def ros_process(args: list[str] | None = None, *,
     for sig in previous:
         signal.signal(sig, on_signal)
     select_fastdds_profile()
+    from snake_node_kit.overrides import set_process_arguments
+
+    set_process_arguments(args)  # the nodes read their parameter sources from it
     try:
         rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
         yield stop
@@ -174,20 +177,23 @@ def help_requested(args: Sequence[str] | None = None) -> bool:
     return any(a in ("-h", "--help") for a in user)
 
 
-def parameters_help(config: type, node_name: str | None = None) -> str:
+def parameters_help(config: type, node_name: str | None = None, *,
+                    read_only: bool = False) -> str:
     """How to set the ROS parameters of a node declared by ``config`` (a configuration class of
     :mod:`snake_model.schema`), then each one (:func:`snake_node_kit.params.parameter_help`).
-    ``node_name`` (default: the configuration's key) names the parameter file's section."""
+    ``node_name`` (default: the configuration's key) names the parameter file's section;
+    ``read_only``: the node applies no run-time change (every parameter is read-only)."""
     from snake_model import schema as sc
     from snake_node_kit.params import parameter_help, parameter_specs
 
-    specs = parameter_specs(config)
+    specs = parameter_specs(config, read_only=read_only)
     node_name = node_name or sc.config_info(config).key
     example = next((s for s in specs if not s.name.startswith("robot.")
                     and s.spec.kind in ("float", "int")), specs[0])
     return (
         "ROS parameters (read at start-up; rclpy rejects a value outside its range, and the\n"
-        "node exits 2 naming it). Set them after --ros-args:\n"
+        "node exits 2 naming it, as it does for a key it does not declare). Set them after\n"
+        "--ros-args; those marked writable also with `ros2 param set NODE NAME VALUE`:\n"
         f"  -p NAME:=VALUE         one value, e.g. -p {example.name}:="
         f"{sc.format_yaml_value(example.default)}\n"
         "  --params-file FILE     a ROS 2 parameter file: a section per node name,\n"
@@ -200,7 +206,7 @@ def parameters_help(config: type, node_name: str | None = None) -> str:
 
 
 def node_help(prog: str, config: type | None, description: str = "",
-              node_name: str | None = None) -> str:
+              node_name: str | None = None, *, read_only: bool = False) -> str:
     """The ``--help`` text of a node executable: usage, ``description``, how it stops and what
     its exit codes mean, and :func:`parameters_help` of ``config`` (if given)."""
     text = (f"usage: {prog} [-h] [--ros-args [-p NAME:=VALUE ...] [--params-file FILE] "
@@ -210,7 +216,7 @@ def node_help(prog: str, config: type | None, description: str = "",
     text += ("Runs until SIGINT/SIGTERM (exit 0); a bad parameter prints one line naming it "
              "and exits 2.\n")
     if config is not None:
-        text += "\n" + parameters_help(config, node_name)
+        text += "\n" + parameters_help(config, node_name, read_only=read_only)
     return text
 
 
@@ -264,8 +270,10 @@ def run_node(factory: Callable[[], object], prog: str, args: list[str] | None = 
     if parameters is None:
         parameters = getattr(factory, "CONFIG", None)
     if help_requested(args):
+        applies = getattr(factory, "applies_changes", None)
         print(node_help(prog, parameters, _module_summary(factory) if description is None
-                        else description), end="")
+                        else description,
+                        read_only=not (callable(applies) and applies())), end="")
         return 0
     import rclpy
     from rclpy.executors import ExternalShutdownException

@@ -33,6 +33,10 @@ and zero torque is applied in their place; stamps from the future are
 rejected; duplicate or older stamps are ignored (counted as stale). Counters
 are published on ``/diagnostics``.
 
+``clock_period_s``, ``side_forces_period_s``, ``marker_period_s`` and
+``diagnostics_period_s`` can be changed while it runs (``ros2 param set /simulator
+marker_period_s 0.5``); every other parameter is read-only.
+
 Services: ``reset`` (std_srvs/Trigger) puts the robot back to its initial
 condition (sim time keeps running forward, so clocks never jump back);
 ``pause`` (std_srvs/SetBool) stops and restarts stepping.
@@ -226,14 +230,34 @@ class SimulatorNode(ConfiguredNode):
         self._connected = False
         self._peer_timer = self.create_timer(_PEER_POLL_S, self._wait_for_peers,
                                              clock=steady_clock())
-        self.create_timer(cfg.diagnostics_period_s, self._publish_diagnostics,
-                          clock=steady_clock())
+        self._diag_timer = self.create_timer(cfg.diagnostics_period_s, self._publish_diagnostics,
+                                             clock=steady_clock())
         self.get_logger().info(
             f"simulator: {n} links, dt {self._config.dt_s * 1e3:g} ms, control period "
             f"{self._config.control_period_s * 1e3:g} ms, mode {self._mode}"
             + (f" x{self._rtf:g}" if self._mode == "free_running" else "")
             + f", executor {cfg.executor}"
         )
+
+    def on_config_changed(self, old: SimulatorNodeConfig, new: SimulatorNodeConfig) -> None:
+        """A run-time change (``ros2 param set``) of a publish period: the next /clock,
+        side_forces or markers message is due one new period after the last one (0: with
+        every state; markers 0: none); the diagnostics timer is made anew. The physics, the
+        mode and the stepping are read-only."""
+        def retime(next_ns: int, old_s: float, new_s: float) -> tuple[int, int]:
+            old_ns, new_ns = int(round(old_s * 1e9)), int(round(new_s * 1e9))
+            return next_ns + new_ns - old_ns, new_ns
+
+        self._next_clock_ns, self._clock_period_ns = retime(
+            self._next_clock_ns, old.clock_period_s, new.clock_period_s)
+        self._next_f_ns, self._f_period_ns = retime(
+            self._next_f_ns, old.side_forces_period_s, new.side_forces_period_s)
+        self._next_marker_ns, self._marker_period_ns = retime(
+            self._next_marker_ns, old.marker_period_s, new.marker_period_s)
+        if new.diagnostics_period_s != old.diagnostics_period_s:
+            self.destroy_timer(self._diag_timer)
+            self._diag_timer = self.create_timer(new.diagnostics_period_s,
+                                                 self._publish_diagnostics, clock=steady_clock())
 
     # ------------------------------------------------------------------ start
     def matched_peers(self) -> dict[str, int]:

@@ -591,7 +591,7 @@ def _parser():
         prog="snake-record",
         description="Record the snake suite's topics into a rosbag2 (Jazzy) MCAP bag folder. "
                     "Options override the node's parameters (--ros-args -p NAME:=VALUE).",
-        epilog=parameters_help(RecorderNodeConfig),
+        epilog=parameters_help(RecorderNodeConfig, read_only=True),
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument("-o", "--output", default=None, metavar="DIR",
