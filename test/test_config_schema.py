@@ -24,7 +24,13 @@ from snake_controller.manipulability_node import manipulability_schema
 from snake_controller.node import controller_schema
 from snake_controller.node_config import ControllerNodeConfig, ManipulabilityNodeConfig
 from snake_model import schema as sc
-from snake_node_kit.params import ParameterValueError, ParamSpec, parameter_values, schema_defaults
+from snake_node_kit.params import (
+    NODE_SECTION,
+    ParameterValueError,
+    ParamSpec,
+    parameter_values,
+    schema_defaults,
+)
 from snake_sim.core import InitialCondition, SimConfig, SimConfigError, load_sim_config
 from snake_sim.node import simulator_schema
 from snake_sim.node_config import SimulatorNodeConfig
@@ -125,7 +131,7 @@ def test_core_files_load_to_the_defaults_through_from_mapping():
 def test_every_yaml_value_is_declared_and_valid(ros_yaml, node):
     specs = {s.name: s for s in SCHEMAS[node]()}
     values = _flatten(ros_yaml["/**"]["ros__parameters"])
-    values.update(_flatten(ros_yaml[node]["ros__parameters"]))
+    values.update(_flatten(ros_yaml[NODE_SECTION.format(node)]["ros__parameters"]))
     unknown = sorted(set(values) - set(specs))
     assert not unknown, f"{node}: parameters in snake.yaml that the node does not declare"
     for name, value in values.items():
@@ -143,7 +149,7 @@ def test_yaml_values_build_the_node_config_through_the_declaration_path(ros_yaml
     cls = NODE_CONFIGS[node]
     specs = {s.name: s for s in SCHEMAS[node]()}
     values = _flatten(ros_yaml["/**"]["ros__parameters"])
-    values.update(_flatten(ros_yaml[node]["ros__parameters"]))
+    values.update(_flatten(ros_yaml[NODE_SECTION.format(node)]["ros__parameters"]))
     checked = {name: specs[name].check(value) for name, value in values.items()}
     cfg = sc.from_flat(cls, checked)
     assert cfg == cls()
@@ -151,7 +157,7 @@ def test_yaml_values_build_the_node_config_through_the_declaration_path(ros_yaml
 
 
 def test_yaml_names_only_known_nodes(ros_yaml):
-    assert set(ros_yaml) == {"/**", *SCHEMAS}
+    assert set(ros_yaml) == {"/**", *(NODE_SECTION.format(n) for n in SCHEMAS)}
 
 
 def test_robot_section_equals_the_model_defaults_and_robot_yaml(ros_yaml):

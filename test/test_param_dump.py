@@ -58,7 +58,7 @@ def _states(bag: Path) -> dict[str, list[tuple[int, bytes]]]:
 
 def test_param_dump_fed_back_reproduces_the_lockstep_run(tmp_path):
     import yaml
-    from ros2cli import ros2, run_ros2
+    from ros2_command import ros2, run_ros2
     from rosgraph_msgs.msg import Clock
     from rosproc import Suite, require_executables
 

@@ -218,7 +218,7 @@ def test_help_and_descriptors_mark_what_is_writable():
 
 
 def test_ros2_param_describe_set_and_get_against_a_running_controller(tmp_path):
-    from ros2cli import run_ros2
+    from ros2_command import run_ros2
     from rosproc import Suite, require_executables, wait_for
 
     require_executables(("snake_controller", "controller"))
