@@ -12,6 +12,7 @@ snake-bringup and of every node, and the two bags hold the same joint_states and
 from __future__ import annotations
 
 import signal
+import time
 from pathlib import Path
 
 import pytest
@@ -79,7 +80,13 @@ def test_param_dump_fed_back_reproduces_the_lockstep_run(tmp_path):
         assert rc == 0, out
         dumps = {}
         for node in ("simulator", "controller", "manipulability"):
-            rc, out = run_ros2(suite, "param", "dump", f"/{node}", timeout_s=60.0)
+            # a daemon just started may not have discovered the node yet: ask again until
+            # it has (a deadline, no sleep)
+            deadline = time.monotonic() + 30.0
+            while True:
+                rc, out = run_ros2(suite, "param", "dump", f"/{node}", timeout_s=60.0)
+                if rc == 0 or "Node not found" not in out or time.monotonic() > deadline:
+                    break
             assert rc == 0, out
             dumps[node] = yaml.safe_load(out)[f"/{node}"]["ros__parameters"]
             (tmp_path / f"{node}.yaml").write_text(out)

@@ -151,7 +151,7 @@ def _error_line(out: str, prog: str) -> str:
 def test_a_node_refuses_a_misspelled_key_with_one_line(suite, tmp_path, case):
     args = ["--ros-args"]
     if case == "own section":  # written for any namespace, as a launch file may write it
-        text = _replace("controller:\n  ros__parameters:\n",
+        text = _replace("/**/controller:\n  ros__parameters:\n",
                         "/**/controller:\n  ros__parameters:\n    lookahed_m: 1.0\n")
         args += ["--params-file", str(_write(tmp_path, "c.yaml", text))]
         want = r"node '/controller' has no parameter 'lookahed_m' \(parameter file .*c\.yaml'"
@@ -188,10 +188,10 @@ def test_a_node_takes_the_shipped_file_and_logs_its_defaults_at_debug_level(suit
 
 BRINGUP_TYPOS = {
     "modle": ("    mode: lockstep", "    modle: coulomb",
-              r"node '/simulator' has no parameter 'modle' \(parameter file '.*', line 41, "
-              r"section 'simulator'\); did you mean 'mode'\?"),
+              r"node '/simulator' has no parameter 'modle' \(parameter file '.*', line 42, "
+              r"section '/\*\*/simulator'\); did you mean 'mode'\?"),
     "control_perod_s": ("    control_period_s: 0.01", "    control_perod_s: 0.01",
-                        r"'control_perod_s' .*line 24.*did you mean 'control_period_s'"),
+                        r"'control_perod_s' .*line 25.*did you mean 'control_period_s'"),
 }
 
 
