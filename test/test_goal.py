@@ -133,6 +133,53 @@ def test_help_exits_0_and_names_the_timeout(capsys):
     assert "--wait-s" in capsys.readouterr().out
 
 
+@pytest.mark.parametrize("argv", [
+    ["--keep", "--wait-s", "2.5", "line"],
+    ["line", "--keep", "--wait-s", "2.5"],
+    ["--wait-s", "9", "line", "--wait-s", "2.5", "--keep"],  # after the subcommand wins
+    ["line", "--start", "1", "2", "--keep", "--wait-s", "2.5", "--direction", "0", "1"],
+])
+def test_keep_and_wait_go_before_or_after_the_subcommand(argv):
+    args = goal_cli._parser().parse_args(argv)
+    assert args.kind == "line" and args.keep is True and args.wait_s == 2.5
+
+
+@pytest.mark.parametrize("kind_argv", [
+    ["circle", "--center", "0", "0", "--radius", "1"],
+    ["waypoints", "0", "0", "1", "1"],
+    ["line"],
+])
+def test_keep_and_wait_keep_their_defaults_and_work_after_every_kind(kind_argv):
+    args = goal_cli._parser().parse_args(kind_argv)
+    assert args.keep is False and args.wait_s == 10.0
+    args = goal_cli._parser().parse_args([*kind_argv, "--keep", "--wait-s", "0.5"])
+    assert args.keep is True and args.wait_s == 0.5
+
+
+def test_main_takes_keep_after_the_subcommand(monkeypatch):
+    """``snake-goal line --keep`` gets past parsing (argparse used to exit 2 on it)."""
+    import snake_node_kit.runner
+
+    class Reached(Exception):
+        pass
+
+    def stop_here(*args, **kwargs):
+        raise Reached
+
+    monkeypatch.setattr(snake_node_kit.runner, "ros_process", stop_here)
+    with pytest.raises(Reached):
+        goal_cli.main(["line", "--keep", "--wait-s", "0.1"])
+
+
+def test_help_of_a_kind_names_the_common_options(capsys):
+    with pytest.raises(SystemExit) as exc:
+        goal_cli._parser().parse_args(["line", "--help"])
+    assert exc.value.code == 0
+    out = capsys.readouterr().out
+    assert "--keep" in out and "--wait-s" in out and "--start X Y" in out
+    assert out.count("--keep") == 2  # usage and options, once each
+
+
 # ------------------------------------------------------------------------ processes
 
 

@@ -4,6 +4,8 @@
     snake-goal circle --center X Y --radius R [--cw] [--segments K]
     snake-goal waypoints X1 Y1 X2 Y2 [X3 Y3 ...]
 
+``--wait-s S`` and ``--keep`` go before or after the subcommand.
+
 A path of 2 poses is a line through them (direction first -> second, extended
 both ways); more poses are a polyline; a circle is sent as a closed polyline
 of ``--segments`` points. A point equal to the one before it is dropped; a goal
@@ -119,25 +121,56 @@ def sendable_points(points_xy_m) -> tuple[np.ndarray, int]:
     return out, len(pts) - len(out)
 
 
+#: Defaults of the options that go before or after the subcommand.
+WAIT_S_DEFAULT = 10.0
+
+
+def _common_options(*, defaults: bool) -> argparse.ArgumentParser:
+    """The options every subcommand takes, as a parent parser.
+
+    The top-level parser gets them with their defaults; each subcommand gets them with
+    ``argparse.SUPPRESS`` defaults, so that ``snake-goal --keep line`` keeps the ``--keep``
+    given before the subcommand (a subparser's defaults would overwrite it).
+    """
+    def default(value):
+        return value if defaults else argparse.SUPPRESS
+
+    common = argparse.ArgumentParser(add_help=False)
+    common.add_argument("--wait-s", type=non_negative_float("s"),
+                        default=default(WAIT_S_DEFAULT), metavar="S",
+                        help="seconds to wait for the controller and the acknowledgments; "
+                             f"exit 1 after (default {WAIT_S_DEFAULT:g})")
+    common.add_argument("--keep", action="store_true", default=default(False),
+                        help="stay up (latched) until Ctrl-C")
+    return common
+
+
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog=PROG, description=__doc__.split("\n\n")[0])
-    p.add_argument("--wait-s", type=non_negative_float("s"), default=10.0,
-                   help="seconds to wait for the controller and the acknowledgments; "
-                        "exit 1 after (default 10)")
-    p.add_argument("--keep", action="store_true", help="stay up (latched) until Ctrl-C")
+    """The parser; ``--wait-s`` and ``--keep`` go before or after the subcommand."""
+    p = argparse.ArgumentParser(prog=PROG, description=__doc__.split("\n\n")[0],
+                             parents=[_common_options(defaults=True)],
+                             epilog="--wait-s and --keep go before or after the subcommand "
+                                    "(snake-goal line --keep). "
+                                    "'snake-goal KIND --help' shows a kind's arguments.")
     sub = p.add_subparsers(dest="kind", required=True)
-    line = sub.add_parser("line", help="a straight line through --start along --direction")
+    common = [_common_options(defaults=False)]
+    line = sub.add_parser("line", parents=common,
+                          help="a straight line through --start along --direction")
     line.add_argument("--start", nargs=2, type=finite_float, default=(0.0, 0.0),
-                      metavar=("X", "Y"))
+                      metavar=("X", "Y"), help="a point of the line [m] (default 0 0)")
     line.add_argument("--direction", nargs=2, type=finite_float, default=(1.0, 0.0),
-                      metavar=("DX", "DY"))
-    circ = sub.add_parser("circle", help="a circle, counter-clockwise unless --cw")
-    circ.add_argument("--center", nargs=2, type=finite_float, required=True, metavar=("X", "Y"))
+                      metavar=("DX", "DY"), help="its direction, any length (default 1 0)")
+    circ = sub.add_parser("circle", parents=common,
+                          help="a circle, counter-clockwise unless --cw")
+    circ.add_argument("--center", nargs=2, type=finite_float, required=True, metavar=("X", "Y"),
+                      help="[m]")
     circ.add_argument("--radius", type=finite_float, required=True, help="[m]")
     circ.add_argument("--cw", action="store_true")
     circ.add_argument("--segments", type=int, default=72)
-    wp = sub.add_parser("waypoints", help="a polyline through X1 Y1 X2 Y2 ...")
-    wp.add_argument("coords", nargs="+", type=finite_float)
+    wp = sub.add_parser("waypoints", parents=common,
+                        help="a polyline through X1 Y1 X2 Y2 ...")
+    wp.add_argument("coords", nargs="+", type=finite_float,
+                    help="X1 Y1 X2 Y2 ...: the points [m], in pairs")
     return p
 
 
