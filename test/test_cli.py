@@ -73,6 +73,28 @@ def test_argparse_reports_the_flag_and_exits_2(capsys):
     assert "snake-x: error: argument --duration: must be a finite number > 0 [s], got '-1'" in err
 
 
+@pytest.mark.parametrize("text", ["-2", "-2.", "-.5", "-1e3", "-1.5e-3", "-2E+2", "-inf", "-nan"])
+def test_number_parser_takes_every_negative_number_for_a_value(text):
+    ap = cli.NumberArgumentParser(prog="snake-x")
+    ap.add_argument("--at", nargs=2, type=float)
+    ap.add_argument("--flag", action="store_true")
+    sub = ap.add_subparsers(dest="kind")
+    sub.add_parser("pos").add_argument("xs", nargs="+", type=float)
+    args = ap.parse_args(["--at", "0", text, "--flag"])
+    assert args.at[1] == float(text) or (args.at[1] != args.at[1] and text == "-nan")
+    assert args.flag
+    assert ap.parse_args(["pos", text, "1"]).xs[1] == 1.0  # the subparser too
+
+
+@pytest.mark.parametrize("text", ["-x", "-e3", "--1", "-1e", "-1x"])
+def test_number_parser_leaves_what_is_no_number_an_option(capsys, text):
+    ap = cli.NumberArgumentParser(prog="snake-x")
+    ap.add_argument("--at", nargs=2, type=float)
+    with pytest.raises(SystemExit):
+        ap.parse_args(["--at", "0", text])
+    assert "argument --at: expected 2 arguments" in capsys.readouterr().err
+
+
 def test_error_and_warning_lines_fold_whitespace():
     out = io.StringIO()
     cli.print_error("snake-x", "bad\n  value   here", stream=out)

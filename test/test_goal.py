@@ -171,6 +171,36 @@ def test_main_takes_keep_after_the_subcommand(monkeypatch):
         goal_cli.main(["line", "--keep", "--wait-s", "0.1"])
 
 
+@pytest.mark.parametrize("text, value", [
+    ("-2", -2.0), ("-1.5", -1.5), ("-.5", -0.5), ("-2.", -2.0), ("-1e3", -1000.0),
+    ("-1E3", -1000.0), ("-1.5e-3", -1.5e-3), ("-2.5e+2", -250.0), ("-.5e1", -5.0),
+])
+def test_negative_numbers_in_any_notation_are_values(text, value):
+    parse = goal_cli._parser().parse_args
+    args = parse(["line", "--start", "0", text, "--direction", text, "1"])
+    assert args.start == [0.0, value] and args.direction == [value, 1.0]
+    np.testing.assert_allclose(goal_cli.goal_points(args)[0], [0.0, value])
+    args = parse(["circle", "--center", text, text, "--radius", "2", "--keep"])
+    assert args.center == [value, value] and args.keep
+    args = parse(["waypoints", text, "0", "1", text, "--wait-s", "1"])
+    assert args.coords == [value, 0.0, 1.0, value] and args.wait_s == 1.0
+    args = parse(["waypoints", text, text, "3", "4"])  # a negative number first
+    assert args.coords == [value, value, 3.0, 4.0]
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["line", "--start", "0", "-inf"], "argument --start: must be finite, got '-inf'"),
+    (["line", "--start", "0", "-x"], "argument --start: expected 2 arguments"),
+    (["line", "--bogus"], "unrecognized arguments: --bogus"),
+    (["line", "--start", "-1e3", "--keep"], "argument --start: expected 2 arguments"),
+])
+def test_what_is_not_a_number_is_still_an_option(capsys, argv, message):
+    with pytest.raises(SystemExit) as exc:
+        goal_cli._parser().parse_args(argv)
+    assert exc.value.code == 2
+    assert message in capsys.readouterr().err.splitlines()[-1]
+
+
 def test_help_of_a_kind_names_the_common_options(capsys):
     with pytest.raises(SystemExit) as exc:
         goal_cli._parser().parse_args(["line", "--help"])

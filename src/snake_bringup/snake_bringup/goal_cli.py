@@ -4,7 +4,8 @@
     snake-goal circle --center X Y --radius R [--cw] [--segments K]
     snake-goal waypoints X1 Y1 X2 Y2 [X3 Y3 ...]
 
-``--wait-s S`` and ``--keep`` go before or after the subcommand.
+``--wait-s S`` and ``--keep`` go before or after the subcommand; negative numbers in any
+notation (``-2``, ``-.5``, ``-1e3``, ``-1.5e-3``) are values (``line --start 0 -1e3``).
 
 A path of 2 poses is a line through them (direction first -> second, extended
 both ways); more poses are a polyline; a circle is sent as a closed polyline
@@ -35,7 +36,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from snake_node_kit.cli import finite_float, non_negative_float, print_error, print_warning
+from snake_node_kit.cli import (
+    NumberArgumentParser,
+    finite_float,
+    non_negative_float,
+    print_error,
+    print_warning,
+)
 
 __all__ = [
     "ACKNOWLEDGING_NODES",
@@ -135,7 +142,7 @@ def _common_options(*, defaults: bool) -> argparse.ArgumentParser:
     def default(value):
         return value if defaults else argparse.SUPPRESS
 
-    common = argparse.ArgumentParser(add_help=False)
+    common = NumberArgumentParser(add_help=False)
     common.add_argument("--wait-s", type=non_negative_float("s"),
                         default=default(WAIT_S_DEFAULT), metavar="S",
                         help="seconds to wait for the controller and the acknowledgments; "
@@ -146,11 +153,13 @@ def _common_options(*, defaults: bool) -> argparse.ArgumentParser:
 
 
 def _parser() -> argparse.ArgumentParser:
-    """The parser; ``--wait-s`` and ``--keep`` go before or after the subcommand."""
-    p = argparse.ArgumentParser(prog=PROG, description=__doc__.split("\n\n")[0],
+    """The parser; ``--wait-s`` and ``--keep`` go before or after the subcommand, and negative
+    numbers in any notation (-2, -.5, -1e3, -1.5e-3) are values."""
+    p = NumberArgumentParser(prog=PROG, description=__doc__.split("\n\n")[0],
                              parents=[_common_options(defaults=True)],
                              epilog="--wait-s and --keep go before or after the subcommand "
-                                    "(snake-goal line --keep). "
+                                    "(snake-goal line --keep); negative numbers are values "
+                                    "in any notation (line --start 0 -1e3). "
                                     "'snake-goal KIND --help' shows a kind's arguments.")
     sub = p.add_subparsers(dest="kind", required=True)
     common = [_common_options(defaults=False)]

@@ -15,12 +15,14 @@ from __future__ import annotations
 
 import argparse
 import math
+import re
 import sys
 from collections.abc import Callable
 from pathlib import Path
 from typing import TextIO
 
 __all__ = [
+    "NumberArgumentParser",
     "existing_file",
     "finite_float",
     "new_path",
@@ -31,6 +33,27 @@ __all__ = [
     "print_error",
     "print_warning",
 ]
+
+
+#: A negative number in any notation Python's ``float`` reads: -2, -1.5, -.5, -1e3, -1.5e-3,
+#: -2., and -inf / -nan (so that those reach the argument type and its "must be finite").
+NEGATIVE_NUMBER = re.compile(
+    r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$|^-(inf|infinity|nan)$", re.IGNORECASE)
+
+
+class NumberArgumentParser(argparse.ArgumentParser):
+    """An ``ArgumentParser`` that takes every negative number for a value, never an option.
+
+    argparse (Python 3.11) takes ``-2`` and ``-.5`` for values but ``-1e3`` or ``-1.5e-3`` for
+    an unknown option (``expected 2 arguments``). This parser widens that rule to
+    :data:`NEGATIVE_NUMBER`; its subparsers (``add_subparsers``) are of this class too. Real
+    options still work, as long as none of the parser's own options looks like a number.
+    """
+
+    def __init__(self, *args, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        # argparse keeps its rule in this attribute (used by _parse_optional); no public hook
+        self._negative_number_matcher = NEGATIVE_NUMBER
 
 
 def _unit_suffix(unit: str | None) -> str:
