@@ -106,7 +106,7 @@ def test_stream_summary_counts_gaps_and_ignores_repeats(rng):
                              custom_data={"control_period_s": "0.005"})
     assert half["period_source"] == "control_period_s" and half["expected_count"] == 99
     assert half["missing_count"] == 49 and len(half["gaps"]) == 49
-    for name in ("/goal_path", "/diagnostics", "/snake1/markers"):
+    for name in ("/goal_path", "/goal_accepted", "/diagnostics", "/snake1/markers"):
         assert st.stream_summary(name, grid, stamped=True, custom_data={})["expected_count"] is None
     flat = st.stream_summary("/side_forces", [], stamped=False, custom_data={})
     assert flat["gaps"] is None and flat["no_expectation"] == "no header stamp"
@@ -137,6 +137,48 @@ def test_info_names_expected_counts_and_gaps(tmp_path, capsys):
     assert bag_main(["info", str(bag), "--json"]) == 0
     as_json = json.loads(capsys.readouterr().out)
     assert as_json["topics"] == json.loads(json.dumps(info["topics"]))
+
+
+def test_event_topics_get_no_period_and_are_shown_as_events(tmp_path, capsys):
+    """goal_path and goal_accepted are events: a goal of the bring-up stamped 0 and one of
+    snake-goal stamped with the wall clock are two stamps ~1.8e9 s apart, not a period."""
+    from snake_msgs_py.cdr import goal_ack_bytes, path_bytes
+
+    wall_ns = 1_780_000_000 * 1_000_000_000
+    folder = tmp_path / "events"
+    with BagWriter(folder, flush_period_s=None) as w:
+        for name in ("goal_path", "goal_accepted", "/clock"):
+            w.add_topic("/" + name.lstrip("/"), cv.SUITE_TOPICS[name][0])
+        w.add_topic("/snake1/goal_accepted", cv.SUITE_TOPICS["goal_accepted"][0])
+        for k in range(20):
+            w.write("/clock", _clock(k * PERIOD_NS), k * PERIOD_NS)
+        for i, stamp in enumerate((0, wall_ns)):
+            w.write("/goal_path", path_bytes(stamp, np.array([[0.0, 0.0], [1.0, float(i)]])),
+                    i * 10 * PERIOD_NS)
+            for node in ("/controller", "/manipulability"):
+                w.write("/goal_accepted", goal_ack_bytes(stamp, node), i * 10 * PERIOD_NS)
+            for k in range(3):  # three goals, equally spaced: still events
+                w.write("/snake1/goal_accepted", goal_ack_bytes(k * PERIOD_NS, "/snake1/c"),
+                        k * PERIOD_NS)
+    info = bag_info(folder)
+    topics = {t["name"]: t for t in info["topics"]}
+    for name in ("/goal_path", "/goal_accepted", "/snake1/goal_accepted"):
+        t = topics[name]
+        assert t["stamped"] and t["period_ns"] is None and t["expected_count"] is None, t
+        assert t["missing_count"] is None and t["gaps"] is None, t
+        assert t["no_expectation"] == st.EVENTS, t
+    assert topics["/goal_accepted"]["distinct_stamps"] == 2
+    assert topics["/clock"]["expected_count"] == 20  # a stream keeps its expectation
+    assert info["missing_count"] == 0
+    lines = format_info(info).splitlines()
+    accepted = next(line for line in lines if "/goal_accepted " in line)
+    assert accepted.endswith("| events (2 stamps), no period"), accepted
+    for line in lines:
+        if "goal_" in line:
+            assert "expected" not in line and "(period" not in line, line
+    assert bag_main(["info", str(folder), "--json"]) == 0
+    as_json = {t["name"]: t for t in json.loads(capsys.readouterr().out)["topics"]}
+    assert as_json["/goal_accepted"]["period_ns"] is None
 
 
 def test_bag_whose_states_end_early_is_cut_short(tmp_path):

@@ -17,6 +17,7 @@ from typing import Any
 from snake_bag.reader import Bag, block_messages, open_bag, topic_table
 from snake_bag.stamps import (
     CONTROL_BASENAMES,
+    EVENTS,
     GAP_FACTOR,
     STATE_BASENAMES,
     basename,
@@ -247,6 +248,10 @@ def gap_text(gap: Mapping[str, Any], period_ns: int | None) -> str:
 
 def _expectation_text(topic: Mapping[str, Any]) -> str:
     expected = topic.get("expected_count")
+    if topic.get("no_expectation") == EVENTS:
+        stamps = topic.get("distinct_stamps")
+        return " | events" + ("" if stamps is None else
+                              f" ({stamps} stamp{'s' if stamps != 1 else ''}), no period")
     if expected is None:
         return ""
     period = topic["period_ns"] / 1e9

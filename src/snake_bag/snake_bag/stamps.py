@@ -16,8 +16,11 @@ waiting on with the same stamp)::
 
 T comes from the bag's ``custom_data`` when the writer stored it (:func:`metadata_period_ns`),
 else it is the median of the positive stamp steps (:func:`infer_period_ns`), which a few gaps
-do not move. Topics that are not regular streams (a latched goal, markers, diagnostics, logs,
-parameter events; or steps too uneven around their median) get no expectation.
+do not move. Topics that are not regular streams get no expectation: event topics
+(:data:`EVENT_BASENAMES`: a goal, its acknowledgments, logs, parameter events, published when
+something happens, so the step between two stamps is no period), the other irregular topics
+(:data:`IRREGULAR_BASENAMES`: markers, diagnostics, the recorder's progress), and stamps too
+uneven around their median.
 
 No rclpy here (the bag library imports no ROS), so the suite's topic names are spelled out
 below; test_bag.py checks them against :mod:`snake_msgs_py.conventions`.
@@ -38,6 +41,8 @@ __all__ = [
     "STAMP_OFFSET",
     "STATE_BASENAMES",
     "CONTROL_BASENAMES",
+    "EVENT_BASENAMES",
+    "EVENTS",
     "basename",
     "header_stamp_ns",
     "infer_period_ns",
@@ -55,9 +60,17 @@ STATE_BASENAMES = ("joint_states", "head_pose", "head_twist")
 #: Topics stamped once per control period with the state they belong to: the states, the
 #: controller's commands (stamped with the state answered) and the manipulability node's alpha_m.
 CONTROL_BASENAMES = STATE_BASENAMES + ("joint_commands", "alpha_m")
-#: Topics that are stamped but not a regular stream: no expected count.
-IRREGULAR_BASENAMES = ("goal_path", "markers", "diagnostics", "rosout", "parameter_events",
-                       "tf_static", "robot_description")
+#: Event topics: published when something happens (a goal, the acknowledgments of a goal, a
+#: log line, a parameter change, a latched description), never periodically. Their stamps
+#: (a goal's stamp is the wall clock of the one who sent it) have no period: no expected count.
+EVENT_BASENAMES = ("goal_path", "goal_accepted", "rosout", "parameter_events", "tf_static",
+                   "robot_description")
+#: Topics that are stamped but not a regular stream: no expected count. The events, and
+#: streams whose stamps are not their own times (markers, diagnostics, and record_progress:
+#: the newest state written, reported at a wall-clock period).
+IRREGULAR_BASENAMES = EVENT_BASENAMES + ("markers", "diagnostics", "record_progress")
+#: ``no_expectation`` of an event topic.
+EVENTS = "events (published when something happens, not periodically)"
 #: A stream is regular when at least this share of its positive steps lie within
 #: ``_REGULAR_TOLERANCE`` of the period (a gap is one step; jitter of wall stamps is small).
 _REGULAR_SHARE = 0.5
@@ -157,9 +170,10 @@ def stream_summary(topic: str, stamps_ns: Any, *, stamped: bool,
     ``last_stamp_ns``, ``period_ns``, ``period_source`` (a custom_data key, or ``"stamps"``
     for the median step), ``expected_count``, ``missing_count`` and ``gaps`` (a list of
     ``{"start_ns", "end_ns", "missing"}``: the stamps present on either side of the hole and
-    how many messages it misses). Without an expectation (not stamped, not a regular stream,
-    fewer than 2 stamps) ``period_*``, ``expected_count``, ``missing_count`` and ``gaps`` are
-    None and ``no_expectation`` says why; otherwise ``no_expectation`` is None.
+    how many messages it misses). Without an expectation (not stamped, an event topic
+    (``no_expectation`` is :data:`EVENTS`), not a regular stream, fewer than 2 stamps)
+    ``period_*``, ``expected_count``, ``missing_count`` and ``gaps`` are None and
+    ``no_expectation`` says why; otherwise ``no_expectation`` is None.
     """
     out: dict[str, Any] = {
         "stamped": stamped, "distinct_stamps": None, "first_stamp_ns": None,
@@ -174,6 +188,9 @@ def stream_summary(topic: str, stamps_ns: Any, *, stamped: bool,
     if unique.size:
         out["first_stamp_ns"] = int(unique[0])
         out["last_stamp_ns"] = int(unique[-1])
+    if basename(topic) in EVENT_BASENAMES:
+        out["no_expectation"] = EVENTS
+        return out
     if basename(topic) in IRREGULAR_BASENAMES:
         out["no_expectation"] = "not a regular stream"
         return out
