@@ -201,18 +201,53 @@ def test_garbage_missing_and_truncated_input(tmp_path, experiment, capsys, lease
     assert main([str(clock_only)]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "no joint_states, head_pose, head_twist" in err
-    # A recording cut off (writer killed): what is readable is reported, with a warning.
+
+
+def _killed_bag(tmp_path, experiment):
+    """A recording cut off as by kill -9: no metadata.yaml, the file without its summary."""
     bag = write_suite_bag(tmp_path / "cut", experiment, chunk_size=4000)
     data = (bag / "cut_0.mcap").read_bytes()
     (bag / "metadata.yaml").unlink()
     (bag / "cut_0.mcap").write_bytes(data[: len(data) // 2])
+    return bag
+
+
+def test_a_bag_cut_short_is_refused_with_exit_1_naming_the_repair(tmp_path, experiment, lease):
+    """As snake-bag info (exit 1, 'snake-bag recover'): one line, nothing written."""
+    from snake_tools.bag_cli import main as bag_main
+
+    bag = _killed_bag(tmp_path, experiment)
+    assert bag_main(["info", str(bag)]) == 1  # what snake-bag info says of it
     out = tmp_path / "cut-report"
-    assert main([str(bag), "--out", str(out), "--no-figures"]) == 0
+    res = subprocess.run([sys.executable, "-m", "snake_bringup.report", str(bag), "--out",
+                          str(out), "--no-figures"], capture_output=True, text=True,
+                         timeout=120, cwd=str(tmp_path), env=ros_env(lease()))
+    assert res.returncode == 1 and res.stdout == "", res
+    assert res.stderr.count("\n") == 1, res.stderr
+    assert res.stderr.startswith(f"snake-report: error: {bag} was cut short"), res.stderr
+    assert "cut_0.mcap" in res.stderr and f"'snake-bag recover {bag}'" in res.stderr
+    assert "--allow-damaged" in res.stderr
+    assert not out.exists()
+    with pytest.raises(ReportError, match="was cut short"):
+        load_run(bag)
+
+
+def test_a_bag_cut_short_is_reported_with_allow_damaged_or_once_recovered(
+        tmp_path, experiment, capsys):
+    from snake_bag import recover_bag
+
+    bag = _killed_bag(tmp_path, experiment)
+    out = tmp_path / "cut-report"
+    assert main([str(bag), "--out", str(out), "--no-figures", "--allow-damaged"]) == 0
     captured = capsys.readouterr()
     assert "warning" in captured.err and "cut_0.mcap" in captured.err
     summary = json.loads((out / "summary.json").read_text())
     assert 10 < summary["n_samples"] < len(experiment.t)
     assert summary["bag"]["damaged"] is True
+    recover_bag(bag)  # what the error line says to do
+    again = tmp_path / "recovered-report"
+    assert main([str(bag), "--out", str(again), "--no-figures"]) == 0
+    assert json.loads((again / "summary.json").read_text())["n_samples"] == summary["n_samples"]
 
 
 #: Run in a fresh interpreter: no ROS Python package can be imported (rclpy, rosidl, message

@@ -33,7 +33,8 @@ with a ``robot:`` section), else the ``robot.*`` values the recorder stored in t
 ``goal_path`` of the bag takes effect at the first state the recorder logged at or after it
 (``RunRecord.goals``), and the cross-track error of a row is taken from the goal in force at
 its time; ``path`` is the last goal (default the x axis). Gaps in the state and command
-topics (``snake_bag.bag_info``) refuse the bag unless ``allow_gaps``; the controller
+topics (``snake_bag.bag_info``) refuse the bag unless ``allow_gaps``, and so do files cut
+short (a killed recording: ``bag_info``'s ``damaged``) unless ``allow_damaged``; the controller
 kind comes from the
 controller's ``/diagnostics``; ``wall_s`` from the publish (DDS source) times of the first
 and last state (of a re-published state, its last publication); ``slip_steps`` from the
@@ -59,11 +60,11 @@ from snake_msgs_py.names import TOPIC_TYPES as SUITE_TOPIC_TYPES
 from snake_msgs_py.names import joint_names as suite_joint_names
 from snake_msgs_py.names import same_type
 
-from .errors import ReportError
+from .errors import BagCutShortError, ReportError
 from .record import RunRecord, goal_in_force
 
-__all__ = ["CONVENTIONS", "STATE_TOPICS", "TOPIC_BASES", "TOPIC_TYPES", "gaps_text", "load_run",
-           "topic_gaps"]
+__all__ = ["CONVENTIONS", "STATE_TOPICS", "TOPIC_BASES", "TOPIC_TYPES", "cut_short_text",
+           "gaps_text", "load_run", "topic_gaps"]
 
 STATE_TOPICS = ("joint_states", "head_pose", "head_twist")
 TOPIC_BASES = STATE_TOPICS + ("joint_commands", "side_forces", "wheel_slip",
@@ -206,8 +207,19 @@ def gaps_text(gaps: Sequence[dict[str, Any]], limit: int = 3) -> str:
     return ", ".join(shown) + (f" and {more} more gaps" if more > 0 else "")
 
 
+def cut_short_text(bag: str | Path, info: dict[str, Any]) -> str:
+    """One line: the bag's files were cut short (:func:`snake_bag.bag_info` ``damaged``),
+    the first problem, and how to repair it (the advice of ``snake-bag info``)."""
+    problems = info["problems"]
+    first = problems[0] if problems else "a file is incomplete"
+    more = f" (+{len(problems) - 1} more)" if len(problems) > 1 else ""
+    return (f"{bag} was cut short (a killed recording?): {first}{more}; repair it with "
+            f"'snake-bag recover {bag}', or report what is readable with --allow-damaged")
+
+
 def load_run(bag: str | Path, *, config: str | Path | None = None,
-             namespace: str | None = None, allow_gaps: bool = False) -> RunRecord:
+             namespace: str | None = None, allow_gaps: bool = False,
+             allow_damaged: bool = False) -> RunRecord:
     """The arrays of the run recorded in ``bag`` (module docstring).
 
     ``allow_gaps``: build the record even when the state or command topics have gaps (their
@@ -215,8 +227,14 @@ def load_run(bag: str | Path, *, config: str | Path | None = None,
     ``problems`` and in ``provenance["gaps"]``. Without it such a bag raises ReportError:
     a summary over the rows that are left would look like a complete run.
 
+    ``allow_damaged``: build the record from what is readable of a bag whose files were cut
+    short (``bag_info(...)["damaged"]``: a killed recording, with no summary and often a
+    truncated last chunk; the problems are then in ``problems``). Without it such a bag
+    raises BagCutShortError (``snake-bag recover`` repairs it; a recovered bag is read).
+
     Raises:
         snake_bag.BagError: not a readable ROS 2 bag.
+        BagCutShortError: the bag's files were cut short (unless ``allow_damaged``).
         ReportError: no complete state, a malformed state or command, unusable parameters,
             gaps in the state or command topics (unless ``allow_gaps``).
     """
@@ -224,6 +242,8 @@ def load_run(bag: str | Path, *, config: str | Path | None = None,
 
     bag = Path(bag)
     info = bag_info(bag)
+    if info["damaged"] and not allow_damaged:
+        raise BagCutShortError(cut_short_text(bag, info))
     problems = list(info["problems"])
     types = {t["name"]: t["type"] for t in info["topics"]}
     names = _topic_names(list(types), namespace)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from snake_controller.errors import ControllerError
 
-__all__ = ["ExperimentError", "ReportError"]
+__all__ = ["BagCutShortError", "ExperimentError", "ReportError"]
 
 
 class ExperimentError(ControllerError):
@@ -13,3 +13,8 @@ class ExperimentError(ControllerError):
 
 class ReportError(ControllerError):
     """The bag cannot give a report; the message names the bag and what is missing."""
+
+
+class BagCutShortError(ReportError):
+    """The bag's files were cut short (a killed recording: no summary, a truncated chunk);
+    ``snake-bag recover`` repairs them. ``snake-report`` exits 1 for it, as ``snake-bag info``."""

@@ -1,7 +1,7 @@
 """``snake-report``: the experiment's summary.json, time series and figures from a recorded bag.
 
     snake-report BAG [--out DIR] [--config FILE] [--namespace NS] [--snapshots K] [--no-figures]
-                     [--allow-gaps]
+                     [--allow-gaps] [--allow-damaged]
 
 Reads a rosbag2 MCAP bag recorded from the ROS suite (``snake-record`` / ``snake-bringup``)
 with :func:`snake_bag.read_bag` (a killed recording is read up to the last flush),
@@ -21,11 +21,15 @@ Loss is never silent: a bag whose state or command topics (``joint_states``, ``h
 ``snake-bag info``) is refused, with one line naming the gaps (topic, sim time, length),
 unless ``--allow-gaps`` is given; then every gap is a warning line and is listed in
 ``summary.json`` (``bag.gaps``, ``bag.missing_messages``, ``problems``). A recording cut short
-(``snake-bag info``) is reported the same way.
+(``snake-bag info``) is reported the same way. A bag whose files were cut short (a recording
+killed with ``kill -9``: no summary, no metadata.yaml, a truncated chunk; ``snake-bag info``
+says it is damaged and exits 1) is refused with one line saying so and naming
+``snake-bag recover``, exit 1, unless ``--allow-damaged`` is given; then each problem is a
+warning line and the report is of what was readable (``bag.damaged`` in summary.json).
 
-Exit codes: 0 written; 2 bad input (no bag, not a ROS 2 bag, no complete state, gaps without
-``--allow-gaps``): one line on stderr, no traceback. Damaged files give one warning line each
-and the report of what was readable.
+Exit codes: 0 written; 1 the bag's files were cut short (without ``--allow-damaged``; as
+``snake-bag info``); 2 bad input (no bag, not a ROS 2 bag, no complete state, gaps without
+``--allow-gaps``): one line on stderr, no traceback.
 """
 
 from __future__ import annotations
@@ -41,7 +45,7 @@ import snake_model as sm
 from snake_node_kit.cli import print_error, print_warning
 
 from .bag_record import load_run
-from .errors import ReportError
+from .errors import BagCutShortError, ReportError
 from .metrics import run_summary, slip_text
 from .record import RunRecord
 from .writers import write_run
@@ -88,11 +92,16 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--allow-gaps", action="store_true",
                     help="report a bag whose state/command topics have gaps (named as "
                          "warnings and in summary.json) instead of refusing it")
+    ap.add_argument("--allow-damaged", action="store_true",
+                    help="report what is readable of a bag whose files were cut short (a "
+                         "killed recording; named as warnings) instead of refusing it with "
+                         "exit 1 ('snake-bag recover BAG' repairs it)")
     return ap
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of ``snake-report``; returns the exit code (0 written, 2 bad input)."""
+    """Entry point of ``snake-report``; returns the exit code (0 written, 1 the bag was cut
+    short, 2 bad input)."""
     args = build_parser().parse_args(argv)
     if args.snapshots < 1:
         print_error(PROG, f"--snapshots must be >= 1, got {args.snapshots}")
@@ -103,11 +112,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     out = args.out if args.out is not None else bag.parent / f"{bag.name}-report"
     try:
         run = load_run(bag, config=args.config, namespace=args.namespace,
-                       allow_gaps=args.allow_gaps)
+                       allow_gaps=args.allow_gaps, allow_damaged=args.allow_damaged)
         for problem in run.problems:
             print_warning(PROG, problem)
         summary = write_report(run, out, figures=not args.no_figures,
                                n_snapshots=args.snapshots)
+    except BagCutShortError as exc:
+        print_error(PROG, str(exc))
+        return 1
     except (BagError, ReportError, sm.SnakeModelError) as exc:
         print_error(PROG, str(exc))
         return 2
