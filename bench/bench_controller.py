@@ -147,7 +147,7 @@ def bench_scenario() -> bool:
     print(f"  wall {wall:.2f} s (controller {t_ctl:.2f} s, simulator + loop {wall - t_ctl:.2f} s)"
           f", real-time factor {rtf:.1f}x  {'PASS' if passed else 'FAIL'} (>= {TARGET_RTF:.0f}x)")
     print(f"  end: head at x = {rep.r[0]:.2f} m, y = {rep.r[1]:.3f} m, "
-          f"slip steps {rep.slip_steps_total}")
+          f"|f| > f_max in {rep.slip_steps_total} physics steps")
     return passed
 
 

@@ -414,7 +414,8 @@ def main(argv: list[str] | None = None) -> int:
             f"n={n:4d}  kernel {res.kernel_us_per_step:8.2f} us/step (min "
             f"{res.kernel_us_per_step_min:.2f})  step() {res.step_us_per_period:8.1f} us/period  "
             f"head moved {res.head_displacement_m:.3f} m  max|f| {res.max_abs_side_force_N:.2f} N  "
-            f"slip steps {res.slip_steps}  sideslip {res.constraint_residual_mps:.1e} m/s"
+            f"|f| > f_max steps {res.slip_steps}  "
+            f"constraint residual {res.constraint_residual_mps:.1e} m/s"
         )
         if mujoco is not None:
             if res.mujoco_error:

@@ -20,7 +20,7 @@ import pytest
 import yaml
 
 from snake_bringup import experiment, report
-from snake_bringup.metrics import run_summary, slip_text
+from snake_bringup.metrics import run_summary, slip_text, steps_over_f_max_text
 from snake_bringup.run import run_experiment
 from snake_bringup.scenario import ExperimentSetup, load_experiment_setup, setup_from_mapping
 
@@ -164,7 +164,10 @@ def test_the_claims_config_runs_in_one_command(tmp_path, capsys):
     assert experiment.main(["--compare", "--duration", "0.5", "--no-figures", "--quiet",
                             "--config", str(CLAIMS_FILE), "--out", str(tmp_path)]) == 0
     out = capsys.readouterr().out
-    assert out.count("slip steps 0") == 2 and "sliding" not in out  # exact contact
+    assert out.count("|f| > f_max in 0 physics steps") == 2  # steps over the side-force bound
+    # exact contact: nothing slides (the part before the output folder)
+    assert not any("slid" in li.split(" -> ")[0] or "slip" in li.split(" -> ")[0]
+                   for li in out.splitlines())
 
 
 def test_slip_text_of_a_summary():
@@ -172,10 +175,16 @@ def test_slip_text_of_a_summary():
                       "lock_in_s": None}) == ""
     text = slip_text({"sliding_fraction": 0.0231, "slip_distance_m": [0.1, 0.3, 0.012],
                       "lock_in_s": 1.234})
-    assert text == (", sliding 2.31 % of wheel-steps, slip 0.412 m (all wheels, most "
-                    "0.300 m on wheel 2), lock-in at 1.23 s")
+    assert text == (", wheels sliding 2.31 % of wheel-steps, slide distance 0.412 m (all "
+                    "wheels, most 0.300 m on wheel 2), lock-in at 1.23 s")
     assert slip_text({"sliding_fraction": 0.5, "slip_distance_m": [1.0],
                       "lock_in_s": None}).endswith(", never locked in")
+
+
+def test_steps_over_f_max_text_names_the_bound():
+    assert steps_over_f_max_text({"slip_steps": 0}) == "|f| > f_max in 0 physics steps"
+    assert steps_over_f_max_text({"slip_steps": 1}) == "|f| > f_max in 1 physics step"
+    assert steps_over_f_max_text({"slip_steps": None}) == "|f| > f_max: -"
 
 
 def _coulomb_config(tmp_path, mu):
@@ -192,8 +201,11 @@ def test_experiment_line_names_the_slip_of_a_coulomb_run(tmp_path, capsys):
     line = capsys.readouterr().out
     s = run_summary(run_experiment("ordinary", load_experiment_setup(cfg), 1.0))
     assert s["sliding_fraction"] > 0.0
-    assert f"sliding {100 * s['sliding_fraction']:.2f} % of wheel-steps" in line
-    assert f"slip {sum(s['slip_distance_m']):.3f} m" in line
+    assert f"wheels sliding {100 * s['sliding_fraction']:.2f} % of wheel-steps" in line
+    assert f"slide distance {sum(s['slip_distance_m']):.3f} m" in line
+    # the steps over the side-force bound and the sliding wheels: two words, one each
+    assert f"|f| > f_max in {s['slip_steps']} physics step" in line
+    assert "slip" not in line.split(" -> ")[0], line
     assert ("never locked in" if s["lock_in_s"] is None else "lock-in at") in line
 
 

@@ -28,7 +28,7 @@ from snake_node_kit.cli import existing_file, int_at_least, positive_float
 from snake_sim.core import SimConfigError
 
 from .errors import ExperimentError
-from .metrics import compare_summaries, slip_text
+from .metrics import compare_summaries, slip_text, steps_over_f_max_text
 from .record import RunRecord
 from .run import COMPARE_KINDS, DEFAULT_DURATION_S, control_periods, run_experiment
 from .scenario import load_experiment_setup
@@ -148,7 +148,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         rtf = s["real_time_factor"]
         print(f"{kind}: winding {s['winding_amplitude_m']:.3f} m, mean |f| "
               f"{s['mean_side_force_N']:.3f} N, mean |tau| {s['mean_torque_Nm']:.3f} N m, "
-              f"x {s['distance_x_m']:.2f} m, slip steps {s['slip_steps']}{slip_text(s)}, "
+              f"x {s['distance_x_m']:.2f} m, {steps_over_f_max_text(s)}{slip_text(s)}, "
               f"{rtf:.1f}x real time -> {where}")
     return 0
 

@@ -15,7 +15,7 @@ from .jsonutil import jsonable
 from .record import RunRecord, goal_in_force
 
 __all__ = ["LOCK_IN_HOLD_S", "as_array", "compare_summaries", "run_summary",
-           "sliding_metrics", "slip_text", "summarize"]
+           "sliding_metrics", "slip_text", "steps_over_f_max_text", "summarize"]
 
 #: A robot has locked into its gait once no wheel slides for this long [s] (or to the end).
 LOCK_IN_HOLD_S = 1.0
@@ -60,27 +60,44 @@ def sliding_metrics(t, sliding, lateral_velocity_mps) -> dict[str, Any]:
             "slip_distance_m": [float(d) for d in distance], "lock_in_s": lock_in}
 
 
+def steps_over_f_max_text(summary: Mapping[str, Any]) -> str:
+    """The side-force-bound part of a run's one-line text: ``|f| > f_max in 3 physics steps``.
+
+    It counts ``slip_steps``: the simulator's physics steps whose end state has some side force
+    |f_i| above the paper's bound f_max (``robot.f_max``), where the no-sideslip constraint
+    asks more of the ground than the bound; in the exact contact mode the wheels hold anyway.
+    Not the sliding of the coulomb contact mode (:func:`slip_text`). ``"|f| > f_max: -"``
+    when the summary has no count (a bag without the simulator's diagnostics).
+    """
+    steps = summary.get("slip_steps")
+    if steps is None:
+        return "|f| > f_max: -"
+    return f"|f| > f_max in {steps} physics step{'s' if steps != 1 else ''}"
+
+
 def slip_text(summary: Mapping[str, Any]) -> str:
-    """The slip part of a run's one-line text (``snake-experiment``, ``snake-report``).
+    """The sliding part of a run's one-line text (``snake-experiment``, ``snake-report``).
 
     Empty when the summary has no sliding metrics (the exact contact mode, or a bag without
     ``wheel_slip``: ``sliding_fraction`` null); otherwise, from the keys of
-    :func:`sliding_metrics`,
+    :func:`sliding_metrics` (the wheels that slide sideways in the coulomb contact mode),
 
-        ", sliding 2.31 % of wheel-steps, slip 0.412 m (all wheels, most 0.101 m on wheel 1),
-         lock-in at 1.23 s"
+        ", wheels sliding 2.31 % of wheel-steps, slide distance 0.412 m (all wheels, most
+         0.101 m on wheel 1), lock-in at 1.23 s"
 
-    with "never locked in" when ``lock_in_s`` is null (a wheel still slides at the end).
+    with "never locked in" when ``lock_in_s`` is null (a wheel still slides at the end). The
+    word is "sliding" throughout, so that it is not taken for the count of steps over the
+    side-force bound (:func:`steps_over_f_max_text`) on the same line.
     """
     fraction = summary.get("sliding_fraction")
     if fraction is None:
         return ""
-    text = f", sliding {100.0 * fraction:.2f} % of wheel-steps"
+    text = f", wheels sliding {100.0 * fraction:.2f} % of wheel-steps"
     distance = summary.get("slip_distance_m") or []
     if distance:
         worst = max(range(len(distance)), key=lambda i: distance[i])
-        text += (f", slip {sum(distance):.3f} m (all wheels, most {distance[worst]:.3f} m "
-                 f"on wheel {worst + 1})")
+        text += (f", slide distance {sum(distance):.3f} m (all wheels, most "
+                 f"{distance[worst]:.3f} m on wheel {worst + 1})")
     lock_in = summary.get("lock_in_s")
     text += ", never locked in" if lock_in is None else f", lock-in at {lock_in:.2f} s"
     return text
