@@ -330,3 +330,47 @@ def test_runtime_changes_run_the_same_checks():
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown(context=ctx)
+
+
+@pytest.mark.parametrize("overrides, message", [
+    ({"control_period_s": -0.01}, "parameter 'control_period_s' must be > 0, got -0.01"),
+    ({"control_period_s": 0.0}, "parameter 'control_period_s' must be > 0, got 0.0"),
+    ({"dt_s": 5.0}, "parameter 'dt_s' must be <= 1, got 5.0"),
+    ({"robot.n_links": 1}, "parameter 'robot.n_links' must be >= 3, got 1"),
+])
+def test_a_value_out_of_range_at_start_names_the_fields_rule(overrides, message):
+    """The field's own check runs before rclpy's range check: never rclpy's 'Min: 0.0' for an
+    exclusive bound; the parameters still end with their full descriptors."""
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.node import Node
+    from rclpy.parameter import Parameter
+
+    from snake_node_kit.params import declare
+
+    ctx = Context()
+    rclpy.init(context=ctx, domain_id=0)
+    nodes = []
+    try:
+        def make(values):
+            nodes.append(Node("sim", context=ctx, start_parameter_services=False,
+                              parameter_overrides=[Parameter(k, value=v)
+                                                   for k, v in values.items()]))
+            return nodes[-1]
+
+        with pytest.raises(ParameterValueError) as exc:
+            declare(make(overrides), SimulatorNodeConfig)
+        assert str(exc.value) == message
+        assert "Min" not in str(exc.value)
+        node = make({"control_period_s": 0.02})
+        assert declare(node, SimulatorNodeConfig).sim.control_period_s == 0.02
+        d = node.describe_parameter("control_period_s")
+        assert d.read_only and d.additional_constraints == "> 0, <= 10"
+        assert (d.floating_point_range[0].from_value, d.floating_point_range[0].to_value) == \
+            (0.0, 10.0)
+        result = node.set_parameters([Parameter("control_period_s", value=0.05)])[0]
+        assert not result.successful  # read-only after start
+    finally:
+        for node in nodes:
+            node.destroy_node()
+        rclpy.try_shutdown(context=ctx)

@@ -175,3 +175,108 @@ def test_bringup_executable_exits_2_with_one_line_for_a_yaml_syntax_error(tmp_pa
     assert res.stderr.splitlines() == [res.stderr.strip()], res.stderr
     assert f"'{path}', line 4: YAML syntax error" in res.stderr
     assert "Traceback" not in res.stderr + res.stdout
+
+
+# ------------------------------------------------------------------ values against the schemas
+
+
+def _suite_nodes(*names):
+    from snake_bringup.bringup import node_configs
+
+    return node_configs(names or ("simulator", "controller", "manipulability", "recorder",
+                                  "foxglove"))
+
+
+#: name: (file text, node, line named, the rest of the message)
+BAD_VALUES = {
+    "negative_period": ("simulator:\n  ros__parameters:\n    control_period_s: -0.01\n",
+                        "simulator", 3, "parameter 'control_period_s' must be > 0, got -0.01"),
+    "zero_period": ("simulator:\n  ros__parameters:\n    control_period_s: 0.0\n",
+                    "simulator", 3, "parameter 'control_period_s' must be > 0, got 0.0"),
+    "shared_robot": ("/**:\n  ros__parameters:\n    robot:\n      m: -1.0\n", "simulator", 4,
+                     "parameter 'robot.m' must be > 0, got -1.0"),
+    "wildcard_node": ("/**/controller:\n  ros__parameters:\n    kind: fast\n", "controller", 3,
+                      "parameter 'kind' must be one of"),
+    "root_slash": ("/manipulability:\n  ros__parameters:\n    robot:\n      n_links: 1\n",
+                   "manipulability", 4, "parameter 'robot.n_links' must be >= 3, got 1"),
+    "wrong_type": ("recorder:\n  ros__parameters:\n    flush_period_s: soon\n", "recorder", 3,
+                   "parameter 'flush_period_s' must be a number, got 'soon'"),
+}
+
+
+@pytest.mark.parametrize("name", list(BAD_VALUES))
+def test_values_breaking_a_nodes_schema_name_file_line_node_parameter_and_rule(tmp_path, name):
+    from snake_node_kit.params import check_parameter_file
+
+    text, node, line, words = BAD_VALUES[name]
+    path = _write(tmp_path, name, text)
+    read_parameter_file(path)  # rcl takes the file: only the value is wrong
+    with pytest.raises(ParameterFileError) as exc:
+        check_parameter_file(path, _suite_nodes())
+    message = str(exc.value)
+    assert message.startswith(f"parameter file {str(path)!r}, line {line}, node {node!r}: "), \
+        message
+    assert words in message and "\n" not in message and "Min" not in message, message
+
+
+def test_value_checks_follow_rcls_node_keys_and_the_class_rules(tmp_path):
+    from snake_node_kit.params import check_parameter_file
+
+    nodes = _suite_nodes()
+    # the shipped file is valid for every node; a namespace or another node is not checked
+    got = check_parameter_file(CONFIG, nodes)
+    assert got["simulator"]["control_period_s"] > 0.0
+    other = _write(tmp_path, "other", "/ns/simulator:\n  ros__parameters:\n"
+                   "    control_period_s: -1.0\nfoxglove:\n  ros__parameters:\n"
+                   "    port: 8765\n    not_declared: 3\n")
+    assert check_parameter_file(other, _suite_nodes("simulator")) == {"simulator": {}}
+    # a later section wins, as in rcl; names a node does not declare are left alone
+    later = _write(tmp_path, "later", "/**:\n  ros__parameters:\n    control_period_s: -1.0\n"
+                   "    use_sim_time: true\nsimulator:\n  ros__parameters:\n"
+                   "    control_period_s: 0.02\n")
+    with pytest.raises(ParameterFileError, match=r"line 3, node 'simulator': parameter "
+                                                 r"'control_period_s' must be > 0, got -1.0"):
+        check_parameter_file(later, _suite_nodes("simulator"))  # each value is checked
+    assert check_parameter_file(later, _suite_nodes("controller")) == {"controller": {}}
+    # the values together: a cross-field rule of the class
+    cross = _write(tmp_path, "cross", "simulator:\n  ros__parameters:\n    dt_s: 0.001\n"
+                   "    control_period_s: 0.0015\n")
+    with pytest.raises(ParameterFileError, match=r"node 'simulator': control_period_s must be "
+                                                 r"an integer multiple"):
+        check_parameter_file(cross, nodes)
+
+
+def test_bringup_refuses_a_bad_value_before_starting_anything(tmp_path):
+    """``snake-bringup --config FILE --record DIR`` with ``control_period_s: -0.01``: one
+    line naming the parameter, the value and the rule, exit 2, no bag, no logs, no ROS."""
+    rp.require_executables(("snake_bringup", "snake-bringup"))
+    text, _, line, words = BAD_VALUES["negative_period"]
+    path = _write(tmp_path, "negative", text)
+    env = rp.ros_env(0)
+    env["ROS_DOMAIN_ID"] = "not-a-number"  # any rclpy.init fails: nothing may start ROS
+    bag, logs = tmp_path / "bag", tmp_path / "logs"
+    res = subprocess.run([str(rp.executable("snake_bringup", "snake-bringup")), "--config",
+                          str(path), "--record", str(bag), "--log-dir", str(logs),
+                          "--duration", "1"],
+                         capture_output=True, text=True, env=env, timeout=120,
+                         cwd=os.fspath(tmp_path))
+    assert res.returncode == 2, (res.stdout, res.stderr)
+    assert res.stdout == "" and res.stderr.splitlines() == [res.stderr.strip()], res.stderr
+    assert res.stderr.strip() == (f"snake-bringup: error: parameter file {str(path)!r}, "
+                                  f"line {line}, node 'simulator': {words}")
+    assert "> 0" in res.stderr and "-0.01" in res.stderr
+    assert not bag.exists() and not logs.exists() and not (tmp_path / "runs").exists()
+
+
+def test_the_node_alone_names_the_exclusive_rule(tmp_path):
+    """``simulator --ros-args -p control_period_s:=-0.01``: one line with the real rule (the
+    field's check runs before rclpy's range check, whose message says 'Min: 0.0')."""
+    rp.require_executables(("snake_sim", "simulator"))
+    with rp.DomainLease(__name__ + "-alone") as lease:
+        res = subprocess.run([str(rp.executable("snake_sim", "simulator")), "--ros-args",
+                              "-p", "control_period_s:=-0.01"],
+                             capture_output=True, text=True, env=rp.ros_env(lease.domain_id),
+                             timeout=120, cwd=os.fspath(tmp_path))
+    assert res.returncode == 2, (res.stdout, res.stderr)
+    assert res.stderr.strip().splitlines() == [
+        "simulator: error: parameter 'control_period_s' must be > 0, got -0.01"], res.stderr

@@ -12,8 +12,11 @@ x axis toward +x, latched) unless ``--no-goal``; runs until the sim time
 reaches ``--duration`` or Ctrl-C; then stops every node with SIGINT (SIGKILL
 after a grace period) and exits 0. If a node dies, or the simulator's clock
 does not start, it stops the rest and exits 1 naming the node. A ``--config`` that rcl
-would refuse (a YAML syntax error, a top level that is not node name -> ``ros__parameters``)
-is refused with one line naming the file and the line, exit 2, before any node starts. Each
+would refuse (a YAML syntax error, a top level that is not node name -> ``ros__parameters``),
+or whose values break the schema of a node it starts (``control_period_s: -0.01`` under
+``simulator``: the rule is ``> 0``), is refused with one line naming the file, the line, the
+node, the parameter, the value and the rule, exit 2, before anything starts (no log folder, no
+bag). Each
 node's output goes to ``LOG_DIR/<node>.log``. ``--foxglove [PORT]`` also starts the Foxglove bridge
 (``snake-foxglove``, node ``foxglove``, on 127.0.0.1:PORT, default 8765).
 
@@ -52,7 +55,8 @@ from pathlib import Path
 from snake_node_kit import share
 from snake_node_kit.cli import positive_float, print_error
 
-__all__ = ["PROG", "main", "default_config_path", "NodeProcess", "recorder_available"]
+__all__ = ["PROG", "main", "check_config", "default_config_path", "node_configs", "NodeProcess",
+           "recorder_available"]
 
 PROG = "snake-bringup"
 
@@ -164,6 +168,40 @@ def _node_argv(module: str, config: Path, *, sim_time: bool, extra: list[str]) -
     return argv + extra
 
 
+def node_configs(names) -> dict[str, type]:
+    """The configuration class (the parameter schema) of each suite node named."""
+    out: dict[str, type] = {}
+    for name in names:
+        if name == "simulator":
+            from snake_sim.node_config import SimulatorNodeConfig as cls
+        elif name == "controller":
+            from snake_controller.node_config import ControllerNodeConfig as cls
+        elif name == "manipulability":
+            from snake_controller.node_config import ManipulabilityNodeConfig as cls
+        elif name == "recorder":
+            from snake_tools.recorder_config import RecorderNodeConfig as cls
+        elif name == "foxglove":
+            from snake_tools.foxglove_config import FoxgloveNodeConfig as cls
+        else:
+            raise KeyError(f"no suite node {name!r}")
+        out[name] = cls
+    return out
+
+
+def check_config(config: Path, nodes) -> None:
+    """Refuse a parameter file before any node starts: one that rcl would refuse (syntax,
+    layout), or one whose values break the schema of a node in ``nodes`` (names), as that
+    node would at its start (:func:`snake_node_kit.params.check_parameter_file`).
+
+    Raises:
+        ParameterFileError: one line naming the file, the line, the node, the parameter, the
+            value and the rule.
+    """
+    from snake_node_kit.params import check_parameter_file
+
+    check_parameter_file(config, node_configs(nodes))
+
+
 def recorder_available() -> bool:
     """Whether the recorder node (snake_tools.recorder) can be imported."""
     try:
@@ -191,13 +229,6 @@ def main(argv: list[str] | None = None) -> int:
     if not config.is_file():
         print_error(PROG, f"parameter file {str(config)!r} not found")
         return 2
-    from snake_node_kit.params import ParameterFileError, read_parameter_file
-
-    try:  # every node gets the file: refuse it here, not in each node's log
-        read_parameter_file(config)
-    except ParameterFileError as exc:
-        print_error(PROG, exc)
-        return 2
     stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
     record_dir: Path | None = None
     if not args.no_record:
@@ -211,6 +242,13 @@ def main(argv: list[str] | None = None) -> int:
         if record_dir is not None and record_dir.exists():
             print_error(PROG, f"{str(record_dir)!r} exists already")
             return 2
+    started = ["simulator", "manipulability", "controller"]
+    started += ["recorder"] * (record_dir is not None) + ["foxglove"] * (args.foxglove is not None)
+    try:  # every node gets the file: refuse it here, not in each node's log
+        check_config(config, started)
+    except ValueError as exc:
+        print_error(PROG, exc)
+        return 2
     if args.log_dir is not None:
         log_dir = args.log_dir
     elif record_dir is not None:

@@ -17,7 +17,8 @@ their flat dotted names (``robot.m``, ``dt_s``, ``initial.phi_rad``). From that 
   :func:`parameter_help` the list that ``--help`` of a node executable prints;
 * :func:`read_parameter_file` checks a ROS 2 parameter file the way rcl will read it (so a
   command that passes one to its nodes can refuse it with the file and line, before any node
-  starts and fails with a traceback in its log).
+  starts and fails with a traceback in its log); :func:`check_parameter_file` also checks the
+  values each node would get against that node's schema, as :func:`declare` will.
 """
 
 from __future__ import annotations
@@ -40,6 +41,7 @@ __all__ = [
     "ParamSpec",
     "ParameterFileError",
     "ParameterValueError",
+    "check_parameter_file",
     "declare",
     "markdown_table",
     "parameter_help",
@@ -111,14 +113,25 @@ class ParamSpec:
             text += f" {sc.format_yaml_value(s.ros_none)} = {s.none_means}."
         return text
 
-    def descriptor(self) -> ParameterDescriptor:
-        """The ``ParameterDescriptor``: type, description, read-only, inclusive range."""
+    def descriptor(self, *, ranged: bool = True) -> ParameterDescriptor:
+        """The ``ParameterDescriptor``: type, description, read-only, inclusive range.
+
+        rclpy ranges are inclusive, so an open bound (``> 0``) is declared as its closed end
+        (``from_value = 0.0``) and ``additional_constraints`` gives the real rule.
+        ``ranged=False`` leaves out the range and read-only: :func:`declare` declares with
+        it, so that the field's own check (:meth:`check`, which names the real rule) runs
+        before rclpy's range check (whose message says ``Min: 0.0`` for ``> 0``), and then
+        sets the full descriptor.
+        """
         s = self.spec
         if s.kind not in _TYPES:
             raise TypeError(f"parameter {self.name!r}: kind {s.kind!r} has no ROS type")
         d = ParameterDescriptor(name=self.name, type=_TYPES[s.kind],
-                                description=self.description, read_only=s.read_only,
+                                description=self.description,
+                                read_only=s.read_only and ranged,
                                 additional_constraints=sc.rule_text(s))
+        if not ranged:
+            return d
         low, high = s.low, s.high
         if s.nullable and isinstance(s.ros_none, (int, float)):  # the None spelling is valid
             low = None if low is None else min(low, s.ros_none)
@@ -181,17 +194,24 @@ def declare(node, cls: type) -> Any:
     writable parameters (the suite's are all read-only); the returned object is the
     configuration at start-up.
 
+    A parameter is declared with its type but without its range (``descriptor(ranged=False)``),
+    its value checked by the field's rule, and then given its full descriptor (range,
+    read-only) with ``set_descriptor``: so a value out of range is refused with the field's
+    own message (``parameter 'control_period_s' must be > 0, got -0.01``), not rclpy's range
+    message, which gives an open bound as ``Min: 0.0``.
+
     Raises:
         ParameterValueError: a value breaks its field's rule (rclpy raises its own
-            exceptions for a wrong type or a value outside a descriptor range);
+            exception for a value of the wrong type);
         the class's error: the values together break a rule of the class.
     """
     specs = parameter_specs(cls)
     by_name = {s.name: s for s in specs}
     values: dict[str, Any] = {}
     for spec in specs:
-        param = node.declare_parameter(spec.name, spec.default, spec.descriptor())
+        param = node.declare_parameter(spec.name, spec.default, spec.descriptor(ranged=False))
         values[spec.name] = spec.check(param.value)
+        node.set_descriptor(spec.name, spec.descriptor())
     source = f"the parameters of node {node.get_name()!r}"
     config = sc.from_flat(cls, values, source=source)
 
@@ -353,6 +373,8 @@ def _kind(node) -> str:
 def read_parameter_file(path) -> dict[str, dict[str, Any]]:
     """Check a ROS 2 parameter file as rcl reads it; its values by node name and flat name.
 
+    (:func:`check_parameter_file` also checks the values against the nodes' schemas.)
+
     The file must be YAML whose top level maps node names (``controller``, ``/**``,
     ``/**/controller``, or namespaces nesting node names) to ``ros__parameters:``, which maps
     parameter names (nested at their dots) to a value: a bool, integer, float or string, or
@@ -366,6 +388,11 @@ def read_parameter_file(path) -> dict[str, dict[str, Any]]:
             an empty one (rcl reads it as no parameters at all: never what was meant); the
             one-line message names the file and the line.
     """
+    return _read_parameter_file(path)[0]
+
+
+def _read_parameter_file(path) -> tuple[dict[str, dict[str, Any]], dict[tuple[str, str], int]]:
+    """:func:`read_parameter_file`, and the line (1-based) of each ``(node key, name)``."""
     from pathlib import Path
 
     import yaml
@@ -396,18 +423,20 @@ def read_parameter_file(path) -> dict[str, dict[str, Any]]:
         fail(root, f"the top level must be {expected}, got a {_kind(root)}")
 
     out: dict[str, dict[str, Any]] = {}
+    lines: dict[tuple[str, str], int] = {}
 
     def key_of(node) -> str:
         if not isinstance(node, yaml.ScalarNode) or not node.value:
             fail(node, f"a key must be a non-empty name, got a {_kind(node)}")
         return node.value
 
-    def parameters(mapping, prefix: str, values: dict[str, Any]) -> None:
+    def parameters(mapping, prefix: str, values: dict[str, Any], node: str) -> None:
         for key_node, value in mapping.value:
             name = prefix + key_of(key_node)
             if isinstance(value, yaml.MappingNode):
-                parameters(value, name + ".", values)
+                parameters(value, name + ".", values, node)
                 continue
+            lines[(node, name)] = key_node.start_mark.line + 1
             if isinstance(value, yaml.SequenceNode):
                 types = []
                 for item in value.value:
@@ -434,7 +463,7 @@ def read_parameter_file(path) -> dict[str, dict[str, Any]]:
                 if not isinstance(value, yaml.MappingNode):
                     fail(value, f"{prefix}: '{_PARAMS_KEY}' must map parameter names to "
                                 f"values, got a {_kind(value)}")
-                parameters(value, "", out.setdefault(prefix, {}))
+                parameters(value, "", out.setdefault(prefix, {}), prefix)
                 sections[0] += 1
                 continue
             node = f"{prefix}/{key}" if prefix else key
@@ -453,4 +482,69 @@ def read_parameter_file(path) -> dict[str, dict[str, Any]]:
                 fail(key_node, f"{node!r} holds no '{_PARAMS_KEY}:'")
 
     names(root, "")
+    return out, lines
+
+
+def _node_key_pattern(key: str):
+    """The node names a parameter file's node key applies to, as a regex of rcl's rules:
+    ``/**`` any number of namespace levels, ``*`` one name; a key without a leading ``/``
+    is taken from the root (``controller`` is ``/controller``)."""
+    import re
+
+    parts = []
+    for token in ("/" + key.lstrip("/")).split("/")[1:]:
+        if token == "**":
+            parts.append("(/[^/]+)*")
+        else:
+            parts.append("/" + ".*".join(re.escape(p) for p in token.split("*"))
+                         .replace(".*", "[^/]*"))
+    return re.compile("".join(parts))
+
+
+def check_parameter_file(path, nodes: Mapping[str, type]) -> dict[str, dict[str, Any]]:
+    """:func:`read_parameter_file`, then the values of each node against its schema.
+
+    ``nodes`` maps the fully qualified name of each node that will get the file
+    (``/simulator``, or ``simulator`` for the root namespace) to its configuration class
+    (``SimulatorNodeConfig``, ...). Every section that applies to a node (``/**``, its name,
+    ``/**/name``, ... in file order, later ones winning as in rcl) gives it values; each of
+    the node's declared parameters is checked by its field's rule (:meth:`ParamSpec.check`,
+    as :func:`declare` does at the node's start), then the values together by the class
+    (:func:`snake_model.schema.from_flat`: cross-field rules). Names a node does not declare
+    are left alone (rcl ignores them too: ``/**`` holds the parameters of several nodes).
+
+    Returns:
+        the values per node name, as the checks took them.
+
+    Raises:
+        ParameterFileError: as :func:`read_parameter_file`, or a value that breaks a rule:
+            one line naming the file, the line, the node, the parameter, the value and the
+            rule (``parameter file 'f.yaml', line 7, node 'simulator': parameter
+            'control_period_s' must be > 0, got -0.01``).
+    """
+    values, lines = _read_parameter_file(path)
+    where = f"parameter file {str(path)!r}"
+    out: dict[str, dict[str, Any]] = {}
+    for node_name, cls in nodes.items():
+        fqn = "/" + node_name.lstrip("/")
+        specs = {s.name: s for s in parameter_specs(cls)}
+        mine: dict[str, Any] = {}
+        for key, section in values.items():
+            if not _node_key_pattern(key).fullmatch(fqn):
+                continue
+            for name, value in section.items():
+                spec = specs.get(name)
+                if spec is None:
+                    continue
+                at = f"{where}, line {lines[(key, name)]}, node {node_name.lstrip('/')!r}"
+                try:
+                    mine[name] = spec.check(value)
+                except ParameterValueError as exc:
+                    raise ParameterFileError(f"{at}: {exc}") from None
+        node = node_name.lstrip("/")
+        try:
+            sc.from_flat(cls, mine, source=f"{where} (node {node!r})")
+        except ValueError as exc:
+            raise ParameterFileError(f"{where}, node {node!r}: {exc}") from None
+        out[node_name] = mine
     return out
