@@ -200,7 +200,17 @@ BAD_VALUES = {
     "root_slash": ("/manipulability:\n  ros__parameters:\n    robot:\n      n_links: 1\n",
                    "manipulability", 4, "parameter 'robot.n_links' must be >= 3, got 1"),
     "wrong_type": ("recorder:\n  ros__parameters:\n    flush_period_s: soon\n", "recorder", 3,
-                   "parameter 'flush_period_s' must be a number, got 'soon'"),
+                   "parameter 'flush_period_s' must be a float, got 'soon', which rcl reads as "
+                   "a string"),
+    # rclpy refuses an integer for a double parameter: the node would exit 2 on it
+    "int_for_float": ("simulator:\n  ros__parameters:\n    dt_s: 0.001\n    control_period_s: 1\n",
+                      "simulator", 4, "parameter 'control_period_s' must be a float (write 1.0, "
+                      "not 1), got 1, which rcl reads as an integer"),
+    "ints_for_floats": ("simulator:\n  ros__parameters:\n    initial:\n      head_xy_m: [0, 1]\n",
+                        "simulator", 4, "parameter 'initial.head_xy_m' must be a float"),
+    # rcl reads -1e-3 as a double (PyYAML as a string): the rule is what is wrong
+    "exponent": ("simulator:\n  ros__parameters:\n    dt_s: -1e-3\n", "simulator", 3,
+                 "parameter 'dt_s' must be > 0, got -0.001"),
 }
 
 
@@ -238,6 +248,11 @@ def test_value_checks_follow_rcls_node_keys_and_the_class_rules(tmp_path):
                                                  r"'control_period_s' must be > 0, got -1.0"):
         check_parameter_file(later, _suite_nodes("simulator"))  # each value is checked
     assert check_parameter_file(later, _suite_nodes("controller")) == {"controller": {}}
+    # what rcl reads as a double is one here too (PyYAML reads 1e-3 as a string)
+    exponent = _write(tmp_path, "exponent", "simulator:\n  ros__parameters:\n    dt_s: 1e-3\n"
+                      "    control_period_s: 1e-2\n")
+    assert check_parameter_file(exponent, _suite_nodes("simulator")) == {
+        "simulator": {"dt_s": 0.001, "control_period_s": 0.01}}
     # the values together: a cross-field rule of the class
     cross = _write(tmp_path, "cross", "simulator:\n  ros__parameters:\n    dt_s: 0.001\n"
                    "    control_period_s: 0.0015\n")

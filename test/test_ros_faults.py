@@ -339,7 +339,7 @@ STARTED = re.compile(r"started (.*); logs in")
 
 @pytest.fixture(scope="module")
 def bringups(tmp_path_factory):
-    """A good 3 s bring-up and one with a broken controller config, run side by side."""
+    """A good 3 s bring-up and one whose recorder dies at its start, run side by side."""
     rp.require_executables(("snake_bringup", "snake-bringup"))
     tmp = tmp_path_factory.mktemp("bringup")
     good = rp.Suite(f"{__name__}.bringup-ok", tmp / "ok")
@@ -351,8 +351,11 @@ def bringups(tmp_path_factory):
                             "--log-dir", str(tmp / "free" / "nodes"))
         p_ok = good.start("snake_bringup", "snake-bringup", "--duration", "3", "--no-record",
                           "--log-dir", str(tmp / "ok" / "nodes"))
-        p_bad = bad.start("snake_bringup", "snake-bringup", "--duration", "3", "--no-record",
-                          "--config", str(bad_yaml(tmp / "bad.yaml", simulator=False)),
+        # a node that dies after it started (its parameters are fine: a bad value is refused
+        # before anything starts, test_param_file.py): a recorder whose folder cannot be made
+        (tmp / "a_file").write_text("")
+        p_bad = bad.start("snake_bringup", "snake-bringup", "--duration", "3",
+                          "--record", str(tmp / "a_file" / "bag"),
                           "--log-dir", str(tmp / "bad" / "nodes"))
         # the children's pids while bring-up runs
         children = STARTED.search(p_ok.wait_for_output(STARTED.pattern, 60.0).string).group(1)
@@ -397,5 +400,5 @@ def test_bringup_mode_option_overrides_the_config(bringups):
 def test_bringup_with_a_broken_node_exits_1_naming_it(bringups):
     rc, out = bringups["bad"]
     assert rc == 1, out
-    assert "FAILED: controller (exit code 2)" in out, out
-    assert "'kind' must be one of" in out  # the tail of the controller's log
+    assert re.search(r"FAILED: recorder \(exit code [1-9]", out), out
+    assert "Not a directory" in out  # the tail of the recorder's log

@@ -391,8 +391,10 @@ def read_parameter_file(path) -> dict[str, dict[str, Any]]:
     return _read_parameter_file(path)[0]
 
 
-def _read_parameter_file(path) -> tuple[dict[str, dict[str, Any]], dict[tuple[str, str], int]]:
-    """:func:`read_parameter_file`, and the line (1-based) of each ``(node key, name)``."""
+def _read_parameter_file(path) -> tuple[dict[str, dict[str, Any]], dict[tuple[str, str], int],
+                                         dict[tuple[str, str], Any]]:
+    """:func:`read_parameter_file`, the line (1-based) of each ``(node key, name)`` and the type
+    rcl gives its value (:func:`_rcl_type`; a list of them for a list)."""
     from pathlib import Path
 
     import yaml
@@ -424,6 +426,7 @@ def _read_parameter_file(path) -> tuple[dict[str, dict[str, Any]], dict[tuple[st
 
     out: dict[str, dict[str, Any]] = {}
     lines: dict[tuple[str, str], int] = {}
+    rcl_types: dict[tuple[str, str], Any] = {}
 
     def key_of(node) -> str:
         if not isinstance(node, yaml.ScalarNode) or not node.value:
@@ -447,8 +450,11 @@ def _read_parameter_file(path) -> tuple[dict[str, dict[str, Any]], dict[tuple[st
                 if len(set(types)) > 1:
                     fail(value, f"parameter {name!r}: the values of a list must have one "
                                 f"type, got {', '.join(sorted(set(types)))}")
+                rcl_types[(node, name)] = types
             elif value.value == "" and value.style is None:
                 fail(key_node, f"parameter {name!r} has no value")
+            else:
+                rcl_types[(node, name)] = _rcl_type(value)
             values[name] = yaml.safe_load(yaml.serialize(value))
 
     sections = [0]  # ros__parameters sections read so far
@@ -482,7 +488,38 @@ def _read_parameter_file(path) -> tuple[dict[str, dict[str, Any]], dict[tuple[st
                 fail(key_node, f"{node!r} holds no '{_PARAMS_KEY}:'")
 
     names(root, "")
-    return out, lines
+    return out, lines, rcl_types
+
+
+#: The rcl type each schema kind needs (rclpy does not convert an integer to a double).
+_KIND_RCL = {"float": "float", "int": "int", "bool": "bool", "str": "str", "floats": "float",
+             "strs": "str"}
+_RCL_NAMES = {"float": "a float", "int": "an integer", "bool": "a bool", "str": "a string"}
+
+
+def _as_rcl_reads(spec: ParamSpec, value: Any, rcl: Any) -> Any:
+    """The value as rcl gives it to the node (PyYAML reads ``1e-10`` as a string, rcl as a
+    double), or ParameterValueError when rcl's type is not the parameter's (rclpy refuses an
+    integer for a double parameter: ``control_period_s: 1`` must be ``1.0``)."""
+    want = _KIND_RCL.get(spec.spec.kind)
+    items = rcl if isinstance(rcl, list) else [rcl]
+    if want is not None and items and any(t != want for t in items):
+        got = next(t for t in items if t != want)
+        hint = " (write 1.0, not 1)" if want == "float" and got == "int" else ""
+        raise ParameterValueError(
+            f"parameter {spec.name!r} must be {_RCL_NAMES[want]}{hint}, got {value!r}, which "
+            f"rcl reads as {_RCL_NAMES.get(got, got)}")
+
+    def one(v: Any, t: str) -> Any:
+        if t == "float" and isinstance(v, str):
+            return float(v.lower().replace(".inf", "inf").replace(".nan", "nan"))
+        if t == "str" and v is None:
+            return "null"  # rcl takes the plain text
+        return v
+
+    if isinstance(rcl, list):
+        return [one(v, t) for v, t in zip(value, rcl, strict=True)]
+    return one(value, rcl)
 
 
 def _node_key_pattern(key: str):
@@ -508,10 +545,12 @@ def check_parameter_file(path, nodes: Mapping[str, type]) -> dict[str, dict[str,
     (``/simulator``, or ``simulator`` for the root namespace) to its configuration class
     (``SimulatorNodeConfig``, ...). Every section that applies to a node (``/**``, its name,
     ``/**/name``, ... in file order, later ones winning as in rcl) gives it values; each of
-    the node's declared parameters is checked by its field's rule (:meth:`ParamSpec.check`,
-    as :func:`declare` does at the node's start), then the values together by the class
-    (:func:`snake_model.schema.from_flat`: cross-field rules). Names a node does not declare
-    are left alone (rcl ignores them too: ``/**`` holds the parameters of several nodes).
+    the node's declared parameters is checked for the type rcl gives it (an integer for a
+    float parameter is refused, as rclpy refuses it) and by its field's rule
+    (:meth:`ParamSpec.check`, as :func:`declare` does at the node's start), then the values
+    together by the class (:func:`snake_model.schema.from_flat`: cross-field rules). Names a
+    node does not declare are left alone (rcl ignores them too: ``/**`` holds the parameters
+    of several nodes).
 
     Returns:
         the values per node name, as the checks took them.
@@ -522,7 +561,7 @@ def check_parameter_file(path, nodes: Mapping[str, type]) -> dict[str, dict[str,
             rule (``parameter file 'f.yaml', line 7, node 'simulator': parameter
             'control_period_s' must be > 0, got -0.01``).
     """
-    values, lines = _read_parameter_file(path)
+    values, lines, rcl_types = _read_parameter_file(path)
     where = f"parameter file {str(path)!r}"
     out: dict[str, dict[str, Any]] = {}
     for node_name, cls in nodes.items():
@@ -538,7 +577,7 @@ def check_parameter_file(path, nodes: Mapping[str, type]) -> dict[str, dict[str,
                     continue
                 at = f"{where}, line {lines[(key, name)]}, node {node_name.lstrip('/')!r}"
                 try:
-                    mine[name] = spec.check(value)
+                    mine[name] = spec.check(_as_rcl_reads(spec, value, rcl_types[(key, name)]))
                 except ParameterValueError as exc:
                     raise ParameterFileError(f"{at}: {exc}") from None
         node = node_name.lstrip("/")
