@@ -79,6 +79,11 @@ simulator:
                                        #   (controller, manipulability, recorder)
     start_joint_commands_publishers: 1  # [-] >= 0, <= 1000; hold t = 0 until this many publishers
                                         #   of joint_commands are matched (the controller)
+    stop_at_s: 0.0                  # [s] >= 0, <= 1000000000; stop stepping after the state at the
+                                    #   last period at or before this sim time (states t = 0 ..
+                                    #   stop_at_s inclusive: 3001 states for 30 s at 100 Hz; /clock
+                                    #   reaches it); the node keeps running until stopped; 0 = step
+                                    #   until stopped (snake-bringup --duration sets it)
     start_timeout_s: 30.0           # [s] >= 0, <= 86400; start anyway, with a warning, after
                                     #   waiting this long (wall) for the peers; 0 = wait indefinitely
     executor: events                # events | single_threaded; executor spinning the node: events =

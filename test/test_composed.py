@@ -51,7 +51,7 @@ def test_composed_bringup_records_every_state_from_t0(composed_bag):
     assert "suite" in out
     states = _by_stamp(bag, "/joint_states", JointState)
     last = max(states) // PERIOD_NS
-    assert last >= round(DURATION_S * 100)
+    assert last == round(DURATION_S * 100)  # t = 0 .. DURATION_S inclusive, not one more
     missing = [k for k in range(last + 1) if k * PERIOD_NS not in states]
     assert not missing, f"joint_states missing for periods {missing[:10]}"
 

@@ -21,6 +21,7 @@ import pytest
 pytest.importorskip("rclpy", reason="rclpy (ROS 2 Jazzy wheels) is not installed")
 
 import rosproc as rp  # noqa: E402
+from geometry_msgs.msg import PoseStamped, TwistStamped  # noqa: E402
 from nav_msgs.msg import Path as PathMsg  # noqa: E402
 from rclpy.serialization import deserialize_message  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
@@ -31,6 +32,8 @@ from snake_msgs_py import conversions as cx  # noqa: E402
 PERIOD_NS = 10_000_000
 #: Diagnostics messages of a waiting simulator observed before judging that it holds t = 0.
 HELD_DIAGNOSTICS = 8
+_STATE_TYPES = {cv.TOPIC_JOINT_STATES: JointState, cv.TOPIC_HEAD_POSE: PoseStamped,
+                cv.TOPIC_HEAD_TWIST: TwistStamped}
 
 
 
@@ -117,8 +120,10 @@ def test_free_running_bringup_records_from_t0_and_answers_the_first_state(tmp_pa
     states = _bag_messages(bag, "/" + cv.TOPIC_JOINT_STATES, JointState)
     st = [cx.time_ns(m.header.stamp) for _, m in states]
     assert st[0] == 0, f"the bag starts at {st[0] * 1e-9:g} s"
-    assert st == [k * PERIOD_NS for k in range(len(st))], "states missing from the bag"
-    assert len(st) >= 300
+    # --duration 3: the states at t = 0 .. 3.00 s inclusive, not one more (the simulator
+    # stops stepping there itself; free running, it would go on while the stop travels)
+    assert st == [k * PERIOD_NS for k in range(301)], \
+        f"{len(st)} states, the last at {st[-1] * 1e-9:.3f} s"
     commands = _bag_messages(bag, "/" + cv.TOPIC_JOINT_COMMANDS, JointState)
     answered = {cx.time_ns(m.header.stamp) for _, m in commands}
     assert 0 in answered, "the first state was not answered"
@@ -127,3 +132,31 @@ def test_free_running_bringup_records_from_t0_and_answers_the_first_state(tmp_pa
     assert first_torque <= 50, f"zero torque for the first {first_torque} periods"
     sim_log = (tmp_path / "nodes" / "simulator.log").read_text()
     assert "peers matched after" in sim_log and "/joint_states subscribers: 3" in sim_log, sim_log
+
+
+@pytest.mark.parametrize("duration, states", [("0.5", 51), ("0.255", 26)])
+def test_lockstep_bringup_duration_is_exact(tmp_path, duration, states):
+    """``snake-bringup --duration D --record DIR`` (what ``make demo`` runs with D = 30): the
+    bag holds the states at t = 0 .. D inclusive (the last control period at or before D),
+    one each, whatever the load; /clock ends there too."""
+    rp.require_executables(("snake_bringup", "snake-bringup"))
+    suite = rp.Suite(f"{__name__}.duration{duration}", tmp_path)
+    bag = tmp_path / "bag"
+    try:
+        p = suite.start("snake_bringup", "snake-bringup", "--duration", duration,
+                        "--record", str(bag), "--log-dir", str(tmp_path / "nodes"))
+        rc = p.wait(180.0)
+        assert rc == 0, p.output()
+    finally:
+        rp.close_suite(suite)
+    for topic in (cv.TOPIC_JOINT_STATES, cv.TOPIC_HEAD_POSE, cv.TOPIC_HEAD_TWIST):
+        msgs = _bag_messages(bag, "/" + topic, _STATE_TYPES[topic])
+        stamps = sorted({cx.time_ns(m.header.stamp) for _, m in msgs})
+        assert stamps == [k * PERIOD_NS for k in range(states)], \
+            f"{topic}: {len(stamps)} states, the last at {stamps[-1] * 1e-9:.3f} s"
+    from rosgraph_msgs.msg import Clock
+
+    clock = [cx.time_ns(m.clock) for _, m in _bag_messages(bag, "/clock", Clock)]
+    assert max(clock) == (states - 1) * PERIOD_NS
+    sim_log = (tmp_path / "nodes" / "simulator.log").read_text()
+    assert "stop_at_s reached" in sim_log, sim_log

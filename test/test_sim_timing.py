@@ -10,6 +10,7 @@ import pytest
 from snake_sim.timing import (
     deadline_missed,
     peers_matched,
+    periods_in,
     recorder_allows,
     tick_lateness_s,
     window_stats_ms,
@@ -87,3 +88,18 @@ def test_recorder_window_allows_stepping_while_the_bag_is_close_enough():
     assert recorder_allows(3 * p, 0, 3 * p)  # 3 states not yet in the bag: allowed
     assert not recorder_allows(4 * p, 0, 3 * p)  # a 4th would be one too many
     assert recorder_allows(2 * p, -1, 3 * p) and not recorder_allows(3 * p, -1, 3 * p)
+
+
+@pytest.mark.parametrize("duration_s, period_s, periods", [
+    (30.0, 0.01, 3000),  # make demo: 3001 states, the last at 30.00 s
+    (0.5, 0.01, 50), (0.3, 0.1, 3), (0.255, 0.01, 25), (0.009, 0.01, 0), (1.0, 0.001, 1000),
+])
+def test_periods_in_a_duration_end_at_or_before_it(duration_s, period_s, periods):
+    assert periods_in(duration_s, period_s) == periods
+    assert periods * period_s <= duration_s * (1 + 1e-9)
+    assert (periods + 1) * period_s > duration_s
+
+
+def test_periods_in_refuses_a_period_that_is_not_positive():
+    with pytest.raises(ValueError, match="period_s must be > 0, got -0.01"):
+        periods_in(1.0, -0.01)

@@ -10,7 +10,10 @@ parameter file ``--config`` (default: the shipped ``config/snake.yaml``) and
 ``use_sim_time`` for every node but the simulator; sends the default goal (the
 x axis toward +x, latched) unless ``--no-goal``; runs until the sim time
 reaches ``--duration`` or Ctrl-C; then stops every node with SIGINT (SIGKILL
-after a grace period) and exits 0. If a node dies, or the simulator's clock
+after a grace period) and exits 0. ``--duration D`` means the states at t = 0 .. D inclusive
+(D = 30 s at 100 Hz: 3001 states, the last at 30.00 s; the last control period at or before
+D): the simulator is given ``stop_at_s = D`` and stops stepping there itself, so a bag of
+``--duration D`` ends at D exactly, at any load. If a node dies, or the simulator's clock
 does not start, it stops the rest and exits 1 naming the node. A ``--config`` that rcl
 would refuse (a YAML syntax error, a top level that is not node name -> ``ros__parameters``),
 or whose values break the schema of a node it starts (``control_period_s: -0.01`` under
@@ -140,7 +143,10 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--config", type=Path, default=None,
                    help="ROS 2 parameter file (default: the shipped config/snake.yaml)")
     p.add_argument("--duration", type=positive_float("s"), default=None, metavar="SIM_SECONDS",
-                   help="stop when the sim time reaches this [s] (default: run until Ctrl-C)")
+                   help="run the states at t = 0 .. SIM_SECONDS inclusive, then stop [s]: "
+                        "30 at 100 Hz is 3001 states, the last at 30.00 s (the simulator "
+                        "stops stepping there itself, so the bag ends there exactly; the last "
+                        "control period at or before it; default: run until Ctrl-C)")
     rec = p.add_mutually_exclusive_group()
     rec.add_argument("--record", type=Path, default=None, metavar="DIR",
                      help="record every suite topic into the bag folder DIR")
@@ -188,10 +194,12 @@ def node_configs(names) -> dict[str, type]:
     return out
 
 
-def check_config(config: Path, nodes) -> None:
+def check_config(config: Path, nodes) -> dict[str, dict]:
     """Refuse a parameter file before any node starts: one that rcl would refuse (syntax,
     layout), or one whose values break the schema of a node in ``nodes`` (names), as that
     node would at its start (:func:`snake_node_kit.params.check_parameter_file`).
+
+    Returns the file's values per node (:func:`check_parameter_file`).
 
     Raises:
         ParameterFileError: one line naming the file, the line, the node, the parameter, the
@@ -199,7 +207,7 @@ def check_config(config: Path, nodes) -> None:
     """
     from snake_node_kit.params import check_parameter_file
 
-    check_parameter_file(config, node_configs(nodes))
+    return check_parameter_file(config, node_configs(nodes))
 
 
 def recorder_available() -> bool:
@@ -245,10 +253,17 @@ def main(argv: list[str] | None = None) -> int:
     started = ["simulator", "manipulability", "controller"]
     started += ["recorder"] * (record_dir is not None) + ["foxglove"] * (args.foxglove is not None)
     try:  # every node gets the file: refuse it here, not in each node's log
-        check_config(config, started)
+        checked = check_config(config, started)
     except ValueError as exc:
         print_error(PROG, exc)
         return 2
+    end_ns = -1  # the stamp of the last state of --duration [ns]
+    if args.duration is not None:
+        from snake_sim.core import SimConfig
+        from snake_sim.timing import periods_in
+
+        period_s = checked["simulator"].get("control_period_s", SimConfig().control_period_s)
+        end_ns = periods_in(args.duration, period_s) * round(period_s * 1e9)
     if args.log_dir is not None:
         log_dir = args.log_dir
     elif record_dir is not None:
@@ -266,9 +281,14 @@ def main(argv: list[str] | None = None) -> int:
     if record_dir is not None:
         # lockstep: never more than RECORDER_WINDOW_STATES states past what the bag holds
         sim_extra += ["-p", f"simulator:recorder_window_states:={RECORDER_WINDOW_STATES}"]
+    # the simulator stops stepping at the last state of --duration itself: stopping it from
+    # here when /clock gets there would let it step on while the signal travels
+    stop_extra = ([] if args.duration is None
+                  else ["-p", f"simulator:stop_at_s:={float(args.duration)!r}"])
     nodes = [
         NodeProcess("simulator", _node_argv("snake_sim.node", config, sim_time=False,
-                                            extra=sim_extra), log_dir / "simulator.log"),
+                                            extra=sim_extra + stop_extra),
+                    log_dir / "simulator.log"),
         NodeProcess("manipulability", _node_argv("snake_controller.manipulability_node", config,
                                                  sim_time=True, extra=[]),
                     log_dir / "manipulability.log"),
@@ -309,7 +329,7 @@ def main(argv: list[str] | None = None) -> int:
             argv += ["--record", str(record_dir)]
         if not args.no_goal:
             argv += ["--wait-for-goal", f"{STARTUP_TIMEOUT_S:g}"]
-        argv += ["--ros-args", "--params-file", str(config), *sim_extra]
+        argv += ["--ros-args", "--params-file", str(config), *sim_extra, *stop_extra]
         nodes = [n for n in nodes if n.name == "foxglove"]
         nodes.append(NodeProcess("suite", argv, log_dir / "suite.log"))
 
@@ -395,8 +415,8 @@ def main(argv: list[str] | None = None) -> int:
                 failed = [f"simulator (no /clock within {STARTUP_TIMEOUT_S:g} s)"]
                 stop_reason = "failure"
                 break
-            if args.duration is not None and t_sim >= args.duration:
-                break
+            if end_ns >= 0 and sim_time["ns"] >= end_ns:
+                break  # the last state of --duration is out (the simulator stopped there)
             if t_sim - last_report >= 5.0:
                 last_report = t_sim
                 wall = time.monotonic() - t0

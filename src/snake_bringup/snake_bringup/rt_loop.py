@@ -57,6 +57,7 @@ from snake_controller.paths import path_from_points
 from snake_model import SnakeParams
 from snake_sim.core import SimConfig, Simulator
 from snake_sim.loop import FREE_RUNNING, LOCKSTEP, ControlLoop
+from snake_sim.timing import periods_in
 
 __all__ = ["LoopSpec", "RecordLayout", "STATUS_CODES", "run_loop", "loop_process_main"]
 
@@ -278,7 +279,7 @@ def run_loop(spec: LoopSpec, out: Any, inbox: Any, *,
     # warm-up: the compiled kernels load before the clock starts (output discarded)
     rep = loop.report
     make_controller(kind, params, spec.controller).compute(0.0, rep.theta, rep.r, rep.r_dot)
-    end_periods = (round(spec.duration_s / spec.sim.control_period_s)
+    end_periods = (periods_in(spec.duration_s, spec.sim.control_period_s)
                    if spec.duration_s > 0.0 else -1)
     gc.collect()
     gc.freeze()

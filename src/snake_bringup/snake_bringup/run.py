@@ -54,6 +54,8 @@ from snake_model import manipulability
 from snake_model import side_forces as model_side_forces
 from snake_sim.core import Simulator
 from snake_sim.loop import LOCKSTEP, ControlLoop
+from snake_sim.timing import PERIODS_RTOL as TIMING_RTOL
+from snake_sim.timing import periods_in
 
 from .errors import ExperimentError
 from .record import RunRecord
@@ -73,7 +75,7 @@ __all__ = [
 #: Default duration of a run [s] (the paper's figures show 30 s).
 DEFAULT_DURATION_S = 30.0
 #: Relative tolerance of duration / period (as in snake_sim.core.Simulator.run).
-PERIODS_RTOL = 1e-9
+PERIODS_RTOL = TIMING_RTOL
 #: Kinds run by ``--compare``, in plotting order (the paper: Fig. 8 ordinary, Fig. 9 proposed).
 COMPARE_KINDS = ("ordinary", "proposed")
 #: The ``conventions`` entry of a simulated run's summary.json.
@@ -87,8 +89,9 @@ CONVENTIONS = {
 
 
 def control_periods(duration_s: float, period_s: float) -> int:
-    """N = floor(duration / period), with a relative tolerance of PERIODS_RTOL."""
-    return math.floor(duration_s / period_s * (1.0 + PERIODS_RTOL))
+    """N = floor(duration / period), with a relative tolerance of PERIODS_RTOL (the same as
+    the simulator node's ``stop_at_s``: :func:`snake_sim.timing.periods_in`)."""
+    return periods_in(duration_s, period_s)
 
 
 ProgressCallback = Callable[[str, float, float, float], None]

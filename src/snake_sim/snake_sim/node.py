@@ -33,6 +33,12 @@ and zero torque is applied in their place; stamps from the future are
 rejected; duplicate or older stamps are ignored (counted as stale). Counters
 are published on ``/diagnostics``.
 
+With ``stop_at_s`` > 0 the simulator steps up to the state at the last control period at or
+before that sim time (states t = 0 .. stop_at_s inclusive), publishes /clock at it, and then
+steps no more: it keeps running until stopped, publishing no new state, only /clock at that
+last stamp again every ``republish_period_s`` (wall) for a late /clock subscriber. A run of a
+given duration is exact at any load (``snake-bringup --duration`` sets it).
+
 Services: ``reset`` (std_srvs/Trigger) puts the robot back to its initial
 condition (sim time keeps running forward, so clocks never jump back);
 ``pause`` (std_srvs/SetBool) stops and restarts stepping.
@@ -100,7 +106,13 @@ from snake_node_kit.runner import run_node, steady_clock
 from .core import Simulator
 from .loop import FREE_RUNNING, LOCKSTEP, ControlLoop
 from .node_config import SimulatorNodeConfig
-from .timing import deadline_missed, peers_matched, recorder_allows, window_stats_ms
+from .timing import (
+    deadline_missed,
+    peers_matched,
+    periods_in,
+    recorder_allows,
+    window_stats_ms,
+)
 
 __all__ = ["SimulatorNode", "simulator_schema", "main"]
 
@@ -152,6 +164,10 @@ class SimulatorNode(ConfiguredNode):
             command_timeout_s=cfg.command_timeout_s, lockstep_timeout_s=cfg.lockstep_timeout_s,
             max_lag_s=cfg.max_lag_s, tick_s=max(period_wall_s, _MIN_TICK_S),
             on_state=self._on_state, on_command=self._on_loop_command)
+        # stop_at_s: the stamp of the last state stepped to (-1: step until stopped)
+        self._end_ns = (periods_in(cfg.stop_at_s, self._config.control_period_s)
+                        * self._loop.period_ns if cfg.stop_at_s > 0.0 else -1)
+        self._end_logged = False
         self._republish_s = cfg.republish_period_s
         self._marker_period_ns = int(round(cfg.marker_period_s * 1e9))
         self._names = cv.joint_names(n)
@@ -277,6 +293,17 @@ class SimulatorNode(ConfiguredNode):
             self._free_timer = self.create_timer(tick_s, self._free_tick, clock=steady_clock())
             self._loop.start()  # anchored now: the timer's first tick is one tick from now
 
+    def _periods_left(self) -> int | None:
+        """Periods the loop may still step before ``stop_at_s`` (None: no end)."""
+        if self._end_ns < 0:
+            return None
+        return max(0, (self._end_ns - self._loop.stamp_ns) // self._loop.period_ns)
+
+    @property
+    def finished(self) -> bool:
+        """Whether the state at ``stop_at_s`` is published and stepping has stopped."""
+        return self._end_ns >= 0 and self._connected and self._loop.stamp_ns >= self._end_ns
+
     @property
     def connected(self) -> bool:
         """Whether the peers were matched (or start_timeout_s passed) and stepping started."""
@@ -350,7 +377,7 @@ class SimulatorNode(ConfiguredNode):
                                                            rep.yaw_rate_radps))
         # /clock after the state: the controller's answer does not wait for its time source.
         # A re-published state re-publishes the clock (a late subscriber gets its time).
-        if again or t_ns >= self._next_clock_ns:
+        if again or t_ns >= self._next_clock_ns or t_ns == self._end_ns:  # /clock ends there
             if not again:
                 self._next_clock_ns = t_ns + self._clock_period_ns
             self._pub_clock.publish(self._clock_encoder.encode(t_ns))
@@ -366,6 +393,10 @@ class SimulatorNode(ConfiguredNode):
         self._last_publish_wall = now
         if again:
             return
+        if t_ns == self._end_ns and not self._end_logged:
+            self._end_logged = True
+            self.get_logger().info(f"stop_at_s reached: the state at {t_ns * 1e-9:.3f} s is the "
+                                   "last one; stepping stopped")
         # on the loop's clock (stamps), which never restarts: markers go on after a reset
         if self._marker_period_ns > 0 and t_ns >= self._next_marker_ns:
             self._next_marker_ns = t_ns + self._marker_period_ns
@@ -466,10 +497,13 @@ class SimulatorNode(ConfiguredNode):
         else:
             self._record_wait_since = None
             self._record_gave_up = False
-        return loop.service()
+        return loop.service(self._periods_left())
 
     def _lockstep_watchdog(self) -> None:
         loop = self._loop
+        if self.finished:
+            self._end_clock_again()
+            return
         if loop.paused or not self._connected:
             return
         waited_for = loop.stamp_ns
@@ -488,12 +522,24 @@ class SimulatorNode(ConfiguredNode):
                 self._own_counters["republished"] += 1
             self._publish_state(again=True)
 
+    def _end_clock_again(self) -> None:
+        """After ``stop_at_s``: /clock at the last stamp again every ``republish_period_s``
+        (wall), so that a /clock subscriber matched late (snake-bringup's) sees where the
+        time ended; nothing else is published again."""
+        now = time.monotonic()
+        if now - self._last_publish_wall >= self._republish_s:
+            self._last_publish_wall = now
+            self._pub_clock.publish(self._clock_encoder.encode(self._loop.stamp_ns))
+
     def _free_tick(self) -> None:
         loop = self._loop
+        if self.finished:
+            self._end_clock_again()
+            return
         if loop.paused:
             return
         before = loop.counters["timeouts"]
-        loop.service()
+        loop.service(self._periods_left())
         self._jitter_s.append(loop.last_tick_lateness_s)
         if loop.counters["timeouts"] > before:
             stamp, _ = loop.held_command

@@ -86,6 +86,12 @@ class SimulatorNodeConfig:
         1, unit="-", low=0, high=1000,
         description="hold t = 0 until this many publishers of joint_commands are matched "
                     "(the controller)")
+    stop_at_s: float = sc.field(
+        0.0, unit="s", low=0.0, high=1e9,
+        description="stop stepping after the state at the last period at or before this sim "
+                    "time (states t = 0 .. stop_at_s inclusive: 3001 states for 30 s at "
+                    "100 Hz; /clock reaches it); the node keeps running until stopped; "
+                    "0 = step until stopped (snake-bringup --duration sets it)")
     start_timeout_s: float = sc.field(
         30.0, unit="s", low=0.0, high=86400.0,
         description="start anyway, with a warning, after waiting this long (wall) for the "

@@ -6,16 +6,31 @@
   newer state was published, or more than one control period (wall) after its state.
 * :func:`tick_lateness_s`: |actual - scheduled| of one tick of the free-running stepping timer.
 * :func:`window_stats_ms`: median (p50), p99 and maximum of a window of durations, in ms.
+* :func:`periods_in`: the control periods of a run of a given duration (``stop_at_s``).
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterable
 
 import numpy as np
 
-__all__ = ["peers_matched", "deadline_missed", "recorder_allows", "tick_lateness_s",
-           "window_stats_ms"]
+__all__ = ["PERIODS_RTOL", "peers_matched", "deadline_missed", "periods_in", "recorder_allows",
+           "tick_lateness_s", "window_stats_ms"]
+
+#: Relative tolerance of duration / period (a duration of 0.3 s at 0.1 s is 3 periods, not 2).
+PERIODS_RTOL = 1e-9
+
+
+def periods_in(duration_s: float, period_s: float) -> int:
+    """N = floor(duration / period) (with :data:`PERIODS_RTOL`): a run of ``duration_s`` is
+    the states at t = 0, P, ..., N P, N + 1 of them, the last at or before ``duration_s``
+    (30 s at P = 0.01 s: 3000 periods, 3001 states, the last at 30.00 s)."""
+    if not period_s > 0.0:
+        raise ValueError(f"period_s must be > 0, got {period_s!r}")
+    return math.floor(duration_s / period_s * (1.0 + PERIODS_RTOL))
+
 
 
 def peers_matched(matched: dict[str, int], wanted: dict[str, int]) -> bool:
