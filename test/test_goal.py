@@ -133,6 +133,83 @@ def test_help_exits_0_and_names_the_timeout(capsys):
     assert "--wait-s" in capsys.readouterr().out
 
 
+@pytest.mark.parametrize("argv", [
+    ["--keep", "--wait-s", "2.5", "line"],
+    ["line", "--keep", "--wait-s", "2.5"],
+    ["--wait-s", "9", "line", "--wait-s", "2.5", "--keep"],  # after the subcommand wins
+    ["line", "--start", "1", "2", "--keep", "--wait-s", "2.5", "--direction", "0", "1"],
+])
+def test_keep_and_wait_go_before_or_after_the_subcommand(argv):
+    args = goal_cli._parser().parse_args(argv)
+    assert args.kind == "line" and args.keep is True and args.wait_s == 2.5
+
+
+@pytest.mark.parametrize("kind_argv", [
+    ["circle", "--center", "0", "0", "--radius", "1"],
+    ["waypoints", "0", "0", "1", "1"],
+    ["line"],
+])
+def test_keep_and_wait_keep_their_defaults_and_work_after_every_kind(kind_argv):
+    args = goal_cli._parser().parse_args(kind_argv)
+    assert args.keep is False and args.wait_s == 10.0
+    args = goal_cli._parser().parse_args([*kind_argv, "--keep", "--wait-s", "0.5"])
+    assert args.keep is True and args.wait_s == 0.5
+
+
+def test_main_takes_keep_after_the_subcommand(monkeypatch):
+    """``snake-goal line --keep`` gets past parsing (argparse used to exit 2 on it)."""
+    import snake_node_kit.runner
+
+    class Reached(Exception):
+        pass
+
+    def stop_here(*args, **kwargs):
+        raise Reached
+
+    monkeypatch.setattr(snake_node_kit.runner, "ros_process", stop_here)
+    with pytest.raises(Reached):
+        goal_cli.main(["line", "--keep", "--wait-s", "0.1"])
+
+
+@pytest.mark.parametrize("text, value", [
+    ("-2", -2.0), ("-1.5", -1.5), ("-.5", -0.5), ("-2.", -2.0), ("-1e3", -1000.0),
+    ("-1E3", -1000.0), ("-1.5e-3", -1.5e-3), ("-2.5e+2", -250.0), ("-.5e1", -5.0),
+])
+def test_negative_numbers_in_any_notation_are_values(text, value):
+    parse = goal_cli._parser().parse_args
+    args = parse(["line", "--start", "0", text, "--direction", text, "1"])
+    assert args.start == [0.0, value] and args.direction == [value, 1.0]
+    np.testing.assert_allclose(goal_cli.goal_points(args)[0], [0.0, value])
+    args = parse(["circle", "--center", text, text, "--radius", "2", "--keep"])
+    assert args.center == [value, value] and args.keep
+    args = parse(["waypoints", text, "0", "1", text, "--wait-s", "1"])
+    assert args.coords == [value, 0.0, 1.0, value] and args.wait_s == 1.0
+    args = parse(["waypoints", text, text, "3", "4"])  # a negative number first
+    assert args.coords == [value, value, 3.0, 4.0]
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["line", "--start", "0", "-inf"], "argument --start: must be finite, got '-inf'"),
+    (["line", "--start", "0", "-x"], "argument --start: expected 2 arguments"),
+    (["line", "--bogus"], "unrecognized arguments: --bogus"),
+    (["line", "--start", "-1e3", "--keep"], "argument --start: expected 2 arguments"),
+])
+def test_what_is_not_a_number_is_still_an_option(capsys, argv, message):
+    with pytest.raises(SystemExit) as exc:
+        goal_cli._parser().parse_args(argv)
+    assert exc.value.code == 2
+    assert message in capsys.readouterr().err.splitlines()[-1]
+
+
+def test_help_of_a_kind_names_the_common_options(capsys):
+    with pytest.raises(SystemExit) as exc:
+        goal_cli._parser().parse_args(["line", "--help"])
+    assert exc.value.code == 0
+    out = capsys.readouterr().out
+    assert "--keep" in out and "--wait-s" in out and "--start X Y" in out
+    assert out.count("--keep") == 2  # usage and options, once each
+
+
 # ------------------------------------------------------------------------ processes
 
 

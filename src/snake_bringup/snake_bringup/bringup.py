@@ -10,16 +10,22 @@ parameter file ``--config`` (default: the shipped ``config/snake.yaml``) and
 ``use_sim_time`` for every node but the simulator; sends the default goal (the
 x axis toward +x, latched) unless ``--no-goal``; runs until the sim time
 reaches ``--duration`` or Ctrl-C; then stops every node with SIGINT (SIGKILL
-after a grace period) and exits 0. If a node dies, or the simulator's clock
+after a grace period) and exits 0. ``--duration D`` means the states at t = 0 .. D inclusive
+(D = 30 s at 100 Hz: 3001 states, the last at 30.00 s; the last control period at or before
+D): the simulator is given ``stop_at_s = D`` and stops stepping there itself, so a bag of
+``--duration D`` ends at D exactly, at any load. If a node dies, or the simulator's clock
 does not start, it stops the rest and exits 1 naming the node. A ``--config`` that rcl
-would refuse (a YAML syntax error, a top level that is not node name -> ``ros__parameters``)
-is refused with one line naming the file and the line, exit 2, before any node starts, and
-so is a key that no node would use: under a section naming a node (``controller:``,
-``/**/controller:``) one that node does not declare, under ``/**:`` one that no node of the
-suite declares, or a section matching no node (:mod:`snake_bringup.config_check`; the nodes
-themselves refuse the same at start). ``--print-config`` prints, per node, each parameter's
-value and whether it came from the file (its line), from snake-bringup's ``-p`` or from the
-default, and exits 0 without starting anything. Each
+would refuse (a YAML syntax error, a top level that is not node name -> ``ros__parameters``),
+or whose values break the schema of a node it starts (``control_period_s: -0.01`` under
+``simulator``: the rule is ``> 0``), is refused with one line naming the file, the line, the
+node, the parameter, the value and the rule, exit 2, before anything starts (no log folder, no
+bag); and so is a key that no node would use: under a section naming a node
+(``controller:``, ``/**/controller:``) one that node does not declare, under ``/**:`` one
+that no node of the suite declares, or a section matching no node
+(:mod:`snake_bringup.config_check`; the nodes themselves refuse the same at start).
+``--print-config`` prints, per node, each parameter's value and whether it came from the
+file (its line), from snake-bringup's ``-p`` or from the default, and exits 0 without
+starting anything. Each
 node's output goes to ``LOG_DIR/<node>.log``. ``--foxglove [PORT]`` also starts the Foxglove bridge
 (``snake-foxglove``, node ``foxglove``, on 127.0.0.1:PORT, default 8765).
 
@@ -58,7 +64,8 @@ from pathlib import Path
 from snake_node_kit import share
 from snake_node_kit.cli import positive_float, print_error
 
-__all__ = ["PROG", "main", "default_config_path", "NodeProcess", "recorder_available"]
+__all__ = ["PROG", "main", "check_config", "default_config_path", "node_configs", "NodeProcess",
+           "recorder_available"]
 
 PROG = "snake-bringup"
 
@@ -142,7 +149,10 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--config", type=Path, default=None,
                    help="ROS 2 parameter file (default: the shipped config/snake.yaml)")
     p.add_argument("--duration", type=positive_float("s"), default=None, metavar="SIM_SECONDS",
-                   help="stop when the sim time reaches this [s] (default: run until Ctrl-C)")
+                   help="run the states at t = 0 .. SIM_SECONDS inclusive, then stop [s]: "
+                        "30 at 100 Hz is 3001 states, the last at 30.00 s (the simulator "
+                        "stops stepping there itself, so the bag ends there exactly; the last "
+                        "control period at or before it; default: run until Ctrl-C)")
     rec = p.add_mutually_exclusive_group()
     rec.add_argument("--record", type=Path, default=None, metavar="DIR",
                      help="record every suite topic into the bag folder DIR")
@@ -173,6 +183,47 @@ def _node_argv(module: str, config: Path, *, sim_time: bool, extra: list[str]) -
     return argv + extra
 
 
+def node_configs(names) -> dict[str, type]:
+    """The configuration class (the parameter schema) of each suite node named."""
+    out: dict[str, type] = {}
+    for name in names:
+        if name == "simulator":
+            from snake_sim.node_config import SimulatorNodeConfig as cls
+        elif name == "controller":
+            from snake_controller.node_config import ControllerNodeConfig as cls
+        elif name == "manipulability":
+            from snake_controller.node_config import ManipulabilityNodeConfig as cls
+        elif name == "recorder":
+            from snake_tools.recorder_config import RecorderNodeConfig as cls
+        elif name == "foxglove":
+            from snake_tools.foxglove_config import FoxgloveNodeConfig as cls
+        else:
+            raise KeyError(f"no suite node {name!r}")
+        out[name] = cls
+    return out
+
+
+def check_config(config: Path, nodes) -> dict[str, dict]:
+    """Refuse a parameter file before any node starts: one that rcl would refuse (syntax,
+    layout), one with a key that none of ``nodes`` (names) would use
+    (:func:`snake_bringup.config_check.check_config`), or one whose values break the schema
+    of a node in ``nodes``, as that node would at its start
+    (:func:`snake_node_kit.params.check_parameter_file`).
+
+    Returns the file's values per node (:func:`check_parameter_file`).
+
+    Raises:
+        ParameterFileError: one line naming the file, the line, the node, the parameter, the
+            value and the rule.
+    """
+    from snake_node_kit.params import check_parameter_file
+
+    from .config_check import check_config as check_keys
+
+    check_keys(config, list(nodes))  # a key no node would use, a section matching none
+    return check_parameter_file(config, node_configs(nodes))
+
+
 def recorder_available() -> bool:
     """Whether the recorder node (snake_tools.recorder) can be imported."""
     try:
@@ -200,20 +251,6 @@ def main(argv: list[str] | None = None) -> int:
     if not config.is_file():
         print_error(PROG, f"parameter file {str(config)!r} not found")
         return 2
-    from snake_node_kit.params import ParameterFileError, ParameterValueError
-
-    from .config_check import check_config, config_report
-
-    started = ["simulator", "manipulability", "controller"]
-    started += ["foxglove"] if args.foxglove is not None else []
-    if not args.no_record and (args.record is not None or recorder_available()) \
-            and args.loop != "in-process":
-        started.append("recorder")
-    try:  # every node gets the file: refuse it here, not in each node's log
-        check_config(config, started)
-    except (ParameterFileError, ParameterValueError) as exc:
-        print_error(PROG, exc)
-        return 2
     stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
     record_dir: Path | None = None
     if not args.no_record:
@@ -227,6 +264,20 @@ def main(argv: list[str] | None = None) -> int:
         if record_dir is not None and record_dir.exists():
             print_error(PROG, f"{str(record_dir)!r} exists already")
             return 2
+    started = ["simulator", "manipulability", "controller"]
+    started += ["recorder"] * (record_dir is not None) + ["foxglove"] * (args.foxglove is not None)
+    try:  # every node gets the file: refuse it here, not in each node's log
+        checked = check_config(config, started)
+    except ValueError as exc:
+        print_error(PROG, exc)
+        return 2
+    end_ns = -1  # the stamp of the last state of --duration [ns]
+    if args.duration is not None:
+        from snake_sim.core import SimConfig
+        from snake_sim.timing import periods_in
+
+        period_s = checked["simulator"].get("control_period_s", SimConfig().control_period_s)
+        end_ns = periods_in(args.duration, period_s) * round(period_s * 1e9)
     if args.log_dir is not None:
         log_dir = args.log_dir
     elif record_dir is not None:
@@ -244,9 +295,14 @@ def main(argv: list[str] | None = None) -> int:
     if record_dir is not None:
         # lockstep: never more than RECORDER_WINDOW_STATES states past what the bag holds
         sim_extra += ["-p", f"simulator:recorder_window_states:={RECORDER_WINDOW_STATES}"]
+    # the simulator stops stepping at the last state of --duration itself: stopping it from
+    # here when /clock gets there would let it step on while the signal travels
+    stop_extra = ([] if args.duration is None
+                  else ["-p", f"simulator:stop_at_s:={float(args.duration)!r}"])
     nodes = [
         NodeProcess("simulator", _node_argv("snake_sim.node", config, sim_time=False,
-                                            extra=sim_extra), log_dir / "simulator.log"),
+                                            extra=sim_extra + stop_extra),
+                    log_dir / "simulator.log"),
         NodeProcess("manipulability", _node_argv("snake_controller.manipulability_node", config,
                                                  sim_time=True, extra=[]),
                     log_dir / "manipulability.log"),
@@ -271,6 +327,8 @@ def main(argv: list[str] | None = None) -> int:
         print_error(PROG, "--composed and --loop in-process exclude each other")
         return 2
     if args.print_config:
+        from .config_check import config_report
+
         shown = [n for n in nodes if args.loop != "in-process" or n.name != "recorder"]
         print(config_report({n.name: n.argv for n in shown}), end="")
         return 0
@@ -291,7 +349,7 @@ def main(argv: list[str] | None = None) -> int:
             argv += ["--record", str(record_dir)]
         if not args.no_goal:
             argv += ["--wait-for-goal", f"{STARTUP_TIMEOUT_S:g}"]
-        argv += ["--ros-args", "--params-file", str(config), *sim_extra]
+        argv += ["--ros-args", "--params-file", str(config), *sim_extra, *stop_extra]
         nodes = [n for n in nodes if n.name == "foxglove"]
         nodes.append(NodeProcess("suite", argv, log_dir / "suite.log"))
 
@@ -377,8 +435,8 @@ def main(argv: list[str] | None = None) -> int:
                 failed = [f"simulator (no /clock within {STARTUP_TIMEOUT_S:g} s)"]
                 stop_reason = "failure"
                 break
-            if args.duration is not None and t_sim >= args.duration:
-                break
+            if end_ns >= 0 and sim_time["ns"] >= end_ns:
+                break  # the last state of --duration is out (the simulator stopped there)
             if t_sim - last_report >= 5.0:
                 last_report = t_sim
                 wall = time.monotonic() - t0

@@ -18,7 +18,8 @@ their flat dotted names (``robot.m``, ``dt_s``, ``initial.phi_rad``). From that 
   :func:`parameter_help` the list that ``--help`` of a node executable prints;
 * :func:`read_parameter_file` checks a ROS 2 parameter file the way rcl will read it (so a
   command that passes one to its nodes can refuse it with the file and line, before any node
-  starts and fails with a traceback in its log).
+  starts and fails with a traceback in its log); :func:`check_parameter_file` also checks the
+  values each node would get against that node's schema, as :func:`declare` will.
 """
 
 from __future__ import annotations
@@ -42,6 +43,7 @@ __all__ = [
     "ParamSpec",
     "ParameterFileError",
     "ParameterValueError",
+    "check_parameter_file",
     "declare",
     "NODE_SECTION",
     "markdown_table",
@@ -115,14 +117,25 @@ class ParamSpec:
             text += f" {sc.format_yaml_value(s.ros_none)} = {s.none_means}."
         return text
 
-    def descriptor(self) -> ParameterDescriptor:
-        """The ``ParameterDescriptor``: type, description, read-only, inclusive range."""
+    def descriptor(self, *, ranged: bool = True) -> ParameterDescriptor:
+        """The ``ParameterDescriptor``: type, description, read-only, inclusive range.
+
+        rclpy ranges are inclusive, so an open bound (``> 0``) is declared as its closed end
+        (``from_value = 0.0``) and ``additional_constraints`` gives the real rule.
+        ``ranged=False`` leaves out the range and read-only: :func:`declare` declares with
+        it, so that the field's own check (:meth:`check`, which names the real rule) runs
+        before rclpy's range check (whose message says ``Min: 0.0`` for ``> 0``), and then
+        sets the full descriptor.
+        """
         s = self.spec
         if s.kind not in _TYPES:
             raise TypeError(f"parameter {self.name!r}: kind {s.kind!r} has no ROS type")
         d = ParameterDescriptor(name=self.name, type=_TYPES[s.kind],
-                                description=self.description, read_only=self.read_only,
+                                description=self.description,
+                                read_only=self.read_only and ranged,
                                 additional_constraints=sc.rule_text(s))
+        if not ranged:
+            return d
         low, high = s.low, s.high
         if s.nullable and isinstance(s.ros_none, (int, float)):  # the None spelling is valid
             low = None if low is None else min(low, s.ros_none)
@@ -197,17 +210,24 @@ def declare(node, cls: type, *,
     set an accepted change, a post-set callback calls ``on_change(old, new)`` with the
     configuration objects before and after it.
 
+    A parameter is declared with its type but without its range (``descriptor(ranged=False)``),
+    its value checked by the field's rule, and then given its full descriptor (range,
+    read-only) with ``set_descriptor``: so a value out of range is refused with the field's
+    own message (``parameter 'control_period_s' must be > 0, got -0.01``), not rclpy's range
+    message, which gives an open bound as ``Min: 0.0``.
+
     Raises:
         ParameterValueError: a value breaks its field's rule (rclpy raises its own
-            exceptions for a wrong type or a value outside a descriptor range);
+            exception for a value of the wrong type);
         the class's error: the values together break a rule of the class.
     """
     specs = parameter_specs(cls, read_only=on_change is None)
     by_name = {s.name: s for s in specs}
     values: dict[str, Any] = {}
     for spec in specs:
-        param = node.declare_parameter(spec.name, spec.default, spec.descriptor())
+        param = node.declare_parameter(spec.name, spec.default, spec.descriptor(ranged=False))
         values[spec.name] = spec.check(param.value)
+        node.set_descriptor(spec.name, spec.descriptor())
     source = f"the parameters of node {node.get_name()!r}"
     config = sc.from_flat(cls, values, source=source)
     current = [config]
@@ -390,6 +410,8 @@ def read_parameter_file(path, *, lines: dict[tuple[str, str], int] | None = None
                         ) -> dict[str, dict[str, Any]]:
     """Check a ROS 2 parameter file as rcl reads it; its values by node name and flat name.
 
+    (:func:`check_parameter_file` also checks the values against the nodes' schemas.)
+
     The file must be YAML whose top level maps node names (``controller``, ``/**``,
     ``/**/controller``, or namespaces nesting node names) to ``ros__parameters:``, which maps
     parameter names (nested at their dots) to a value: a bool, integer, float or string, or
@@ -404,6 +426,16 @@ def read_parameter_file(path, *, lines: dict[tuple[str, str], int] | None = None
             an empty one (rcl reads it as no parameters at all: never what was meant); the
             one-line message names the file and the line.
     """
+    out, found, _ = _read_parameter_file(path)
+    if lines is not None:
+        lines.update(found)
+    return out
+
+
+def _read_parameter_file(path) -> tuple[dict[str, dict[str, Any]], dict[tuple[str, str], int],
+                                         dict[tuple[str, str], Any]]:
+    """:func:`read_parameter_file`, the line (1-based) of each ``(node key, name)`` and the type
+    rcl gives its value (:func:`_rcl_type`; a list of them for a list)."""
     from pathlib import Path
 
     import yaml
@@ -434,18 +466,21 @@ def read_parameter_file(path, *, lines: dict[tuple[str, str], int] | None = None
         fail(root, f"the top level must be {expected}, got a {_kind(root)}")
 
     out: dict[str, dict[str, Any]] = {}
+    lines: dict[tuple[str, str], int] = {}
+    rcl_types: dict[tuple[str, str], Any] = {}
 
     def key_of(node) -> str:
         if not isinstance(node, yaml.ScalarNode) or not node.value:
             fail(node, f"a key must be a non-empty name, got a {_kind(node)}")
         return node.value
 
-    def parameters(mapping, prefix: str, values: dict[str, Any], section: str) -> None:
+    def parameters(mapping, prefix: str, values: dict[str, Any], node: str) -> None:
         for key_node, value in mapping.value:
             name = prefix + key_of(key_node)
             if isinstance(value, yaml.MappingNode):
-                parameters(value, name + ".", values, section)
+                parameters(value, name + ".", values, node)
                 continue
+            lines[(node, name)] = key_node.start_mark.line + 1
             if isinstance(value, yaml.SequenceNode):
                 types = []
                 for item in value.value:
@@ -456,11 +491,12 @@ def read_parameter_file(path, *, lines: dict[tuple[str, str], int] | None = None
                 if len(set(types)) > 1:
                     fail(value, f"parameter {name!r}: the values of a list must have one "
                                 f"type, got {', '.join(sorted(set(types)))}")
+                rcl_types[(node, name)] = types
             elif value.value == "" and value.style is None:
                 fail(key_node, f"parameter {name!r} has no value")
+            else:
+                rcl_types[(node, name)] = _rcl_type(value)
             values[name] = yaml.safe_load(yaml.serialize(value))
-            if lines is not None:
-                lines[(section, name)] = key_node.start_mark.line + 1
 
     sections = [0]  # ros__parameters sections read so far
 
@@ -493,4 +529,102 @@ def read_parameter_file(path, *, lines: dict[tuple[str, str], int] | None = None
                 fail(key_node, f"{node!r} holds no '{_PARAMS_KEY}:'")
 
     names(root, "")
+    return out, lines, rcl_types
+
+
+#: The rcl type each schema kind needs (rclpy does not convert an integer to a double).
+_KIND_RCL = {"float": "float", "int": "int", "bool": "bool", "str": "str", "floats": "float",
+             "strs": "str"}
+_RCL_NAMES = {"float": "a float", "int": "an integer", "bool": "a bool", "str": "a string"}
+
+
+def _as_rcl_reads(spec: ParamSpec, value: Any, rcl: Any) -> Any:
+    """The value as rcl gives it to the node (PyYAML reads ``1e-10`` as a string, rcl as a
+    double), or ParameterValueError when rcl's type is not the parameter's (rclpy refuses an
+    integer for a double parameter: ``control_period_s: 1`` must be ``1.0``)."""
+    want = _KIND_RCL.get(spec.spec.kind)
+    items = rcl if isinstance(rcl, list) else [rcl]
+    if want is not None and items and any(t != want for t in items):
+        got = next(t for t in items if t != want)
+        hint = " (write 1.0, not 1)" if want == "float" and got == "int" else ""
+        raise ParameterValueError(
+            f"parameter {spec.name!r} must be {_RCL_NAMES[want]}{hint}, got {value!r}, which "
+            f"rcl reads as {_RCL_NAMES.get(got, got)}")
+
+    def one(v: Any, t: str) -> Any:
+        if t == "float" and isinstance(v, str):
+            return float(v.lower().replace(".inf", "inf").replace(".nan", "nan"))
+        if t == "str" and v is None:
+            return "null"  # rcl takes the plain text
+        return v
+
+    if isinstance(rcl, list):
+        return [one(v, t) for v, t in zip(value, rcl, strict=True)]
+    return one(value, rcl)
+
+
+def _node_key_pattern(key: str):
+    """The node names a parameter file's node key applies to, as a regex of rcl's rules:
+    ``/**`` any number of namespace levels, ``*`` one name; a key without a leading ``/``
+    is taken from the root (``controller`` is ``/controller``)."""
+    import re
+
+    parts = []
+    for token in ("/" + key.lstrip("/")).split("/")[1:]:
+        if token == "**":
+            parts.append("(/[^/]+)*")
+        else:
+            parts.append("/" + ".*".join(re.escape(p) for p in token.split("*"))
+                         .replace(".*", "[^/]*"))
+    return re.compile("".join(parts))
+
+
+def check_parameter_file(path, nodes: Mapping[str, type]) -> dict[str, dict[str, Any]]:
+    """:func:`read_parameter_file`, then the values of each node against its schema.
+
+    ``nodes`` maps the fully qualified name of each node that will get the file
+    (``/simulator``, or ``simulator`` for the root namespace) to its configuration class
+    (``SimulatorNodeConfig``, ...). Every section that applies to a node (``/**``, its name,
+    ``/**/name``, ... in file order, later ones winning as in rcl) gives it values; each of
+    the node's declared parameters is checked for the type rcl gives it (an integer for a
+    float parameter is refused, as rclpy refuses it) and by its field's rule
+    (:meth:`ParamSpec.check`, as :func:`declare` does at the node's start), then the values
+    together by the class (:func:`snake_model.schema.from_flat`: cross-field rules). Names a
+    node does not declare are left alone (rcl ignores them too: ``/**`` holds the parameters
+    of several nodes).
+
+    Returns:
+        the values per node name, as the checks took them.
+
+    Raises:
+        ParameterFileError: as :func:`read_parameter_file`, or a value that breaks a rule:
+            one line naming the file, the line, the node, the parameter, the value and the
+            rule (``parameter file 'f.yaml', line 7, node 'simulator': parameter
+            'control_period_s' must be > 0, got -0.01``).
+    """
+    values, lines, rcl_types = _read_parameter_file(path)
+    where = f"parameter file {str(path)!r}"
+    out: dict[str, dict[str, Any]] = {}
+    for node_name, cls in nodes.items():
+        fqn = "/" + node_name.lstrip("/")
+        specs = {s.name: s for s in parameter_specs(cls)}
+        mine: dict[str, Any] = {}
+        for key, section in values.items():
+            if not _node_key_pattern(key).fullmatch(fqn):
+                continue
+            for name, value in section.items():
+                spec = specs.get(name)
+                if spec is None:
+                    continue
+                at = f"{where}, line {lines[(key, name)]}, node {node_name.lstrip('/')!r}"
+                try:
+                    mine[name] = spec.check(_as_rcl_reads(spec, value, rcl_types[(key, name)]))
+                except ParameterValueError as exc:
+                    raise ParameterFileError(f"{at}: {exc}") from None
+        node = node_name.lstrip("/")
+        try:
+            sc.from_flat(cls, mine, source=f"{where} (node {node!r})")
+        except ValueError as exc:
+            raise ParameterFileError(f"{where}, node {node!r}: {exc}") from None
+        out[node_name] = mine
     return out
