@@ -13,6 +13,12 @@
     reader that missed a sample asks for it while the writer still holds it: the per-period
     streams keep 1000 samples (1 s at 1 kHz, snake_msgs_py.conventions.QOS_STREAM_PUBLISHER),
     which a 3 s heartbeat outlives.
+  * Every participant announces itself every 0.5 s instead of every 3 s (Fast DDS's default).
+    A participant that misses another's initial announcements finds it at that one's next
+    periodic announcement: 1.0-2.9 s after start with the default were measured here, so a
+    new snake-goal could finish before it had seen the recorder. With 0.5 s, a short-lived
+    participant of the suite sees every running one within about one period;
+    snake_bringup.goal_cli.SETTLE_S (2 periods) counts on it.
   ROS QoS (reliability, durability, history, depth) still comes from the nodes.
 -->
 <dds xmlns="http://www.eprosima.com">
@@ -21,6 +27,14 @@
       <rtps>
         <sendSocketBufferSize>4194304</sendSocketBufferSize>
         <listenSocketBufferSize>4194304</listenSocketBufferSize>
+        <builtin>
+          <discovery_config>
+            <leaseAnnouncement>
+              <sec>0</sec>
+              <nanosec>500000000</nanosec>
+            </leaseAnnouncement>
+          </discovery_config>
+        </builtin>
       </rtps>
     </participant>
     <data_writer profile_name="snake_writer" is_default_profile="true">

@@ -143,7 +143,7 @@ def lockstep(tmp_path_factory):
         # goal goes out only once the observer is matched with every publisher.
         for key in ("pose", "js", "cmd", "s2"):
             obs.wait_publishers(rec[key], 1, timeout_s=30.0)
-        obs.wait_subscribers(goal, 2, timeout_s=30.0)  # controller + manipulability
+        obs.wait_subscribers(goal, 4, timeout_s=30.0)  # controller + manipulability, 2 readers each
         # Our readers seeing the publishers does not mean the simulator's writers see our
         # readers yet (discovery is per direction), and a state published before that is not
         # delivered to us. Without a goal the simulator re-publishes state 0 every

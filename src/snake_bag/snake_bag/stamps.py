@@ -56,8 +56,9 @@ STATE_BASENAMES = ("joint_states", "head_pose", "head_twist")
 #: controller's commands (stamped with the state answered) and the manipulability node's alpha_m.
 CONTROL_BASENAMES = STATE_BASENAMES + ("joint_commands", "alpha_m")
 #: Topics that are stamped but not a regular stream: no expected count.
-IRREGULAR_BASENAMES = ("goal_path", "markers", "diagnostics", "rosout", "parameter_events",
-                       "tf_static", "robot_description")
+#: goal_accepted: one per accepted goal, stamped with the goal's own stamp (0, sim or wall).
+IRREGULAR_BASENAMES = ("goal_path", "goal_accepted", "markers", "diagnostics", "rosout",
+                       "parameter_events", "tf_static", "robot_description")
 #: A stream is regular when at least this share of its positive steps lie within
 #: ``_REGULAR_TOLERANCE`` of the period (a gap is one step; jitter of wall stamps is small).
 _REGULAR_SHARE = 0.5

@@ -49,6 +49,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from snake_msgs_py.goal_sub import GOAL_READERS
 from snake_node_kit import share
 from snake_node_kit.cli import positive_float, print_error
 
@@ -58,8 +59,10 @@ PROG = "snake-bringup"
 
 STARTUP_TIMEOUT_S = 60.0
 STOP_GRACE_S = 10.0
-#: Nodes subscribing to the goal before the simulator is started (controller, manipulability).
-GOAL_SUBSCRIBERS = 2
+#: Goal readers matched before the simulator is started: controller and manipulability, each
+#: with a latched and a volatile reader (snake_msgs_py.goal_sub), and a latched publisher
+#: matches both.
+GOAL_SUBSCRIBERS = 2 * GOAL_READERS
 #: Lockstep with the recorder: states the simulator may run ahead of the bag (< the recorder's
 #: history depth of 1000, so a slow recorder delays the run instead of losing states).
 RECORDER_WINDOW_STATES = 100

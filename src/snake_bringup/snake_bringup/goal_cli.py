@@ -16,7 +16,11 @@ its namespace) to subscribe ``goal_path``, publishes, and waits for
 acknowledgments on ``goal_accepted`` carrying that stamp: from the controller,
 and from every other subscriber of ``goal_path`` that acknowledges goals (the
 manipulability node, the recorder, or any node that also publishes
-``goal_accepted``). Exit 0 once they all have it; exit 1 at ``--wait-s``,
+``goal_accepted``), every one it has seen since it started. It exits 0 once they all
+have it and the graph has settled: no subscriber of ``goal_path`` without a node name yet,
+none new for :data:`SETTLE_S` (two of the suite's Fast DDS announcement periods, see
+``config/fastdds.xml``: a running recorder discovered late is still waited for). Exit 1 at
+``--wait-s``,
 naming on stderr the nodes that did not get it. With ``--keep`` it stays up
 (latched) until Ctrl-C whatever the acknowledgments, so nodes started later
 still get the goal. Remaps and namespaces work as for any node
@@ -38,6 +42,8 @@ from snake_node_kit.cli import finite_float, non_negative_float, print_error, pr
 __all__ = [
     "ACKNOWLEDGING_NODES",
     "CONTROLLER_NODE",
+    "SETTLE_S",
+    "UNKNOWN_NODE",
     "AckTracker",
     "goal_points",
     "main",
@@ -51,6 +57,14 @@ CONTROLLER_NODE = "controller"
 #: with one of these names is waited for even before its goal_accepted publisher shows in the
 #: graph (endpoints of one process can be discovered one after the other).
 ACKNOWLEDGING_NODES = ("controller", "manipulability", "recorder")
+#: The graph has settled once no goal_path subscriber has appeared (or been named) for this
+#: long [s, wall], counted from the tool's node creation: two announcement periods of the
+#: suite's Fast DDS profile (0.5 s, config/fastdds.xml), so every running participant of the
+#: suite has announced itself meanwhile. Measured with that profile under load 7 on 2 cores:
+#: every goal_path subscriber of a running snake-bringup seen within 0.43 s of node creation.
+SETTLE_S = 1.0
+#: The node name the graph gives an endpoint before its participant's node list arrived.
+UNKNOWN_NODE = "_NODE_NAME_UNKNOWN_"
 #: Consecutive points closer than this [m] are one point (the controller's polyline refuses
 #: zero-length segments, and its goal reader paths whose points are all within 1e-9 m).
 SAME_POINT_M = 1e-9
@@ -152,25 +166,44 @@ class AckTracker:
 
     ``controller`` (a fully qualified name) must always; so must every subscriber of the goal
     topic that acknowledges goals: it also publishes on the acknowledgment topic, or it bears
-    one of :data:`ACKNOWLEDGING_NODES`' names. Feed it the graph with :meth:`update` and the
-    acknowledgments with :meth:`on_ack`.
+    one of :data:`ACKNOWLEDGING_NODES`' names. Every such subscriber seen at any
+    :meth:`update` stays expected (the graph of a new participant fills in over time, and an
+    endpoint may show before its node's name). Feed it the graph with :meth:`update` and the
+    acknowledgments with :meth:`on_ack`; :meth:`settled` says whether the graph has been quiet
+    for :data:`SETTLE_S` (``started_s``: when the tool's node was created, same clock).
     """
 
     stamp_ns: int
     controller: str
+    started_s: float = 0.0
     subscribers: set[str] = field(default_factory=set)
     acknowledging: set[str] = field(default_factory=set)
     acked: list[str] = field(default_factory=list)
+    #: goal_path subscribers whose node name is not known yet (at the last update)
+    unnamed: int = 0
+    #: when the last new subscriber (or one more unnamed endpoint) was seen [s]
+    changed_s: float | None = None
 
-    def update(self, subscribers, ack_publishers) -> None:
-        """Graph: ``(namespace, name)`` of the goal topic's subscribers and of the
-        acknowledgment topic's publishers."""
-        subs = {(ns, name) for ns, name in subscribers}
+    def update(self, subscribers, ack_publishers, now_s: float = 0.0) -> None:
+        """Graph at ``now_s`` [s]: ``(namespace, name)`` of the goal topic's subscribers and
+        of the acknowledgment topic's publishers."""
+        subs = {(ns, name) for ns, name in subscribers if name != UNKNOWN_NODE}
+        unnamed = sum(1 for _, name in subscribers if name == UNKNOWN_NODE)
         pubs = {fully_qualified(ns, name) for ns, name in ack_publishers}
-        self.subscribers = {fully_qualified(ns, name) for ns, name in subs}
-        self.acknowledging = {fully_qualified(ns, name) for ns, name in subs
-                              if name in ACKNOWLEDGING_NODES
-                              or fully_qualified(ns, name) in pubs}
+        seen = {fully_qualified(ns, name) for ns, name in subs}
+        if not seen <= self.subscribers or unnamed > self.unnamed:
+            self.changed_s = now_s
+        self.unnamed = unnamed
+        self.subscribers |= seen
+        self.acknowledging |= {fully_qualified(ns, name) for ns, name in subs
+                               if name in ACKNOWLEDGING_NODES
+                               or fully_qualified(ns, name) in pubs}
+
+    def settled(self, now_s: float) -> bool:
+        """No unnamed goal_path subscriber, and none new for :data:`SETTLE_S` until
+        ``now_s`` (counted from ``started_s`` at the earliest)."""
+        last = max(self.started_s, self.changed_s if self.changed_s is not None else -1e300)
+        return self.unnamed == 0 and now_s - last >= SETTLE_S
 
     def on_ack(self, stamp_ns: int, node: str) -> bool:
         """Take one acknowledgment; True if it is for this goal and new."""
@@ -224,6 +257,7 @@ def main(argv: list[str] | None = None) -> int:
 
     with ros_process(argv) as stop:
         node = rclpy.create_node("snake_goal")
+        started_s = time.monotonic()
         executor = SingleThreadedExecutor()
         executor.add_node(node)
         try:
@@ -231,7 +265,8 @@ def main(argv: list[str] | None = None) -> int:
             # of this goal are told apart from those of earlier goals by it
             stamp_ns = time.time_ns()
             tracker = AckTracker(stamp_ns,
-                                 fully_qualified(node.get_namespace(), CONTROLLER_NODE))
+                                 fully_qualified(node.get_namespace(), CONTROLLER_NODE),
+                                 started_s=started_s)
             reported = args.keep  # with --keep, acknowledgments are reported as they come
 
             def on_ack(msg: Header) -> None:
@@ -249,7 +284,8 @@ def main(argv: list[str] | None = None) -> int:
                     [(i.node_namespace, i.node_name)
                      for i in node.get_subscriptions_info_by_topic(topic)],
                     [(i.node_namespace, i.node_name)
-                     for i in node.get_publishers_info_by_topic(ack_topic)])
+                     for i in node.get_publishers_info_by_topic(ack_topic)],
+                    time.monotonic())
 
             deadline = time.monotonic() + args.wait_s
             look()
@@ -260,7 +296,8 @@ def main(argv: list[str] | None = None) -> int:
             pub.publish(cdr.path_bytes(stamp_ns, pts))
             while not stop.is_set():
                 look()
-                if not tracker.missing or time.monotonic() >= deadline:
+                now = time.monotonic()
+                if (not tracker.missing and tracker.settled(now)) or now >= deadline:
                     break
                 executor.spin_once(timeout_sec=_TURN_S)
             if stop.is_set() and not args.keep:

@@ -85,7 +85,6 @@ class RealtimeEdge:
                  cpu_latency_qos: bool = False) -> None:
         from diagnostic_msgs.msg import DiagnosticArray
         from geometry_msgs.msg import Point, PoseStamped, TwistStamped, Vector3Stamped
-        from nav_msgs.msg import Path as PathMsg
         from rclpy.node import Node
         from rosgraph_msgs.msg import Clock
         from sensor_msgs.msg import JointState
@@ -97,6 +96,7 @@ class RealtimeEdge:
         from snake_msgs_py import cdr
         from snake_msgs_py import conventions as cv
         from snake_msgs_py import conversions as cx
+        from snake_msgs_py.goal_sub import subscribe_goal
         from snake_msgs_py.markers import robot_markers
         from snake_node_kit.params import declare
         from snake_node_kit.runner import steady_clock
@@ -172,8 +172,7 @@ class RealtimeEdge:
         self._pub_diag = sn.create_publisher(DiagnosticArray, cv.TOPIC_DIAGNOSTICS, cv.QOS_STATE)
         self._pub_goal_diag = cn.create_publisher(DiagnosticArray, cv.TOPIC_DIAGNOSTICS,
                                                   cv.QOS_STATE)
-        cn.create_subscription(PathMsg, cv.TOPIC_GOAL_PATH, self._on_goal, cv.QOS_LATCHED,
-                               raw=True)
+        subscribe_goal(cn, self._on_goal)  # latched and volatile goal publishers alike
         self._pub_goal_ack = cn.create_publisher(Header, cv.TOPIC_GOAL_ACCEPTED,
                                                  cv.QOS_GOAL_ACCEPTED)
         sn.create_service(Trigger, cv.SERVICE_RESET, self._on_reset)

@@ -170,3 +170,13 @@ class ControllerBase:
                  path: DesiredPath | None = None) -> None:
         self.config, self.path = check_controller_args(params, config, path)
         self.params = params
+
+    def set_path(self, path: DesiredPath) -> None:
+        """Follow ``path`` from the next step on: a new goal for the same controller (nothing
+        is rebuilt or compiled; the law depends on the path only through its guidance).
+
+        Raises :class:`ControllerConfigError` if ``path`` is not a :class:`DesiredPath`.
+        """
+        if not isinstance(path, DesiredPath):
+            raise ControllerConfigError(f"path must be a DesiredPath, got {path!r}")
+        self.path = path

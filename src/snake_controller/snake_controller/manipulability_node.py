@@ -33,7 +33,6 @@ import os
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Vector3Stamped
-from nav_msgs.msg import Path
 from std_msgs.msg import Float64, Float64MultiArray, Header
 from visualization_msgs.msg import MarkerArray
 
@@ -41,6 +40,7 @@ import snake_model as sm
 from snake_msgs_py import cdr, cdr_decode
 from snake_msgs_py import conventions as cv
 from snake_msgs_py import conversions as cx
+from snake_msgs_py.goal_sub import subscribe_goal
 from snake_msgs_py.markers import manipulability_markers
 from snake_msgs_py.sync import StateAssembler, subscribe_state
 from snake_node_kit.configured import ConfiguredNode
@@ -94,17 +94,15 @@ class ManipulabilityNode(ConfiguredNode):
         subscribe_state(self, self._on_part, cv.QOS_STATE)
         self._pub_goal_ack = self.create_publisher(Header, cv.TOPIC_GOAL_ACCEPTED,
                                                    cv.QOS_GOAL_ACCEPTED)
-        self.create_subscription(Path, cv.TOPIC_GOAL_PATH, self._on_goal, cv.QOS_LATCHED,
-                                 raw=True)
+        subscribe_goal(self, self._on_goal)  # latched and volatile goal publishers alike
 
     def _on_goal(self, data: bytes) -> None:
         try:
             stamp_ns, _, points = cdr_decode.goal_from_bytes(data)
-            self._law = HeadTrackingController(self._params, self._cfg.search,
-                                               path_from_points(points))
+            self._law.set_path(path_from_points(points))  # the same law, a new path
         except (cx.MessageError, PathError) as exc:
             self.counters["rejected_goals"] += 1
-            self.log.warn(f"rejected goal_path: {exc}", throttle_duration_sec=1.0)
+            self.log.warn_distinct(f"rejected goal_path: {exc}", throttle_duration_sec=1.0)
             return
         self._has_goal = True
         self.counters["goals"] += 1

@@ -32,7 +32,6 @@ import os
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
-from nav_msgs.msg import Path
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Header
 
@@ -40,6 +39,7 @@ import snake_model as sm
 from snake_msgs_py import cdr, cdr_decode
 from snake_msgs_py import conventions as cv
 from snake_msgs_py import conversions as cx
+from snake_msgs_py.goal_sub import subscribe_goal
 from snake_msgs_py.sync import StateAssembler, subscribe_state
 from snake_node_kit.configured import ConfiguredNode
 from snake_node_kit.cpu import CpuMeter
@@ -65,9 +65,10 @@ class ControllerNode(ConfiguredNode):
         self._kind = cfg.kind
         self._config = cfg.controller
         self._names = cv.joint_names(self._params.n_links)
-        self._controller = None
-        if self._kind == "serpenoid":
-            self._controller = make_controller(self._kind, self._params, self._config)
+        # the one controller object of the node: built (and its kernels loaded) here, handed
+        # each new goal with set_path, so a goal change costs well under a control period
+        self._law = self._warm_up()
+        self._controller = self._law if self._kind == "serpenoid" else None
         self._assembler = StateAssembler()
         self._last_stamp = -1
         self._last_command = None
@@ -77,13 +78,11 @@ class ControllerNode(ConfiguredNode):
         self.counters = dict(commands=0, rejected_states=0, rejected_goals=0, goals=0,
                              no_goal=0, restarts=0, saturated=0, singular=0, resent=0)
         self._last_status = "waiting for goal_path"
-        self._warm_up()
         self._pub_diag = self.create_publisher(DiagnosticArray, cv.TOPIC_DIAGNOSTICS, cv.QOS_STATE)
         subscribe_state(self, self._on_part, cv.QOS_STATE)
         self._pub_goal_ack = self.create_publisher(Header, cv.TOPIC_GOAL_ACCEPTED,
                                                    cv.QOS_GOAL_ACCEPTED)
-        self.create_subscription(Path, cv.TOPIC_GOAL_PATH, self._on_goal, cv.QOS_LATCHED,
-                                 raw=True)
+        subscribe_goal(self, self._on_goal)  # latched and volatile goal publishers alike
         self.create_timer(cfg.diagnostics_period_s, self._publish_diagnostics,
                           clock=steady_clock())
         # last: the simulator starts once this publisher is matched, so everything else of
@@ -92,8 +91,10 @@ class ControllerNode(ConfiguredNode):
                                               cv.QOS_STREAM_PUBLISHER)
         self.get_logger().info(f"controller: {self._kind}, {self._params.n_links} links")
 
-    def _warm_up(self) -> None:
-        """Compute one command on a generic posture with a throwaway controller (discarded)."""
+    def _warm_up(self):
+        """The node's controller, after one command computed on a generic posture (the
+        kernels load now, not at the first state). Not in force before a goal (head tracking).
+        """
         n = self._params.n_links
         path = None if self._kind == "serpenoid" else LinePath((0.0, 0.0), (1.0, 0.0))
         ctl = make_controller(self._kind, self._params, self._config, path)
@@ -102,6 +103,7 @@ class ControllerNode(ConfiguredNode):
             ctl.compute(0.0, theta, np.zeros(2), np.array([0.05, 0.0]))
         except sm.StateError:
             pass  # the kernels are loaded all the same
+        return ctl
 
     def _on_goal(self, data: bytes) -> None:
         try:
@@ -109,11 +111,12 @@ class ControllerNode(ConfiguredNode):
             path = path_from_points(points)
         except (cx.MessageError, PathError) as exc:
             self.counters["rejected_goals"] += 1
-            self.log.warn(f"rejected goal_path: {exc}", throttle_duration_sec=1.0)
+            self.log.warn_distinct(f"rejected goal_path: {exc}", throttle_duration_sec=1.0)
             return
         self.counters["goals"] += 1
         if self._kind != "serpenoid":
-            self._controller = make_controller(self._kind, self._params, self._config, path)
+            self._law.set_path(path)
+            self._controller = self._law
         self.get_logger().info(f"new goal: {type(path).__name__} of {n_poses} poses")
         self._pub_goal_ack.publish(cdr.goal_ack_bytes(stamp_ns, self.get_fully_qualified_name()))
 

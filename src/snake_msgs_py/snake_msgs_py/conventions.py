@@ -30,6 +30,7 @@ __all__ = [
     "QOS_STATE",
     "QOS_COMMAND",
     "QOS_LATCHED",
+    "QOS_GOAL_LIVE",
     "QOS_GOAL_ACCEPTED",
     "QOS_RECORD_PROGRESS",
     "QOS_CLOCK",
@@ -67,8 +68,13 @@ QOS_STATE = reliable_qos(10)
 QOS_STREAM_PUBLISHER = reliable_qos(1000)
 #: Commands: reliable, only the newest matters.
 QOS_COMMAND = reliable_qos(10)
-#: Goals: latched, so a controller that starts after the goal was sent still gets it.
+#: Goals: latched, so a controller that starts after the goal was sent still gets it. Goal
+#: publishers use it; every goal subscriber has a reader of it and one of QOS_GOAL_LIVE
+#: (snake_msgs_py.goal_sub.subscribe_goal).
 QOS_LATCHED = reliable_qos(1, latched=True)
+#: The second goal reader: reliable, volatile, so it also matches a volatile goal publisher
+#: (``ros2 topic pub``'s default QoS), which a transient-local reader does not.
+QOS_GOAL_LIVE = reliable_qos(10)
 #: Goal acknowledgments: reliable and latched, so a sender whose subscription matches only after
 #: the acknowledgment was sent still gets it; a few deep (each node acknowledges each goal once,
 #: and the sender picks its own by stamp).

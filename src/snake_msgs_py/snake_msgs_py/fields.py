@@ -137,9 +137,12 @@ def path_points_from(frame_id: str, pose_frames: Sequence[str], points_xy_m) -> 
             raise MessageError(f"goal path pose frame is {frame!r}, expected {FRAME_ODOM!r}")
     pts = np.array(points_xy_m, dtype=float).reshape(len(pose_frames), 2)
     if not np.isfinite(pts).all():
-        raise MessageError("goal path holds NaN or inf coordinates")
+        i = int(np.flatnonzero(~np.isfinite(pts).all(axis=1))[0])
+        raise MessageError(f"goal path holds NaN or inf coordinates: pose {i} is "
+                           f"{pts[i].tolist()}")
     if np.max(np.linalg.norm(pts - pts[0], axis=1)) <= 1e-9:
-        raise MessageError("goal path points are all the same")
+        raise MessageError(f"goal path points are all the same: {len(pts)} poses at "
+                           f"{pts[0].tolist()} (a zero-length path has no direction)")
     return pts
 
 

@@ -16,6 +16,9 @@ import time
 
 __all__ = ["ThrottledLogger"]
 
+#: Call-site keys kept before the table is cleared (warn_distinct keys by text too).
+_MAX_KEYS = 256
+
 
 class ThrottledLogger:
     """``warn`` / ``error`` of an rclpy logger, throttled per call site (wall, monotonic)."""
@@ -26,9 +29,11 @@ class ThrottledLogger:
         self._logger = logger
         self._last: dict[tuple, float] = {}
 
-    def _due(self, throttle_duration_sec: float) -> bool:
+    def _due(self, throttle_duration_sec: float, text: str | None = None) -> bool:
         frame = sys._getframe(2)  # the caller of warn / error
-        key = (frame.f_code, frame.f_lineno)
+        key = (frame.f_code, frame.f_lineno, text)
+        if len(self._last) > _MAX_KEYS:  # distinct texts: forget old ones rather than grow
+            self._last.clear()
         now = time.monotonic()
         last = self._last.get(key)
         if last is not None and now - last < throttle_duration_sec:
@@ -42,6 +47,15 @@ class ThrottledLogger:
         """Log ``message`` as a warning unless this call site logged less than
         ``throttle_duration_sec`` ago; returns whether it was logged."""
         if not self._due(throttle_duration_sec):
+            return False
+        self._logger.warning(message)
+        return True
+
+    def warn_distinct(self, message: str, throttle_duration_sec: float = 1.0) -> bool:
+        """As :meth:`warn`, throttled per call site *and text*: a different message from the
+        same line is logged at once (a rejected goal names its own problem; the next one, with
+        another problem, must not be swallowed), only repeats of one text are throttled."""
+        if not self._due(throttle_duration_sec, message):
             return False
         self._logger.warning(message)
         return True

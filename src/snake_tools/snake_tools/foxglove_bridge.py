@@ -70,6 +70,7 @@ from snake_bag.msgdefs import full_definition
 from snake_msgs_py import cdr, cdr_decode
 from snake_msgs_py import conventions as cv
 from snake_msgs_py import conversions as cx
+from snake_msgs_py.goal_sub import subscribe_goal
 from snake_node_kit.configured import ConfiguredNode
 from snake_node_kit.runner import run_node, steady_clock
 from snake_tools.foxglove_config import FoxgloveConfigError, FoxgloveNodeConfig
@@ -242,9 +243,12 @@ class FoxgloveBridgeNode(ConfiguredNode):
             schema=bytes(schema.data), schema_encoding="protobuf")
         for topic, (type_name, qos) in cv.SUITE_TOPICS.items():
             rate = cfg.rate_hz.for_topic(topic)
-            self.create_subscription(cx.message_class(type_name), topic,
-                                     self._forwarder(topic, self._channels[topic], rate),
-                                     qos, raw=True)
+            forward = self._forwarder(topic, self._channels[topic], rate)
+            if topic == cv.TOPIC_GOAL_PATH:  # latched and volatile goal publishers alike
+                subscribe_goal(self, forward)
+            else:
+                self.create_subscription(cx.message_class(type_name), topic, forward, qos,
+                                         raw=True)
         self._pub_goal = self.create_publisher(Path, cv.TOPIC_GOAL_PATH, cv.QOS_LATCHED)
         self._pub_diag = self.create_publisher(DiagnosticArray, cv.TOPIC_DIAGNOSTICS,
                                                cv.QOS_STATE)

@@ -15,13 +15,15 @@ that writes what it receives, byte for byte, with :class:`snake_bag.BagWriter`:
   (polled every ``discovery_period_s`` of wall time), so topics that appear late are recorded.
   Each change of the number of publishers a subscription has matched is logged (INFO
   ``/topic: N publisher(s) matched``): messages sent before that are not recorded.
-* **QoS.** The subscription takes the suite's reliability and durability (``goal_path`` is
-  transient local: a latched goal published before the recorder started is recorded), history
+* **QoS.** The subscription takes the suite's reliability and durability, history
   keep-last :data:`SUBSCRIPTION_DEPTH`. If a publisher offers less (best effort, or volatile on a
   transient-local topic), the subscription is recreated with what every publisher can match,
   as ``ros2 bag record`` adapts. The publishers' offered QoS profiles are stored per topic
   (channel metadata ``offered_qos_profiles``, for replay) when the topic is first seen with a
-  publisher.
+  publisher. ``goal_path`` is read as every goal subscriber of the suite reads it
+  (:func:`snake_msgs_py.goal_sub.subscribe_goal`): a transient-local reader, so a latched goal
+  published before the recorder started is recorded, and a volatile one, so a goal from
+  ``ros2 topic pub`` is too; each goal is written once.
 * **Bytes and times.** Raw subscriptions: the CDR bytes stored are exactly those received.
   ``log_time`` = the node clock's ``now()`` when the callback runs (sim time with
   ``use_sim_time:=true``, 0 before the first ``/clock``, as rosbag2 does; it advances in
@@ -81,6 +83,7 @@ from snake_bag.stamps import CONTROL_BASENAMES, GAP_FACTOR, header_stamp_ns
 from snake_msgs_py import cdr
 from snake_msgs_py import conventions as cv
 from snake_msgs_py import conversions as cx
+from snake_msgs_py.goal_sub import GoalSubscription, subscribe_goal
 from snake_node_kit.configured import ConfiguredNode
 from snake_node_kit.params import (
     ParamSpec,
@@ -427,11 +430,24 @@ class RecorderNode(ConfiguredNode):
 
     def _subscribe(self, wanted: _Wanted, qos: QoSProfile) -> None:
         if wanted.subscription is not None:
-            self.destroy_subscription(wanted.subscription)
+            self._unsubscribe(wanted)
+        if wanted.name == self._goal_topic:
+            # a latched and a volatile reader, each goal written once: goals from snake-goal
+            # and from ros2 topic pub alike, so no QoS adaptation (wanted.qos stays None)
+            wanted.subscription = subscribe_goal(self, self._callback(wanted), topic=wanted.name,
+                                                 with_info=self._config.executor != "events")
+            return
         wanted.subscription = self.create_subscription(
             cx.message_class(wanted.type), wanted.name, self._callback(wanted), qos, raw=True
         )
         wanted.qos = qos
+
+    def _unsubscribe(self, wanted: _Wanted) -> None:
+        if isinstance(wanted.subscription, GoalSubscription):
+            wanted.subscription.destroy()
+        else:
+            self.destroy_subscription(wanted.subscription)
+        wanted.subscription = None
 
     def _add_topic(self, wanted: _Wanted) -> None:
         """Declare the topic to the writer with the QoS its publishers offer now."""
@@ -557,8 +573,7 @@ class RecorderNode(ConfiguredNode):
             self.destroy_client(self._period_client)
         for wanted in self._wanted.values():
             if wanted.subscription is not None:
-                self.destroy_subscription(wanted.subscription)
-                wanted.subscription = None
+                self._unsubscribe(wanted)
         now_ns = self._clock.now().nanoseconds if self._use_sim_time else None
         verdict = self._stop_check.verdict(now_ns or None)
         if verdict.get("cut_short") == "true":
