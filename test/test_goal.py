@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import subprocess
 import time
+import warnings
 
 import numpy as np
 import pytest
@@ -124,6 +125,24 @@ def test_ack_tracker_waits_for_the_controller_and_acknowledging_subscribers():
     t2.update([("/ns", "controller")], [("/ns", "controller")])
     assert not t2.controller_subscribed and "/controller" in t2.missing
     assert t2.why("/controller") == "/controller (no such subscriber of goal_path)"
+
+
+def test_ack_tracker_keeps_what_it_saw_and_waits_for_the_graph_to_settle():
+    t = AckTracker(stamp_ns=5, controller="/controller", started_s=100.0)
+    t.update([("/", "controller")], [], now_s=100.0)
+    assert t.missing == ["/controller"]
+    t.on_ack(5, "/controller")
+    assert not t.missing and not t.settled(100.5)  # too early: others may not be seen yet
+    # an endpoint whose node name is not known yet: not settled however long it lasts
+    t.update([("/", "controller"), ("_NODE_NAMESPACE_UNKNOWN_", goal_cli.UNKNOWN_NODE)], [],
+             now_s=100.6)
+    assert not t.settled(100.6 + 10.0)
+    t.update([("/", "controller"), ("/", "recorder")], [], now_s=100.9)  # named now
+    assert t.missing == ["/recorder"] and not t.settled(100.9 + goal_cli.SETTLE_S - 0.01)
+    t.update([("/", "controller")], [], now_s=101.0)  # gone from this graph: still expected
+    assert t.missing == ["/recorder"]
+    t.on_ack(5, "/recorder")
+    assert not t.missing and t.settled(100.9 + goal_cli.SETTLE_S)
 
 
 def test_help_exits_0_and_names_the_timeout(capsys):
@@ -267,3 +286,64 @@ def test_keep_stays_up_so_a_controller_started_later_gets_the_goal(world):
     proc.wait_for_output(r"acknowledged by /controller\n", 60.0)
     assert ctl.counters["goals"] == 1
     assert proc.stop() == 0, proc.output()
+
+
+def test_every_goal_is_in_the_recorders_bag_before_snake_goal_exits(tmp_path):
+    """Simulator (free running), controller and recorder as their own processes (discovery as
+    in snake-bringup); several snake-goal runs: each one waits for the recorder, and the goal
+    is in the bag file (flushed) by the time it exits, with its stamp. The loop is not held up
+    by the goal changes: no joint_commands stamp missing around any of them."""
+    from std_msgs.msg import Header
+
+    from snake_bag import BagWarning, read_bag
+    from snake_bag.stamps import header_stamp_ns
+    from snake_msgs_py import conventions as cv
+    from snake_msgs_py import conversions as cx
+
+    rp.require_executables(("snake_sim", "simulator"), ("snake_controller", "controller"),
+                           ("snake_tools", "snake-record"), ("snake_bringup", "snake-goal"))
+    suite = rp.Suite("test_goal.recorder_bag", tmp_path / "logs")
+    bag = tmp_path / "bag"
+    try:
+        obs = suite.observer
+        acks = obs.subscribe(Header, cv.TOPIC_GOAL_ACCEPTED, cv.QOS_GOAL_ACCEPTED)
+        sim_time = ["--ros-args", "-p", "use_sim_time:=true"]
+        suite.start("snake_controller", "controller", *sim_time)
+        rec = suite.start("snake_tools", "snake-record", "--output", str(bag), *sim_time)
+        suite.start("snake_sim", "simulator", "--ros-args", "-p", "mode:=free_running")
+        obs.wait_graph(lambda n: n.count_subscribers("/goal_path") >= 4,
+                       "the controller's and the recorder's goal readers")
+        seen: set[int] = set()
+        for k in range(3):
+            rc, out = suite.run("snake_bringup", "snake-goal", "line", "--start", "0", str(k),
+                                timeout_s=90.0, name=f"snake-goal-{k}")
+            assert rc == 0, out
+            acked = set(out.strip().rsplit("acknowledged by ", 1)[1].split(", "))
+            assert acked == {"/controller", "/recorder"}, out
+            # the goal's stamp, from the controller's acknowledgment
+            new = obs.wait_until(lambda: {s for s, n in map(cx.goal_ack, acks.snapshot())
+                                          if n == "/controller"} - seen, 30.0,
+                                 f"goal {k}'s acknowledgment")
+            (stamp,) = new
+            seen.add(stamp)
+            with warnings.catch_warnings():  # the file is still open: no footer yet
+                warnings.simplefilter("ignore", BagWarning)
+                in_bag = [header_stamp_ns(m.data) for m in read_bag(bag, topics=["/goal_path"])]
+            assert stamp in in_bag, (k, stamp, in_bag)
+        assert rec.stop() == 0, rec.output()
+        goals, cmds = [], []
+        for m in read_bag(bag, strict=True):
+            if m.topic == "/goal_path":
+                goals.append((header_stamp_ns(m.data), m.log_time_ns))
+            elif m.topic == "/joint_commands":
+                cmds.append(header_stamp_ns(m.data))
+        assert sorted(s for s, _ in goals) == sorted(seen)  # each goal once
+        cmds = np.unique(cmds)
+        period_ns = 10_000_000
+        for stamp, logged_ns in goals:
+            near = cmds[(cmds > logged_ns - 500_000_000) & (cmds < logged_ns + 500_000_000)]
+            steps = np.diff(near)
+            assert near.size and steps.max() <= period_ns, \
+                f"joint_commands gap of {steps.max() / 1e6:g} ms around goal {stamp}"
+    finally:
+        rp.close_suite(suite)
