@@ -186,6 +186,12 @@ foxglove:
                                     #   to the network)
     port: 8765                      # [-] >= 0, <= 65535; TCP port of the WebSocket server; 0 = any
                                     #   free port (the log line 'listening on ws://...' names it)
+    namespaces:                     # at least 1 entry; the robots shown: the namespace of each
+                                    #   robot's topics, resolved against the node's namespace like a
+                                    #   topic name ('.' = the node's own, snake1 = <node
+                                    #   namespace>/snake1, /snake2 as it is); several draw several
+                                    #   robots in one scene (snake-foxglove --namespace NS, repeated)
+      - .
     rate_hz:
       clock: 10.0                   # [Hz] >= 0, <= 1000000; forward /clock at most this often
                                     #   (wall); 0 = every message

@@ -25,7 +25,7 @@ from snake_bag.stamps import (
     stream_summary,
 )
 
-__all__ = ["MAX_GAPS_SHOWN", "bag_info", "format_info", "gap_text"]
+__all__ = ["MAX_GAPS_SHOWN", "bag_info", "format_info", "gap_text", "topic_namespaces"]
 
 
 def _size_text(n: int) -> str:
@@ -101,7 +101,7 @@ def _data_span(topics: list[dict[str, Any]], custom: dict[str, Any]) -> dict[str
         others = [t for t in topics
                   if t["last_stamp_ns"] is not None and t["expected_count"] is not None
                   and basename(t["name"]) not in STATE_BASENAMES
-                  and (basename(t["name"]) in CONTROL_BASENAMES or t["name"] == "/clock")]
+                  and (basename(t["name"]) in CONTROL_BASENAMES or basename(t["name"]) == "clock")]
         if period and others:
             later = max(others, key=lambda t: t["last_stamp_ns"])
             if later["last_stamp_ns"] - end > GAP_FACTOR * period:
@@ -110,6 +110,16 @@ def _data_span(topics: list[dict[str, Any]], custom: dict[str, Any]) -> dict[str
                     f"to {later['last_stamp_ns'] / 1e9:.3f} s")
     out["cut_short"] = bool(reasons)
     return out
+
+
+def topic_namespaces(names) -> dict[str, int]:
+    """How many topics each namespace holds (``/snake1/joint_states`` is in ``/snake1``,
+    ``/tf`` in ``/``), by namespace name: one robot per namespace in a bag of several."""
+    out: dict[str, int] = {}
+    for name in names:
+        ns = name.rpartition("/")[0] or "/"
+        out[ns] = out.get(ns, 0) + 1
+    return dict(sorted(out.items()))
 
 
 def bag_info(path: os.PathLike | str, *, stamps: bool = True) -> dict[str, Any]:
@@ -207,6 +217,7 @@ def bag_info(path: os.PathLike | str, *, stamps: bool = True) -> dict[str, Any]:
         "path": str(bag.path),
         "files": files,
         "topics": topics,
+        "namespaces": topic_namespaces(t["name"] for t in topics),
         "message_count": count,
         "start_ns": min(starts) if starts else None,
         "end_ns": max(ends) if ends else None,
@@ -283,6 +294,10 @@ def format_info(info: Mapping[str, Any]) -> str:
            f" ({info['missing_count']} missing, see the gaps below)"),
         f"Compression:       {info['compression']} (MCAP chunks)",
     ]
+    namespaces = info.get("namespaces") or {}
+    if len(namespaces) > 1:
+        lines.append("Namespaces:        " + ", ".join(
+            f"{ns} ({n} topic{'s' if n != 1 else ''})" for ns, n in namespaces.items()))
     if info.get("cut_short"):
         lines.append("Cut short:         yes: " + "; ".join(info["cut_short_reasons"]))
     if info["recovered"]:

@@ -109,13 +109,14 @@ def metadata_period_ns(custom_data: Mapping[str, Any], topic: str) -> tuple[int,
     """(period [ns], custom_data key) of ``topic`` when the bag's writer stored it; else None.
 
     Keys, as strings of seconds: ``period_s:<topic>`` (that topic), ``control_period_s`` (the
-    topics of :data:`CONTROL_BASENAMES`), ``clock_period_s`` (``/clock``). A value that is not
-    a positive finite number is ignored.
+    topics of :data:`CONTROL_BASENAMES`), ``clock_period_s`` (``/clock``, also a robot's
+    ``/snake1/clock`` remapped into its namespace). A value that is not a positive finite
+    number is ignored.
     """
     keys = [f"period_s:{topic}"]
     if basename(topic) in CONTROL_BASENAMES:
         keys.append("control_period_s")
-    if topic == "/clock":
+    if basename(topic) == "clock":
         keys.append("clock_period_s")
     for key in keys:
         try:

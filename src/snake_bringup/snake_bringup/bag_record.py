@@ -55,9 +55,16 @@ import snake_model as sm
 from snake_controller.config import ControllerConfig
 from snake_msgs_py import cdr_decode as cd
 from snake_msgs_py.fields import MessageError
+from snake_msgs_py.names import (
+    ROOT_NAMESPACE,
+    NamespaceError,
+    check_namespace,
+    robot_namespaces,
+    robot_topic,
+    same_type,
+)
 from snake_msgs_py.names import TOPIC_TYPES as SUITE_TOPIC_TYPES
 from snake_msgs_py.names import joint_names as suite_joint_names
-from snake_msgs_py.names import same_type
 
 from .errors import ReportError
 from .record import RunRecord, goal_in_force
@@ -101,22 +108,36 @@ CONVENTIONS = {
 
 
 def _topic_names(available: Sequence[str], namespace: str | None) -> dict[str, str | None]:
-    """Bag topic of each base name (``joint_states`` -> ``/ns/joint_states``) or None."""
+    """Bag topic of each base name (``joint_states`` -> ``/ns/joint_states``) or None.
+
+    The robot is the one of ``namespace``, or, without it, the only robot of the bag (the
+    namespace of its ``joint_states``). ``diagnostics`` is the robot's own
+    (``/ns/diagnostics``, remapped into its namespace) or else the shared ``/diagnostics``.
+
+    Raises:
+        ReportError: ``namespace`` is not a namespace or holds no robot, or the bag holds
+            several robots and ``namespace`` is None (the message lists them).
+    """
+    robots = robot_namespaces(available)
+    if namespace is not None:
+        try:
+            ns = check_namespace(namespace)
+        except NamespaceError as exc:
+            raise ReportError(f"--namespace: {exc}") from None
+        if robots and ns not in robots:
+            raise ReportError(f"the bag holds no robot in namespace {ns!r}; it holds "
+                              f"{', '.join(robots)} (namespaces of joint_states)")
+    elif len(robots) > 1:
+        raise ReportError(f"the bag holds {len(robots)} robots, in namespaces "
+                          f"{', '.join(robots)}; choose one with --namespace")
+    else:
+        ns = robots[0] if robots else ROOT_NAMESPACE
     out: dict[str, str | None] = {}
     for base in TOPIC_BASES:
-        if base == "diagnostics":
-            out[base] = "/diagnostics" if "/diagnostics" in available else None
-            continue
-        if namespace is not None:
-            want = "/" + "/".join(p for p in (namespace.strip("/"), base) if p)
-            out[base] = want if want in available else None
-            continue
-        found = sorted(n for n in available if n == "/" + base or n.endswith("/" + base))
-        if len(found) > 1:
-            raise ReportError(
-                f"the bag has {base} in several namespaces {found}; choose one with --namespace"
-            )
-        out[base] = found[0] if found else None
+        want = robot_topic(ns, base)
+        if base == "diagnostics" and want not in available:
+            want = "/diagnostics"
+        out[base] = want if want in available else None
     return out
 
 

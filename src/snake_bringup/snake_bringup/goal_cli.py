@@ -1,6 +1,6 @@
 """``snake-goal``: send a goal path on ``goal_path`` and exit once the controller has it.
 
-    snake-goal line [--start X Y] [--direction DX DY]        (default: the x axis toward +x)
+    snake-goal [--namespace NS] line [--start X Y] [--direction DX DY]   (default: the x axis)
     snake-goal circle --center X Y --radius R [--cw] [--segments K]
     snake-goal waypoints X1 Y1 X2 Y2 [X3 Y3 ...]
 
@@ -20,7 +20,8 @@ manipulability node, the recorder, or any node that also publishes
 naming on stderr the nodes that did not get it. With ``--keep`` it stays up
 (latched) until Ctrl-C whatever the acknowledgments, so nodes started later
 still get the goal. Remaps and namespaces work as for any node
-(``--ros-args -r __ns:=/snake1``).
+(``--ros-args -r __ns:=/snake1``, or ``--namespace /snake1``). The goal is in the
+world frame ``odom``, which every robot shares (``snake_msgs_py.names.frames``).
 """
 
 from __future__ import annotations
@@ -33,7 +34,15 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from snake_node_kit.cli import finite_float, non_negative_float, print_error, print_warning
+from snake_msgs_py.names import check_namespace
+from snake_node_kit.cli import (
+    checked,
+    finite_float,
+    non_negative_float,
+    print_error,
+    print_warning,
+    with_ros_namespace,
+)
 
 __all__ = [
     "ACKNOWLEDGING_NODES",
@@ -125,6 +134,9 @@ def _parser() -> argparse.ArgumentParser:
                    help="seconds to wait for the controller and the acknowledgments; "
                         "exit 1 after (default 10)")
     p.add_argument("--keep", action="store_true", help="stay up (latched) until Ctrl-C")
+    p.add_argument("--namespace", default=None, metavar="NS", type=checked(check_namespace),
+                   help="the robot to send the goal to (its goal_path and controller); the "
+                        "same as --ros-args -r __ns:=NS")
     sub = p.add_subparsers(dest="kind", required=True)
     line = sub.add_parser("line", help="a straight line through --start along --direction")
     line.add_argument("--start", nargs=2, type=finite_float, default=(0.0, 0.0),
@@ -206,6 +218,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(remove_ros_args(argv)[1:])
     try:
         pts, dropped = sendable_points(goal_points(args))
+        argv = with_ros_namespace(argv, args.namespace)
     except ValueError as exc:
         print_error(PROG, exc)  # one line, before anything touches DDS
         return 2

@@ -140,14 +140,16 @@ class RealtimeEdge:
         names = cv.joint_names(self.params.n_links)
         self._js = cdr.JointStateEncoder(names)
         self._cmd = cdr.JointStateEncoder(names, command=True)
-        self._pose = cdr.PoseEncoder()
+        # the robot's frames from the nodes' namespace (snake_msgs_py.names.frames)
+        self.frames = cv.frames(self.sim_node.get_namespace())
+        self._pose = cdr.PoseEncoder(self.frames.world)
         # /tf in the bag: odom -> head of every head_pose, as the recorder writes it
-        self._tf = cdr.TransformEncoder(((cv.FRAME_ODOM, cv.FRAME_HEAD),))
+        self._tf = cdr.head_transform_encoder(self.frames)
         self._tf_of_pose = cdr.tf_from_head_pose
         self._tf_topic = cv.TOPIC_TF
-        self._twist = cdr.TwistEncoder()
+        self._twist = cdr.TwistEncoder(self.frames.world)
         self._s2 = cdr.Float64Encoder()
-        self._am = cdr.VectorEncoder()
+        self._am = cdr.VectorEncoder(self.frames.world)
         self._f = cdr.LabelledArrayEncoder.labelled("wheel", self.params.n_links)
         self._slip = cdr.WheelSlipEncoder(self.params.n_links)
         # the wheels' lateral velocities and states: the coulomb contact mode only
@@ -334,7 +336,8 @@ class RealtimeEdge:
             self._trail.append(self._point(x=float(r[0]), y=float(r[1]), z=0.0))
             self._pub_markers.publish(self._robot_markers(
                 self.params, theta, r, stamp, list(self._trail),
-                sliding=rec[sl["sliding"]] != 0.0 if self._coulomb else None))
+                sliding=rec[sl["sliding"]] != 0.0 if self._coulomb else None,
+                frame_id=self.frames.world))
         self.cpu["publish_cpu_s"] += time.thread_time() - c1
 
     def _on_event(self, event: tuple) -> None:
@@ -387,7 +390,7 @@ class RealtimeEdge:
         cx = self._cx
 
         try:
-            stamp, _, points = goal_from_bytes(data)
+            stamp, _, points = goal_from_bytes(data, world_frame=self.frames.world)
             path_from_points(points)
         except (cx.MessageError, PathError) as exc:
             self.counts["rejected_goals"] += 1
@@ -503,10 +506,11 @@ class _LoopThread(threading.Thread):
 
 
 def _base(topic: str) -> str:
-    """The suite's name of a resolved topic (``/ns/joint_states`` -> ``joint_states``)."""
-    if topic in ("/clock", "/diagnostics"):
-        return topic
-    return topic.rsplit("/", 1)[-1]
+    """The suite's name of a resolved topic (``/ns/joint_states`` -> ``joint_states``; the
+    absolute ``/clock`` and ``/diagnostics``, also remapped into a namespace as
+    ``/ns/clock``, -> ``/clock``)."""
+    base = topic.rsplit("/", 1)[-1]
+    return "/" + base if base in ("clock", "diagnostics") else base
 
 
 def _parser() -> argparse.ArgumentParser:

@@ -78,7 +78,8 @@ class ManipulabilityNode(ConfiguredNode):
         # messages published for every state: allocated once, rewritten in place
         self._s2_encoder = cdr.Float64Encoder()
         self._detail_encoder = cdr.LabelledArrayEncoder.labelled("manipulability", 8)
-        self._am_encoder = cdr.VectorEncoder()
+        self.frames = cv.frames(self.get_namespace())  # the robot's frames (odom is shared)
+        self._am_encoder = cdr.VectorEncoder(self.frames.world)
         self.cpu = CpuMeter()
         stream = cv.QOS_STREAM_PUBLISHER
         self._pub_s2 = self.create_publisher(Float64, cv.TOPIC_MANIPULABILITY, stream)
@@ -99,7 +100,8 @@ class ManipulabilityNode(ConfiguredNode):
 
     def _on_goal(self, data: bytes) -> None:
         try:
-            stamp_ns, _, points = cdr_decode.goal_from_bytes(data)
+            stamp_ns, _, points = cdr_decode.goal_from_bytes(
+                data, world_frame=self.frames.world)
             self._law = HeadTrackingController(self._params, self._cfg.search,
                                                path_from_points(points))
         except (cx.MessageError, PathError) as exc:
@@ -183,7 +185,7 @@ class ManipulabilityNode(ConfiguredNode):
             self._next_marker_ns = stamp + self._marker_period_ns
             self._pub_markers.publish(manipulability_markers(
                 stamp, r, ell.sigma1, ell.sigma2, ell.major_axis, (amx, amy),
-                ellipse_scale_m=self._cfg.ellipse_scale_m,
+                ellipse_scale_m=self._cfg.ellipse_scale_m, frame_id=self.frames.world,
             ))
 
 

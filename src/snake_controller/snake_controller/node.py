@@ -73,6 +73,8 @@ class ControllerNode(ConfiguredNode):
         self._last_command = None
         # the command, serialized once and rewritten for every state (snake_msgs_py.cdr)
         self._cmd_encoder = cdr.JointStateEncoder(self._names, command=True)
+        # goals must be in the robot's world frame (snake_msgs_py.names.frames)
+        self._world_frame = cv.frames(self.get_namespace()).world
         self.cpu = CpuMeter()
         self.counters = dict(commands=0, rejected_states=0, rejected_goals=0, goals=0,
                              no_goal=0, restarts=0, saturated=0, singular=0, resent=0)
@@ -105,7 +107,8 @@ class ControllerNode(ConfiguredNode):
 
     def _on_goal(self, data: bytes) -> None:
         try:
-            stamp_ns, n_poses, points = cdr_decode.goal_from_bytes(data)
+            stamp_ns, n_poses, points = cdr_decode.goal_from_bytes(
+                data, world_frame=self._world_frame)
             path = path_from_points(points)
         except (cx.MessageError, PathError) as exc:
             self.counters["rejected_goals"] += 1

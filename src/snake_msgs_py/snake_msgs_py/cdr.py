@@ -53,7 +53,10 @@ from snake_msgs_py.cdr_encode import (
     path_bytes,
 )
 from snake_msgs_py.fields import MessageError, stamp_parts
-from snake_msgs_py.names import FRAME_HEAD, FRAME_ODOM
+from snake_msgs_py.names import FRAME_ODOM, Frames, frames
+
+#: The frames of a robot in the root namespace (odom, head).
+ROOT_FRAMES = frames()
 
 __all__ = [
     "CDR_LE_HEADER",
@@ -64,6 +67,8 @@ __all__ = [
     "Float64Encoder",
     "ClockEncoder",
     "TransformEncoder",
+    "ROOT_FRAMES",
+    "head_transform_encoder",
     "tf_from_head_pose",
     "LabelledArrayEncoder",
     "WheelSlipEncoder",
@@ -143,14 +148,15 @@ class JointStateEncoder(_Encoder):
 
 
 class PoseEncoder(_Encoder):
-    """geometry_msgs/PoseStamped in frame odom: head point and heading (yaw about z)."""
+    """geometry_msgs/PoseStamped in ``frame_id`` (the robot's world frame, default odom):
+    head point and heading (yaw about z)."""
 
     __slots__ = ("_values",)
 
-    def __init__(self) -> None:
+    def __init__(self, frame_id: str = FRAME_ODOM) -> None:
         lay = Layout()
         stamp = lay.stamp()
-        lay.string(FRAME_ODOM)
+        lay.string(frame_id)
         at = lay.doubles(7)  # position x y z, orientation x y z w
         self._buf = lay.message()
         self._stamp_at = _HDR + stamp
@@ -167,14 +173,14 @@ class PoseEncoder(_Encoder):
 
 
 class TwistEncoder(_Encoder):
-    """geometry_msgs/TwistStamped in frame odom: head velocity and yaw rate."""
+    """geometry_msgs/TwistStamped in ``frame_id`` (default odom): head velocity and yaw rate."""
 
     __slots__ = ("_values",)
 
-    def __init__(self) -> None:
+    def __init__(self, frame_id: str = FRAME_ODOM) -> None:
         lay = Layout()
         stamp = lay.stamp()
-        lay.string(FRAME_ODOM)
+        lay.string(frame_id)
         at = lay.doubles(6)  # linear x y z, angular x y z
         self._buf = lay.message()
         self._stamp_at = _HDR + stamp
@@ -190,14 +196,14 @@ class TwistEncoder(_Encoder):
 
 
 class VectorEncoder(_Encoder):
-    """geometry_msgs/Vector3Stamped in frame odom."""
+    """geometry_msgs/Vector3Stamped in ``frame_id`` (default odom)."""
 
     __slots__ = ("_values",)
 
-    def __init__(self) -> None:
+    def __init__(self, frame_id: str = FRAME_ODOM) -> None:
         lay = Layout()
         stamp = lay.stamp()
-        lay.string(FRAME_ODOM)
+        lay.string(frame_id)
         at = lay.doubles(3)
         self._buf = lay.message()
         self._stamp_at = _HDR + stamp
@@ -254,9 +260,10 @@ class TransformEncoder(_Encoder):
     the rotation (x, y, z, w) as float64 (docs/topics.md, ``/tf``).
     """
 
-    __slots__ = ("_stamps", "_values")
+    __slots__ = ("_stamps", "_values", "frames")
 
     def __init__(self, frames: Sequence[tuple[str, str]]) -> None:
+        self.frames = tuple((str(parent), str(child)) for parent, child in frames)
         lay = Layout()
         lay.u32(len(frames))
         stamps, values = [], []
@@ -283,23 +290,29 @@ class TransformEncoder(_Encoder):
         return bytes(self._buf)
 
 
-#: The transform derived from ``head_pose``: odom -> head.
-_HEAD_FRAMES = ((FRAME_ODOM, FRAME_HEAD),)
+def head_transform_encoder(robot_frames: Frames = ROOT_FRAMES) -> TransformEncoder:
+    """The encoder of a robot's ``/tf``: one transform, its world frame -> its head frame
+    (``odom`` -> ``head``; ``odom`` -> ``snake1/head`` under ``/snake1``:
+    :func:`snake_msgs_py.names.frames`)."""
+    return TransformEncoder(((robot_frames.world, robot_frames.head),))
 
 
 def tf_from_head_pose(data: bytes, encoder: TransformEncoder | None = None) -> bytes:
     """The ``/tf`` message (tf2_msgs/msg/TFMessage) of a serialized ``head_pose``
-    (geometry_msgs/PoseStamped in ``odom``): the transform odom -> head with the pose's stamp,
-    position and orientation. ``encoder``: a ``TransformEncoder(((odom, head),))`` to reuse.
+    (geometry_msgs/PoseStamped in the world frame): the transform world -> head with the
+    pose's stamp, position and orientation. ``encoder``: the robot's
+    :func:`head_transform_encoder` (default: the root namespace's, odom -> head); the pose
+    must be in its parent frame.
 
     Raises:
-        MessageError: the bytes are not a PoseStamped, its frame is not ``odom``, or a value
-            is not finite.
+        MessageError: the bytes are not a PoseStamped, its frame is not the encoder's parent
+            frame, or a value is not finite.
     """
+    enc = encoder if encoder is not None else head_transform_encoder()
+    world = enc.frames[0][0]
     pose = decode_pose(data)
-    if pose.frame_id != FRAME_ODOM:
-        raise MessageError(f"head_pose: frame_id must be {FRAME_ODOM!r}, got {pose.frame_id!r}")
+    if pose.frame_id != world:
+        raise MessageError(f"head_pose: frame_id must be {world!r}, got {pose.frame_id!r}")
     if not (np.all(np.isfinite(pose.position)) and np.all(np.isfinite(pose.orientation))):
         raise MessageError("head_pose: position and orientation must be finite")
-    enc = encoder if encoder is not None else TransformEncoder(_HEAD_FRAMES)
     return enc.encode(pose.stamp_ns, (pose.position,), (pose.orientation,))

@@ -37,6 +37,7 @@ from snake_msgs_py.fields import (
     torques_by_name,
     wheel_slip_split,
 )
+from snake_msgs_py.names import FRAME_ODOM
 
 __all__ = [
     "CDR_LE_HEADER",
@@ -448,22 +449,24 @@ def wheel_slip_from_decoded(array: ArrayData) -> tuple[np.ndarray, np.ndarray]:
     return wheel_slip_split(array.data)
 
 
-def path_points_from_decoded(path: PathData) -> np.ndarray:
+def path_points_from_decoded(path: PathData, *, world_frame: str = FRAME_ODOM) -> np.ndarray:
     """(k, 2) points [m] of a decoded goal path (:func:`snake_msgs_py.fields.path_points_from`,
-    as ``conversions.path_points``)."""
+    as ``conversions.path_points``), in the robot's ``world_frame``."""
     return path_points_from(path.frame_id, [p.frame_id for p in path.poses],
-                            [p.position[:2] for p in path.poses])
+                            [p.position[:2] for p in path.poses], world_frame=world_frame)
 
 
-def goal_from_bytes(data: bytes) -> tuple[int, int, np.ndarray]:
+def goal_from_bytes(data: bytes, *,
+                    world_frame: str = FRAME_ODOM) -> tuple[int, int, np.ndarray]:
     """``(stamp [ns], number of poses, (k, 2) points [m])`` of a serialized goal
-    (nav_msgs/Path), checked as every goal is (:func:`path_points_from_decoded`).
+    (nav_msgs/Path), checked as every goal is (:func:`path_points_from_decoded`) against the
+    robot's ``world_frame`` (``snake_msgs_py.names.frames(namespace).world``).
 
     Raises:
         MessageError: not a Path, or not a usable goal (the message says why).
     """
     path = decode_path(data, what="goal_path")
-    return path.stamp_ns, len(path.poses), path_points_from_decoded(path)
+    return path.stamp_ns, len(path.poses), path_points_from_decoded(path, world_frame=world_frame)
 
 
 def diagnostic_values_from_decoded(status: StatusData) -> dict[str, str]:

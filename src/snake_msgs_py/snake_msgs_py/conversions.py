@@ -293,11 +293,12 @@ def path_msg(t_ns: int, points_xy_m) -> Path:
     return msg
 
 
-def path_points(msg: Path) -> np.ndarray:
-    """(k, 2) points [m] of a goal path, k >= 2, in frame odom, finite, not all equal
-    (:func:`snake_msgs_py.fields.path_points_from`)."""
+def path_points(msg: Path, *, world_frame: str = FRAME_ODOM) -> np.ndarray:
+    """(k, 2) points [m] of a goal path, k >= 2, in the robot's ``world_frame`` (odom),
+    finite, not all equal (:func:`snake_msgs_py.fields.path_points_from`)."""
     return path_points_from(msg.header.frame_id, [p.header.frame_id for p in msg.poses],
-                            [(p.pose.position.x, p.pose.position.y) for p in msg.poses])
+                            [(p.pose.position.x, p.pose.position.y) for p in msg.poses],
+                            world_frame=world_frame)
 
 
 def goal_ack_msg(stamp_ns: int, node_name: str) -> Header:

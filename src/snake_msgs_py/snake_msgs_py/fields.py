@@ -125,16 +125,18 @@ def wheel_slip_split(data) -> tuple[np.ndarray, np.ndarray]:
     return values[:n].copy(), values[n:] != 0.0
 
 
-def path_points_from(frame_id: str, pose_frames: Sequence[str], points_xy_m) -> np.ndarray:
+def path_points_from(frame_id: str, pose_frames: Sequence[str], points_xy_m, *,
+                     world_frame: str = FRAME_ODOM) -> np.ndarray:
     """(k, 2) points [m] of a goal path (nav_msgs/Path: its frame, the frame of each pose, the
-    (x, y) of each pose), k >= 2, in frame odom, finite, not all equal."""
-    if frame_id != FRAME_ODOM:
-        raise MessageError(f"goal path frame is {frame_id!r}, expected {FRAME_ODOM!r}")
+    (x, y) of each pose), k >= 2, in the robot's world frame (``world_frame``:
+    ``snake_msgs_py.names.frames(namespace).world``, odom), finite, not all equal."""
+    if frame_id != world_frame:
+        raise MessageError(f"goal path frame is {frame_id!r}, expected {world_frame!r}")
     if len(pose_frames) < 2:
         raise MessageError(f"goal path has {len(pose_frames)} poses, needs at least 2")
     for frame in pose_frames:
-        if frame not in ("", FRAME_ODOM):
-            raise MessageError(f"goal path pose frame is {frame!r}, expected {FRAME_ODOM!r}")
+        if frame not in ("", world_frame):
+            raise MessageError(f"goal path pose frame is {frame!r}, expected {world_frame!r}")
     pts = np.array(points_xy_m, dtype=float).reshape(len(pose_frames), 2)
     if not np.isfinite(pts).all():
         raise MessageError("goal path holds NaN or inf coordinates")

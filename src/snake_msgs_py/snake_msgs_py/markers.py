@@ -1,4 +1,5 @@
-"""RViz / Foxglove markers of the robot and its manipulability, in frame ``odom``.
+"""RViz / Foxglove markers of the robot and its manipulability, in the robot's world frame
+(``frame_id``, default ``odom``: :func:`snake_msgs_py.names.frames`).
 
 Namespaces: ``links`` (a line strip through head, joints and tail tip),
 ``wheels`` (spheres at the wheels), ``trail`` (the head's recent path),
@@ -23,10 +24,10 @@ from snake_msgs_py.conversions import time_msg
 __all__ = ["robot_markers", "manipulability_markers"]
 
 
-def _marker(t_ns: int, ns: str, mid: int, kind: int, rgba) -> Marker:
+def _marker(t_ns: int, ns: str, mid: int, kind: int, rgba, frame_id: str) -> Marker:
     m = Marker()
     m.header.stamp = time_msg(t_ns)
-    m.header.frame_id = FRAME_ODOM
+    m.header.frame_id = frame_id
     m.ns = ns
     m.id = mid
     m.type = kind
@@ -49,14 +50,14 @@ SLIDING_WHEEL_RGBA = (0.95, 0.15, 0.1, 1.0)
 
 
 def robot_markers(params: SnakeParams, theta, r, t_ns: int, trail_xy=(),
-                  sliding=None) -> MarkerArray:
+                  sliding=None, *, frame_id: str = FRAME_ODOM) -> MarkerArray:
     """Links, wheels and head trail of the robot at (theta, r); ``trail_xy``: (x, y) pairs
     or geometry_msgs/Point; ``sliding`` (n,) bool: those wheels are drawn in
     :data:`SLIDING_WHEEL_RGBA` (one colour per wheel), the others in :data:`WHEEL_RGBA`."""
-    links = _marker(t_ns, "links", 0, Marker.LINE_STRIP, (0.2, 0.4, 0.9, 1.0))
+    links = _marker(t_ns, "links", 0, Marker.LINE_STRIP, (0.2, 0.4, 0.9, 1.0), frame_id)
     links.scale.x = 0.1 * params.l
     links.points = _points(joint_positions(params, theta, r))
-    wheels = _marker(t_ns, "wheels", 0, Marker.SPHERE_LIST, WHEEL_RGBA)
+    wheels = _marker(t_ns, "wheels", 0, Marker.SPHERE_LIST, WHEEL_RGBA, frame_id)
     wheels.scale.x = wheels.scale.y = wheels.scale.z = 0.25 * params.l
     wheels.points = _points(wheel_positions(params, theta, r))
     if sliding is not None:
@@ -66,7 +67,7 @@ def robot_markers(params: SnakeParams, theta, r, t_ns: int, trail_xy=(),
     out = MarkerArray()
     out.markers = [links, wheels]
     if len(trail_xy) >= 2:
-        trail = _marker(t_ns, "trail", 0, Marker.LINE_STRIP, (0.9, 0.5, 0.1, 0.8))
+        trail = _marker(t_ns, "trail", 0, Marker.LINE_STRIP, (0.9, 0.5, 0.1, 0.8), frame_id)
         trail.scale.x = 0.04 * params.l
         trail.points = _points(trail_xy)
         out.markers.append(trail)
@@ -84,10 +85,11 @@ def manipulability_markers(
     ellipse_scale_m: float = 0.5,
     arrow_scale_m_per_mps2: float = 0.5,
     segments: int = 48,
+    frame_id: str = FRAME_ODOM,
 ) -> MarkerArray:
     """The manipulability ellipse (shape sigma1 : sigma2 along major_axis) and alpha_m arrow."""
     hx, hy = float(head_xy[0]), float(head_xy[1])
-    ell = _marker(t_ns, "ellipse", 0, Marker.LINE_STRIP, (0.1, 0.7, 0.2, 1.0))
+    ell = _marker(t_ns, "ellipse", 0, Marker.LINE_STRIP, (0.1, 0.7, 0.2, 1.0), frame_id)
     ell.scale.x = 0.02
     a = ellipse_scale_m
     b = ellipse_scale_m * (sigma2 / sigma1) if sigma1 > 0.0 and math.isfinite(sigma1) else 0.0
@@ -96,7 +98,7 @@ def manipulability_markers(
     xs = hx + a * np.cos(t) * ux - b * np.sin(t) * uy
     ys = hy + a * np.cos(t) * uy + b * np.sin(t) * ux
     ell.points = _points(zip(xs, ys, strict=True))
-    arrow = _marker(t_ns, "alpha_m", 0, Marker.ARROW, (0.9, 0.1, 0.1, 1.0))
+    arrow = _marker(t_ns, "alpha_m", 0, Marker.ARROW, (0.9, 0.1, 0.1, 1.0), frame_id)
     arrow.scale.x = 0.03  # shaft diameter
     arrow.scale.y = 0.06  # head diameter
     arrow.scale.z = 0.08  # head length

@@ -6,9 +6,22 @@ bags (``snake-report``) that needs no rclpy imports this module instead.
 
 from __future__ import annotations
 
+import re
+from collections.abc import Iterable
+from typing import NamedTuple
+
 __all__ = [
     "FRAME_ODOM",
     "FRAME_HEAD",
+    "Frames",
+    "NamespaceError",
+    "ROOT_NAMESPACE",
+    "check_namespace",
+    "frame_prefix",
+    "frames",
+    "robot_namespaces",
+    "robot_topic",
+    "split_namespace",
     "TOPIC_TF",
     "TF_TYPE",
     "TOPIC_JOINT_STATES",
@@ -45,6 +58,105 @@ FRAME_HEAD = "head"
 #: (:func:`snake_msgs_py.cdr.tf_from_head_pose`). Absolute, as in ROS.
 TOPIC_TF = "/tf"
 TF_TYPE = "tf2_msgs/msg/TFMessage"
+
+ROOT_NAMESPACE = "/"
+_NS_TOKEN = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
+
+
+class NamespaceError(ValueError):
+    """A string that is not a ROS namespace (the message names it and the rule)."""
+
+
+def check_namespace(namespace: str) -> str:
+    """``namespace`` as a fully qualified ROS namespace: ``/`` or ``/a/b`` (a leading ``/`` is
+    added to a relative ``a/b``; one trailing ``/`` is dropped).
+
+    Raises:
+        NamespaceError: an empty token (``//``), a token not made of letters, digits and ``_``,
+            or one starting with a digit (rcl's rules for names).
+    """
+    if not isinstance(namespace, str):
+        raise NamespaceError(f"namespace must be a string, got {namespace!r}")
+    ns = namespace.strip()
+    if not ns.startswith("/"):
+        ns = "/" + ns
+    if len(ns) > 1 and ns.endswith("/"):
+        ns = ns[:-1]
+    if ns == ROOT_NAMESPACE:
+        return ns
+    for token in ns[1:].split("/"):
+        if not _NS_TOKEN.match(token):
+            raise NamespaceError(
+                f"namespace {namespace!r} is not a ROS namespace: token {token!r} must be "
+                "letters, digits and '_', not starting with a digit (e.g. /snake1)")
+    return ns
+
+
+class Frames(NamedTuple):
+    """The frame ids of one robot (docs/topics.md, "Frames").
+
+    ``world``: the fixed frame every pose, twist, alpha_m, marker, goal and scene entity is
+    expressed in; shared by all robots (``odom``), so several robots are drawn in one scene
+    without a transform between worlds. ``head``: the robot's head frame, child of ``world``
+    on ``/tf``, prefixed by the robot's namespace (``snake1/head``) so robots sharing ``/tf``
+    do not overwrite each other's transform; plain ``head`` in the root namespace.
+    """
+
+    world: str
+    head: str
+
+
+def frame_prefix(namespace: str) -> str:
+    """The prefix of a robot's own frames: ``""`` in the root namespace, ``snake1/`` for
+    ``/snake1``, ``fleet/snake1/`` for ``/fleet/snake1`` (tf frame ids carry no leading ``/``).
+
+    Raises:
+        NamespaceError: ``namespace`` is not a ROS namespace (:func:`check_namespace`).
+    """
+    ns = check_namespace(namespace)
+    return "" if ns == ROOT_NAMESPACE else ns[1:] + "/"
+
+
+def frames(namespace: str = ROOT_NAMESPACE) -> Frames:
+    """The frames of the robot whose nodes run in ``namespace`` (the one rule of the suite:
+    the simulator, the markers, the real-time edge, the recorder's and the bridge's ``/tf``
+    and the bag readers all take their frame ids from here).
+
+    Raises:
+        NamespaceError: ``namespace`` is not a ROS namespace.
+    """
+    return Frames(world=FRAME_ODOM, head=frame_prefix(namespace) + FRAME_HEAD)
+
+
+def robot_topic(namespace: str, topic: str) -> str:
+    """The fully qualified name of a suite topic of the robot in ``namespace``: a relative
+    ``joint_states`` becomes ``/snake1/joint_states``; an absolute ``/clock`` stays itself.
+
+    Raises:
+        NamespaceError: ``namespace`` is not a ROS namespace.
+    """
+    if topic.startswith("/"):
+        return topic
+    ns = check_namespace(namespace)
+    return ns.rstrip("/") + "/" + topic
+
+
+def split_namespace(topic: str) -> tuple[str, str]:
+    """(namespace, base name) of a fully qualified topic: ``/snake1/joint_states`` ->
+    ``("/snake1", "joint_states")``, ``/joint_states`` -> ``("/", "joint_states")``."""
+    head, _, base = topic.rpartition("/")
+    return (head or ROOT_NAMESPACE), base
+
+
+def robot_namespaces(topic_names: Iterable[str]) -> list[str]:
+    """The namespaces (sorted) that hold a robot, i.e. a ``joint_states`` topic, among
+    ``topic_names`` (a bag's or the ROS graph's fully qualified names)."""
+    found = set()
+    for name in topic_names:
+        ns, base = split_namespace(name)
+        if base == TOPIC_JOINT_STATES:
+            found.add(ns)
+    return sorted(found)
 
 TOPIC_JOINT_STATES = "joint_states"
 TOPIC_HEAD_POSE = "head_pose"

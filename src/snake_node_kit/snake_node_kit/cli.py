@@ -21,7 +21,9 @@ from pathlib import Path
 from typing import TextIO
 
 __all__ = [
+    "checked",
     "existing_file",
+    "with_ros_namespace",
     "finite_float",
     "new_path",
     "format_message",
@@ -93,6 +95,38 @@ def int_at_least(minimum: int) -> Callable[[str], int]:
         return value
 
     return parse
+
+
+def checked(check: Callable[[str], object]) -> Callable[[str], object]:
+    """An argparse type from a checking function (a name rule, say): its value, or its
+    ``ValueError`` message as the argument's error (``argument --namespace: namespace
+    '1a' is not a ROS namespace: ...``)."""
+
+    def parse(text: str) -> object:
+        try:
+            return check(text)
+        except ValueError as exc:
+            raise argparse.ArgumentTypeError(str(exc)) from None
+
+    parse.__name__ = getattr(check, "__name__", "value")
+    return parse
+
+
+def with_ros_namespace(argv: list[str], namespace: str | None) -> list[str]:
+    """``argv`` with ``--ros-args -r __ns:=NAMESPACE`` appended (a command's plain
+    ``--namespace`` option, as ``ros2 run ... --ros-args -r __ns:=`` would give it);
+    ``argv`` itself for None.
+
+    Raises:
+        ValueError: ``argv`` already remaps ``__ns`` (two namespaces: name one).
+    """
+    if namespace is None:
+        return list(argv)
+    given = [a for a in argv if a.startswith("__ns:=")]
+    if given:
+        raise ValueError(f"--namespace {namespace} and --ros-args -r {given[0]} name two "
+                         "namespaces; give one")
+    return [*argv, "--ros-args", "-r", f"__ns:={namespace}"]
 
 
 def existing_file(text: str) -> Path:

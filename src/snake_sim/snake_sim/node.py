@@ -159,9 +159,11 @@ class SimulatorNode(ConfiguredNode):
         self._seen = dict(unstable=0, diverged=0)  # loop counters already logged
         # the state messages, /clock and side_forces / wheel_slip, serialized once and
         # rewritten in place for every period (snake_msgs_py.cdr)
+        # the robot's frames from its namespace (snake_msgs_py.names.frames: odom is shared)
+        self.frames = cv.frames(self.get_namespace())
         self._js_encoder = cdr.JointStateEncoder(self._names)
-        self._pose_encoder = cdr.PoseEncoder()
-        self._twist_encoder = cdr.TwistEncoder()
+        self._pose_encoder = cdr.PoseEncoder(self.frames.world)
+        self._twist_encoder = cdr.TwistEncoder(self.frames.world)
         self._clock_encoder = cdr.ClockEncoder()
         self._f_encoder = cdr.LabelledArrayEncoder.labelled("wheel", n)
         self._clock_period_ns = int(round(cfg.clock_period_s * 1e9))
@@ -374,7 +376,8 @@ class SimulatorNode(ConfiguredNode):
             self._trail.append(Point(x=float(rep.r[0]), y=float(rep.r[1]), z=0.0))
             self._pub_markers.publish(
                 robot_markers(self._params, rep.theta, rep.r, t_ns, list(self._trail),
-                              sliding=rep.sliding if self._coulomb else None)
+                              sliding=rep.sliding if self._coulomb else None,
+                              frame_id=self.frames.world)
             )
 
     def _on_loop_command(self, stamp_ns: int, tau: np.ndarray, output) -> None:

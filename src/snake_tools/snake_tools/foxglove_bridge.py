@@ -1,6 +1,6 @@
 """``snake-foxglove``: the suite live in Foxglove, through a Foxglove WebSocket server.
 
-    snake-foxglove [--ros-args -p port:=8765 -p use_sim_time:=true ...]
+    snake-foxglove [--namespace NS ...] [--ros-args -p port:=8765 -p use_sim_time:=true ...]
 
 also ``python -m snake_tools.foxglove_bridge`` and ``ros2 run snake_tools snake-foxglove``;
 ``snake-bringup --foxglove [PORT]`` starts it with the suite. A ROS node named ``foxglove``
@@ -72,7 +72,7 @@ from snake_msgs_py import conventions as cv
 from snake_msgs_py import conversions as cx
 from snake_node_kit.configured import ConfiguredNode
 from snake_node_kit.runner import run_node, steady_clock
-from snake_tools.foxglove_config import FoxgloveConfigError, FoxgloveNodeConfig
+from snake_tools.foxglove_config import OWN_NAMESPACE, FoxgloveConfigError, FoxgloveNodeConfig
 from snake_tools.foxglove_scene import (
     SceneInput,
     SceneStyle,
@@ -91,6 +91,7 @@ __all__ = [
     "foxglove_schema",
     "goal_from_client",
     "path_from_json",
+    "shown_namespaces",
     "main",
 ]
 
@@ -163,11 +164,13 @@ def ellipse_points(markers: MarkerArray) -> np.ndarray | None:
 
 
 def goal_from_client(topic: str, encoding: str, schema_name: str, data: bytes,
-                     goal_topic: str) -> tuple[Path, np.ndarray]:
+                     goal_topic: str, world_frame: str = cv.FRAME_ODOM
+                     ) -> tuple[Path, np.ndarray]:
     """The goal a client sent and its points (k, 2) [m], checked like every goal.
 
     ``topic``, ``encoding`` and ``schema_name`` are those of the client's advertised channel;
-    ``goal_topic`` is the bridge's resolved ``goal_path`` topic.
+    ``goal_topic`` is the resolved ``goal_path`` topic of the robot it is for, whose world
+    frame is ``world_frame``.
 
     Raises:
         cx.MessageError: another topic, encoding or schema, too large, undecodable bytes, or a
@@ -190,7 +193,60 @@ def goal_from_client(topic: str, encoding: str, schema_name: str, data: bytes,
             msg = deserialize_message(data, Path)
         except RuntimeError as exc:  # rclpy's RMWError: the bytes are not a Path
             raise cx.MessageError(f"goal_path bytes do not decode: {exc}") from None
-    return msg, cx.path_points(msg)
+    return msg, cx.path_points(msg, world_frame=world_frame)
+
+
+def shown_namespaces(node_namespace: str, entries) -> list[tuple[str, bool]]:
+    """The robots of the parameter ``namespaces``: ``(namespace, own)`` per entry, ``own``
+    for :data:`OWN_NAMESPACE` (the node's namespace, whose topics are subscribed by their
+    relative names so that remaps apply). A relative entry is resolved against the node's
+    namespace (``snake1`` under ``/fleet`` is ``/fleet/snake1``), an absolute one is kept.
+
+    Raises:
+        FoxgloveConfigError: an entry is not a namespace, or a robot is named twice.
+    """
+    out: list[tuple[str, bool]] = []
+    for entry in entries:
+        own = entry == OWN_NAMESPACE
+        name = node_namespace if own else entry if entry.startswith("/") else \
+            node_namespace.rstrip("/") + "/" + entry
+        try:
+            ns = cv.check_namespace(name)
+        except cv.NamespaceError as exc:
+            raise FoxgloveConfigError(f"parameter 'namespaces': {exc}") from None
+        if any(ns == seen for seen, _ in out):
+            raise FoxgloveConfigError(
+                f"parameter 'namespaces' names the robot {ns!r} twice: {list(entries)!r}")
+        out.append((ns, own))
+    return out
+
+
+class _Robot:
+    """What the bridge keeps of one robot (one namespace): its frames, the newest bytes of the
+    topics its scene is drawn from, its trail, goal, ellipse and force peaks."""
+
+    def __init__(self, namespace: str, own: bool, trail_points: int) -> None:
+        self.namespace = namespace
+        #: the robot's topics are the node's relative names (remaps apply), else absolute
+        self.own = own
+        self.frames = cv.frames(namespace)
+        self.id_prefix = cv.frame_prefix(namespace)
+        self.tf_encoder = cdr.head_transform_encoder(self.frames)
+        self.latest: dict[str, bytes] = {}
+        self.fresh = False
+        self.trail: deque[tuple[float, float]] = deque(maxlen=trail_points)
+        self.trail_next_ns: int | None = None
+        self.trail_last_ns: int | None = None
+        self.goal_xy: np.ndarray | None = None
+        self.ellipse_xy: np.ndarray | None = None
+        self.force_peaks: deque[float] = deque(maxlen=FORCE_WINDOW_SCENES)
+        self.goal_topic = ""  # resolved by the node
+        self.pub_goal: Any = None
+
+    def topic(self, name: str) -> str:
+        """The name to subscribe for suite topic ``name``: relative for the node's own
+        namespace, else under this robot's namespace (``/clock`` stays absolute)."""
+        return name if self.own else cv.robot_topic(self.namespace, name)
 
 
 class FoxgloveBridgeNode(ConfiguredNode):
@@ -211,16 +267,9 @@ class FoxgloveBridgeNode(ConfiguredNode):
                              client_messages=0, client_goals=0, client_rejected=0,
                              transforms=0)
         self._inbox = ClientInbox(CLIENT_QUEUE)
-        self._latest: dict[str, bytes] = {}
-        self._fresh = False
-        self._trail: deque[tuple[float, float]] = deque(maxlen=cfg.trail_points)
-        self._trail_next_ns: int | None = None
-        self._trail_last_ns: int | None = None
-        self._goal_xy: np.ndarray | None = None
-        self._ellipse_xy: np.ndarray | None = None
-        self._force_peaks: deque[float] = deque(maxlen=FORCE_WINDOW_SCENES)
-        self._tf_encoder = cdr.TransformEncoder(((cv.FRAME_ODOM, cv.FRAME_HEAD),))
-        self._goal_topic = self.resolve_topic_name(cv.TOPIC_GOAL_PATH)
+        self.robots = [_Robot(ns, own, cfg.trail_points)
+                       for ns, own in shown_namespaces(self.get_namespace(), cfg.namespaces)]
+        self._latest_clock: bytes | None = None  # the node's /clock (as resolved)
         self._server = FoxgloveWsServer(
             cfg.host, cfg.port, "snake-foxglove", capabilities=["clientPublish", "time"],
             supported_encodings=list(CLIENT_ENCODINGS), inbox=self._inbox)
@@ -231,21 +280,41 @@ class FoxgloveBridgeNode(ConfiguredNode):
                 f"cannot start the Foxglove server on {cfg.host}:{cfg.port} (parameters "
                 f"'host', 'port'): {exc}") from None
         self._channels: dict[str, int] = {}
-        for topic, (type_name, _) in cv.SUITE_TOPICS.items():
-            self._channels[topic] = self._ros2_channel(self.resolve_topic_name(topic),
-                                                       type_name)
+        subscriptions = []  # (name to subscribe, suite topic, robot or None for a shared one)
+        for robot in self.robots:
+            robot.goal_topic = self.resolve_topic_name(robot.topic(cv.TOPIC_GOAL_PATH))
+            robot.pub_goal = self.create_publisher(Path, robot.topic(cv.TOPIC_GOAL_PATH),
+                                                   cv.QOS_LATCHED)
+            for topic in cv.SUITE_TOPICS:
+                name = robot.topic(topic)
+                if topic.startswith("/"):  # shared: once; a robot's own remapped copy too
+                    own_copy = cv.robot_topic(robot.namespace, topic.lstrip("/"))
+                    for shared in (topic, own_copy):
+                        if self.resolve_topic_name(shared) not in self._channels:
+                            self._channels[self.resolve_topic_name(shared)] = -1
+                            subscriptions.append((shared, topic, robot))
+                    continue
+                if self.resolve_topic_name(name) not in self._channels:
+                    self._channels[self.resolve_topic_name(name)] = -1
+                    subscriptions.append((name, topic, robot))
         self._tf_channel = self._ros2_channel(cv.TOPIC_TF, cv.TF_TYPE)
         schema = SceneUpdate.get_schema()
         self._scene_topic = self.resolve_topic_name(SCENE_TOPIC)
         self._scene_channel = self._server.add_channel(
             self._scene_topic, encoding="protobuf", schema_name=schema.name,
             schema=bytes(schema.data), schema_encoding="protobuf")
-        for topic, (type_name, qos) in cv.SUITE_TOPICS.items():
-            rate = cfg.rate_hz.for_topic(topic)
-            self.create_subscription(cx.message_class(type_name), topic,
-                                     self._forwarder(topic, self._channels[topic], rate),
-                                     qos, raw=True)
-        self._pub_goal = self.create_publisher(Path, cv.TOPIC_GOAL_PATH, cv.QOS_LATCHED)
+        clock_name = self.resolve_topic_name(cv.TOPIC_CLOCK)
+        for name, topic, robot in subscriptions:
+            type_name, qos = cv.SUITE_TOPICS[topic]
+            resolved = self.resolve_topic_name(name)
+            channel = self._channels[resolved] = self._ros2_channel(resolved, type_name)
+            # the node's own /clock gives the server time; a robot's remapped clock its own
+            own_clock = topic == cv.TOPIC_CLOCK and resolved == clock_name
+            self.create_subscription(
+                cx.message_class(type_name), name,
+                self._forwarder(topic, channel, cfg.rate_hz.for_topic(topic),
+                                None if own_clock else robot),
+                qos, raw=True)
         self._pub_diag = self.create_publisher(DiagnosticArray, cv.TOPIC_DIAGNOSTICS,
                                                cv.QOS_STATE)
         clock = steady_clock()
@@ -254,10 +323,12 @@ class FoxgloveBridgeNode(ConfiguredNode):
         self.create_timer(cfg.diagnostics_period_s, self._publish_diagnostics, clock=clock)
         exposed = "" if cfg.host in ("127.0.0.1", "::1") else \
             " (not loopback: the server is unauthenticated)"
+        shown = ", ".join(r.namespace for r in self.robots)
         self.get_logger().info(f"listening on ws://{cfg.host}:{self.port}{exposed}; "
                                f"subprotocols {', '.join(SUBPROTOCOLS)}; "
                                f"{len(self._channels)} topics, scene on {self._scene_topic}, "
-                               f"frames on {cv.TOPIC_TF}")
+                               f"frames on {cv.TOPIC_TF}; "
+                               f"robot{'s' if len(self.robots) > 1 else ''} {shown}")
 
     def _ros2_channel(self, resolved: str, type_name: str) -> int:
         return self._server.add_channel(
@@ -266,25 +337,30 @@ class FoxgloveBridgeNode(ConfiguredNode):
 
     # ------------------------------------------------------------------ forwarding
 
-    def _forwarder(self, topic: str, channel: int, rate_hz: float):
+    def _forwarder(self, topic: str, channel: int, rate_hz: float, robot: _Robot | None):
+        """The callback of one subscription: keep what the scene of ``robot`` needs (None:
+        the node's own /clock, the server's time), then forward within the rate bound."""
         min_gap_s = 1.0 / rate_hz if rate_hz > 0.0 else 0.0
         last = [-float("inf")]
-        keep = topic in _SCENE_TOPICS
-        head = topic == cv.TOPIC_HEAD_POSE
-        goal = topic == cv.TOPIC_GOAL_PATH
-        markers = topic == cv.TOPIC_MARKERS
+        keep = robot is not None and topic in _SCENE_TOPICS
+        head = robot is not None and topic == cv.TOPIC_HEAD_POSE
+        goal = robot is not None and topic == cv.TOPIC_GOAL_PATH
+        markers = robot is not None and topic == cv.TOPIC_MARKERS
+        server_clock = robot is None
         server = self._server
 
         def on_bytes(data: bytes) -> None:
+            if server_clock:
+                self._latest_clock = data
             if keep:
-                self._latest[topic] = data
-                self._fresh = self._fresh or topic == cv.TOPIC_JOINT_STATES
+                robot.latest[topic] = data
+                robot.fresh = robot.fresh or topic == cv.TOPIC_JOINT_STATES
             if head:
-                self._add_trail(data)
+                self._add_trail(robot, data)
             if goal:
-                self._set_goal(data)
+                self._set_goal(robot, data)
             if markers:
-                self._take_ellipse(data)
+                self._take_ellipse(robot, data)
             now = time.monotonic()
             if now - last[0] < min_gap_s:
                 self.counters["skipped"] += 1
@@ -294,72 +370,90 @@ class FoxgloveBridgeNode(ConfiguredNode):
             server.log(channel, data, log_time)
             self.counters["forwarded"] += 1
             if head:
-                self._log_transform(data, log_time)
+                self._log_transform(robot, data, log_time)
 
         return on_bytes
 
-    def _log_transform(self, pose_bytes: bytes, log_time: int) -> None:
+    def _log_transform(self, robot: _Robot, pose_bytes: bytes, log_time: int) -> None:
         try:
-            tf = cdr.tf_from_head_pose(pose_bytes, self._tf_encoder)
+            tf = cdr.tf_from_head_pose(pose_bytes, robot.tf_encoder)
         except cx.MessageError as exc:
             self.counters["rejected_states"] += 1
-            self.log.warn(f"no /tf: {exc}", throttle_duration_sec=1.0)
+            self.log.warn(f"no /tf for {robot.namespace}: {exc}", throttle_duration_sec=1.0)
             return
         self._server.log(self._tf_channel, tf, log_time)
         self.counters["transforms"] += 1
 
-    def _take_ellipse(self, data: bytes) -> None:
+    @staticmethod
+    def _take_ellipse(robot: _Robot, data: bytes) -> None:
         """Keep the ellipse of the newest markers message that has one (the simulator's
         markers, which have none, arrive in between)."""
         ellipse = ellipse_points(deserialize_message(data, MarkerArray))
         if ellipse is not None:
-            self._ellipse_xy = ellipse
+            robot.ellipse_xy = ellipse
 
-    def _add_trail(self, data: bytes) -> None:
+    def _add_trail(self, robot: _Robot, data: bytes) -> None:
         try:
             pose = cdr_decode.decode_pose(data)
         except cx.MessageError:
             return  # counted and named where the scene is built
         t_ns = pose.stamp_ns
-        if self._trail_last_ns is not None and t_ns < self._trail_last_ns:
-            self._trail.clear()  # time went back (a reset): a new trail
-            self._trail_next_ns = None
-        self._trail_last_ns = t_ns
-        if self._trail_next_ns is not None and t_ns < self._trail_next_ns:
+        if robot.trail_last_ns is not None and t_ns < robot.trail_last_ns:
+            robot.trail.clear()  # time went back (a reset): a new trail
+            robot.trail_next_ns = None
+        robot.trail_last_ns = t_ns
+        if robot.trail_next_ns is not None and t_ns < robot.trail_next_ns:
             return
         x, y = pose.position[0], pose.position[1]
         if np.isfinite(x) and np.isfinite(y):
-            self._trail.append((float(x), float(y)))
-        self._trail_next_ns = t_ns + round(self._cfg.trail_period_s * 1e9)
+            robot.trail.append((float(x), float(y)))
+        robot.trail_next_ns = t_ns + round(self._cfg.trail_period_s * 1e9)
 
-    def _set_goal(self, data: bytes) -> None:
+    @staticmethod
+    def _set_goal(robot: _Robot, data: bytes) -> None:
         try:
-            self._goal_xy = cdr_decode.path_points_from_decoded(cdr_decode.decode_path(data))
+            robot.goal_xy = cdr_decode.path_points_from_decoded(
+                cdr_decode.decode_path(data), world_frame=robot.frames.world)
         except cx.MessageError:
             pass  # the controller rejects it too; the drawn goal stays the previous one
 
     # ------------------------------------------------------------------ scene
 
-    def _decoded(self, topic: str, decode):
-        """``decode`` of the newest bytes on ``topic``; None when there are none yet or they
-        do not decode (that part is left out of the scene, the rest is drawn)."""
-        data = self._latest.get(topic)
+    def _decoded(self, robot: _Robot, topic: str, decode):
+        """``decode`` of the robot's newest bytes on ``topic``; None when there are none yet
+        or they do not decode (that part is left out of the scene, the rest is drawn)."""
+        data = robot.latest.get(topic)
         if data is None:
             return None
         try:
             return decode(data)
         except cx.MessageError as exc:
-            self.log.warn(f"scene without {topic}: {exc}", throttle_duration_sec=1.0)
+            self.log.warn(f"scene of {robot.namespace} without {topic}: {exc}",
+                          throttle_duration_sec=1.0)
             return None
 
+    def _server_time_ns(self) -> int | None:
+        """The time the server announces: the node's /clock, else the first robot's own
+        (remapped) clock."""
+        for data in [self._latest_clock] + [r.latest.get(cv.TOPIC_CLOCK) for r in self.robots]:
+            if data is not None:
+                try:
+                    return cdr_decode.decode_clock(data)
+                except cx.MessageError as exc:
+                    self.log.warn(f"no server time: {exc}", throttle_duration_sec=1.0)
+        return None
+
     def _publish_scene(self) -> None:
-        clock_ns = self._decoded(cv.TOPIC_CLOCK, cdr_decode.decode_clock)
+        clock_ns = self._server_time_ns()
         if clock_ns is not None:
             self._server.broadcast_time(clock_ns)
-        if not self._fresh:
-            return
-        self._fresh = False
-        parts = [self._latest.get(t) for t in
+        for robot in self.robots:
+            if robot.fresh:
+                robot.fresh = False
+                self._publish_robot_scene(robot)
+
+    def _publish_robot_scene(self, robot: _Robot) -> None:
+        parts = [robot.latest.get(t) for t in
                  (cv.TOPIC_JOINT_STATES, cv.TOPIC_HEAD_POSE, cv.TOPIC_HEAD_TWIST)]
         if any(p is None for p in parts):
             return
@@ -370,31 +464,34 @@ class FoxgloveBridgeNode(ConfiguredNode):
                 self._params.n_links)
         except cx.MessageError as exc:
             self.counters["rejected_states"] += 1
-            self.log.warn(f"no scene: {exc}", throttle_duration_sec=1.0)
+            self.log.warn(f"no scene of {robot.namespace}: {exc}", throttle_duration_sec=1.0)
             return
-        sliding = self._decoded(cv.TOPIC_WHEEL_SLIP, lambda d: cdr_decode.wheel_slip_from_decoded(
-            cdr_decode.decode_float64_array(d, what="wheel_slip"))[1])
-        alpha = self._decoded(cv.TOPIC_ALPHA_M, cdr_decode.decode_vector)
-        sigma = self._decoded(cv.TOPIC_MANIPULABILITY, cdr_decode.decode_float64)
-        side = self._decoded(cv.TOPIC_SIDE_FORCES, lambda d: cdr_decode.values_from_decoded(
-            cdr_decode.decode_float64_array(d, what="side_forces")))
+        sliding = self._decoded(robot, cv.TOPIC_WHEEL_SLIP,
+                                lambda d: cdr_decode.wheel_slip_from_decoded(
+                                    cdr_decode.decode_float64_array(d, what="wheel_slip"))[1])
+        alpha = self._decoded(robot, cv.TOPIC_ALPHA_M, cdr_decode.decode_vector)
+        sigma = self._decoded(robot, cv.TOPIC_MANIPULABILITY, cdr_decode.decode_float64)
+        side = self._decoded(robot, cv.TOPIC_SIDE_FORCES,
+                             lambda d: cdr_decode.values_from_decoded(
+                                 cdr_decode.decode_float64_array(d, what="side_forces")))
         style = self._style
         if side is not None and len(side):
-            self._force_peaks.append(float(np.max(np.abs(side))))
+            robot.force_peaks.append(float(np.max(np.abs(side))))
         if self._cfg.force_scale_m_per_N == 0.0:  # from the run's own recent forces
             # the median of the recent scenes' largest |f_i|: a typical scene's longest
             # arrow is drawn 0.4-1 force_arrow_m long; the rare spikes are longer
-            peak = float(np.median(self._force_peaks)) if self._force_peaks else 0.0
+            peak = float(np.median(robot.force_peaks)) if robot.force_peaks else 0.0
             style = dataclasses.replace(style, force_scale_m_per_N=auto_force_scale_m_per_N(
                 peak, self._cfg.force_arrow_m))
         t_ns = joints.stamp_ns
         scene = SceneInput(
-            t_ns=t_ns, theta=theta, r=r, side_forces=side, ellipse_xy=self._ellipse_xy,
+            t_ns=t_ns, theta=theta, r=r, side_forces=side, ellipse_xy=robot.ellipse_xy,
             alpha_m=None if alpha is None else alpha.vector[:2].copy(),
             sigma2=sigma,
-            goal_xy=self._goal_xy, trail_xy=list(self._trail), sliding=sliding)
+            goal_xy=robot.goal_xy, trail_xy=list(robot.trail), sliding=sliding)
         self._server.log(self._scene_channel,
-                         scene_update(self._params, scene, style).encode(), t_ns)
+                         scene_update(self._params, scene, style, robot.frames,
+                                      robot.id_prefix).encode(), t_ns)
         self.counters["scenes"] += 1
 
     # ------------------------------------------------------------------ clients
@@ -416,15 +513,22 @@ class FoxgloveBridgeNode(ConfiguredNode):
                 self._reject("message on a channel the client did not advertise")
                 continue
             topic, encoding, schema_name = channel
+            robot = next((r for r in self.robots if r.goal_topic == topic), None)
+            if robot is None:
+                self._reject(f"clients may only publish on "
+                             f"{' or '.join(repr(r.goal_topic) for r in self.robots)}, "
+                             f"not {topic!r}")
+                continue
             try:
                 msg, points = goal_from_client(topic, encoding, schema_name, data,
-                                               self._goal_topic)
+                                               robot.goal_topic, robot.frames.world)
             except cx.MessageError as exc:
                 self._reject(str(exc))
                 continue
-            self._pub_goal.publish(msg)
+            robot.pub_goal.publish(msg)
             self.counters["client_goals"] += 1
-            self.get_logger().info(f"goal from a Foxglove client: {len(points)} points")
+            self.get_logger().info(f"goal from a Foxglove client for {robot.namespace}: "
+                                   f"{len(points)} points")
 
     def _publish_diagnostics(self) -> None:
         bad = self.counters["client_rejected"] + self.counters["rejected_states"]
@@ -447,12 +551,45 @@ def _finish(node: FoxgloveBridgeNode) -> None:
 foxglove_schema = FoxgloveBridgeNode.schema
 
 
+def _namespace_overrides(argv: list[str]) -> list:
+    """``--namespace NS`` (repeated) of the command line, outside ``--ros-args``, as the
+    ``namespaces`` parameter override (none without the option).
+
+    Raises:
+        SystemExit: argparse's exit 2 for an unknown option or a bad namespace.
+    """
+    import argparse
+
+    from rclpy.parameter import Parameter
+    from rclpy.utilities import remove_ros_args
+
+    from snake_node_kit.cli import checked
+
+    p = argparse.ArgumentParser(prog="snake-foxglove", add_help=False)
+    p.add_argument("--namespace", action="append", default=None, metavar="NS",
+                   type=checked(cv.check_namespace))
+    args = p.parse_args(remove_ros_args(argv)[1:])
+    if not args.namespace:
+        return []
+    return [Parameter("namespaces", Parameter.Type.STRING_ARRAY, list(args.namespace))]
+
+
 def main(args: list[str] | None = None) -> int:
-    """Entry point of ``snake-foxglove``: 0 after a signal, 2 for a bad parameter."""
-    return run_node(FoxgloveBridgeNode, "snake-foxglove",
-                    sys.argv if args is None else args,
-                    finish=_finish,
-                    errors=(FoxgloveConfigError,))
+    """Entry point of ``snake-foxglove``: 0 after a signal, 2 for a bad parameter.
+
+    ``--namespace NS`` (repeatable) names the robots to show (the parameter ``namespaces``);
+    without it, the robot of the node's own namespace (``--ros-args -r __ns:=/snake1``).
+    """
+    from snake_node_kit.runner import help_requested
+
+    argv = list(sys.argv if args is None else args)
+    overrides = [] if help_requested(argv) else _namespace_overrides(argv)
+
+    def factory() -> FoxgloveBridgeNode:
+        return FoxgloveBridgeNode(parameter_overrides=overrides)
+
+    return run_node(factory, "snake-foxglove", argv, parameters=FoxgloveNodeConfig,
+                    finish=_finish, errors=(FoxgloveConfigError,))
 
 
 if __name__ == "__main__":

@@ -26,6 +26,7 @@ __all__ = [
     "DEFAULT_PORT",
     "FoxgloveConfigError",
     "FoxgloveNodeConfig",
+    "OWN_NAMESPACE",
     "ForwardRates",
     "rate_key",
 ]
@@ -34,6 +35,8 @@ __all__ = [
 DEFAULT_HOST = "127.0.0.1"
 #: The port Foxglove's "Foxglove WebSocket" connection proposes.
 DEFAULT_PORT = 8765
+#: The entry of ``namespaces`` that names the bridge node's own namespace.
+OWN_NAMESPACE = "."
 #: Default bound of the per-step state topics [Hz] (wall).
 STATE_RATE_HZ = 50.0
 
@@ -103,6 +106,12 @@ class FoxgloveNodeConfig:
     port: int = sc.field(DEFAULT_PORT, unit="-", low=0, high=65535,
                          description="TCP port of the WebSocket server; 0 = any free port "
                                      "(the log line 'listening on ws://...' names it)")
+    namespaces: tuple[str, ...] = sc.field(
+        kind="strs", min_length=1, default_factory=lambda: (OWN_NAMESPACE,),
+        description="the robots shown: the namespace of each robot's topics, resolved "
+                    "against the node's namespace like a topic name ('.' = the node's own, "
+                    "snake1 = <node namespace>/snake1, /snake2 as it is); several draw "
+                    "several robots in one scene (snake-foxglove --namespace NS, repeated)")
     rate_hz: ForwardRates = sc.section(ForwardRates, description="forwarding bounds")
     scene_period_s: float = sc.field(0.1, unit="s", low=0.0, low_open=True, high=60.0,
                                      description="publish the 3D scene this often (wall), "

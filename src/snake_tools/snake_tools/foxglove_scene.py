@@ -1,6 +1,9 @@
 """The 3D scene of the Foxglove bridge: a ``foxglove.SceneUpdate`` in frame ``odom`` (no rclpy).
 
-Entities (ids; every update replaces the entities of the same id):
+Entities (ids; every update replaces the entities of the same id). A robot in a namespace
+has its ids prefixed like its frames (:func:`snake_msgs_py.names.frame_prefix`:
+``snake1/link_1``, ...), so the scenes of several robots share one channel and one world
+frame without replacing each other's entities; in the root namespace the ids are as below.
 
 * ``link_1`` .. ``link_n``: link i as a box of length 2 l from joint i-1 to joint i along
   theta_i, with its wheel (a cylinder whose axis is the wheel's axle, normal to the link)
@@ -45,7 +48,7 @@ from foxglove.messages import (
 )
 
 from snake_model import SnakeParams, joint_positions, wheel_positions
-from snake_msgs_py.conventions import FRAME_ODOM
+from snake_msgs_py.names import Frames, frames
 
 __all__ = ["SceneInput", "SceneStyle", "scene_update", "extended_goal", "LINK_PREFIX",
            "auto_force_scale_m_per_N", "force_scale_text"]
@@ -162,16 +165,21 @@ def extended_goal(goal_xy: np.ndarray, ray_m: float) -> np.ndarray:
     return pts
 
 
-def scene_update(params: SnakeParams, scene: SceneInput, style: SceneStyle) -> SceneUpdate:
-    """The ``foxglove.SceneUpdate`` of one moment (entities as in the module docstring).
+def scene_update(params: SnakeParams, scene: SceneInput, style: SceneStyle,
+                 robot_frames: Frames | None = None, id_prefix: str = "") -> SceneUpdate:
+    """The ``foxglove.SceneUpdate`` of one moment (entities as in the module docstring), in
+    the robot's world frame (``robot_frames``, default the root namespace's: ``odom``), each
+    entity id prefixed by ``id_prefix`` (``snake_msgs_py.names.frame_prefix`` of the robot's
+    namespace: ``snake1/``).
 
     Raises:
         snake_model.StateError: ``theta`` or ``r`` has the wrong shape.
     """
     stamp = Timestamp(sec=scene.t_ns // 1_000_000_000, nsec=scene.t_ns % 1_000_000_000)
+    world = (robot_frames or frames()).world
 
     def entity(eid: str, **primitives) -> SceneEntity:
-        return SceneEntity(timestamp=stamp, frame_id=FRAME_ODOM, id=eid, **primitives)
+        return SceneEntity(timestamp=stamp, frame_id=world, id=id_prefix + eid, **primitives)
 
     out: list[SceneEntity] = []
     l = params.l  # noqa: E741 - the paper's symbol (half link length)

@@ -1,7 +1,7 @@
 """``snake-record``: record the suite's topics into a rosbag2 (Jazzy) MCAP bag.
 
     snake-record [--output DIR] [--topics T ...] [--compression zstd|lz4|none]
-                 [--split-size-mb MB] [--split-duration-s S] [--ros-args ...]
+                 [--split-size-mb MB] [--split-duration-s S] [--namespace NS] [--ros-args ...]
 
 also ``python -m snake_tools.recorder`` and ``ros2 run snake_tools snake-record``. A ROS node
 named ``recorder`` (parameters: :class:`snake_tools.recorder_config.RecorderNodeConfig`; the
@@ -81,6 +81,7 @@ from snake_bag.stamps import CONTROL_BASENAMES, GAP_FACTOR, header_stamp_ns
 from snake_msgs_py import cdr
 from snake_msgs_py import conventions as cv
 from snake_msgs_py import conversions as cx
+from snake_node_kit.cli import checked, print_error, with_ros_namespace
 from snake_node_kit.configured import ConfiguredNode
 from snake_node_kit.params import (
     ParamSpec,
@@ -289,7 +290,9 @@ class RecorderNode(ConfiguredNode):
         self._stamped_topics.add(self.resolve_topic_name(cv.TOPIC_CLOCK))
         self._goal_topic = self.resolve_topic_name(cv.TOPIC_GOAL_PATH)
         self._head_topic = self.resolve_topic_name(cv.TOPIC_HEAD_POSE)
-        self._tf_encoder = cdr.TransformEncoder(((cv.FRAME_ODOM, cv.FRAME_HEAD),))
+        # the robot's /tf: odom -> head (odom -> snake1/head under /snake1: names.frames)
+        self.frames = cv.frames(self.get_namespace())
+        self._tf_encoder = cdr.head_transform_encoder(self.frames)
         self._tf_added = False
         self._pub_goal_ack = self.create_publisher(Header, cv.TOPIC_GOAL_ACCEPTED,
                                                    cv.QOS_GOAL_ACCEPTED)
@@ -387,8 +390,9 @@ class RecorderNode(ConfiguredNode):
         return on_bytes if self._config.executor == "events" else on_message
 
     def _write_tf(self, pose: bytes, now_ns: int, publish_ns: int) -> None:
-        """``/tf`` (odom -> head) of a head_pose just written, at the same times, so a bag
-        plays back with the frame a viewer's camera follows (docs/foxglove.md)."""
+        """``/tf`` (odom -> the robot's head frame) of a head_pose just written, at the same
+        times, so a bag plays back with the frame a viewer's camera follows
+        (docs/foxglove.md)."""
         try:
             data = cdr.tf_from_head_pose(pose, self._tf_encoder)
         except cx.MessageError:
@@ -604,6 +608,9 @@ def _parser():
                    help="start a new file before this size [MiB] (default: no split)")
     p.add_argument("--split-duration-s", type=float, default=None, metavar="S",
                    help="start a new file after this much log time [s] (default: no split)")
+    p.add_argument("--namespace", default=None, metavar="NS", type=checked(cv.check_namespace),
+                   help="record the robot of this namespace (its topics, /tf of its frames); "
+                        "the same as --ros-args -r __ns:=NS")
     return p
 
 
@@ -617,6 +624,11 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     argv = list(sys.argv if argv is None else argv)
     args = _parser().parse_args(remove_ros_args(argv)[1:])
+    try:
+        argv = with_ros_namespace(argv, args.namespace)
+    except ValueError as err:
+        print_error("snake-record", err)
+        return 2
     overrides = []
     if args.compression is not None:
         overrides.append(Parameter("compression", Parameter.Type.STRING, args.compression))

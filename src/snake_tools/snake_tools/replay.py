@@ -2,7 +2,7 @@
 
     snake-replay BAG [--rate R] [--topics T ...] [--exclude T ...] [--start S] [--loop]
                  [--clock] [--wait-subscribers N] [--wait-timeout S] [--delay S]
-                 [--ack-timeout S] [--ros-args ...]
+                 [--ack-timeout S] [--namespace NS] [--ros-args ...]
 
 * **What.** Every topic of the bag except ``joint_commands`` (default: replaying the recorded
   commands into a running simulator would fight the controller; name it in ``--topics`` to
@@ -56,7 +56,21 @@ from pathlib import Path
 from typing import Any, NamedTuple
 
 from snake_bag import BagError, BagMessage, BagWarning, bag_info, read_bag
-from snake_node_kit.cli import non_negative_float, positive_float, print_error, print_warning
+from snake_msgs_py.names import (
+    TOPIC_CLOCK,
+    TOPIC_DIAGNOSTICS,
+    TOPIC_TF,
+    check_namespace,
+    robot_namespaces,
+    split_namespace,
+)
+from snake_node_kit.cli import (
+    checked,
+    non_negative_float,
+    positive_float,
+    print_error,
+    print_warning,
+)
 from snake_node_kit.runner import ros_process
 
 __all__ = [
@@ -65,6 +79,7 @@ __all__ = [
     "ReplayError",
     "ReplayPlan",
     "ScheduledMessage",
+    "moved_topic",
     "plan_replay",
     "publisher_qos",
     "schedule",
@@ -79,6 +94,8 @@ DEFAULT_DEPTH = 1000
 #: and its type, tf2_msgs, is not on PyPI; with a ROS install ``--topics /tf`` replays it).
 DEFAULT_EXCLUDED = ("joint_commands", "tf")
 CLOCK_TOPIC = "/clock"
+#: Topics every robot of a bag shares (absolute names): kept with ``--namespace``.
+_SHARED_TOPICS = (TOPIC_TF, TOPIC_CLOCK, TOPIC_DIAGNOSTICS)
 CLOCK_TYPE = "rosgraph_msgs/msg/Clock"
 #: Sleep until this long before a deadline, then busy-wait [s].
 _SPIN_S = 0.001
@@ -112,6 +129,8 @@ class ReplayPlan:
     end_ns: int
     synthesize_clock: bool
     problems: tuple[str, ...]
+    #: the robot's namespace chosen with ``--namespace`` (None: every topic of the bag)
+    namespace: str | None = None
 
     @property
     def duration_s(self) -> float:
@@ -134,6 +153,26 @@ def _matches(pattern: str, topic: str) -> bool:
     return topic == "/" + pattern or topic.endswith("/" + pattern)
 
 
+def _in_namespace(topic: str, namespace: str) -> bool:
+    """Whether a bag topic belongs to the robot of ``namespace``: under it, or one of the
+    topics every robot shares (``/tf``, ``/clock``, ``/diagnostics``)."""
+    ns, _ = split_namespace(topic)
+    return ns == namespace or topic in _SHARED_TOPICS
+
+
+def moved_topic(topic: str, recorded_ns: str | None, node_ns: str) -> str:
+    """The name a recorded topic is published on: a topic of the robot recorded in
+    ``recorded_ns`` moves into the replay node's namespace when that is not the root
+    (``--namespace /snake1 --ros-args -r __ns:=/ghost``: ``/snake1/joint_states`` ->
+    ``/ghost/joint_states``); every other topic keeps its recorded name."""
+    if recorded_ns is None or node_ns == "/" or recorded_ns == node_ns:
+        return topic
+    ns, base = split_namespace(topic)
+    if ns != recorded_ns:
+        return topic
+    return node_ns.rstrip("/") + "/" + base
+
+
 def plan_replay(
     bag: str | Path,
     *,
@@ -141,8 +180,12 @@ def plan_replay(
     exclude: Sequence[str] = (),
     start_s: float = 0.0,
     clock: bool = False,
+    namespace: str | None = None,
 ) -> ReplayPlan:
     """Choose the topics and the timeline of a replay (no ROS needed).
+
+    ``namespace``: only the topics of the robot in that namespace (``/snake1/...``) and the
+    bag's topics shared by every robot (``/tf``, ``/clock``, ``/diagnostics``).
 
     Raises:
         BagError: not a readable bag.
@@ -153,6 +196,13 @@ def plan_replay(
         raise ReplayError(f"--start must be a number of seconds >= 0, got {start_s!r}")
     info = bag_info(bag)
     available = {t["name"]: t for t in info["topics"]}
+    if namespace is not None:
+        ns = check_namespace(namespace)
+        robots = robot_namespaces(available)
+        if ns not in robots:
+            raise ReplayError(f"{bag}: no robot in namespace {ns!r}; the bag holds "
+                              f"{', '.join(robots) or 'none'} (namespaces of joint_states)")
+        available = {n: t for n, t in available.items() if _in_namespace(n, ns)}
     for pattern in list(topics or ()) + list(exclude):
         if not any(_matches(pattern, name) for name in available):
             raise ReplayError(
@@ -192,6 +242,7 @@ def plan_replay(
         end_ns=info["end_ns"],
         synthesize_clock=clock and not has_clock,
         problems=tuple(info["problems"]),
+        namespace=None if namespace is None else check_namespace(namespace),
     )
 
 
@@ -269,13 +320,14 @@ class Replayer:
         self.node = node
         self.plan = plan
         self.publishers: dict[str, Any] = {}
+        node_ns = node.get_namespace()
         for name, topic in plan.topics.items():
             try:
                 cls = message_class(topic.type)
             except MessageError as err:
                 raise ReplayError(f"topic {name}: {err}") from None
             self.publishers[name] = node.create_publisher(
-                cls, name, publisher_qos(topic.offered_qos)
+                cls, moved_topic(name, plan.namespace, node_ns), publisher_qos(topic.offered_qos)
             )
         self._clock_cls = None
         if plan.synthesize_clock:
@@ -377,6 +429,9 @@ def _parser() -> argparse.ArgumentParser:
                    help="at the end, wait this long for reliable subscribers to acknowledge "
                         "everything [s] (default 3.5: Fast DDS acknowledges on its 3 s "
                         "heartbeat)")
+    p.add_argument("--namespace", default=None, metavar="NS", type=checked(check_namespace),
+                   help="replay only the robot of this namespace (and the shared /tf, /clock, "
+                        "/diagnostics); with --ros-args -r __ns:=OTHER its topics move there")
     p.add_argument("--quiet", action="store_true", help="no summary line at the end")
     return p
 
@@ -392,7 +447,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     try:
         plan = plan_replay(args.bag, topics=args.topics, exclude=args.exclude,
-                           start_s=args.start, clock=args.clock)
+                           start_s=args.start, clock=args.clock, namespace=args.namespace)
     except (BagError, ReplayError) as err:
         _error(str(err))
         return 2
