@@ -16,7 +16,7 @@ pytest.importorskip("rclpy", reason="rclpy (ROS 2 Jazzy wheels) is not installed
 
 import rosproc as rp  # noqa: E402
 from geometry_msgs.msg import PoseStamped  # noqa: E402
-from ros2cli import run_ros2  # noqa: E402
+from ros2_command import run_ros2  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Header  # noqa: E402
 
