@@ -149,7 +149,7 @@ def test_a_later_repeat_takes_the_previous_way_out_and_without_repeat_exits_neve
     try:
         signal.signal(signal.SIGINT, handler)
         handler(signal.SIGINT, None)
-        clock.t += 3.0
+        clock.t += 5.0  # more than REPEAT_WINDOW_S: a second Ctrl-C of its own
         with pytest.raises(KeyboardInterrupt):
             handler(signal.SIGINT, None)
         assert signal.getsignal(signal.SIGINT) is previous[signal.SIGINT]

@@ -285,7 +285,7 @@ def test_subscription_qos_matches_every_publisher():
 
 
 def test_config_section_is_the_declared_defaults():
-    section = yaml.safe_load(CONFIG.read_text())["recorder"]["ros__parameters"]
+    section = yaml.safe_load(CONFIG.read_text())["/**/recorder"]["ros__parameters"]
     specs = {s.name: s for s in recorder_schema() if not s.name.startswith("robot.")}
     # output is per run: in the file, a node-specific value would win over -p output:=DIR
     assert set(section) == set(specs) - {"output"}

@@ -63,7 +63,7 @@ def namespaced_params(path: Path, overrides: dict[str, dict]) -> Path:
     for node, values in overrides.items():
         for dotted, value in values.items():
             *parents, leaf = dotted.split(".")
-            d = data[node]["ros__parameters"]
+            d = data[node if node.startswith("/") else f"/**/{node}"]["ros__parameters"]
             for key in parents:
                 d = d.setdefault(key, {})
             d[leaf] = value

@@ -33,8 +33,11 @@ def test_pause_and_reset_answer_ros2_service_call(tmp_path, loop):
     require_executables(("snake_bringup", "snake-bringup"))
     suite = Suite(f"services-{loop}", tmp_path / "logs")
     try:
+        # the real-time loop free running (paced): in lockstep it runs about 100 times faster
+        # than real time, and an observer keeps only the newest of its head poses
+        mode = ["--mode", "free_running"] if loop == "in-process" else []
         run = suite.start("snake_bringup", "snake-bringup", "--no-record", "--loop", loop,
-                          "--log-dir", str(tmp_path / "run-logs"), name="bringup")
+                          *mode, "--log-dir", str(tmp_path / "run-logs"), name="bringup")
         obs = suite.observer
         clock = obs.subscribe(Clock, cv.TOPIC_CLOCK, obs.qos())
         pose = obs.subscribe(PoseStamped, cv.TOPIC_HEAD_POSE, obs.qos())
@@ -44,6 +47,9 @@ def test_pause_and_reset_answer_ros2_service_call(tmp_path, loop):
             return -1 if last is None else time_ns(last.clock)
 
         wait_for(lambda: now_ns() >= 1_000_000_000 or not run.running, 90.0, "sim time 1 s")
+        assert run.running, run.output()
+        wait_for(lambda: (pose.last() is not None and pose.last().pose.position.x > 0.1)
+                 or not run.running, 60.0, "the head 0.1 m along the goal")
         assert run.running, run.output()
 
         rc, out = run_ros2(suite, "service", "call", "/pause", "std_srvs/srv/SetBool",
@@ -68,7 +74,6 @@ def test_pause_and_reset_answer_ros2_service_call(tmp_path, loop):
         wait_for(lambda: now_ns() >= paused_at + 20 * PERIOD_NS, 30.0, "sim time going on")
 
         far = pose.last()
-        assert far.pose.position.x > 0.1, far  # it went along the goal (+x)
         before_ns = time_ns(far.header.stamp)
         rc, out = run_ros2(suite, "service", "call", "/reset", "std_srvs/srv/Trigger",
                            timeout_s=60.0, name="reset")

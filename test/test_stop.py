@@ -57,11 +57,14 @@ def _states_and_commands(bag: Path) -> tuple[list[int], list[int]]:
     from snake_bag.reader import read_bag
     from snake_msgs_py.cdr_decode import decode_joint_state
 
-    states, commands = [], []
-    for m in read_bag(bag, topics=("/joint_states", "/joint_commands"), strict=True):
+    seen: dict[str, dict[int, bytes]] = {"/joint_states": {}, "/joint_commands": {}}
+    for m in read_bag(bag, topics=tuple(seen), strict=True):
         stamp = decode_joint_state(m.data, names=False).stamp_ns
-        (states if m.topic == "/joint_states" else commands).append(stamp)
-    return sorted(states), sorted(commands)
+        # a state re-published while its answer was on the way (lockstep, before the first
+        # command), or an answer re-sent for it, is the same message again: kept once
+        assert seen[m.topic].setdefault(stamp, m.data) == m.data, \
+            f"two different {m.topic} messages stamped {stamp}"
+    return sorted(seen["/joint_states"]), sorted(seen["/joint_commands"])
 
 
 def _assert_complete(bag: Path, period_ns: int, last_state_ns: int) -> None:

@@ -67,7 +67,7 @@ PROFILE_VARS = ("FASTDDS_DEFAULT_PROFILES_FILE", "FASTRTPS_DEFAULT_PROFILES_FILE
 #: Longest wait of one spin turn [s]: bounds the reaction time to a signal when idle.
 _SPIN_TIMEOUT_S = 0.1
 #: A repeated SIGINT/SIGTERM within this long [s] of the first is the same stop request.
-REPEAT_WINDOW_S = 1.0
+REPEAT_WINDOW_S = 3.0
 
 
 def steady_clock():
