@@ -52,6 +52,7 @@ def test_ros2_topic_pub_once_goal_is_acknowledged_and_followed(world):
     world.start("snake_sim", "simulator")
     ctl = world.start("snake_controller", "controller", "--ros-args", "-p", "use_sim_time:=true")
     obs.wait_publishers(cmds, 1, timeout_s=60.0)
+    obs.wait_publishers(acks, 1, timeout_s=60.0)  # the acknowledgment is volatile
     obs.wait_graph(lambda n: n.count_subscribers("/goal_path") >= 2, "the controller's readers")
     obs.wait_until(lambda: len(poses), 60.0, "the simulator's first state")
     assert not cmds.snapshot(), "commands before any goal"
@@ -87,6 +88,8 @@ def test_ros2_topic_pub_degenerate_goal_is_refused_with_its_reason(world, goal, 
     acks = obs.subscribe(Header, cv.TOPIC_GOAL_ACCEPTED, cv.QOS_GOAL_ACCEPTED)
     ctl = world.start("snake_controller", "controller")
     obs.wait_graph(lambda n: n.count_subscribers("/goal_path") >= 2, "the controller's readers")
+    # the acknowledgment is volatile: matched before the good goal goes, or it is not seen
+    obs.wait_publishers(acks, 1, timeout_s=60.0)
     _pub(world, goal)
     ctl.wait_for_output(r"rejected goal_path: .*", 30.0)
     assert f"rejected goal_path: {reason}" in ctl.output(), ctl.output()

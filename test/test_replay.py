@@ -298,6 +298,10 @@ def lockstep_bag(tmp_path_factory):
         wait_log(rec, "/joint_commands: 1 publisher(s) matched")
         wait_log(rec, "/joint_states: 1 publisher(s) matched")
         wait_log(rec, "/manipulability_detail: 1 publisher(s) matched")
+        # and the goal's publisher (discovered on its own, up to seconds later under load):
+        # the run lasts less than a second of wall time, a latched goal matched after it
+        # would be missing from the bag this test replays
+        wait_log(rec, "/goal_path: 1 publisher(s) matched")
         goal.publish(goal_msg())
         # generous: on a loaded 2-core machine the node processes may take long to start
         side.spin_until(lambda: clock_ns[0] >= 500 * MS, 120, "0.5 s of sim time")

@@ -29,7 +29,7 @@ import yaml
 pytest.importorskip("rclpy", reason="rclpy (ROS 2 Jazzy wheels) is not installed")
 
 import rosproc as rp  # noqa: E402
-from geometry_msgs.msg import PoseStamped  # noqa: E402
+from geometry_msgs.msg import PoseStamped, TwistStamped  # noqa: E402
 from nav_msgs.msg import Path as PathMsg  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 
@@ -103,6 +103,8 @@ def bad_commands(tmp_path_factory):
 
         js = obs.subscribe(JointState, cv.TOPIC_JOINT_STATES)
         pose = obs.subscribe(PoseStamped, cv.TOPIC_HEAD_POSE)
+        # the third part of a state: the simulator holds t = 0 until every part has a reader
+        obs.subscribe(TwistStamped, cv.TOPIC_HEAD_TWIST)
         obs.diagnostics()
         # answer only once the command publisher is matched (else state 0 is answered into
         # the void): the callback is attached after the match
@@ -267,8 +269,10 @@ def test_simulator_restarted_controller_keeps_answering(loop):
     rec["js"].clear()
     rec["sim"] = suite.start("snake_sim", "simulator", *rec["sim_args"])
     # the new simulator starts at t = 0 and only advances when the controller answers
-    obs.wait_until(lambda: 0 <= _stamp(rec) and _stamp(rec) >= 100 * PERIOD_NS
-                   and _stamp(rec) < t_before, 60.0, "the restarted simulator to advance")
+    # (every state seen, not the newest: lockstep may pass t_before between two polls)
+    obs.wait_until(lambda: any(100 * PERIOD_NS <= cx.time_ns(m.header.stamp) < t_before
+                               for m in rec["js"].snapshot()),
+                   60.0, "the restarted simulator to advance")
     rec["ctl"].wait_for_output(r"state time went back: the simulator restarted", 10.0)
     obs.wait_until(lambda: _ctl(rec, "restarts") >= 1, 10.0, "the controller's restart count")
     assert rec["ctl"].running and "Traceback" not in rec["ctl"].output()

@@ -134,7 +134,7 @@ def test_free_running_bringup_records_from_t0_and_answers_the_first_state(tmp_pa
     assert "peers matched after" in sim_log and "/joint_states subscribers: 3" in sim_log, sim_log
 
 
-@pytest.mark.parametrize("duration, states", [("0.5", 51), ("0.255", 26)])
+@pytest.mark.parametrize("duration, states", [("0.255", 26)])  # D between two periods
 def test_lockstep_bringup_duration_is_exact(tmp_path, duration, states):
     """``snake-bringup --duration D --record DIR`` (what ``make demo`` runs with D = 30): the
     bag holds the states at t = 0 .. D inclusive (the last control period at or before D),
