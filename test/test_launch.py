@@ -244,3 +244,31 @@ def test_ros2_launch_refuses_a_bad_argument_in_one_line_before_starting(tmp_path
     lines = [line for line in out.splitlines() if "mode:='fast'" in line]
     assert len(lines) == 1 and "lockstep | free_running" in lines[0], out
     assert "process started" not in out, out
+
+
+def test_after_a_stop_signal_the_process_ignores_its_repeat():
+    """Once ``ros_process`` has ended on a stop signal, SIGINT and SIGTERM are ignored (the
+    repeat of Ctrl-C that launch forwards may come while the interpreter exits, when Python
+    has reset its own handlers to the default); without a signal the old handlers return."""
+    import os
+
+    from snake_node_kit.runner import ros_process
+
+    previous = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        with ros_process([]) as stop:
+            os.kill(os.getpid(), signal.SIGINT)  # the handler only sets the event
+            deadline = time.monotonic() + 5.0
+            while not stop.is_set() and time.monotonic() < deadline:
+                time.sleep(0.001)
+            assert stop.is_set()
+        assert signal.getsignal(signal.SIGINT) is signal.SIG_IGN
+        assert signal.getsignal(signal.SIGTERM) is signal.SIG_IGN
+        for sig, h in previous.items():
+            signal.signal(sig, h)
+        with ros_process([]):
+            pass
+        assert {sig: signal.getsignal(sig) for sig in previous} == previous
+    finally:
+        for sig, h in previous.items():
+            signal.signal(sig, h)

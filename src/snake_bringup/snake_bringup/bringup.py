@@ -34,8 +34,9 @@ the newest state the recorder reports written (``record_progress``): the bag hol
 at any load. The simulator holds t = 0 until its peers are matched: it is told how many
 subscribers of ``joint_states`` (controller, manipulability and, when recording, the recorder, with
 ``--foxglove`` the bridge) and publishers of ``joint_commands`` (the controller) to wait for.
-With a goal, the simulator is started once the goal publisher is matched by the controller and
-the manipulability node, so the first state is answered with the goal in force.
+With a goal, the simulator is started once the controller and the manipulability node (and the
+recorder, which writes it first) have acknowledged the goal on ``goal_accepted``, so the first
+state is answered with the goal in force.
 
 With ``--composed`` the nodes run in one child process on one executor
 (:mod:`snake_bringup.composed`, log ``suite.log``): the simulator is made there once the goal
@@ -61,7 +62,6 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from snake_msgs_py.goal_sub import GOAL_READERS
 from snake_node_kit import share
 from snake_node_kit.cli import positive_float, print_error
 
@@ -72,10 +72,6 @@ PROG = "snake-bringup"
 
 STARTUP_TIMEOUT_S = 60.0
 STOP_GRACE_S = 10.0
-#: Goal readers matched before the simulator is started: controller and manipulability, each
-#: with a latched and a volatile reader (snake_msgs_py.goal_sub), and a latched publisher
-#: matches both.
-GOAL_SUBSCRIBERS = 2 * GOAL_READERS
 #: Lockstep with the recorder: states the simulator may run ahead of the bag (< the recorder's
 #: history depth of 1000, so a slow recorder delays the run instead of losing states).
 RECORDER_WINDOW_STATES = 100
@@ -395,7 +391,16 @@ def main(argv: list[str] | None = None) -> int:
             sim_time["ns"] = time_ns(msg.clock)
 
         node.create_subscription(Clock, cv.TOPIC_CLOCK, on_clock, cv.QOS_CLOCK)
+        acked: set[str] = set()
         if not args.no_goal:
+            from std_msgs.msg import Header
+
+            def on_ack(msg: Header) -> None:
+                if time_ns(msg.stamp) == 0:  # the stamp of this goal
+                    acked.add(msg.frame_id)
+
+            node.create_subscription(Header, cv.TOPIC_GOAL_ACCEPTED, on_ack,
+                                     cv.QOS_GOAL_ACCEPTED)
             goal_pub = node.create_publisher(PathMsg, cv.TOPIC_GOAL_PATH, cv.QOS_LATCHED)
             goal_pub.publish(path_bytes(0, [[0.0, 0.0], [1.0, 0.0]]))
 
@@ -408,11 +413,19 @@ def main(argv: list[str] | None = None) -> int:
             if n is not simulator:
                 n.start(env)
         if not args.no_goal and not args.composed and args.loop == "nodes":
-            # the goal is latched: once matched, controller and manipulability have it
+            # the simulator starts once the goal is in force: acknowledged by the nodes that
+            # take it (a match seen by this publisher may not be one seen by the reader yet,
+            # and a goal delivered later would leave the first states unanswered)
+            takers = {"/controller", "/manipulability"} | (
+                {"/recorder"} if record_dir is not None else set())
             deadline = time.monotonic() + STARTUP_TIMEOUT_S
-            while (goal_pub.get_subscription_count() < GOAL_SUBSCRIBERS and not interrupted
-                   and not first_dead() and time.monotonic() < deadline):
+            while (not takers <= acked and not interrupted and not first_dead()
+                   and time.monotonic() < deadline):
                 executor.spin_once(timeout_sec=0.01)
+            if not takers <= acked and not interrupted and not first_dead():
+                print(f"{PROG}: warning: the goal was not acknowledged by "
+                      f"{', '.join(sorted(takers - acked))} within {STARTUP_TIMEOUT_S:g} s; "
+                      "starting the simulator anyway", file=sys.stderr, flush=True)
         simulator.start(env)
         started = ", ".join(f"{n.name} (pid {n.proc.pid})" for n in nodes)
         print(f"snake-bringup: started {started}; logs in {log_dir}", flush=True)

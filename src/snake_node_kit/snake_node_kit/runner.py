@@ -165,8 +165,8 @@ def ros_process(args: list[str] | None = None, *,
     ``repeat_signal_exits`` a second signal, more than :data:`REPEAT_WINDOW_S` after the
     first, takes the previous handlers' way out (KeyboardInterrupt / terminate); without,
     every signal just sets the event. On exit rclpy is shut down and the previous handlers
-    are restored (after a stop signal the handler stays, so a repeat arriving while the
-    process exits is still one request).
+    are restored; after a stop signal they are set to ignore instead, so a repeat arriving
+    while the process exits cannot kill it.
     """
     import rclpy
     from rclpy.signals import SignalHandlerOptions
@@ -186,11 +186,12 @@ def ros_process(args: list[str] | None = None, *,
         yield stop
     finally:
         rclpy.try_shutdown()
-        if not stop.is_set():
-            for sig, handler in previous.items():
-                signal.signal(sig, handler)
-        # else the handler stays: the repeat of the signal that stopped the process (the
-        # terminal's and launch's Ctrl-C) may come after the stop, while the process exits
+        for sig, handler in previous.items():
+            # after a stop signal the process is on its way out: a repeat of that signal (the
+            # terminal's and launch's Ctrl-C) may still come, and is ignored (Python resets
+            # its own handlers to the default while it exits, but leaves an ignored signal
+            # ignored, so the repeat cannot kill it there either)
+            signal.signal(sig, signal.SIG_IGN if stop.is_set() else handler)
 
 
 def help_requested(args: Sequence[str] | None = None) -> bool:
