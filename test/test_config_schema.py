@@ -215,7 +215,14 @@ def test_descriptors_carry_unit_range_and_read_only():
     specs = {s.name: s for s in simulator_schema()}
     d = specs["dt_s"].descriptor()
     assert d.read_only and "[s]" in d.description and d.additional_constraints == "> 0, <= 1"
-    assert (d.floating_point_range[0].from_value, d.floating_point_range[0].to_value) == (0.0, 1.0)
+    # the open end (> 0) is left to the field's rule; an inclusive range cannot hold it
+    assert (d.floating_point_range[0].from_value, d.floating_point_range[0].to_value) == \
+        (-1e300, 1.0)
+    d = specs["start_joint_states_subscribers"].descriptor()  # an integer: >= 0, <= 1000
+    assert (d.integer_range[0].from_value, d.integer_range[0].to_value) == (0, 1000)
+    d = specs["initial.heading_rad"].descriptor()  # closed at both ends: the range says it
+    assert (d.floating_point_range[0].from_value, d.floating_point_range[0].to_value) == \
+        (-10.0, 10.0)
     d = specs["mode"].descriptor()
     assert "lockstep, free_running" in d.description
     d = {s.name: s for s in controller_schema()}["tau_max_Nm"].descriptor()
@@ -387,7 +394,7 @@ def test_a_value_out_of_range_at_start_names_the_fields_rule(overrides, message)
         d = node.describe_parameter("control_period_s")
         assert d.read_only and d.additional_constraints == "> 0, <= 10"
         assert (d.floating_point_range[0].from_value, d.floating_point_range[0].to_value) == \
-            (0.0, 10.0)
+            (-1e300, 10.0)
         result = node.set_parameters([Parameter("control_period_s", value=0.05)])[0]
         assert not result.successful  # read-only after start
     finally:

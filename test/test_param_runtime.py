@@ -241,8 +241,11 @@ def test_ros2_param_describe_set_and_get_against_a_running_controller(tmp_path):
 
         out = wait_for(lambda: describe("lookahead_m"), 20.0, "ros2 param describe")
         assert "look-ahead distance L of the guidance law [m]. Range: > 0." in out
-        assert "Min value: 0.0" in out
+        assert "Additional constraints: > 0" in out
+        assert "Min value" not in out  # an inclusive range cannot say > 0: the rule does
         assert "Read only: true" not in out
+        closed = describe("n_directions")  # an integer rule >= 2, <= 360: the range says it
+        assert "Min value: 2" in closed and "Max value: 360" in closed
         assert "Read only: true" in describe("kind")
 
         def param(*args: str) -> str:
@@ -252,6 +255,8 @@ def test_ros2_param_describe_set_and_get_against_a_running_controller(tmp_path):
         assert "Double value is: 1.5" in param("get", "lookahead_m")
         refused = param("set", "lookahead_m", "0.0")
         assert "Setting parameter failed" in refused and "must be > 0, got 0.0" in refused
+        refused = param("set", "lookahead_m", "-1.0")  # the same rule, not rclpy's "Min: 0.0"
+        assert "Setting parameter failed" in refused and "must be > 0, got -1.0" in refused
         assert "Double value is: 1.5" in param("get", "lookahead_m")
         ro = param("set", "kind", "none")
         assert "Setting parameter failed: Trying to set a read-only parameter: kind." in ro

@@ -136,10 +136,21 @@ class ParamSpec:
                                 additional_constraints=sc.rule_text(s))
         if not ranged:
             return d
-        low, high = s.low, s.high
+        low, high, low_open, high_open = s.low, s.high, s.low_open, s.high_open
         if s.nullable and isinstance(s.ros_none, (int, float)):  # the None spelling is valid
-            low = None if low is None else min(low, s.ros_none)
-            high = None if high is None else max(high, s.ros_none)
+            if low is not None and s.ros_none <= low:
+                low, low_open = s.ros_none, False
+            if high is not None and s.ros_none >= high:
+                high, high_open = s.ros_none, False
+        # a descriptor range is inclusive: an open end of an integer range is the next
+        # integer; an open end of a float range is left to the field's rule (rclpy would
+        # refuse only beyond it, with a message that shows the open end as included)
+        if s.kind == "int":
+            low = None if low is None else low + 1 if low_open else low
+            high = None if high is None else high - 1 if high_open else high
+        else:
+            low = None if low_open else low
+            high = None if high_open else high
         if s.kind == "float" and (low is not None or high is not None):
             d.floating_point_range = [FloatingPointRange(
                 from_value=float(low if low is not None else -_FLOAT_END),
