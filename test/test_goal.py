@@ -88,17 +88,23 @@ def test_non_finite_and_zero_goals_exit_2_naming_the_value(no_ros, capsys, argv,
     assert message in err.splitlines()[-1], err
 
 
-def test_repeated_points_are_dropped_with_a_warning_before_ros(monkeypatch, capsys):
-    """A goal with a repeated point is sent without it (the warning comes before ROS)."""
-    import snake_node_kit.runner
+class Reached(Exception):
+    """Raised where snake-goal would start ROS (``stop_before_ros``)."""
 
-    class Reached(Exception):
-        pass
+
+@pytest.fixture
+def stop_before_ros(monkeypatch):
+    """snake-goal raises :class:`Reached` where it would start ROS (after its parsing)."""
+    import snake_node_kit.runner
 
     def stop_here(*args, **kwargs):
         raise Reached
 
     monkeypatch.setattr(snake_node_kit.runner, "ros_process", stop_here)
+
+
+def test_repeated_points_are_dropped_with_a_warning_before_ros(stop_before_ros, capsys):
+    """A goal with a repeated point is sent without it (the warning comes before ROS)."""
     with pytest.raises(Reached):
         goal_cli.main(["waypoints", "0", "0", "1", "0", "1", "0", "2", "1"])
     assert "warning: dropped 1 repeated point(s); sending 3" in capsys.readouterr().err
@@ -175,17 +181,8 @@ def test_keep_and_wait_keep_their_defaults_and_work_after_every_kind(kind_argv):
     assert args.keep is True and args.wait_s == 0.5
 
 
-def test_main_takes_keep_after_the_subcommand(monkeypatch):
+def test_main_takes_keep_after_the_subcommand(stop_before_ros):
     """``snake-goal line --keep`` gets past parsing (argparse used to exit 2 on it)."""
-    import snake_node_kit.runner
-
-    class Reached(Exception):
-        pass
-
-    def stop_here(*args, **kwargs):
-        raise Reached
-
-    monkeypatch.setattr(snake_node_kit.runner, "ros_process", stop_here)
     with pytest.raises(Reached):
         goal_cli.main(["line", "--keep", "--wait-s", "0.1"])
 
