@@ -110,7 +110,8 @@ def test_effective_values_say_what_came_from_the_file_and_what_is_default(tmp_pa
                        "-p", "v_mps:=0.2")
     rows = {n: (v, w) for n, v, w in effective_values(
         entries, "/controller", parameter_specs(ControllerNodeConfig))}
-    # the node's own section wins over /** whatever the order; later /** entries win
+    # the node's own section comes after /** here, so it wins; the -p joins /** (first) but
+    # sets what the node section does not
     assert rows["k_per_s"] == (2.0, f"parameter file {str(tmp_path / 'p.yaml')!r}, line 7")
     assert rows["v_mps"] == (0.2, "-p v_mps:=0.2")
     assert rows["lookahead_m"] == (2.0, "default")
@@ -232,3 +233,49 @@ def test_bringup_print_config_shows_the_file_lines_and_the_defaults(tmp_path):
         "-p simulator:start_joint_states_subscribers:=2"
     assert re.search(r"^/controller: \d+ of \d+ parameters given, \d+ at their defaults$", out,
                      re.M)
+
+
+SECTIONS = {  # one parameter file each: a section key and k_per_s in it
+    "plain": "controller:\n  ros__parameters:\n    k_per_s: {v}\n",
+    "wild": "/**:\n  ros__parameters:\n    k_per_s: {v}\n",
+    "any_ns": "/**/controller:\n  ros__parameters:\n    k_per_s: {v}\n",
+    "full": "/controller:\n  ros__parameters:\n    k_per_s: {v}\n",
+    "both": "/**:\n  ros__parameters:\n    k_per_s: {v}\n"
+            "/**/controller:\n  ros__parameters:\n    k_per_s: {w}\n",
+}
+
+
+@pytest.mark.parametrize("files, extra", [
+    (("plain", "wild"), ()), (("wild", "plain"), ()), (("both", "wild"), ()),
+    (("any_ns", "full"), ()), (("full", "any_ns"), ()), (("any_ns", "any_ns"), ()),
+    (("both",), ("-p", "k_per_s:=9.0")), (("both",), ("-p", "controller:k_per_s:=9.0")),
+    (("plain",), ("-p", "k_per_s:=9.0")), (("wild",), ("-p", "controller:k_per_s:=9.0")),
+])
+def test_effective_values_agree_with_rclpy_on_which_value_wins(tmp_path, files, extra):
+    """The value --print-config names is the one rclpy hands the node, whatever the order of
+    the files and of -p (rcl: sections in the order their keys first appear)."""
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.node import Node
+
+    from snake_controller.node_config import ControllerNodeConfig
+
+    argv = ["prog", "--ros-args"]
+    for i, kind in enumerate(files):
+        f = tmp_path / f"{i}-{kind}.yaml"
+        f.write_text(SECTIONS[kind].format(v=float(i + 1), w=float(10 * (i + 1))))
+        argv += ["--params-file", str(f)]
+    argv += list(extra)
+    ctx = Context()
+    rclpy.init(args=argv, context=ctx, domain_id=0)
+    try:
+        node = Node("controller", context=ctx, start_parameter_services=False)
+        try:
+            got = node.declare_parameter("k_per_s", 0.0).value
+        finally:
+            node.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=ctx)
+    rows = {n: v for n, v, _ in effective_values(
+        command_line_entries(argv), "/controller", parameter_specs(ControllerNodeConfig))}
+    assert rows["k_per_s"] == got

@@ -301,12 +301,20 @@ def effective_values(entries: Sequence[Entry], fqn: str, specs: Sequence[Any]
     (:class:`snake_node_kit.params.ParamSpec`) for node ``fqn``: the value rcl gives it and
     where it comes from (an entry's ``where``, or ``default``).
 
-    Precedence as rcl's: entries of shared sections first, then those of sections naming
-    the node; within each, later entries win.
+    Precedence as rcl's (measured with rclpy 7.1): rcl keeps one table per section key, in
+    the order each key first appears over the whole command line (every parameter file and
+    ``-p``, a plain ``-p`` being ``/**`` and ``-p node:name`` the key ``node``); a later value
+    under a key replaces the earlier one, and a key that first appears later overrides the
+    ones before it. So a plain ``-p`` after the shipped file (which opens with ``/**``) loses
+    to its ``/**/simulator`` section, and a ``/**`` section of a later file that the first
+    file did not have wins.
     """
+    first: dict[str, int] = {}
+    for i, e in enumerate(entries):
+        first.setdefault(_normal(e.section), i)
     given: dict[str, Entry] = {}
     for e in sorted((e for e in entries if section_matches(e.section, fqn)),
-                    key=lambda e: e.own):  # stable: command-line order within each kind
+                    key=lambda e: first[_normal(e.section)]):  # stable: order within a key
         given[e.name] = e
     out = []
     for spec in specs:
