@@ -74,6 +74,12 @@
                                     #   lockstep_timeout_s without progress it steps on, warning; 0 =
                                     #   do not wait for a recorder (snake-bringup sets 100 when
                                     #   recording)
+    monitor_window_states: 0        # [-] >= 0, <= 8; lockstep: step at most this many states past
+                                    #   the newest one the manipulability monitor has answered (the
+                                    #   stamps of its alpha_m), so its outputs hold every state at any
+                                    #   load (keep it below its state history depth, 10); after
+                                    #   lockstep_timeout_s without progress it steps on, warning; 0 =
+                                    #   do not wait for a monitor (snake-bringup sets 5)
     start_joint_states_subscribers: 1  # [-] >= 0, <= 1000; hold t = 0 (publish no state, step
                                        #   nothing) until this many subscribers of each of
                                        #   joint_states, head_pose and head_twist are matched

@@ -293,6 +293,61 @@ def test_lockstep_steps_on_when_the_recorder_reports_nothing(h):
     assert sim.counters["timeouts"] == 0
 
 
+def _alpha_m(stamp_ns: int) -> Vector3Stamped:
+    msg = Vector3Stamped()
+    msg.header.stamp = cx.time_msg(stamp_ns)
+    msg.header.frame_id = "odom"
+    return msg
+
+
+def test_lockstep_steps_no_further_than_the_monitor_window(h):
+    """monitor_window_states: the monitor's alpha_m stamps are its progress; the simulator
+    does not step past a state while that many states are unanswered by it."""
+    sim = h.sim(monitor_window_states=2, lockstep_timeout_s=30.0,
+                start_joint_states_subscribers=0)
+    cmd = h.publisher(JointState, cv.TOPIC_JOINT_COMMANDS, cv.QOS_COMMAND)
+    monitor = h.publisher(Vector3Stamped, cv.TOPIC_ALPHA_M, cv.QOS_STREAM_PUBLISHER)
+    h.spin_until(lambda: sim.connected and monitor.get_subscription_count() == 1,
+                 what="the start and the alpha_m match")
+
+    def answer(k: int) -> None:
+        cmd.publish(command(k * PERIOD_NS, np.zeros(N - 1)))
+
+    for k in range(2):  # nothing answered by the monitor yet: states 0, 1 may be stepped past
+        answer(k)
+        h.spin_until(lambda k=k: sim.counters["steps"] == k + 1, what=f"step {k + 1}")
+    answer(2)
+    h.spin_until(lambda: sim.counters["monitor_waits"] == 1, what="the wait for the monitor")
+    h.spin_for(0.2)
+    assert sim.counters["steps"] == 2  # state 2 is answered by the controller only
+    assert not sim.monitor_caught_up()
+    monitor.publish(_alpha_m(0))  # the monitor is done with state 0
+    h.spin_until(lambda: sim.counters["steps"] == 3, what="the step the progress allows")
+    answer(3)
+    h.spin_for(0.2)
+    assert sim.counters["steps"] == 3 and sim.counters["monitor_waits"] == 2
+    monitor.publish(_alpha_m(3 * PERIOD_NS))  # caught up with the latest state
+    h.spin_until(lambda: sim.counters["steps"] == 4, what="the next step")
+    monitor.publish(_alpha_m(4 * PERIOD_NS))
+    h.spin_until(sim.monitor_caught_up, what="the monitor at the latest state")
+    assert sim.counters["timeouts"] == 0 and sim.counters["monitor_waits_expired"] == 0
+    assert sim.counters["record_waits"] == 0  # no recorder waited for
+
+
+def test_lockstep_steps_on_when_the_monitor_answers_nothing(h):
+    sim = h.sim(monitor_window_states=1, lockstep_timeout_s=0.3,
+                start_joint_states_subscribers=0)
+    cmd = h.publisher(JointState, cv.TOPIC_JOINT_COMMANDS, cv.QOS_COMMAND)
+    h.spin_until(lambda: sim.connected, what="the start")
+    for k in range(3):
+        cmd.publish(command(k * PERIOD_NS, np.zeros(N - 1)))
+        h.spin_until(lambda k=k: sim.counters["steps"] == k + 1, timeout_s=10.0,
+                     what=f"step {k + 1}")
+    assert sim.counters["monitor_waits"] == 1
+    assert sim.counters["monitor_waits_expired"] == 1  # one warning, then it steps on
+    assert sim.counters["timeouts"] == 0
+
+
 def test_markers_go_on_after_a_reset(h):
     markers = h.record(MarkerArray, cv.TOPIC_MARKERS)
     sim = h.sim(marker_period_s=0.02, start_joint_states_subscribers=0)

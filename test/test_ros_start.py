@@ -160,3 +160,41 @@ def test_lockstep_bringup_duration_is_exact(tmp_path, duration, states):
     assert max(clock) == (states - 1) * PERIOD_NS
     sim_log = (tmp_path / "nodes" / "simulator.log").read_text()
     assert "stop_at_s reached" in sim_log, sim_log
+
+
+def test_lockstep_bringup_monitor_outputs_hold_every_state(tmp_path):
+    """Lockstep ``snake-bringup --record``: the simulator waits for the manipulability monitor
+    too (monitor_window_states), so the bag holds an /alpha_m (stamped with its state) and a
+    /manipulability for every state, the last one included."""
+    rp.require_executables(("snake_bringup", "snake-bringup"))
+    suite = rp.Suite(f"{__name__}.monitor", tmp_path)
+    bag = tmp_path / "bag"
+    states = 151  # --duration 1.5: t = 0 .. 1.50 s
+    # a monitor slower than the controller (20x its candidate directions): unwaited for, it
+    # falls more than its history depth behind and drops states
+    config = tmp_path / "snake.yaml"
+    text = (Path(__file__).resolve().parents[1] / "config" / "snake.yaml").read_text()
+    head, sep, tail = text.partition("/**/manipulability:")
+    config.write_text(head + sep + tail.replace("n_directions: 16", "n_directions: 320", 1))
+    try:
+        p = suite.start("snake_bringup", "snake-bringup", "--duration", "1.5",
+                        "--config", str(config),
+                        "--record", str(bag), "--log-dir", str(tmp_path / "nodes"))
+        rc = p.wait(180.0)
+        assert rc == 0, p.output()
+    finally:
+        rp.close_suite(suite)
+    want = [k * PERIOD_NS for k in range(states)]
+    js = _bag_messages(bag, "/" + cv.TOPIC_JOINT_STATES, JointState)
+    assert sorted(cx.time_ns(m.header.stamp) for _, m in js) == want
+    from geometry_msgs.msg import Vector3Stamped
+    from std_msgs.msg import Float64
+
+    alpha_m = sorted(cx.time_ns(m.header.stamp)
+                     for _, m in _bag_messages(bag, "/" + cv.TOPIC_ALPHA_M, Vector3Stamped))
+    missing = sorted(set(want) - set(alpha_m))
+    assert alpha_m == want, f"/alpha_m: {len(alpha_m)} of {states}, missing {missing[:10]}"
+    sigma2 = _bag_messages(bag, "/" + cv.TOPIC_MANIPULABILITY, Float64)
+    assert len(sigma2) == states, f"/manipulability: {len(sigma2)} of {states}"
+    sim_log = (tmp_path / "nodes" / "simulator.log").read_text()
+    assert "manipulability monitor reported no progress" not in sim_log, sim_log

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from snake_sim.timing import (
+    ProgressWindow,
     deadline_missed,
     peers_matched,
     periods_in,
@@ -88,6 +89,27 @@ def test_recorder_window_allows_stepping_while_the_bag_is_close_enough():
     assert recorder_allows(3 * p, 0, 3 * p)  # 3 states not yet in the bag: allowed
     assert not recorder_allows(4 * p, 0, 3 * p)  # a 4th would be one too many
     assert recorder_allows(2 * p, -1, 3 * p) and not recorder_allows(3 * p, -1, 3 * p)
+
+
+def test_progress_window_waits_for_the_reader_then_steps_on_after_the_timeout():
+    p = PERIOD_NS
+    w = ProgressWindow(2 * p, timeout_s=1.0)  # the monitor: 2 states unanswered at most
+    assert w.verdict(0, 0.0) == w.GO and w.verdict(p, 0.0) == w.GO  # states 0, 1 unanswered
+    assert w.verdict(2 * p, 10.0) == w.WAIT and w.waits == 1  # stepping past 2: one too many
+    assert w.verdict(2 * p, 10.9) == w.WAIT and w.waits == 1  # the same wait
+    assert w.report(0) and not w.report(0) and not w.report(-1)  # only newer stamps count
+    assert w.progress_ns == 0
+    assert w.verdict(2 * p, 11.0) == w.GO  # state 0 answered: 1, 2 unanswered
+    assert w.verdict(3 * p, 20.0) == w.WAIT and w.waits == 2  # a new wait, timed anew
+    assert w.verdict(3 * p, 20.99) == w.WAIT
+    assert w.verdict(3 * p, 21.0) == w.EXPIRED and w.expired == 1  # no progress for 1 s
+    assert w.verdict(4 * p, 21.0) == w.GO and w.verdict(9 * p, 30.0) == w.GO  # steps on
+    assert w.expired == 1 and w.waits == 2  # one warning per wait given up
+    w.report(8 * p)  # the reader is back within the window: it is waited for again
+    assert w.verdict(10 * p, 30.0) == w.GO
+    assert w.verdict(11 * p, 30.0) == w.WAIT and w.waits == 3
+    off = ProgressWindow(0, timeout_s=1.0)  # no reader to wait for
+    assert all(off.verdict(k * p, 0.0) == off.GO for k in range(100)) and off.waits == 0
 
 
 @pytest.mark.parametrize("duration_s, period_s, periods", [

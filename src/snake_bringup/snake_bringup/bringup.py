@@ -31,9 +31,12 @@ node's output goes to ``LOG_DIR/<node>.log``. ``--foxglove [PORT]`` also starts 
 
 When recording, a lockstep simulator steps at most ``RECORDER_WINDOW_STATES`` (100) states past
 the newest state the recorder reports written (``record_progress``): the bag holds every state
-at any load. The simulator holds t = 0 until its peers are matched: it is told how many
-subscribers of ``joint_states`` (controller, manipulability and, when recording, the recorder, with
-``--foxglove`` the bridge) and publishers of ``joint_commands`` (the controller) to wait for.
+at any load; it also steps at most ``MONITOR_WINDOW_STATES`` (5) states past the newest one
+the manipulability monitor has answered (its ``alpha_m`` stamps), so its outputs (``alpha_m``,
+``manipulability``) hold every state too (separate nodes only). The simulator holds t = 0
+until its peers are matched: it is told how many subscribers of ``joint_states`` (controller,
+manipulability and, when recording, the recorder, with ``--foxglove`` the bridge) and
+publishers of ``joint_commands`` (the controller) to wait for.
 With a goal, the simulator is started once the controller and the manipulability node (and the
 recorder, which writes it first) have acknowledged the goal on ``goal_accepted``, so the first
 state is answered with the goal in force.
@@ -75,6 +78,9 @@ STOP_GRACE_S = 10.0
 #: Lockstep with the recorder: states the simulator may run ahead of the bag (< the recorder's
 #: history depth of 1000, so a slow recorder delays the run instead of losing states).
 RECORDER_WINDOW_STATES = 100
+#: Lockstep: states the simulator may run ahead of the manipulability monitor's answers (< its
+#: state history depth of 10, so a slow monitor delays the run instead of dropping states).
+MONITOR_WINDOW_STATES = 5
 #: Packages whose install prefixes the children get in AMENT_PREFIX_PATH.
 SUITE_PACKAGES = ("snake_model", "snake_bag", "snake_msgs_py", "snake_node_kit", "snake_sim",
                   "snake_controller", "snake_tools", "snake_bringup")
@@ -291,6 +297,10 @@ def main(argv: list[str] | None = None) -> int:
     state_readers = 2 + (record_dir is not None) + (args.foxglove is not None)
     sim_extra += ["-p", f"simulator:start_joint_states_subscribers:={state_readers}",
                   "-p", "simulator:start_joint_commands_publishers:=1"]
+    if not args.composed and args.loop == "nodes":
+        # lockstep: never more than MONITOR_WINDOW_STATES states past what the monitor
+        # answered (its own process; the composed and in-process suites are left as they are)
+        sim_extra += ["-p", f"simulator:monitor_window_states:={MONITOR_WINDOW_STATES}"]
     if record_dir is not None:
         # lockstep: never more than RECORDER_WINDOW_STATES states past what the bag holds
         sim_extra += ["-p", f"simulator:recorder_window_states:={RECORDER_WINDOW_STATES}"]

@@ -34,6 +34,9 @@ __all__ = ["ARGUMENTS", "LOOPS", "LaunchArgumentError", "LaunchPlan", "launch_pl
 #: States a lockstep simulator steps at most past what the recorder reports written (as
 #: under ``snake-bringup``: a lockstep bag holds every state at any load).
 RECORDER_WINDOW_STATES = 100
+#: States a lockstep simulator steps at most past what the manipulability monitor answered (as
+#: under ``snake-bringup``: its outputs hold every state at any load).
+MONITOR_WINDOW_STATES = 5
 #: Longest wait [s] of the real-time loop for the launch's goal (``--wait-for-goal``).
 WAIT_FOR_GOAL_S = 60.0
 #: Where the loop runs: ``nodes`` (simulator and controller as separate nodes) or
@@ -199,6 +202,7 @@ def launch_plan(values: Mapping[str, str], now: _dt.datetime | None = None) -> L
         # (+ recorder, + bridge) read joint_states, the controller writes joint_commands
         sim["start_joint_states_subscribers"] = 2 + record + foxglove
         sim["start_joint_commands_publishers"] = 1
+        sim["monitor_window_states"] = MONITOR_WINDOW_STATES
         if record:
             sim["recorder_window_states"] = RECORDER_WINDOW_STATES
     else:

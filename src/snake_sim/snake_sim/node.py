@@ -22,7 +22,15 @@ Modes (parameter ``mode``):
   re-publishes a state that is not answered within ``republish_period_s`` (an
   answer can be lost while DDS discovery completes; the controller then sends
   the same answer again), and if no answer comes within ``lockstep_timeout_s``
-  (wall), it advances with zero torque and counts a timeout.
+  (wall), it advances with zero torque and counts a timeout. Flow control on slower readers
+  (:class:`snake_sim.timing.ProgressWindow`): with ``recorder_window_states`` > 0 it steps at
+  most that many states past the newest state the recorder reports written
+  (``record_progress``), with ``monitor_window_states`` > 0 at most that many past the newest
+  state the manipulability monitor has answered (the stamps of its ``alpha_m``), so that the
+  bag and the monitor's outputs hold every state at any load; after ``lockstep_timeout_s``
+  (wall) without progress it steps on, warning (``record_waits``, ``monitor_waits`` and their
+  ``_expired`` counts). On stop it waits (at most ``FLUSH_TIMEOUT_S``) until the monitor has
+  answered the last state.
 * ``free_running``: a wall timer advances the simulation at
   ``real_time_factor`` times wall time, holding the latest command; a command
   older than ``command_timeout_s`` (sim time) gives zero torque with a
@@ -92,14 +100,14 @@ from collections import OrderedDict, deque
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
-from geometry_msgs.msg import Point, PoseStamped, TwistStamped
+from geometry_msgs.msg import Point, PoseStamped, TwistStamped, Vector3Stamped
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, Header
 from std_srvs.srv import SetBool, Trigger
 from visualization_msgs.msg import MarkerArray
 
-from snake_msgs_py import cdr
+from snake_msgs_py import cdr, cdr_decode
 from snake_msgs_py import conventions as cv
 from snake_msgs_py import conversions as cx
 from snake_msgs_py.markers import robot_markers
@@ -111,10 +119,10 @@ from .core import Simulator
 from .loop import FREE_RUNNING, LOCKSTEP, ControlLoop
 from .node_config import SimulatorNodeConfig
 from .timing import (
+    ProgressWindow,
     deadline_missed,
     peers_matched,
     periods_in,
-    recorder_allows,
     window_stats_ms,
 )
 
@@ -215,17 +223,23 @@ class SimulatorNode(ConfiguredNode):
         self.create_service(SetBool, cv.SERVICE_PAUSE, self._on_pause)
 
         self._own_counters = dict(republished=0, deadline_misses=0, record_waits=0,
-                                  record_waits_expired=0)
-        # lockstep with a recorder: flow control on the recorder's reported progress
-        self._record_window_ns = (cfg.recorder_window_states * self._loop.period_ns
-                                  if self._mode == LOCKSTEP else 0)
-        self._recorded_ns = -1
-        self._record_wait_since: float | None = None
-        self._record_gave_up = False
+                                  record_waits_expired=0, monitor_waits=0,
+                                  monitor_waits_expired=0)
+        # lockstep flow control on the readers' reported progress: the recorder's
+        # record_progress, the manipulability monitor's alpha_m stamps
+        lockstep = self._mode == LOCKSTEP
         self._lockstep_timeout_s = cfg.lockstep_timeout_s
-        if self._record_window_ns:
+        self._windows = {
+            name: ProgressWindow(states * self._loop.period_ns if lockstep else 0,
+                                 cfg.lockstep_timeout_s)
+            for name, states in (("record", cfg.recorder_window_states),
+                                 ("monitor", cfg.monitor_window_states))}
+        if self._windows["record"].window_ns:
             self.create_subscription(Header, cv.TOPIC_RECORD_PROGRESS, self._on_record_progress,
                                      cv.QOS_RECORD_PROGRESS)
+        if self._windows["monitor"].window_ns:
+            self.create_subscription(Vector3Stamped, cv.TOPIC_ALPHA_M, self._on_monitor_output,
+                                     cv.QOS_STATE, raw=True)
         self._trail: deque = deque(maxlen=max(1, cfg.trail_length))
         self._next_marker_ns = 0
         # latency: publish wall time of recent states by stamp; samples [s]
@@ -508,35 +522,61 @@ class SimulatorNode(ConfiguredNode):
             self._lockstep_service()  # the answer steps the period at once (unless paused)
 
     def _on_record_progress(self, msg: Header) -> None:
-        stamp = cx.time_ns(msg.stamp)
-        if stamp > self._recorded_ns:
-            self._recorded_ns = stamp
-            if self._connected and not self._loop.paused:
-                self._lockstep_service()
+        self._progress("record", cx.time_ns(msg.stamp))
+
+    def _on_monitor_output(self, data: bytes) -> None:
+        try:
+            stamp, _ = cdr_decode.decode_header(data)
+        except cx.MessageError:
+            return  # not a progress report
+        self._progress("monitor", stamp)
+
+    def _progress(self, reader: str, stamp_ns: int) -> None:
+        if self._windows[reader].report(stamp_ns) and self._connected and not self._loop.paused:
+            self._lockstep_service()
+
+    def _windows_allow(self) -> bool:
+        """Whether the recorder and the monitor are near enough to step past the state."""
+        now = time.monotonic()
+        allowed = True
+        for reader, window in self._windows.items():
+            waits = window.waits
+            verdict = window.verdict(self._loop.stamp_ns, now)
+            self._own_counters[f"{reader}_waits"] += window.waits - waits
+            if verdict == ProgressWindow.WAIT:
+                allowed = False  # its next progress report steps on
+            elif verdict == ProgressWindow.EXPIRED:  # until it reports again
+                self._own_counters[f"{reader}_waits_expired"] += 1
+                what = "recorder" if reader == "record" else "manipulability monitor"
+                done = "recorded" if reader == "record" else "answered"
+                self.log.warn(
+                    f"the {what} reported no progress for lockstep_timeout_s = "
+                    f"{self._lockstep_timeout_s:g} s (newest {done} state "
+                    f"{window.progress_ns * 1e-9:.3f} s): stepping on, "
+                    + ("the bag may miss states" if reader == "record"
+                       else "its outputs may miss states"))
+        return allowed
 
     def _lockstep_service(self) -> int:
-        """Step a lockstep period if one is due and the recorder is not too far behind."""
-        loop = self._loop
-        if self._stopping:
+        """Step a lockstep period if one is due and neither the recorder nor the monitor is
+        too far behind."""
+        if self._stopping or not self._windows_allow():
             return 0
-        if not recorder_allows(loop.stamp_ns, self._recorded_ns, self._record_window_ns):
-            now = time.monotonic()
-            if self._record_wait_since is None:
-                self._record_wait_since = now
-                self._own_counters["record_waits"] += 1
-            if now - self._record_wait_since < self._lockstep_timeout_s:
-                return 0  # the recorder's next progress report steps on
-            if not self._record_gave_up:  # until the recorder reports again
-                self._record_gave_up = True
-                self._own_counters["record_waits_expired"] += 1
-                self.log.warn(
-                    f"the recorder reported no progress for lockstep_timeout_s = "
-                    f"{self._lockstep_timeout_s:g} s (newest recorded state "
-                    f"{self._recorded_ns * 1e-9:.3f} s): stepping on, the bag may miss states")
-        else:
-            self._record_wait_since = None
-            self._record_gave_up = False
-        return loop.service(self._periods_left())
+        return self._loop.service(self._periods_left())
+
+    def monitor_caught_up(self) -> bool:
+        """Whether the monitor has answered the latest state (True when not waited for)."""
+        window = self._windows["monitor"]
+        return not window.window_ns or window.progress_ns >= self._loop.stamp_ns
+
+    def wait_for_monitor(self, executor, timeout_s: float = FLUSH_TIMEOUT_S) -> bool:
+        """After the last step (lockstep, ``monitor_window_states`` > 0): spin ``executor``
+        (at most ``timeout_s``, wall) until the monitor has answered the last state, so that
+        its outputs of the last states are out before the run is stopped."""
+        deadline = time.monotonic() + timeout_s
+        while not self.monitor_caught_up() and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.01)
+        return self.monitor_caught_up()
 
     def _lockstep_watchdog(self) -> None:
         loop = self._loop
@@ -645,8 +685,9 @@ simulator_schema = SimulatorNode.schema
 def main(args=None) -> int:
     """Entry point of ``ros2 run snake_sim simulator``."""
     return run_node(SimulatorNode, "simulator", args,
-                    drain=lambda node, _executor: (node.stop_stepping(), node.flush(),
-                                                   node.log_stop()))
+                    drain=lambda node, executor: (node.stop_stepping(),
+                                                  node.wait_for_monitor(executor),
+                                                  node.flush(), node.log_stop()))
 
 
 if __name__ == "__main__":

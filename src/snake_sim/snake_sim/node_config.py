@@ -77,6 +77,13 @@ class SimulatorNodeConfig:
                     "every state at any load (keep it below the recorder's history depth, "
                     "1000); after lockstep_timeout_s without progress it steps on, warning; "
                     "0 = do not wait for a recorder (snake-bringup sets 100 when recording)")
+    monitor_window_states: int = sc.field(
+        0, unit="-", low=0, high=8,
+        description="lockstep: step at most this many states past the newest one the "
+                    "manipulability monitor has answered (the stamps of its alpha_m), so "
+                    "its outputs hold every state at any load (keep it below its state "
+                    "history depth, 10); after lockstep_timeout_s without progress it steps "
+                    "on, warning; 0 = do not wait for a monitor (snake-bringup sets 5)")
     start_joint_states_subscribers: int = sc.field(
         1, unit="-", low=0, high=1000,
         description="hold t = 0 (publish no state, step nothing) until this many subscribers "

@@ -7,6 +7,8 @@
 * :func:`tick_lateness_s`: |actual - scheduled| of one tick of the free-running stepping timer.
 * :func:`window_stats_ms`: median (p50), p99 and maximum of a window of durations, in ms.
 * :func:`periods_in`: the control periods of a run of a given duration (``stop_at_s``).
+* :func:`recorder_allows` and :class:`ProgressWindow`: lockstep flow control on a reader's
+  reported progress (the recorder's ``record_progress``, the monitor's ``alpha_m`` stamps).
 """
 
 from __future__ import annotations
@@ -16,8 +18,8 @@ from collections.abc import Iterable
 
 import numpy as np
 
-__all__ = ["PERIODS_RTOL", "peers_matched", "deadline_missed", "periods_in", "recorder_allows",
-           "tick_lateness_s", "window_stats_ms"]
+__all__ = ["PERIODS_RTOL", "ProgressWindow", "peers_matched", "deadline_missed", "periods_in",
+           "recorder_allows", "tick_lateness_s", "window_stats_ms"]
 
 #: Relative tolerance of duration / period (a duration of 0.3 s at 0.1 s is 3 periods, not 2).
 PERIODS_RTOL = 1e-9
@@ -74,6 +76,59 @@ def recorder_allows(state_ns: int, recorded_ns: int, window_ns: int) -> bool:
     if window_ns <= 0:
         return True
     return state_ns - recorded_ns <= window_ns
+
+
+class ProgressWindow:
+    """Lockstep flow control on one reader's reported progress (no clock reads: ``now_s`` is
+    passed in).
+
+    The simulator steps past the state ``state_ns`` only while at most ``window_ns`` of states
+    are past the newest one the reader reports done (:func:`recorder_allows`); when the reader
+    reports nothing for ``timeout_s`` (wall) of waiting, it steps on (the reader may then miss
+    states) until the reader is within the window again. ``window_ns`` 0: never waits.
+
+    Attributes:
+        progress_ns: the newest state reported done (-1: none yet).
+        waits: waits begun (the window was full); ``expired``: waits given up on.
+    """
+
+    GO, WAIT, EXPIRED = "go", "wait", "expired"
+
+    def __init__(self, window_ns: int, timeout_s: float) -> None:
+        self.window_ns = int(window_ns)
+        self.timeout_s = float(timeout_s)
+        self.progress_ns = -1
+        self.waits = 0
+        self.expired = 0
+        self._since: float | None = None
+        self._gave_up = False
+
+    def report(self, stamp_ns: int) -> bool:
+        """The reader is done with the state ``stamp_ns``; True when that is progress."""
+        if stamp_ns <= self.progress_ns:
+            return False
+        self.progress_ns = stamp_ns
+        return True
+
+    def verdict(self, state_ns: int, now_s: float) -> str:
+        """Whether stepping past ``state_ns`` at wall time ``now_s`` may go on: ``GO``;
+        ``WAIT`` (the window is full); ``EXPIRED`` (full, but nothing was reported for
+        ``timeout_s``: step on; returned once per wait, ``GO`` after it until the reader is
+        within the window again and a new wait can begin)."""
+        if recorder_allows(state_ns, self.progress_ns, self.window_ns):
+            self._since = None
+            self._gave_up = False
+            return self.GO
+        if self._since is None:
+            self._since = now_s
+            self.waits += 1
+        if now_s - self._since < self.timeout_s:
+            return self.WAIT
+        if self._gave_up:
+            return self.GO
+        self._gave_up = True
+        self.expired += 1
+        return self.EXPIRED
 
 
 def tick_lateness_s(now_s: float, anchor_s: float, periods_done: int,
