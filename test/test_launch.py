@@ -35,9 +35,11 @@ def test_defaults_run_the_separate_nodes_with_the_goal_and_no_bag():
     plan = launch_plan({})
     assert (plan.namespace, plan.loop, plan.record, plan.goal, plan.foxglove_port) == \
         ("", "nodes", False, True, None)
-    # no override of the file but the simulator's start conditions
+    # no override of the file but the simulator's start conditions and, as under
+    # snake-bringup, its wait for the manipulability monitor (lockstep)
     assert plan.simulator == {"start_joint_states_subscribers": 2,
-                              "start_joint_commands_publishers": 1}
+                              "start_joint_commands_publishers": 1,
+                              "monitor_window_states": 5}
     assert plan.controller == {} and plan.recorder == {}
 
 
