@@ -57,7 +57,7 @@ import numpy as np
 
 from snake_node_kit.cli import new_path, non_negative_float
 
-from .rt_loop import STATUS_CODES, LoopSpec, RecordLayout
+from .rt_loop import LoopSpec, RecordLayout
 
 #: Default size [MiB] of the loop -> edge queue by simulator mode (``--queue-mb``).
 QUEUE_MB = {"free_running": 16.0, "lockstep": 1.0}
@@ -70,8 +70,6 @@ PROG = "snake-realtime"
 START_TIMEOUT_S = 120.0
 #: The edge takes the loop's records this often [s] (at 1 kHz: 5 records a turn).
 DRAIN_PERIOD_S = 0.005
-#: Names of the controller status codes of a record.
-_STATUS_NAMES = {v: k for k, v in STATUS_CODES.items()}
 
 
 class RealtimeEdge:

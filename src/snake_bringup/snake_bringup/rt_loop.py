@@ -114,12 +114,6 @@ class RecordLayout:
     def empty(self) -> np.ndarray:
         return np.zeros(self.size)
 
-    def view(self, record: np.ndarray, name: str) -> np.ndarray:
-        return record[self.slices[name]]
-
-    def scalar(self, record: np.ndarray, name: str) -> float:
-        return float(record[self.slices[name].start])
-
     def unpack(self, data: bytes) -> np.ndarray:
         rec = np.frombuffer(data, dtype=np.float64)
         if rec.size != self.size:
