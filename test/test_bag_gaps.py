@@ -16,6 +16,7 @@ import pytest
 
 pytest.importorskip("rclpy")
 
+import msg_builders as mb  # noqa: E402
 import rclpy  # noqa: E402
 from rclpy.serialization import serialize_message  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
@@ -62,7 +63,7 @@ def write_gapped_bag(folder: Path, *, steps: int = 100, skip=(), states_until: i
             w.write("/head_pose", pose.encode(t, 0.01 * k, 0.0, 0.0), t)
             w.write("/head_twist", twist.encode(t, 0.1, 0.0, 0.0), t)
             w.write("/side_forces",
-                    serialize_message(cx.labelled_array_msg([0.0, 0.0, 0.0], "wheel")), t)
+                    serialize_message(mb.labelled_array_msg([0.0, 0.0, 0.0], "wheel")), t)
     return folder
 
 

@@ -8,6 +8,7 @@ import pytest
 
 pytest.importorskip("rclpy", reason="rclpy (ROS 2 Jazzy wheels) is not installed")
 
+import msg_builders as mb  # noqa: E402
 from geometry_msgs.msg import PoseStamped, TwistStamped, Vector3Stamped  # noqa: E402
 from rclpy.serialization import deserialize_message, serialize_message  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
@@ -46,7 +47,7 @@ def test_command_encoder_carries_names_and_effort_only(n):
     names = _names(n)
     tau = RNG.normal(size=n)
     raw = cdr.JointStateEncoder(names, command=True).encode_command(5_000_000, tau)
-    assert deserialize_message(raw, JointState) == cx.command_msg(5_000_000, names, tau)
+    assert deserialize_message(raw, JointState) == mb.command_msg(5_000_000, names, tau)
     back = cdr.decode_joint_state(raw)
     assert back.position.size == 0 and back.velocity.size == 0
     np.testing.assert_array_equal(cx.command_torques(back, names), tau)
@@ -56,12 +57,12 @@ def test_any_command_from_rclpy_decodes_like_the_message():
     """Names out of order, other frames, empty arrays: the decoded command gives the same
     torques (or the same error) as the message object."""
     names = _names(5)
-    msg = cx.command_msg(7, names[::-1], np.arange(5.0))
+    msg = mb.command_msg(7, names[::-1], np.arange(5.0))
     msg.header.frame_id = "some_frame"
     msg.position = [1.0, 2.0]
     back = cdr.decode_joint_state(serialize_message(msg))
     np.testing.assert_array_equal(cx.command_torques(back, names), cx.command_torques(msg, names))
-    bad = cx.command_msg(7, names[:4], np.zeros(4))
+    bad = mb.command_msg(7, names[:4], np.zeros(4))
     with pytest.raises(cx.MessageError, match="4 joints, expected 5"):
         cx.command_torques(cdr.decode_joint_state(serialize_message(bad)), names)
 
@@ -70,16 +71,16 @@ def test_pose_twist_vector_float_encoders_match_the_builders():
     for t in STAMPS:
         x, y, yaw = RNG.normal(size=3)
         assert deserialize_message(cdr.PoseEncoder().encode(t, x, y, yaw),
-                                   PoseStamped) == cx.pose_msg(t, x, y, yaw)
+                                   PoseStamped) == mb.pose_msg(t, x, y, yaw)
         assert deserialize_message(cdr.TwistEncoder().encode(t, x, y, yaw),
-                                   TwistStamped) == cx.twist_msg(t, x, y, yaw)
+                                   TwistStamped) == mb.twist_msg(t, x, y, yaw)
         assert deserialize_message(cdr.VectorEncoder().encode(t, x, y),
-                                   Vector3Stamped) == cx.vector_msg(t, x, y)
+                                   Vector3Stamped) == mb.vector_msg(t, x, y)
         assert deserialize_message(cdr.Float64Encoder().encode(x), Float64).data == x
-        pose = cdr.decode_pose(serialize_message(cx.pose_msg(t, x, y, yaw)))
+        pose = cdr.decode_pose(serialize_message(mb.pose_msg(t, x, y, yaw)))
         assert pose.stamp_ns == t and pose.frame_id == "odom"
         assert tuple(pose.position) == (x, y, 0.0)
-        twist = cdr.decode_twist(serialize_message(cx.twist_msg(t, x, y, yaw)))
+        twist = cdr.decode_twist(serialize_message(mb.twist_msg(t, x, y, yaw)))
         assert tuple(twist.linear) == (x, y, 0.0) and tuple(twist.angular) == (0.0, 0.0, yaw)
 
 
@@ -87,9 +88,9 @@ def test_state_from_decoded_equals_state_from_messages():
     names = _names(9)
     phi, phid, tau = RNG.normal(size=(3, 9))
     js = cx.joint_state_msg(3, names, phi, phid, tau)
-    pose = cx.pose_msg(3, 0.4, -1.2, 2.9)
-    twist = cx.twist_msg(3, 0.1, 0.2, -0.3)
-    want = cx.state_from_messages(js, pose, twist, 10)
+    pose = mb.pose_msg(3, 0.4, -1.2, 2.9)
+    twist = mb.twist_msg(3, 0.1, 0.2, -0.3)
+    want = mb.state_from_messages(js, pose, twist, 10)
     got = cdr.state_from_decoded(
         *(cdr.decode_state_part(k, serialize_message(m))
           for k, m in (("joints", js), ("pose", pose), ("twist", twist))), 10)
@@ -100,11 +101,11 @@ def test_state_from_decoded_equals_state_from_messages():
 def test_a_state_whose_orientation_is_not_a_unit_quaternion_is_refused():
     names = _names(3)
     js = serialize_message(cx.joint_state_msg(3, names, *RNG.normal(size=(3, 3))))
-    twist = serialize_message(cx.twist_msg(3, 0.1, 0.2, -0.3))
+    twist = serialize_message(mb.twist_msg(3, 0.1, 0.2, -0.3))
     for q, ok in (((0.0, 0.0, 0.0, 0.0), False), ((0.0, 0.0, 0.6, 0.8), True),
                   ((0.0, 0.0, 0.6, 0.8 * (1 + 5e-4)), True), ((0.0, 0.0, 1.2, 1.6), False),
                   ((0.0, 0.0, 0.0, np.nan), False)):
-        pose = cx.pose_msg(3, 0.4, -1.2, 0.0)
+        pose = mb.pose_msg(3, 0.4, -1.2, 0.0)
         o = pose.pose.orientation
         o.x, o.y, o.z, o.w = q
         parts = [cdr.decode_state_part(k, d)
@@ -117,8 +118,8 @@ def test_a_state_whose_orientation_is_not_a_unit_quaternion_is_refused():
                 cdr.state_from_decoded(*parts, 4)
             msg = deserialize_message(serialize_message(pose), PoseStamped)
             with pytest.raises(cx.MessageError, match="unit quaternion"):
-                cx.state_from_messages(cx.joint_state_msg(3, names, *RNG.normal(size=(3, 3))),
-                                       msg, cx.twist_msg(3, 0.1, 0.2, -0.3), 4)
+                mb.state_from_messages(cx.joint_state_msg(3, names, *RNG.normal(size=(3, 3))),
+                                       msg, mb.twist_msg(3, 0.1, 0.2, -0.3), 4)
 
 
 def test_encoders_reuse_their_buffer_but_return_independent_bytes():
@@ -177,13 +178,13 @@ def test_wheel_slip_messages_round_trip_and_refuse_odd_shapes():
     v = np.array([0.1, -0.2, 0.0])
     msg = cx.fill_wheel_slip(Float64MultiArray(), v, [False, True, False])
     assert [d.label for d in msg.layout.dim] == list(cx.WHEEL_SLIP_LABELS)
-    back_v, back_s = cx.wheel_slip_values(msg)
+    back_v, back_s = mb.wheel_slip_values(msg)
     np.testing.assert_array_equal(back_v, v)
     assert back_s.tolist() == [False, True, False]
     with pytest.raises(cx.MessageError, match="as many sliding flags"):
         cx.fill_wheel_slip(Float64MultiArray(), v, [True])
     with pytest.raises(cx.MessageError, match="2 x n"):
-        cx.wheel_slip_values(Float64MultiArray(data=[1.0, 2.0, 3.0]))
+        mb.wheel_slip_values(Float64MultiArray(data=[1.0, 2.0, 3.0]))
 
 
 # ------------------------------------------------------------------ the report's other types
@@ -350,10 +351,10 @@ def test_every_truncation_of_the_state_types_is_a_message_error():
     names = _names(4)
     for msg, decode in ((cx.joint_state_msg(9, names, *RNG.normal(size=(3, 4))),
                          cdr.decode_joint_state),
-                        (cx.command_msg(9, names[::-1], RNG.normal(size=4)),
+                        (mb.command_msg(9, names[::-1], RNG.normal(size=4)),
                          cdr.decode_joint_state),
-                        (cx.pose_msg(9, 1.0, 2.0, 0.3), cdr.decode_pose),
-                        (cx.twist_msg(9, 1.0, 2.0, 0.3), cdr.decode_twist)):
+                        (mb.pose_msg(9, 1.0, 2.0, 0.3), cdr.decode_pose),
+                        (mb.twist_msg(9, 1.0, 2.0, 0.3), cdr.decode_twist)):
         raw = serialize_message(msg)
         assert _first_complete_length(decode, raw) >= len(raw) - 8
 
@@ -443,7 +444,7 @@ def test_path_points_of_bytes_equal_those_of_the_message(msg):
 def test_command_torques_of_bytes_equal_those_of_the_message(names, effort):
     from snake_msgs_py import cdr_decode as cd
 
-    msg = cx.command_msg(3, names, np.array(effort))
+    msg = mb.command_msg(3, names, np.array(effort))
     _both(cx.command_torques, cd.torques_from_decoded, msg, cdr.decode_joint_state, _names(5))
 
 
@@ -454,8 +455,8 @@ def test_arrays_and_wheel_slip_of_bytes_equal_those_of_the_message(values):
     from snake_msgs_py import cdr_decode as cd
 
     msg = Float64MultiArray(data=values)
-    _both(cx.labelled_array_values, cd.values_from_decoded, msg, cd.decode_float64_array)
-    _both(cx.wheel_slip_values, cd.wheel_slip_from_decoded, msg, cd.decode_float64_array)
+    _both(mb.labelled_array_values, cd.values_from_decoded, msg, cd.decode_float64_array)
+    _both(mb.wheel_slip_values, cd.wheel_slip_from_decoded, msg, cd.decode_float64_array)
 
 
 def test_diagnostic_values_of_bytes_equal_those_of_the_message():
@@ -466,7 +467,7 @@ def test_diagnostic_values_of_bytes_equal_those_of_the_message():
         msg = _random_diagnostics(rng)
         decoded = cd.decode_diagnostics(serialize_message(msg))
         for st, got in zip(msg.status, decoded.status, strict=True):
-            assert cd.diagnostic_values_from_decoded(got) == cx.diagnostic_values(st)
+            assert cd.diagnostic_values_from_decoded(got) == mb.diagnostic_values(st)
     msg = cx.diagnostics_msg(cx.time_msg(7), "sim", "snake_sim", "warn", "x",
                              {"slip_steps": 3, "slip_steps ": 4, "a": "b"})
     decoded = cd.decode_diagnostics(serialize_message(msg))

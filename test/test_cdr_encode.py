@@ -12,6 +12,7 @@ import pytest
 
 pytest.importorskip("rclpy")
 
+import msg_builders as mb  # noqa: E402
 from rclpy.serialization import deserialize_message, serialize_message  # noqa: E402
 
 from snake_msgs_py import cdr  # noqa: E402
@@ -69,7 +70,7 @@ def test_labelled_array_encoder_is_serialize_message_of_the_builder(n):
     enc = cdr.LabelledArrayEncoder.labelled(label, n)
     for _ in range(3):  # rewritten in place: each encoding is the current values only
         values = rng.normal(size=n)
-        _check(enc.encode(values), cx.labelled_array_msg(values, label))
+        _check(enc.encode(values), mb.labelled_array_msg(values, label))
 
 
 @pytest.mark.parametrize("n", range(1, 31))
@@ -88,7 +89,7 @@ def test_array_encoders_refuse_other_lengths_and_return_independent_bytes():
     a = enc.encode([1.0, 2.0, 3.0])
     b = enc.encode([4.0, 5.0, 6.0])
     assert a != b
-    _check(a, cx.labelled_array_msg([1.0, 2.0, 3.0], "wheel"))
+    _check(a, mb.labelled_array_msg([1.0, 2.0, 3.0], "wheel"))
     with pytest.raises(cx.MessageError, match="holds 3 values, got 2"):
         enc.encode([1.0, 2.0])
     slip = cdr.WheelSlipEncoder(3)

@@ -31,6 +31,7 @@ import pytest
 pytest.importorskip("rclpy", reason="rclpy (ROS 2 Jazzy wheels) is not installed")
 pytest.importorskip("foxglove", reason="foxglove-sdk is not installed")
 
+import msg_builders as mb  # noqa: E402
 import rosproc as rp  # noqa: E402
 
 from snake_bag.msgdefs import full_definition  # noqa: E402
@@ -460,7 +461,7 @@ async def _client_session(port: int, observer, bridge_pid: int) -> dict:
         bad = [
             (1, b"\x00\x01\x00\x00 not a path"),
             (1, serialize_message(wrong_frame)),
-            (2, serialize_message(cx.command_msg(0, cv.joint_names(N_LINKS),
+            (2, serialize_message(mb.command_msg(0, cv.joint_names(N_LINKS),
                                                  [5.0] * (N_LINKS - 1)))),
             (3, b"{not json"),
         ]

@@ -29,6 +29,7 @@ import yaml
 rclpy = pytest.importorskip("rclpy")
 pytest.importorskip("rosbags.rosbag2")
 
+import msg_builders as mb  # noqa: E402
 from geometry_msgs.msg import PoseStamped  # noqa: E402
 from mcap.reader import make_reader  # noqa: E402
 from nav_msgs.msg import Path as PathMsg  # noqa: E402
@@ -210,7 +211,7 @@ def numbered(k: int):
     """Messages of four suite types, numbered k (every trailing array filled)."""
     t_ns = 10_000_000 * k
     js = cx.joint_state_msg(t_ns, cv.joint_names(4), [0.1 * k] * 3, [0.2] * 3, [0.3 * k] * 3)
-    pose = cx.pose_msg(t_ns, 0.01 * k, -0.02 * k, 0.1)
+    pose = mb.pose_msg(t_ns, 0.01 * k, -0.02 * k, 0.1)
     forces = Float64MultiArray(data=[float(k)] * 4)
     forces.layout.dim = [MultiArrayDimension(label="wheel", size=4, stride=4)]
     clock = Clock()

@@ -20,6 +20,7 @@ import pytest
 
 pytest.importorskip("rclpy")
 
+import msg_builders as mb  # noqa: E402
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue  # noqa: E402
 from rclpy.serialization import serialize_message  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
@@ -84,20 +85,20 @@ def write_suite_bag(folder: Path, res, *, chunk_size: int = 1 << 20,
             phi = np.diff(res.theta[k])
             put(cv.TOPIC_JOINT_STATES, cx.joint_state_msg(t_ns, names, phi, phi * 0, applied),
                 t_ns)
-            put(cv.TOPIC_HEAD_POSE, cx.pose_msg(t_ns, *res.r[k], res.theta[k, 0]), t_ns)
-            put(cv.TOPIC_HEAD_TWIST, cx.twist_msg(t_ns, *res.r_dot[k], 0.0), t_ns)
+            put(cv.TOPIC_HEAD_POSE, mb.pose_msg(t_ns, *res.r[k], res.theta[k, 0]), t_ns)
+            put(cv.TOPIC_HEAD_TWIST, mb.twist_msg(t_ns, *res.r_dot[k], 0.0), t_ns)
             f_sim = sm.side_forces(p, res.theta[k], res.r_dot[k], applied)  # previous torque
             if res.sliding is not None and res.sliding[max(k - 1, 0):k + 1].any():
                 grip = res.setup.sim.contact.mu * p.m * res.setup.sim.contact.g_mps2
                 f_sim = np.clip(f_sim, -grip, grip)
-            put(cv.TOPIC_SIDE_FORCES, cx.labelled_array_msg(f_sim, "wheel"), t_ns)
+            put(cv.TOPIC_SIDE_FORCES, mb.labelled_array_msg(f_sim, "wheel"), t_ns)
             if res.sliding is not None and wheel_slip:
                 put(cv.TOPIC_WHEEL_SLIP, cx.fill_wheel_slip(
                     Float64MultiArray(), res.lateral_velocity_mps[k], res.sliding[k]), t_ns)
-            put(cv.TOPIC_JOINT_COMMANDS, cx.command_msg(t_ns, names, res.tau[k]), t_ns)
+            put(cv.TOPIC_JOINT_COMMANDS, mb.command_msg(t_ns, names, res.tau[k]), t_ns)
             detail = [0.0, res.sigma2[k], 0.0, res.sigma2_ordinary[k], 0.0, 0.0, 0.0, 0.0]
-            put(cv.TOPIC_MANIPULABILITY_DETAIL, cx.labelled_array_msg(detail, "m"), t_ns)
-            put(cv.TOPIC_ALPHA_M, cx.vector_msg(t_ns, 0.0, 0.0), t_ns)
+            put(cv.TOPIC_MANIPULABILITY_DETAIL, mb.labelled_array_msg(detail, "m"), t_ns)
+            put(cv.TOPIC_ALPHA_M, mb.vector_msg(t_ns, 0.0, 0.0), t_ns)
             applied = res.tau[k]
             if k % 50 == 0:
                 put(cv.TOPIC_DIAGNOSTICS, _diag("snake_controller", "proposed: tracking"), t_ns)

@@ -16,6 +16,7 @@ import pytest
 
 rclpy = pytest.importorskip("rclpy", reason="rclpy (ROS 2 Jazzy wheels) is not installed")
 
+import msg_builders as mb  # noqa: E402
 from geometry_msgs.msg import PoseStamped, TwistStamped, Vector3Stamped  # noqa: E402
 from nav_msgs.msg import Path  # noqa: E402
 from rclpy.context import Context  # noqa: E402
@@ -332,7 +333,7 @@ def test_coulomb_wheels_report_their_slip_and_sliding_wheels_are_red(h):
         cmd.publish(command(k * PERIOD_NS, np.full(N - 1, 2.0)))
         h.spin_until(lambda k=k: sim.counters["steps"] == k + 1, what=f"step {k + 1}")
     h.spin_until(lambda: len(slip) >= 6 and len(markers) >= 6, what="six wheel_slip, markers")
-    v_lat, sliding = cx.wheel_slip_values(slip[-1])
+    v_lat, sliding = mb.wheel_slip_values(slip[-1])
     rep = sim.sim.last_report
     np.testing.assert_array_equal(v_lat, rep.lateral_velocity_mps)
     np.testing.assert_array_equal(sliding, rep.sliding)
@@ -530,8 +531,8 @@ class StateFeeder:
         rep = self.rep
         phi = rep.phi if phi is None else phi
         self.js.publish(cx.joint_state_msg(t_ns, NAMES, phi, rep.phi_dot, rep.tau_Nm))
-        self.pose.publish(cx.pose_msg(t_ns, rep.r[0], rep.r[1], rep.yaw_rad))
-        self.twist.publish(cx.twist_msg(t_ns, rep.r_dot[0], rep.r_dot[1], rep.yaw_rate_radps))
+        self.pose.publish(mb.pose_msg(t_ns, rep.r[0], rep.r[1], rep.yaw_rad))
+        self.twist.publish(mb.twist_msg(t_ns, rep.r_dot[0], rep.r_dot[1], rep.yaw_rate_radps))
 
 
 def goal(points, frame="odom", stamp_ns: int = 0) -> Path:
@@ -600,10 +601,10 @@ def test_controller_rejects_malformed_states_and_survives_a_sim_restart(h):
     t_ns = 51 * PERIOD_NS + PERIOD_NS // 2
     rep = feed.rep
     feed.js.publish(cx.joint_state_msg(t_ns, NAMES, rep.phi, rep.phi_dot, rep.tau_Nm))
-    zero = cx.pose_msg(t_ns, rep.r[0], rep.r[1], rep.yaw_rad)
+    zero = mb.pose_msg(t_ns, rep.r[0], rep.r[1], rep.yaw_rad)
     zero.pose.orientation.z = zero.pose.orientation.w = 0.0
     feed.pose.publish(zero)
-    feed.twist.publish(cx.twist_msg(t_ns, rep.r_dot[0], rep.r_dot[1], rep.yaw_rate_radps))
+    feed.twist.publish(mb.twist_msg(t_ns, rep.r_dot[0], rep.r_dot[1], rep.yaw_rate_radps))
     h.spin_until(lambda: ctl.counters["rejected_states"] == 3, what="the zero quaternion")
     assert cmds == []
     feed.publish(52 * PERIOD_NS)

@@ -439,13 +439,15 @@ def torques_from_decoded(command: JointStateData, names: Sequence[str]) -> np.nd
 
 
 def values_from_decoded(array: ArrayData) -> np.ndarray:
-    """The data of a decoded Float64MultiArray (as ``conversions.labelled_array_values``)."""
+    """The data of a decoded Float64MultiArray (as ``labelled_array_values`` of
+    test/msg_builders.py reads a message object)."""
     return array.data
 
 
 def wheel_slip_from_decoded(array: ArrayData) -> tuple[np.ndarray, np.ndarray]:
     """``(lateral_velocity_mps (n,), sliding (n,) bool)`` of a decoded ``wheel_slip``
-    (:func:`snake_msgs_py.fields.wheel_slip_split`, as ``conversions.wheel_slip_values``)."""
+    (:func:`snake_msgs_py.fields.wheel_slip_split`, as ``wheel_slip_values`` of
+    test/msg_builders.py)."""
     return wheel_slip_split(array.data)
 
 
@@ -471,5 +473,5 @@ def goal_from_bytes(data: bytes, *,
 
 def diagnostic_values_from_decoded(status: StatusData) -> dict[str, str]:
     """The key/value pairs of a decoded diagnostic status as a dict (last key wins, as
-    ``conversions.diagnostic_values``)."""
+    ``diagnostic_values`` of test/msg_builders.py)."""
     return key_value_dict(status.values)

@@ -6,23 +6,22 @@ frame); nodes catch it, count the rejection, log it throttled and carry on.
 The rules themselves are :mod:`snake_msgs_py.fields` (functions over plain fields), which
 the readers of CDR bytes (:mod:`snake_msgs_py.cdr_decode`) apply too.
 
-The nodes publish CDR bytes (:mod:`snake_msgs_py.cdr`); the message builders here
-(``*_msg``, ``fill_*``) have no user left in the packages but are kept as the messages the
-byte encoders are checked against (test_cdr.py, test_cdr_encode.py) and for tests and
-scripts that want message objects.
+The nodes publish CDR bytes (:mod:`snake_msgs_py.cdr`); the message builders left here
+(``*_msg``, ``fill_*``) are those the benchmarks use (bench/), also the messages the byte
+encoders are checked against (test_cdr.py, test_cdr_encode.py). Builders and readers that only
+tests use are in test/msg_builders.py.
 """
 
 from __future__ import annotations
 
 import importlib
-import math
 import re
 from collections.abc import Mapping, Sequence
 
 import numpy as np
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from geometry_msgs.msg import PoseStamped, TwistStamped, Vector3Stamped
+from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, Header, MultiArrayDimension
@@ -31,14 +30,10 @@ from snake_msgs_py.fields import (
     WHEEL_SLIP_LABELS,
     MessageError,
     check_goal_ack,
-    float_values,
-    key_value_dict,
     path_points_from,
     stamp_ns,
     stamp_parts,
-    state_from_parts,
     torques_by_name,
-    wheel_slip_split,
 )
 from snake_msgs_py.names import FRAME_ODOM
 
@@ -47,34 +42,16 @@ __all__ = [
     "message_class",
     "time_msg",
     "time_ns",
-    "set_stamp",
-    "fill_joint_state",
-    "fill_command",
-    "fill_pose",
-    "fill_twist",
-    "fill_vector",
     "fill_labelled_array",
     "joint_state_msg",
-    "command_msg",
     "command_torques",
-    "pose_msg",
-    "twist_msg",
-    "vector_msg",
-    "labelled_array_msg",
-    "labelled_array_values",
     "fill_wheel_slip",
-    "wheel_slip_values",
     "path_msg",
     "path_points",
     "goal_ack_msg",
     "goal_ack",
-    "yaw_from_quaternion",
-    "state_from_messages",
-    "state_from_parts",
     "DIAGNOSTIC_LEVELS",
     "diagnostics_msg",
-    "joint_efforts",
-    "diagnostic_values",
 ]
 
 
@@ -112,52 +89,20 @@ def time_ns(stamp: Time) -> int:
     return stamp_ns(stamp.sec, stamp.nanosec)
 
 
-def set_stamp(stamp: Time, t_ns: int) -> None:
-    """Write integer nanoseconds into an existing builtin_interfaces/Time (no allocation)."""
-    stamp.sec, stamp.nanosec = stamp_parts(t_ns)
-
-
 def _float_array(values) -> np.ndarray:
     """Values as a float64 array: an array field takes it without a per-element Python loop."""
     return np.asarray(values, dtype=np.float64)
-
-
-# The fill_* functions write into a message that a node allocated once and publishes every
-# period (rclpy serializes in publish(), so the object may be reused at once); the *_msg
-# builders are the same functions applied to a new message.
-
-
-def fill_joint_state(msg: JointState, t_ns: int, position, velocity, effort) -> JointState:
-    """Write stamp, phi [rad], rates [rad/s] and torques [N m] into a JointState; returns it.
-
-    The joint names are left as they are (set them once).
-    """
-    set_stamp(msg.header.stamp, t_ns)
-    msg.position = _float_array(position)
-    msg.velocity = _float_array(velocity)
-    msg.effort = _float_array(effort)
-    return msg
-
-
-def fill_command(msg: JointState, state_stamp_ns: int, tau_Nm) -> JointState:
-    """Write the stamp of the answered state and the torques [N m] into a joint command."""
-    set_stamp(msg.header.stamp, state_stamp_ns)
-    msg.effort = _float_array(tau_Nm)
-    return msg
 
 
 def joint_state_msg(t_ns: int, names: Sequence[str], position, velocity, effort) -> JointState:
     """sensor_msgs/JointState with the joint angles phi [rad], rates [rad/s] and torques [N m]."""
     msg = JointState()
     msg.name = list(names)
-    return fill_joint_state(msg, t_ns, position, velocity, effort)
-
-
-def command_msg(state_stamp_ns: int, names: Sequence[str], tau_Nm) -> JointState:
-    """Joint torque command: names + effort; stamp = stamp of the state it was computed from."""
-    msg = JointState()
-    msg.name = list(names)
-    return fill_command(msg, state_stamp_ns, tau_Nm)
+    msg.header.stamp = time_msg(t_ns)
+    msg.position = _float_array(position)
+    msg.velocity = _float_array(velocity)
+    msg.effort = _float_array(effort)
+    return msg
 
 
 def command_torques(msg: JointState, names: Sequence[str]) -> np.ndarray:
@@ -171,58 +116,8 @@ def command_torques(msg: JointState, names: Sequence[str]) -> np.ndarray:
     return torques_by_name(msg.name, msg.effort, names)
 
 
-def fill_pose(msg: PoseStamped, t_ns: int, x_m: float, y_m: float,
-              yaw_rad: float) -> PoseStamped:
-    """Write stamp, head point [m] and heading theta_1 [rad] into a PoseStamped (frame odom)."""
-    set_stamp(msg.header.stamp, t_ns)
-    msg.header.frame_id = FRAME_ODOM
-    msg.pose.position.x = float(x_m)
-    msg.pose.position.y = float(y_m)
-    msg.pose.orientation.z = math.sin(0.5 * yaw_rad)
-    msg.pose.orientation.w = math.cos(0.5 * yaw_rad)
-    return msg
-
-
-def pose_msg(t_ns: int, x_m: float, y_m: float, yaw_rad: float) -> PoseStamped:
-    """geometry_msgs/PoseStamped in frame odom: head point and heading theta_1."""
-    return fill_pose(PoseStamped(), t_ns, x_m, y_m, yaw_rad)
-
-
-def yaw_from_quaternion(q) -> float:
-    """Yaw [rad] of a quaternion (rotation about z), in (-pi, pi]."""
-    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
-
-
-def fill_twist(msg: TwistStamped, t_ns: int, vx_mps: float, vy_mps: float,
-               yaw_rate_radps: float) -> TwistStamped:
-    """Write stamp, head velocity r_dot [m/s] and theta_1_dot [rad/s] into a TwistStamped."""
-    set_stamp(msg.header.stamp, t_ns)
-    msg.header.frame_id = FRAME_ODOM
-    msg.twist.linear.x = float(vx_mps)
-    msg.twist.linear.y = float(vy_mps)
-    msg.twist.angular.z = float(yaw_rate_radps)
-    return msg
-
-
-def twist_msg(t_ns: int, vx_mps: float, vy_mps: float, yaw_rate_radps: float) -> TwistStamped:
-    """geometry_msgs/TwistStamped in frame odom: head velocity r_dot and theta_1_dot."""
-    return fill_twist(TwistStamped(), t_ns, vx_mps, vy_mps, yaw_rate_radps)
-
-
-def fill_vector(msg: Vector3Stamped, t_ns: int, x: float, y: float,
-                z: float = 0.0) -> Vector3Stamped:
-    """Write stamp and components into a Vector3Stamped (frame odom)."""
-    set_stamp(msg.header.stamp, t_ns)
-    msg.header.frame_id = FRAME_ODOM
-    msg.vector.x = float(x)
-    msg.vector.y = float(y)
-    msg.vector.z = float(z)
-    return msg
-
-
-def vector_msg(t_ns: int, x: float, y: float, z: float = 0.0) -> Vector3Stamped:
-    """geometry_msgs/Vector3Stamped in frame odom."""
-    return fill_vector(Vector3Stamped(), t_ns, x, y, z)
+# The fill_* functions write into a message allocated once and reused every period (rclpy
+# serializes in publish(), so the object may be reused at once).
 
 
 def fill_labelled_array(msg: Float64MultiArray, values, label: str) -> Float64MultiArray:
@@ -236,16 +131,6 @@ def fill_labelled_array(msg: Float64MultiArray, values, label: str) -> Float64Mu
         msg.layout.data_offset = 0
     msg.data = data
     return msg
-
-
-def labelled_array_msg(values, label: str) -> Float64MultiArray:
-    """std_msgs/Float64MultiArray with one labelled dimension (size = stride = len)."""
-    return fill_labelled_array(Float64MultiArray(), values, label)
-
-
-def labelled_array_values(msg: Float64MultiArray) -> np.ndarray:
-    """The data of a one-dimensional Float64MultiArray as an array."""
-    return float_values(msg.data)
 
 
 def fill_wheel_slip(msg: Float64MultiArray, lateral_velocity_mps, sliding) -> Float64MultiArray:
@@ -265,16 +150,6 @@ def fill_wheel_slip(msg: Float64MultiArray, lateral_velocity_mps, sliding) -> Fl
         msg.layout.data_offset = 0
     msg.data = np.concatenate((v, s))
     return msg
-
-
-def wheel_slip_values(msg: Float64MultiArray) -> tuple[np.ndarray, np.ndarray]:
-    """``(lateral_velocity_mps (n,), sliding (n,) bool)`` of a ``wheel_slip`` message
-    (:func:`snake_msgs_py.fields.wheel_slip_split`).
-
-    Raises:
-        MessageError: not a 2 x n array.
-    """
-    return wheel_slip_split(msg.data)
 
 
 def path_msg(t_ns: int, points_xy_m) -> Path:
@@ -319,17 +194,6 @@ def goal_ack(msg: Header) -> tuple[int, str]:
     return time_ns(msg.stamp), msg.frame_id
 
 
-def state_from_messages(
-    joints: JointState, pose: PoseStamped, twist: TwistStamped, n_links: int
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Robot state (theta (n,), r (2,), r_dot (2,)) from the three sim state messages
-    (:func:`state_from_parts` of their fields)."""
-    q = pose.pose.orientation
-    return state_from_parts(joints.position, (pose.pose.position.x, pose.pose.position.y),
-                            (q.x, q.y, q.z, q.w), (twist.twist.linear.x, twist.twist.linear.y),
-                            n_links)
-
-
 #: Levels of :func:`diagnostics_msg`, by name.
 DIAGNOSTIC_LEVELS = {
     "ok": DiagnosticStatus.OK,
@@ -353,12 +217,3 @@ def diagnostics_msg(stamp: Time, name: str, hardware_id: str, level: str, messag
     return msg
 
 
-def joint_efforts(msg: JointState) -> np.ndarray:
-    """The ``effort`` entries of a JointState as a float array (any length, possibly empty:
-    the caller checks it against the number of joints) [N m]."""
-    return float_values(msg.effort)
-
-
-def diagnostic_values(status) -> dict[str, str]:
-    """The key/value pairs of one diagnostic_msgs/DiagnosticStatus as a dict (last key wins)."""
-    return key_value_dict((kv.key, kv.value) for kv in status.values)
