@@ -268,15 +268,14 @@ def test_simulator_restarted_controller_keeps_answering(loop):
     rec["sim"].kill()
     rec["js"].clear()
     rec["sim"] = suite.start("snake_sim", "simulator", *rec["sim_args"])
-    # the new simulator starts at t = 0 and only advances when the controller answers
-    # (every state seen, not the newest: lockstep may pass t_before between two polls)
-    obs.wait_until(lambda: any(100 * PERIOD_NS <= cx.time_ns(m.header.stamp) < t_before
-                               for m in rec["js"].snapshot()),
-                   60.0, "the restarted simulator to advance")
+    # the new simulator starts at t = 0 and only advances when the controller answers; its
+    # own diagnostics (by pid) count the steps: this observer may match its states only after
+    # it has run past t_before (lockstep runs many times faster than real time)
+    rec["sim"].wait_for_output(r"starting at t = 0", 60.0)
+    obs.wait_until(lambda: _sim(rec, "steps") >= 100, 60.0, "the restarted simulator to advance")
     rec["ctl"].wait_for_output(r"state time went back: the simulator restarted", 10.0)
     obs.wait_until(lambda: _ctl(rec, "restarts") >= 1, 10.0, "the controller's restart count")
     assert rec["ctl"].running and "Traceback" not in rec["ctl"].output()
-    obs.wait_until(lambda: _sim(rec, "steps") >= 100, 30.0, "the new simulator's diagnostics")
     assert _sim(rec, "timeouts") == 0  # the loop runs: every state answered
 
 
