@@ -237,9 +237,11 @@ class SimulatorNode(ConfiguredNode):
         if self._windows["record"].window_ns:
             self.create_subscription(Header, cv.TOPIC_RECORD_PROGRESS, self._on_record_progress,
                                      cv.QOS_RECORD_PROGRESS)
+        self._monitor_sub = None
         if self._windows["monitor"].window_ns:
-            self.create_subscription(Vector3Stamped, cv.TOPIC_ALPHA_M, self._on_monitor_output,
-                                     cv.QOS_STATE, raw=True)
+            self._monitor_sub = self.create_subscription(
+                Vector3Stamped, cv.TOPIC_ALPHA_M, self._on_monitor_output, cv.QOS_STATE,
+                raw=True)
         self._trail: deque = deque(maxlen=max(1, cfg.trail_length))
         self._next_marker_ns = 0
         # latency: publish wall time of recent states by stamp; samples [s]
@@ -572,9 +574,14 @@ class SimulatorNode(ConfiguredNode):
     def wait_for_monitor(self, executor, timeout_s: float = FLUSH_TIMEOUT_S) -> bool:
         """After the last step (lockstep, ``monitor_window_states`` > 0): spin ``executor``
         (at most ``timeout_s``, wall) until the monitor has answered the last state, so that
-        its outputs of the last states are out before the run is stopped."""
+        its outputs of the last states are out before the run is stopped. Not in free running
+        (the run never waited for the monitor), and no longer once the monitor is gone (a
+        launch stops every node at once)."""
+        if self._mode != LOCKSTEP or self._monitor_sub is None:
+            return True
         deadline = time.monotonic() + timeout_s
-        while not self.monitor_caught_up() and time.monotonic() < deadline:
+        while (not self.monitor_caught_up() and time.monotonic() < deadline
+               and self._monitor_sub.get_publisher_count() > 0):
             executor.spin_once(timeout_sec=0.01)
         return self.monitor_caught_up()
 
