@@ -281,16 +281,21 @@ def test_lockstep_steps_no_further_than_the_recorder_window(h):
     assert sim.counters["timeouts"] == 0 and sim.counters["record_waits_expired"] == 0
 
 
-def test_lockstep_steps_on_when_the_recorder_reports_nothing(h):
-    sim = h.sim(recorder_window_states=1, lockstep_timeout_s=0.3,
-                start_joint_states_subscribers=0)
+@pytest.mark.parametrize("window, counter", [("recorder_window_states", "record_waits"),
+                                             ("monitor_window_states", "monitor_waits")])
+def test_lockstep_steps_on_when_the_waited_for_reader_reports_nothing(h, window, counter):
+    """A recorder or monitor that reports no progress: one warning after the timeout, then
+    the simulator steps on."""
+    sim = h.sim(**{window: 1}, lockstep_timeout_s=0.3, start_joint_states_subscribers=0)
     cmd = h.publisher(JointState, cv.TOPIC_JOINT_COMMANDS, cv.QOS_COMMAND)
     h.spin_until(lambda: sim.connected, what="the start")
     for k in range(3):
         cmd.publish(command(k * PERIOD_NS, np.zeros(N - 1)))
         h.spin_until(lambda k=k: sim.counters["steps"] == k + 1, timeout_s=10.0,
                      what=f"step {k + 1}")
-    assert sim.counters["record_waits_expired"] == 1  # one warning, then it steps on
+    if counter == "monitor_waits":
+        assert sim.counters["monitor_waits"] == 1
+    assert sim.counters[f"{counter}_expired"] == 1  # one warning, then it steps on
     assert sim.counters["timeouts"] == 0
 
 
@@ -333,20 +338,6 @@ def test_lockstep_steps_no_further_than_the_monitor_window(h):
     h.spin_until(sim.monitor_caught_up, what="the monitor at the latest state")
     assert sim.counters["timeouts"] == 0 and sim.counters["monitor_waits_expired"] == 0
     assert sim.counters["record_waits"] == 0  # no recorder waited for
-
-
-def test_lockstep_steps_on_when_the_monitor_answers_nothing(h):
-    sim = h.sim(monitor_window_states=1, lockstep_timeout_s=0.3,
-                start_joint_states_subscribers=0)
-    cmd = h.publisher(JointState, cv.TOPIC_JOINT_COMMANDS, cv.QOS_COMMAND)
-    h.spin_until(lambda: sim.connected, what="the start")
-    for k in range(3):
-        cmd.publish(command(k * PERIOD_NS, np.zeros(N - 1)))
-        h.spin_until(lambda k=k: sim.counters["steps"] == k + 1, timeout_s=10.0,
-                     what=f"step {k + 1}")
-    assert sim.counters["monitor_waits"] == 1
-    assert sim.counters["monitor_waits_expired"] == 1  # one warning, then it steps on
-    assert sim.counters["timeouts"] == 0
 
 
 def test_markers_go_on_after_a_reset(h):

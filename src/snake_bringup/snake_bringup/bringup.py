@@ -68,6 +68,9 @@ from pathlib import Path
 from snake_node_kit import share
 from snake_node_kit.cli import positive_float, print_error
 
+# the lockstep windows of snake-bringup and of the launch file: one setting each
+from .launch_plan import MONITOR_WINDOW_STATES, RECORDER_WINDOW_STATES  # noqa: F401
+
 __all__ = ["PROG", "main", "check_config", "default_config_path", "node_configs", "NodeProcess",
            "recorder_available"]
 
@@ -75,12 +78,6 @@ PROG = "snake-bringup"
 
 STARTUP_TIMEOUT_S = 60.0
 STOP_GRACE_S = 10.0
-#: Lockstep with the recorder: states the simulator may run ahead of the bag (< the recorder's
-#: history depth of 1000, so a slow recorder delays the run instead of losing states).
-RECORDER_WINDOW_STATES = 100
-#: Lockstep: states the simulator may run ahead of the manipulability monitor's answers (< its
-#: state history depth of 10, so a slow monitor delays the run instead of dropping states).
-MONITOR_WINDOW_STATES = 5
 #: Packages whose install prefixes the children get in AMENT_PREFIX_PATH.
 SUITE_PACKAGES = ("snake_model", "snake_bag", "snake_msgs_py", "snake_node_kit", "snake_sim",
                   "snake_controller", "snake_tools", "snake_bringup")

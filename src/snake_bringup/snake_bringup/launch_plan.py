@@ -31,11 +31,13 @@ from snake_node_kit.params import NODE_SECTION
 __all__ = ["ARGUMENTS", "LOOPS", "LaunchArgumentError", "LaunchPlan", "launch_plan",
            "write_parameter_file"]
 
-#: States a lockstep simulator steps at most past what the recorder reports written (as
-#: under ``snake-bringup``: a lockstep bag holds every state at any load).
+#: States a lockstep simulator steps at most past what the recorder reports written, here and
+#: under ``snake-bringup`` (< the recorder's history depth of 1000, so a slow recorder delays
+#: the run instead of losing states: a lockstep bag holds every state at any load).
 RECORDER_WINDOW_STATES = 100
-#: States a lockstep simulator steps at most past what the manipulability monitor answered (as
-#: under ``snake-bringup``: its outputs hold every state at any load).
+#: States a lockstep simulator steps at most past what the manipulability monitor answered,
+#: here and under ``snake-bringup`` (< its state history depth of 10, so a slow monitor delays
+#: the run instead of dropping states).
 MONITOR_WINDOW_STATES = 5
 #: Longest wait [s] of the real-time loop for the launch's goal (``--wait-for-goal``).
 WAIT_FOR_GOAL_S = 60.0
