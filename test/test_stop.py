@@ -137,6 +137,9 @@ def test_ctrl_c_of_ros2_run_in_a_terminal_stops_each_node_and_keeps_the_bag(tmp_
                            # node-qualified: the file's controller section beats a plain -p
                            "-p", "controller:kind:=serpenoid",
                            name="controller").start()
+        # the simulator waits for its own peers only: started once the recorder has the
+        # controller's commands too, as a user starts it after the others are up
+        rec.wait_for_output(r"/joint_commands: 1 publisher\(s\) matched", 60.0)
         sim = ros2_process(suite, "run", "snake_sim", "simulator", "--ros-args",
                            "--params-file", config,
                            "-p", "simulator:start_joint_states_subscribers:=2",
