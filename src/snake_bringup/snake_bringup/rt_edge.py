@@ -7,7 +7,7 @@
 also ``snake-bringup --loop in-process``. Two processes, as ros2_control splits its controller
 manager from the transport:
 
-* **the loop process** (:mod:`snake_bringup.rt_loop`, spawned, no rclpy): the simulator core and
+* **the loop process** (:mod:`snake_sim.realtime`, spawned, no rclpy): the simulator core and
   the controller in one thread, paced to absolute deadlines, at ``SCHED_FIFO`` where allowed;
 * **this edge process**: the nodes ``simulator``, ``controller`` and ``manipulability`` with
   their usual names, parameters (``--params-file`` / ``-p node:name:=value`` as for the
@@ -48,7 +48,6 @@ import argparse
 import sys
 import threading
 import time
-from collections import deque
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -56,8 +55,7 @@ from typing import Any
 import numpy as np
 
 from snake_node_kit.cli import new_path, non_negative_float
-
-from .rt_loop import LoopSpec, RecordLayout
+from snake_sim.period import layout_for
 
 #: Default size [MiB] of the loop -> edge queue by simulator mode (``--queue-mb``).
 QUEUE_MB = {"free_running": 16.0, "lockstep": 1.0}
@@ -73,44 +71,82 @@ DRAIN_PERIOD_S = 0.005
 
 
 class RealtimeEdge:
-    """The ROS side of the real-time mode: nodes, publishing, the bag, commands in.
+    """The ROS side of the real-time mode: a composition of the loop's consumers.
 
     ``RealtimeEdge(context, record=DIR)`` makes the three nodes (their parameters are
     declared and checked here: a bad value raises before anything runs) and, with ``record``,
-    the bag. :meth:`spec` is what the loop process is to run; :meth:`on_item` takes what it
-    sends; :attr:`inbox` (set by the caller) is where goals and service requests go.
+    the bag. Every period record from the loop goes through the same consumers as elsewhere:
+    the loop's streams (:class:`snake_sim.streams.PeriodMessages`, encoded once), the bag
+    consumer (:class:`snake_tools.bag_sink.BagSink`: every period, the /tf rule), the publishers
+    on their sim-time schedule (:class:`snake_sim.streams.Every`), the robot's markers
+    (:class:`snake_msgs_py.markers.RobotMarkers`); the services are the simulator node's
+    (:func:`snake_sim.node.add_loop_services`), goals are read as the controller node reads them
+    (:func:`snake_controller.node.read_goal`). :meth:`spec` is what the loop process is to run;
+    :meth:`on_item` takes what it sends; :attr:`inbox` (set by the caller) is where goals and
+    service requests go.
     """
 
     def __init__(self, context=None, *, record: Path | None = None, duration_s: float = 0.0,
                  rt_priority: int = 50, manipulability: bool = True,
                  cpu_latency_qos: bool = False) -> None:
-        from diagnostic_msgs.msg import DiagnosticArray
-        from geometry_msgs.msg import Point, PoseStamped, TwistStamped, Vector3Stamped
-        from rclpy.node import Node
-        from rosgraph_msgs.msg import Clock
-        from sensor_msgs.msg import JointState
-        from std_msgs.msg import Float64, Float64MultiArray, Header
-        from std_srvs.srv import SetBool, Trigger
-        from visualization_msgs.msg import MarkerArray
-
-        from snake_controller.node_config import ControllerNodeConfig, ManipulabilityNodeConfig
-        from snake_msgs_py import cdr
+        from snake_controller.factory import ControllerFactory
         from snake_msgs_py import conventions as cv
-        from snake_msgs_py import conversions as cx
-        from snake_msgs_py.goal_sub import subscribe_goal
-        from snake_msgs_py.markers import robot_markers
-        from snake_node_kit.overrides import check_node_overrides
-        from snake_node_kit.params import declare, parameter_specs
-        from snake_node_kit.runner import steady_clock
-        from snake_sim.node_config import SimulatorNodeConfig
+        from snake_sim.realtime import LoopSpec
+        from snake_sim.streams import PeriodMessages
 
         # imported here, not at module level: the spawned loop process imports this module
         # (as its __main__ under ``python -m``) and must not load rclpy
         self._cv = cv
-        self._cx = cx
-        self._cdr = cdr
-        self._point = Point
-        self._robot_markers = robot_markers
+        sim_cfg, ctl_cfg = self._make_nodes(context, manipulability)
+        self.config = sim_cfg
+        self.params = sim_cfg.robot
+        self.kind = ctl_cfg.kind
+        self.ctl_config = ctl_cfg
+        self.layout = layout_for(self.params.n_links)
+        self._spec = LoopSpec(
+            params=self.params, sim=sim_cfg.sim,
+            controller=ControllerFactory(ctl_cfg.kind, self.params, ctl_cfg.controller),
+            loop=sim_cfg.loop_settings(), rt_priority=rt_priority, duration_s=duration_s,
+            cpu_latency_qos=cpu_latency_qos)
+        # the robot's frames from the nodes' namespace (snake_msgs_py.names.frames)
+        self.frames = cv.frames(self.sim_node.get_namespace())
+        self._coulomb = sim_cfg.sim.contact.model == "coulomb"
+        self.messages = PeriodMessages(self.params.n_links, self.frames, coulomb=self._coulomb)
+        self._make_publishers()
+        self._make_schedules(sim_cfg)
+        self._lock = threading.Lock()  # the bag and the counters: drain thread and executor
+        self.inbox: Any = None
+        self.loop_values: dict[str, Any] = {}
+        self.started: dict[str, Any] = {}
+        self.stopped: dict[str, Any] | None = None
+        self.counts = dict(records=0, published_periods=0, goals_received=0, goals=0,
+                           rejected_goals=0)
+        self._latest_stamp = 0
+        self._wall_offset_s = time.time() - time.monotonic()
+        self.goals_taken: list[tuple[int, bool, str]] = []
+        self.cpu = dict(record_cpu_s=0.0, publish_cpu_s=0.0)
+        self._cpu0 = time.process_time()
+        self.lateness_s: list[float] = []  # per record: start - deadline of its period [s]
+        self.work_s: list[float] = []  # per record: its period's work before the step [s]
+        self.bag = None if record is None else self._open_bag(record)
+        self.sim_node.get_logger().info(
+            f"real-time edge: {self.params.n_links} links, control period "
+            f"{sim_cfg.sim.control_period_s * 1e3:g} ms, mode {sim_cfg.mode}, controller "
+            f"{ctl_cfg.kind} in the loop process, publishing every "
+            f"{sim_cfg.publish_period_s * 1e3:g} ms of sim time"
+            + (f", recording every period into {record}" if record is not None else ""))
+
+    # ------------------------------------------------------------------ set-up
+    def _make_nodes(self, context, manipulability: bool):
+        """The nodes ``simulator``, ``controller`` and (optionally) ``manipulability`` with
+        their declared and checked parameters; the simulator's and the controller's config."""
+        from rclpy.node import Node
+
+        from snake_controller.node_config import ControllerNodeConfig, ManipulabilityNodeConfig
+        from snake_node_kit.overrides import check_node_overrides
+        from snake_node_kit.params import declare, parameter_specs
+        from snake_sim.node_config import SimulatorNodeConfig
+
         self.nodes: list = []
         self.sim_node = Node("simulator", context=context)
         self.nodes.append(self.sim_node)
@@ -132,50 +168,37 @@ class RealtimeEdge:
             raise ValueError(
                 "the controller's robot.* parameters differ from the simulator's: "
                 f"{ctl_cfg.robot} != {sim_cfg.robot}; the loop runs one robot")
-        self.config = sim_cfg
-        self.params = sim_cfg.robot
-        self.kind = ctl_cfg.kind
-        self.ctl_config = ctl_cfg
-        self.layout = RecordLayout(self.params.n_links)
-        self._spec = LoopSpec(
-            params=self.params, sim=sim_cfg.sim, controller_kind=ctl_cfg.kind,
-            controller=ctl_cfg.controller, mode=sim_cfg.mode,
-            real_time_factor=sim_cfg.real_time_factor,
-            command_timeout_s=sim_cfg.command_timeout_s,
-            lockstep_timeout_s=sim_cfg.lockstep_timeout_s, max_lag_s=sim_cfg.max_lag_s,
-            rt_priority=rt_priority, duration_s=duration_s, cpu_latency_qos=cpu_latency_qos)
-        names = cv.joint_names(self.params.n_links)
-        self._js = cdr.JointStateEncoder(names)
-        self._cmd = cdr.JointStateEncoder(names, command=True)
-        # the robot's frames from the nodes' namespace (snake_msgs_py.names.frames)
-        self.frames = cv.frames(self.sim_node.get_namespace())
-        self._pose = cdr.PoseEncoder(self.frames.world)
-        # /tf in the bag: odom -> head of every head_pose, as the recorder writes it
-        self._tf = cdr.head_transform_encoder(self.frames)
-        self._tf_of_pose = cdr.tf_from_head_pose
-        self._tf_topic = cv.TOPIC_TF
-        self._twist = cdr.TwistEncoder(self.frames.world)
-        self._s2 = cdr.Float64Encoder()
-        self._am = cdr.VectorEncoder(self.frames.world)
-        self._f = cdr.LabelledArrayEncoder.labelled("wheel", self.params.n_links)
-        self._slip = cdr.WheelSlipEncoder(self.params.n_links)
-        # the wheels' lateral velocities and states: the coulomb contact mode only
-        self._coulomb = sim_cfg.sim.contact.model == "coulomb"
-        self._clock = cdr.ClockEncoder()
+        return sim_cfg, ctl_cfg
+
+    def _make_publishers(self) -> None:
+        """The topics of the three nodes, as the separate nodes publish them; the services,
+        the goal subscription and the diagnostics timer."""
+        from diagnostic_msgs.msg import DiagnosticArray
+        from geometry_msgs.msg import PoseStamped, TwistStamped, Vector3Stamped
+        from rosgraph_msgs.msg import Clock
+        from sensor_msgs.msg import JointState
+        from std_msgs.msg import Float64, Float64MultiArray, Header
+        from visualization_msgs.msg import MarkerArray
+
+        from snake_msgs_py.goal_sub import subscribe_goal
+        from snake_node_kit.runner import steady_clock
+        from snake_sim.node import add_loop_services
+
+        cv = self._cv
         stream = cv.QOS_STREAM_PUBLISHER
         sn, cn = self.sim_node, self.ctl_node
         mn = self.man_node or self.ctl_node
         self._pubs = {
-            "js": sn.create_publisher(JointState, cv.TOPIC_JOINT_STATES, stream),
-            "pose": sn.create_publisher(PoseStamped, cv.TOPIC_HEAD_POSE, stream),
-            "twist": sn.create_publisher(TwistStamped, cv.TOPIC_HEAD_TWIST, stream),
-            "f": sn.create_publisher(Float64MultiArray, cv.TOPIC_SIDE_FORCES, stream),
-            **({"slip": sn.create_publisher(Float64MultiArray, cv.TOPIC_WHEEL_SLIP, stream)}
-               if self._coulomb else {}),
+            "joint_states": sn.create_publisher(JointState, cv.TOPIC_JOINT_STATES, stream),
+            "head_pose": sn.create_publisher(PoseStamped, cv.TOPIC_HEAD_POSE, stream),
+            "head_twist": sn.create_publisher(TwistStamped, cv.TOPIC_HEAD_TWIST, stream),
+            "side_forces": sn.create_publisher(Float64MultiArray, cv.TOPIC_SIDE_FORCES, stream),
+            **({"wheel_slip": sn.create_publisher(Float64MultiArray, cv.TOPIC_WHEEL_SLIP,
+                                                  stream)} if self._coulomb else {}),
             "clock": sn.create_publisher(Clock, cv.TOPIC_CLOCK, cv.QOS_CLOCK),
-            "cmd": cn.create_publisher(JointState, cv.TOPIC_JOINT_COMMANDS, stream),
-            "s2": mn.create_publisher(Float64, cv.TOPIC_MANIPULABILITY, stream),
-            "am": mn.create_publisher(Vector3Stamped, cv.TOPIC_ALPHA_M, stream),
+            "joint_commands": cn.create_publisher(JointState, cv.TOPIC_JOINT_COMMANDS, stream),
+            "manipulability": mn.create_publisher(Float64, cv.TOPIC_MANIPULABILITY, stream),
+            "alpha_m": mn.create_publisher(Vector3Stamped, cv.TOPIC_ALPHA_M, stream),
         }
         self._pub_markers = sn.create_publisher(MarkerArray, cv.TOPIC_MARKERS, cv.QOS_MARKERS)
         self._pub_diag = sn.create_publisher(DiagnosticArray, cv.TOPIC_DIAGNOSTICS, cv.QOS_STATE)
@@ -184,80 +207,66 @@ class RealtimeEdge:
         subscribe_goal(cn, self._on_goal)  # latched and volatile goal publishers alike
         self._pub_goal_ack = cn.create_publisher(Header, cv.TOPIC_GOAL_ACCEPTED,
                                                  cv.QOS_GOAL_ACCEPTED)
-        sn.create_service(Trigger, cv.SERVICE_RESET, self._on_reset)
-        sn.create_service(SetBool, cv.SERVICE_PAUSE, self._on_pause)
-        sn.create_timer(sim_cfg.diagnostics_period_s, self._publish_diagnostics,
+        add_loop_services(sn, self._reset, self._pause)
+        sn.create_timer(self.config.diagnostics_period_s, self._publish_diagnostics,
                         clock=steady_clock())
 
-        self._every = {  # sim-time periods [ns]: 0 = every record
-            "publish": int(round(sim_cfg.publish_period_s * 1e9)),
-            "clock": int(round(sim_cfg.clock_period_s * 1e9)),
-            "f": int(round(sim_cfg.side_forces_period_s * 1e9)),
-            "markers": int(round(sim_cfg.marker_period_s * 1e9)),
-        }
-        self._next = dict.fromkeys(self._every, 0)
-        self._next_record_f = 0
-        self._next_record_clock = 0
-        self._trail: deque = deque(maxlen=max(1, sim_cfg.trail_length))
-        self._lock = threading.Lock()  # the bag and the counters: drain thread and executor
-        self.inbox: Any = None
-        self.loop_values: dict[str, Any] = {}
-        self.started: dict[str, Any] = {}
-        self.stopped: dict[str, Any] | None = None
-        self.counts = dict(records=0, published_periods=0, goals_received=0, goals=0,
-                           rejected_goals=0)
-        self._latest_stamp = 0
-        self._wall_offset_s = time.time() - time.monotonic()
-        self.goals_taken: list[tuple[int, bool, str]] = []
-        self.cpu = dict(record_cpu_s=0.0, publish_cpu_s=0.0)
-        self._cpu0 = time.process_time()
-        self.lateness_s: list[float] = []  # per record: start - deadline of its period [s]
-        self.work_s: list[float] = []  # per record: its period's work before the step [s]
-        self.writer = None
-        if record is not None:
-            self.writer = self._open_bag(record)
-        self.sim_node.get_logger().info(
-            f"real-time edge: {self.params.n_links} links, control period "
-            f"{sim_cfg.sim.control_period_s * 1e3:g} ms, mode {sim_cfg.mode}, controller "
-            f"{ctl_cfg.kind} in the loop process, publishing every "
-            f"{sim_cfg.publish_period_s * 1e3:g} ms of sim time"
-            + (f", recording every period into {record}" if record is not None else ""))
+    def _make_schedules(self, sim_cfg) -> None:
+        """The sim-time schedules: into the bag every period, side_forces and /clock at their
+        periods; on the topics every ``publish_period_s``, side_forces and /clock at theirs
+        (at most as often as recorded), the markers."""
+        from snake_msgs_py.markers import RobotMarkers
+        from snake_sim.streams import Every
 
-    # ------------------------------------------------------------------ set-up
-    def spec(self) -> LoopSpec:
+        self._record_f = Every(sim_cfg.side_forces_period_s)
+        self._record_clock = Every(sim_cfg.clock_period_s)
+        self._publish = Every(sim_cfg.publish_period_s)
+        self._publish_f = Every(sim_cfg.side_forces_period_s)
+        self._publish_clock = Every(sim_cfg.clock_period_s)
+        self._markers = RobotMarkers(self.params, period_s=sim_cfg.marker_period_s,
+                                     trail_length=sim_cfg.trail_length,
+                                     frame_id=self.frames.world, coulomb=self._coulomb)
+
+    def spec(self):
+        """The :class:`snake_sim.realtime.LoopSpec` the loop process runs."""
         return self._spec
+
+    @property
+    def writer(self):
+        """The bag's writer (None without ``record``)."""
+        return None if self.bag is None else self.bag.writer
 
     def _open_bag(self, folder: Path):
         from snake_bag import BagWriter
         from snake_node_kit.params import parameter_values
+        from snake_tools.bag_sink import BagSink, suite_metadata
 
         cv = self._cv
+        sim_values = parameter_values(self.config)
         writer = BagWriter(folder, custom_data={
-            "recorded_by": "snake_bringup.rt_edge",
+            **suite_metadata("snake_bringup.rt_edge", use_sim_time=True,
+                             robot_values=sim_values),
             "recording": "every period, from the loop's own records",
             "control_period_s": repr(self.config.sim.control_period_s),
-            "use_sim_time": "true",
-            **{k: repr(v) for k, v in parameter_values(self.config).items()
-               if k.startswith("robot.")},
             # every other parameter the loop runs with, node:name as on the command line
-            **{f"simulator:{k}": repr(v) for k, v in parameter_values(self.config).items()
+            **{f"simulator:{k}": repr(v) for k, v in sim_values.items()
                if not k.startswith("robot.")},
             **{f"controller:{k}": repr(v) for k, v in parameter_values(self.ctl_config).items()
                if not k.startswith("robot.")},
         })
-        self._topic = {}
-        for key, pub in self._pubs.items():
-            self._topic[key] = pub.topic_name
-            writer.add_topic(pub.topic_name, cv.SUITE_TOPICS[_base(pub.topic_name)][0],
-                             pub.qos_profile)
-        for key, name in (("goal", self.ctl_node.resolve_topic_name(cv.TOPIC_GOAL_PATH)),
-                          ("diag", self._pub_diag.topic_name)):
-            self._topic[key] = name
-            writer.add_topic(name, cv.SUITE_TOPICS[_base(name)][0],
-                             cv.SUITE_TOPICS[_base(name)][1])
-        # the head's frame from every head_pose, as the recorder writes it (docs/foxglove.md)
-        writer.add_topic(cv.TOPIC_TF, cv.TF_TYPE, cv.QOS_STATE)
-        return writer
+        bag = BagSink(writer, head_pose_topic=self._pubs["head_pose"].topic_name,
+                      tf_qos=cv.QOS_STATE, frames=self.frames)
+        self._topic = {key: pub.topic_name for key, pub in self._pubs.items()}
+        self._topic["goal"] = self.ctl_node.resolve_topic_name(cv.TOPIC_GOAL_PATH)
+        self._topic["diag"] = self._pub_diag.topic_name
+        for pub in self._pubs.values():
+            bag.add_topic(pub.topic_name, cv.SUITE_TOPICS[_base(pub.topic_name)][0],
+                          pub.qos_profile)
+        for key in ("goal", "diag"):
+            name = self._topic[key]
+            bag.add_topic(name, *cv.SUITE_TOPICS[_base(name)])
+        # /tf is declared with the head poses' first transform (the bag consumer's rule)
+        return bag
 
     # ------------------------------------------------------------ from the loop
     def on_item(self, item: Any) -> None:
@@ -269,82 +278,72 @@ class RealtimeEdge:
 
     def _on_record(self, data) -> None:
         c0 = time.thread_time()
-        lay = self.layout
-        rec = lay.unpack(data)
-        sl = lay.slices
-        stamp = int(rec[sl["stamp_ns"]][0])
+        rec = self.layout.unpack(data)
+        stamp = rec.stamp_ns
         self._latest_stamp = stamp
         self.counts["records"] += 1
-        self.lateness_s.append(float(rec[sl["lateness_s"]][0]))
-        self.work_s.append(float(rec[sl["work_s"]][0]))
-        theta = rec[sl["theta"]]
-        r = rec[sl["r"]]
-        r_dot = rec[sl["r_dot"]]
-        phi_dot = rec[sl["phi_dot"]]
-        thd0 = float(rec[sl["yaw_rate_radps"]][0])
-        js = self._js.encode(stamp, np.diff(theta), phi_dot, rec[sl["effort"]])
-        pose = self._pose.encode(stamp, r[0], r[1], theta[0])
-        twist = self._twist.encode(stamp, r_dot[0], r_dot[1], thd0)
-        cmd = self._cmd.encode_command(stamp, rec[sl["tau_Nm"]])
-        s2 = self._s2.encode(float(rec[sl["sigma2"]][0]))
-        am = rec[sl["alpha_m"]]
-        amsg = self._am.encode(stamp, am[0], am[1])
-        wall_ns = int((float(rec[sl["wall_s"]][0]) + self._wall_offset_s) * 1e9)
-        f_due = stamp >= self._next_record_f
+        self.lateness_s.append(rec.lateness_s)
+        self.work_s.append(rec.work_s)
+        m = self.messages
+        out = {"joint_states": m.joint_states(stamp, rec), "head_pose": m.head_pose(stamp, rec),
+               "head_twist": m.head_twist(stamp, rec),
+               "manipulability": m.manipulability(rec), "alpha_m": m.alpha_m(rec),
+               "joint_commands": m.joint_commands(rec)}
+        f_due = self._record_f.due(stamp)
         if f_due:
-            self._next_record_f = stamp + self._every["f"]
-            fmsg = self._f.encode(rec[sl["side_force_N"]])
+            out["side_forces"] = m.side_forces(rec)
             if self._coulomb:
-                slip = self._slip.encode(rec[sl["lateral_velocity_mps"]], rec[sl["sliding"]])
-        clock_due = stamp >= self._next_record_clock
+                out["wheel_slip"] = m.wheel_slip(rec)
+        clock_due = self._record_clock.due(stamp)
         if clock_due:
-            self._next_record_clock = stamp + self._every["clock"]
-            clock = self._clock.encode(stamp)
-        if self.writer is not None:
-            t = self._topic
-            w = self.writer
-            with self._lock:
-                w.write(t["js"], js, stamp, wall_ns)
-                w.write(t["pose"], pose, stamp, wall_ns)
-                w.write(self._tf_topic, self._tf_of_pose(pose, self._tf), stamp, wall_ns)
-                w.write(t["twist"], twist, stamp, wall_ns)
-                if f_due:
-                    w.write(t["f"], fmsg, stamp, wall_ns + 1)
-                    if self._coulomb:
-                        w.write(t["slip"], slip, stamp, wall_ns + 1)
-                if clock_due:
-                    w.write(t["clock"], clock, stamp, wall_ns)
-                w.write(t["s2"], s2, stamp, wall_ns + 2)
-                w.write(t["am"], amsg, stamp, wall_ns + 3)
-                w.write(t["cmd"], cmd, stamp, wall_ns + 4)
+            out["clock"] = m.clock(stamp)
+        if self.bag is not None:
+            self._write_period(rec, out)
         c1 = time.thread_time()
         self.cpu["record_cpu_s"] += c1 - c0
-        p = self._pubs
-        if stamp >= self._next["publish"]:
-            self._next["publish"] = stamp + self._every["publish"]
-            self.counts["published_periods"] += 1
-            p["js"].publish(js)
-            p["pose"].publish(pose)
-            p["twist"].publish(twist)
-            p["cmd"].publish(cmd)
-            p["s2"].publish(s2)
-            p["am"].publish(amsg)
-        if f_due and stamp >= self._next["f"]:
-            self._next["f"] = stamp + self._every["f"]
-            p["f"].publish(fmsg)
-            if self._coulomb:
-                p["slip"].publish(slip)
-        if clock_due and stamp >= self._next["clock"]:
-            self._next["clock"] = stamp + self._every["clock"]
-            p["clock"].publish(clock)
-        if self._every["markers"] > 0 and stamp >= self._next["markers"]:
-            self._next["markers"] = stamp + self._every["markers"]
-            self._trail.append(self._point(x=float(r[0]), y=float(r[1]), z=0.0))
-            self._pub_markers.publish(self._robot_markers(
-                self.params, theta, r, stamp, list(self._trail),
-                sliding=rec[sl["sliding"]] != 0.0 if self._coulomb else None,
-                frame_id=self.frames.world))
+        self._publish_period(rec, out, f_due, clock_due)
         self.cpu["publish_cpu_s"] += time.thread_time() - c1
+
+    def _write_period(self, rec, out: dict[str, bytes]) -> None:
+        """Every period into the bag: log time = the stamp (sim time), publish time = the wall
+        time of the period, in the order the separate nodes publish a period (the state, its
+        side forces, sigma2, alpha_m, the command: the report pairs by publish order)."""
+        stamp = rec.stamp_ns
+        wall_ns = int((rec.wall_s + self._wall_offset_s) * 1e9)
+        t = self._topic
+        with self._lock:
+            w = self.bag
+            w.write(t["joint_states"], out["joint_states"], stamp, wall_ns)
+            w.write(t["head_pose"], out["head_pose"], stamp, wall_ns,
+                    tf=self.messages.tf(stamp, rec))
+            w.write(t["head_twist"], out["head_twist"], stamp, wall_ns)
+            for key in ("side_forces", "wheel_slip"):
+                if key in out:
+                    w.write(t[key], out[key], stamp, wall_ns + 1)
+            if "clock" in out:
+                w.write(t["clock"], out["clock"], stamp, wall_ns)
+            w.write(t["manipulability"], out["manipulability"], stamp, wall_ns + 2)
+            w.write(t["alpha_m"], out["alpha_m"], stamp, wall_ns + 3)
+            w.write(t["joint_commands"], out["joint_commands"], stamp, wall_ns + 4)
+
+    def _publish_period(self, rec, out: dict[str, bytes], f_due: bool, clock_due: bool) -> None:
+        """The topics on their sim-time schedule (the same bytes as the bag's)."""
+        stamp = rec.stamp_ns
+        p = self._pubs
+        if self._publish.due(stamp):
+            self.counts["published_periods"] += 1
+            for key in ("joint_states", "head_pose", "head_twist", "joint_commands",
+                        "manipulability", "alpha_m"):
+                p[key].publish(out[key])
+        if f_due and self._publish_f.due(stamp):
+            p["side_forces"].publish(out["side_forces"])
+            if self._coulomb:
+                p["wheel_slip"].publish(out["wheel_slip"])
+        if clock_due and self._publish_clock.due(stamp):
+            p["clock"].publish(out["clock"])
+        markers = self._markers.due(stamp, rec)
+        if markers is not None:
+            self._pub_markers.publish(markers)
 
     def _on_event(self, event: tuple) -> None:
         what = event[0]
@@ -361,18 +360,22 @@ class RealtimeEdge:
             self._take_values(event[1])
             self.stopped = dict(event[1])
         elif what == "goal_taken":
-            _, stamp, ok, text = event
-            self.goals_taken.append((stamp, ok, text))
-            clog = self.ctl_node.get_logger()
-            if ok:
-                self.counts["goals"] += 1
-                clog.info(f"new goal in force in the loop: {text}")
-                # the goal is in the bag (written on arrival) and in force: acknowledge it
-                self._pub_goal_ack.publish(self._cdr.goal_ack_bytes(
-                    stamp, self.ctl_node.get_fully_qualified_name()))
-            else:
-                self.counts["rejected_goals"] += 1
-                clog.warn(f"rejected goal_path: {text}")
+            self._goal_taken(*event[1:])
+
+    def _goal_taken(self, stamp: int, ok: bool, text: str) -> None:
+        self.goals_taken.append((stamp, ok, text))
+        clog = self.ctl_node.get_logger()
+        if ok:
+            self.counts["goals"] += 1
+            clog.info(f"new goal in force in the loop: {text}")
+            # the goal is in the bag (written on arrival) and in force: acknowledge it
+            from snake_msgs_py import cdr
+
+            self._pub_goal_ack.publish(cdr.goal_ack_bytes(
+                stamp, self.ctl_node.get_fully_qualified_name()))
+        else:
+            self.counts["rejected_goals"] += 1
+            clog.warn(f"rejected goal_path: {text}")
 
     def _take_values(self, values: dict) -> None:
         old = self.loop_values.get("record_overflows", 0)
@@ -389,45 +392,37 @@ class RealtimeEdge:
             self.inbox.put(event, block=True, timeout=1.0)
 
     def _on_goal(self, data: bytes) -> None:
-        from snake_controller.errors import PathError
-        from snake_controller.paths import path_from_points
-        from snake_msgs_py.cdr_decode import goal_from_bytes
-
-        cx = self._cx
+        from snake_controller.node import read_goal
 
         try:
-            stamp, _, points = goal_from_bytes(data, world_frame=self.frames.world)
-            path_from_points(points)
-        except (cx.MessageError, PathError) as exc:
+            stamp, _, points, _ = read_goal(data, self.frames.world)
+        except ValueError as exc:  # a MessageError or a PathError, named
             self.counts["rejected_goals"] += 1
             self.ctl_node.get_logger().warn(f"rejected goal_path: {exc}")
             return
         self.counts["goals_received"] += 1
-        if self.writer is not None:
+        if self.bag is not None:
             with self._lock:
-                self.writer.write(self._topic["goal"], bytes(data), self._latest_stamp,
-                                  time.time_ns())
+                self.bag.write(self._topic["goal"], bytes(data), self._latest_stamp,
+                               time.time_ns())
         self._send(("goal", stamp, np.asarray(points, dtype=np.float64)))
 
-    def _on_reset(self, request, response):
-        self._trail.clear()
+    def _reset(self) -> str:
+        self._markers.clear()
         self._send(("reset",))
-        response.success = True
-        response.message = "reset requested: the loop resets at its next period"
-        return response
+        return "reset requested: the loop resets at its next period"
 
-    def _on_pause(self, request, response):
-        self._send(("pause", bool(request.data)))
-        response.success = True
-        response.message = "paused" if request.data else "running"
-        return response
+    def _pause(self, paused: bool) -> str:
+        self._send(("pause", paused))
+        return "paused" if paused else "running"
 
     # ------------------------------------------------------------------ diagnostics
     def diagnostics_values(self) -> dict[str, Any]:
         return self.loop_values | {f"edge_{k}": v for k, v in self.counts.items()}
 
     def _publish_diagnostics(self) -> None:
-        cdr = self._cdr
+        from snake_msgs_py import cdr
+
         v = self.diagnostics_values()
         bad = v.get("record_overflows", 0) or v.get("diverged", 0)
         text = (f"real-time loop, {v.get('mode', '?')}, t = {v.get('sim_time_s', 0.0):.2f} s, "
@@ -437,14 +432,14 @@ class RealtimeEdge:
         self._pub_diag.publish(msg)
         ctl = cdr.diagnostics_bytes(self._latest_stamp, "controller: controller",
                                     "snake_controller", "ok", f"{self.kind}: in the loop",
-                                    {"goals": self.counts["goals"],
+                                    {"kind": self.kind, "goals": self.counts["goals"],
                                      "rejected_goals": self.counts["rejected_goals"]})
         self._pub_goal_diag.publish(ctl)
-        if self.writer is not None:
+        if self.bag is not None:
             with self._lock:
                 now = time.time_ns()
-                self.writer.write(self._topic["diag"], msg, self._latest_stamp, now)
-                self.writer.write(self._topic["diag"], ctl, self._latest_stamp, now + 1)
+                self.bag.write(self._topic["diag"], msg, self._latest_stamp, now)
+                self.bag.write(self._topic["diag"], ctl, self._latest_stamp, now + 1)
 
     def summary(self) -> dict[str, Any]:
         """The run in numbers: the loop's final counters, the edge's, the tick lateness."""
@@ -466,8 +461,8 @@ class RealtimeEdge:
     # ------------------------------------------------------------------- closing
     def close(self) -> Path | None:
         """Write the final counters into the bag's metadata and close it (idempotent)."""
-        if self.writer is None or self.writer.closed:
-            return None if self.writer is None else self.writer.path
+        if self.bag is None or self.bag.closed:
+            return None if self.bag is None else self.bag.writer.path
         self._publish_diagnostics()
         v = self.stopped or self.loop_values
         extra = {
@@ -480,9 +475,9 @@ class RealtimeEdge:
             "cut_short": "false" if self.stopped is not None else "true",
         }
         with self._lock:
-            self.writer.update_custom_data(extra)
-            self.writer.close()
-        return self.writer.path
+            self.bag.update_metadata(extra)
+            self.bag.close()
+        return self.bag.writer.path
 
     def destroy(self) -> None:
         for node in reversed(self.nodes):
@@ -492,13 +487,13 @@ class RealtimeEdge:
 class _LoopThread(threading.Thread):
     """The loop as a thread of the edge process (``--loop-thread``), shaped like the process."""
 
-    def __init__(self, spec: LoopSpec, out_q, in_q) -> None:
+    def __init__(self, spec, out_q, in_q) -> None:
         super().__init__(name="snake-loop", daemon=True)
         self._args = (spec, out_q, in_q)
         self.exitcode: int | None = None
 
     def run(self) -> None:
-        from .rt_loop import run_loop
+        from snake_sim.realtime import run_loop
 
         try:
             run_loop(*self._args)
@@ -552,10 +547,101 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
+def _wait_for_goal(edge: RealtimeEdge, executor, wait_s: float, stop, context) -> None:
+    """``--wait-for-goal``: spin until a goal is in (at most ``wait_s`` of wall time)."""
+    deadline = time.monotonic() + wait_s
+    while (wait_s > 0.0 and not edge.counts["goals_received"]
+           and time.monotonic() < deadline and not stop.is_set() and context.ok()):
+        executor.spin_once(timeout_sec=0.01)
+    if wait_s > 0.0 and not edge.counts["goals_received"]:
+        edge.ctl_node.get_logger().warn(
+            f"no goal_path within --wait-for-goal {wait_s:g} s: the loop starts on the "
+            "configured path")
+
+
+def _start_loop(edge: RealtimeEdge, out_q, in_q, thread: bool):
+    """The loop as a spawned process of its own (or, for measurement, a thread of this one)."""
+    import multiprocessing as mp
+    import os
+
+    from snake_sim.realtime import loop_process_main
+
+    if thread:  # for measurement: the loop shares this process (and its GIL)
+        proc = _LoopThread(edge.spec(), out_q, in_q)
+    else:
+        proc = mp.get_context("spawn").Process(
+            target=loop_process_main, name="snake-loop",
+            args=(edge.spec(), out_q, in_q, os.getpid()), daemon=True)
+    proc.start()
+    return proc
+
+
+def _drain(edge: RealtimeEdge, proc, out_q, done: threading.Event) -> None:
+    """The edge's drain thread: take the loop's records and events until it has stopped."""
+    import queue
+
+    while True:
+        # alive before the read: if it was gone already, everything it sent is in the
+        # queue now, and an empty read means there is nothing more
+        alive = proc.is_alive()
+        # poll, never wait on the queue: a waiting reader makes every put of the loop
+        # signal it (a system call and a wake-up per period)
+        try:
+            items = out_q.get_many_nowait(max_messages_to_get=10000)
+        except queue.Empty:
+            items = ()
+        for item in items:
+            edge.on_item(item)
+        if edge.stopped is not None or (not items and not alive):
+            break
+        if not items:
+            time.sleep(DRAIN_PERIOD_S)
+    done.set()
+
+
+def _finish(edge: RealtimeEdge, executor, proc, in_q, drainer, done, stats_json) -> int:
+    """Stop the loop, write what it still sends, close the bag, log the run; the exit code."""
+    from snake_node_kit.runner import shutdown_quietly
+
+    code = 0
+    log = edge.sim_node.get_logger()
+    if proc.is_alive() and edge.stopped is None:
+        try:
+            in_q.put(("stop",), block=True, timeout=1.0)
+        except Exception:  # noqa: BLE001 - the loop may be gone already
+            pass
+    while not done.is_set() and drainer.is_alive():
+        executor.spin_once(timeout_sec=0.05)
+        if not proc.is_alive() and not drainer.is_alive():
+            break
+    drainer.join(timeout=60.0)
+    proc.join(timeout=5.0)
+    if edge.stopped is None:
+        log.error(f"the loop process ended without stopping cleanly (exit code "
+                  f"{proc.exitcode}); the bag holds what it sent")
+        code = 1
+    path = edge.close()
+    summary = edge.summary()
+    log.info(
+        f"loop: {summary.get('steps', 0)} periods stepped, {summary.get('late', 0)} "
+        f"late, {summary.get('late_periods', 0)} dropped behind the clock, tick "
+        f"lateness p99 {summary.get('lateness_p99_ms', float('nan')):.3f} ms, "
+        f"{summary.get('record_overflows', 0)} records dropped by a full queue")
+    if path is not None:
+        log.info(f"bag closed: {path} ({edge.counts['records']} periods)")
+    if stats_json is not None:
+        import json
+
+        stats_json.write_text(json.dumps(summary, indent=2, default=str) + "\n")
+    shutdown_quietly(executor)
+    edge.destroy()
+    if proc.is_alive():
+        proc.terminate()
+    return code
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the real-time mode until SIGINT/SIGTERM or --duration; the exit code."""
-    import multiprocessing as mp
-
     import faster_fifo
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
@@ -563,9 +649,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     from snake_bag import BagError
     from snake_node_kit.cli import print_error
-    from snake_node_kit.runner import bad_input_errors, ros_process, shutdown_quietly
-
-    from .rt_loop import loop_process_main
+    from snake_node_kit.runner import bad_input_errors, ros_process
 
     argv = list(sys.argv if argv is None else argv)
     args = _parser().parse_args(remove_ros_args(argv)[1:])
@@ -575,9 +659,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     bad_input = bad_input_errors(BagError)
     with ros_process(argv, repeat_signal_exits=False) as stop:
         context = rclpy.get_default_context()
-        edge = None
-        proc = None
-        code = 0
         try:
             edge = RealtimeEdge(context, record=args.record, duration_s=args.duration,
                                 rt_priority=args.rt_priority,
@@ -589,90 +670,21 @@ def main(argv: Sequence[str] | None = None) -> int:
         executor = SingleThreadedExecutor(context=context)
         for node in edge.nodes:
             executor.add_node(node)
-        queue_mb = QUEUE_MB[edge.spec().mode] if args.queue_mb is None else args.queue_mb
-        size = max(1, int(queue_mb * 1024 * 1024))
-        out_q = faster_fifo.Queue(max_size_bytes=size)
+        queue_mb = QUEUE_MB[edge.spec().loop.mode] if args.queue_mb is None else args.queue_mb
+        out_q = faster_fifo.Queue(max_size_bytes=max(1, int(queue_mb * 1024 * 1024)))
         in_q = faster_fifo.Queue(max_size_bytes=1024 * 1024)
         edge.inbox = in_q  # a goal taken before the loop starts waits there for period 0
-        deadline = time.monotonic() + args.wait_for_goal
-        while (args.wait_for_goal > 0.0 and not edge.counts["goals_received"]
-               and time.monotonic() < deadline and not stop.is_set() and context.ok()):
-            executor.spin_once(timeout_sec=0.01)
-        if args.wait_for_goal > 0.0 and not edge.counts["goals_received"]:
-            edge.ctl_node.get_logger().warn(
-                f"no goal_path within --wait-for-goal {args.wait_for_goal:g} s: the loop starts "
-                "on the configured path")
-        import os
-
-        if args.loop_thread:  # for measurement: the loop shares this process (and its GIL)
-            proc = _LoopThread(edge.spec(), out_q, in_q)
-        else:
-            proc = mp.get_context("spawn").Process(
-                target=loop_process_main, name="snake-loop",
-                args=(edge.spec(), out_q, in_q, os.getpid()), daemon=True)
-        proc.start()
-        log = edge.sim_node.get_logger()
+        _wait_for_goal(edge, executor, args.wait_for_goal, stop, context)
+        proc = _start_loop(edge, out_q, in_q, args.loop_thread)
         done = threading.Event()
-
-        def drain() -> None:
-            import queue
-
-            while True:
-                # alive before the read: if it was gone already, everything it sent is in the
-                # queue now, and an empty read means there is nothing more
-                alive = proc.is_alive()
-                # poll, never wait on the queue: a waiting reader makes every put of the loop
-                # signal it (a system call and a wake-up per period)
-                try:
-                    items = out_q.get_many_nowait(max_messages_to_get=10000)
-                except queue.Empty:
-                    items = ()
-                for item in items:
-                    edge.on_item(item)
-                if edge.stopped is not None or (not items and not alive):
-                    break
-                if not items:
-                    time.sleep(DRAIN_PERIOD_S)
-            done.set()
-
-        drainer = threading.Thread(target=drain, name="snake-edge-drain", daemon=True)
+        drainer = threading.Thread(target=_drain, args=(edge, proc, out_q, done),
+                                   name="snake-edge-drain", daemon=True)
         drainer.start()
         try:
             while not stop.is_set() and context.ok() and not done.is_set():
                 executor.spin_once(timeout_sec=0.05)
         finally:
-            if proc.is_alive() and edge.stopped is None:
-                try:
-                    in_q.put(("stop",), block=True, timeout=1.0)
-                except Exception:  # noqa: BLE001 - the loop may be gone already
-                    pass
-            while not done.is_set() and drainer.is_alive():
-                executor.spin_once(timeout_sec=0.05)
-                if not proc.is_alive() and not drainer.is_alive():
-                    break
-            drainer.join(timeout=60.0)
-            proc.join(timeout=5.0)
-            if edge.stopped is None:
-                log.error(f"the loop process ended without stopping cleanly (exit code "
-                          f"{proc.exitcode}); the bag holds what it sent")
-                code = 1
-            path = edge.close()
-            summary = edge.summary()
-            log.info(
-                f"loop: {summary.get('steps', 0)} periods stepped, {summary.get('late', 0)} "
-                f"late, {summary.get('late_periods', 0)} dropped behind the clock, tick "
-                f"lateness p99 {summary.get('lateness_p99_ms', float('nan')):.3f} ms, "
-                f"{summary.get('record_overflows', 0)} records dropped by a full queue")
-            if path is not None:
-                log.info(f"bag closed: {path} ({edge.counts['records']} periods)")
-            if args.stats_json is not None:
-                import json
-
-                args.stats_json.write_text(json.dumps(summary, indent=2, default=str) + "\n")
-            shutdown_quietly(executor)
-            edge.destroy()
-            if proc.is_alive():
-                proc.terminate()
+            code = _finish(edge, executor, proc, in_q, drainer, done, args.stats_json)
     return code
 
 

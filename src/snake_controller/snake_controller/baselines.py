@@ -40,6 +40,8 @@ class SerpenoidController(ControllerBase):
     """
 
     kind = "serpenoid"
+    #: the gait ignores the desired path (it is kept only for the cross-track report)
+    follows_goals = False
 
     def __init__(self, params: SnakeParams, config: ControllerConfig | None = None,
                  path: DesiredPath | None = None):

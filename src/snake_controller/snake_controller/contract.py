@@ -33,6 +33,7 @@ __all__ = [
     "check_controller_args",
     "check_state",
     "control_status",
+    "take_goal",
 ]
 
 #: Everything nominal.
@@ -166,6 +167,10 @@ class ControllerBase:
         ControllerConfigError: an argument of the wrong type (named).
     """
 
+    #: Whether a goal (a new desired path) changes what the controller does: the goal rule
+    #: of :func:`take_goal`. A gait that ignores the path (the serpenoid) sets it False.
+    follows_goals = True
+
     def __init__(self, params: SnakeParams, config: ControllerConfig | None = None,
                  path: DesiredPath | None = None) -> None:
         self.config, self.path = check_controller_args(params, config, path)
@@ -180,3 +185,17 @@ class ControllerBase:
         if not isinstance(path, DesiredPath):
             raise ControllerConfigError(f"path must be a DesiredPath, got {path!r}")
         self.path = path
+
+
+def take_goal(controller, path: DesiredPath) -> bool:
+    """The goal rule, the one place it is written: a new goal is handed to the running
+    controller (``set_path``: nothing is rebuilt, the next state is answered on it) unless the
+    controller does not follow goals (``follows_goals`` False, e.g. the serpenoid gait, whose
+    gait ignores the path); True when the goal is in force.
+
+    The controller node, the real-time loop and the offline runs all take goals through it.
+    """
+    if not getattr(controller, "follows_goals", True):
+        return False
+    controller.set_path(path)
+    return True

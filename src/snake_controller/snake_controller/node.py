@@ -50,12 +50,13 @@ from snake_node_kit.configured import ConfiguredNode
 from snake_node_kit.cpu import CpuMeter
 from snake_node_kit.runner import run_node, steady_clock
 
+from .contract import take_goal
 from .errors import PathError
 from .factory import make_controller
 from .node_config import ControllerNodeConfig
 from .paths import LinePath, path_from_points
 
-__all__ = ["ControllerNode", "controller_schema", "main"]
+__all__ = ["ControllerNode", "controller_schema", "main", "read_goal"]
 
 
 class ControllerNode(ConfiguredNode):
@@ -126,16 +127,13 @@ class ControllerNode(ConfiguredNode):
 
     def _on_goal(self, data: bytes) -> None:
         try:
-            stamp_ns, n_poses, points = cdr_decode.goal_from_bytes(
-                data, world_frame=self._world_frame)
-            path = path_from_points(points)
+            stamp_ns, n_poses, _, path = read_goal(data, self._world_frame)
         except (cx.MessageError, PathError) as exc:
             self.counters["rejected_goals"] += 1
             self.log.warn_distinct(f"rejected goal_path: {exc}", throttle_duration_sec=1.0)
             return
         self.counters["goals"] += 1
-        if self._kind != "serpenoid":
-            self._law.set_path(path)
+        if take_goal(self._law, path):
             self._controller = self._law
         self.get_logger().info(f"new goal: {type(path).__name__} of {n_poses} poses")
         self._pub_goal_ack.publish(cdr.goal_ack_bytes(stamp_ns, self.get_fully_qualified_name()))
@@ -201,6 +199,18 @@ class ControllerNode(ConfiguredNode):
 
 #: Every parameter of the controller node (the fields of ControllerNodeConfig).
 controller_schema = ControllerNode.schema
+
+
+def read_goal(data: bytes, world_frame: str):
+    """A serialized ``goal_path`` read and checked as every host of a controller takes it
+    (this node, the real-time edge): ``(stamp_ns, n_poses, points (k, 2) [m], path)``.
+
+    Raises:
+        snake_msgs_py.conversions.MessageError: not a goal in ``world_frame`` (named).
+        snake_controller.errors.PathError: a degenerate path (named).
+    """
+    stamp_ns, n_poses, points = cdr_decode.goal_from_bytes(data, world_frame=world_frame)
+    return stamp_ns, n_poses, points, path_from_points(points)
 
 
 def main(args=None) -> int:

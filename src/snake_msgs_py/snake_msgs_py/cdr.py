@@ -289,6 +289,19 @@ class TransformEncoder(_Encoder):
             v[3:] = q
         return bytes(self._buf)
 
+    def encode_planar(self, t_ns: int, x_m: float, y_m: float, yaw_rad: float) -> bytes:
+        """The message of a one-transform encoder for a planar pose: (x, y, 0) and the yaw
+        about z, the same values a :class:`PoseEncoder` writes (``tf_from_head_pose`` of its
+        bytes gives these bytes, without decoding them)."""
+        sec, nsec = stamp_parts(int(t_ns))
+        _STAMP.pack_into(self._buf, self._stamps[0], sec, nsec)
+        v = self._values[0]
+        v[0] = x_m
+        v[1] = y_m
+        v[5] = math.sin(0.5 * yaw_rad)
+        v[6] = math.cos(0.5 * yaw_rad)
+        return bytes(self._buf)
+
 
 def head_transform_encoder(robot_frames: Frames = ROOT_FRAMES) -> TransformEncoder:
     """The encoder of a robot's ``/tf``: one transform, its world frame -> its head frame

@@ -21,7 +21,7 @@ from snake_model import SnakeParams, joint_positions, wheel_positions
 from snake_msgs_py.conventions import FRAME_ODOM
 from snake_msgs_py.conversions import time_msg
 
-__all__ = ["robot_markers", "manipulability_markers"]
+__all__ = ["RobotMarkers", "robot_markers", "manipulability_markers"]
 
 
 def _marker(t_ns: int, ns: str, mid: int, kind: int, rgba, frame_id: str) -> Marker:
@@ -109,3 +109,47 @@ def manipulability_markers(
     out = MarkerArray()
     out.markers = [ell, arrow]
     return out
+
+
+class RobotMarkers:
+    """The ``markers`` stream of one robot: the robot every ``period_s`` of sim time (0: none)
+    with the head's trail, one point per marker (so the trail spans ``trail_length`` x
+    ``period_s`` at any control rate, and each point is made once). What the simulator node
+    and the real-time edge publish.
+
+    ``state`` is any object with ``theta``, ``r`` and ``sliding`` (a SimReport, a period
+    record); ``coulomb`` marks the sliding wheels.
+    """
+
+    def __init__(self, params: SnakeParams, *, period_s: float, trail_length: int,
+                 frame_id: str = FRAME_ODOM, coulomb: bool = False) -> None:
+        from collections import deque
+
+        self._params = params
+        self.period_ns = int(round(period_s * 1e9))
+        self.next_ns = 0
+        self._trail: deque = deque(maxlen=max(1, int(trail_length)))
+        self._frame_id = frame_id
+        self._coulomb = bool(coulomb)
+
+    def due(self, t_ns: int, state) -> MarkerArray | None:
+        """The markers at ``t_ns`` if due (on the sim clock, which never restarts: markers
+        go on after a reset), else None."""
+        if self.period_ns <= 0 or t_ns < self.next_ns:
+            return None
+        self.next_ns = t_ns + self.period_ns
+        r = state.r
+        self._trail.append(Point(x=float(r[0]), y=float(r[1]), z=0.0))
+        return robot_markers(self._params, state.theta, r, t_ns, list(self._trail),
+                             sliding=state.sliding if self._coulomb else None,
+                             frame_id=self._frame_id)
+
+    def clear(self) -> None:
+        """Forget the trail (a reset)."""
+        self._trail.clear()
+
+    def retime(self, period_s: float) -> None:
+        """A new period: the next markers are due one new period after the last ones."""
+        new_ns = int(round(period_s * 1e9))
+        self.next_ns += new_ns - self.period_ns
+        self.period_ns = new_ns

@@ -402,6 +402,12 @@ class SimReport:
     sliding_steps_total: int = 0
     friction_loss_J: float = 0.0
 
+    @property
+    def effort_Nm(self) -> np.ndarray:
+        """(n-1,) the torque held over the period that ended at this state [N m] (what
+        ``joint_states.effort`` carries; the name a period record gives it)."""
+        return self.tau_Nm
+
 
 # ----------------------------------------------------------------- simulator
 

@@ -30,11 +30,16 @@ real-time edge, an offline experiment) sit around it and only move data in and o
 The wall clock is injected (``clock``, seconds, monotonic), so the policy is tested without DDS
 and without waiting. Hooks receive the loop's own data: ``on_state(loop)`` after every new state
 (also after a reset), ``on_command(stamp_ns, tau_Nm, output)`` before the period that applies a
-command (``output`` is the in-process controller's ControlOutput or None).
+command (``output`` is the in-process controller's ControlOutput or None), and
+``on_period(record)`` after every stepped period with its :class:`snake_sim.period.PeriodRecord`
+(state k, the torque held over [t_k, t_k+1), the controller's output, the period's slip steps,
+the timing a paced host marked with :meth:`ControlLoop.mark_tick`): the one shape in which
+every host consumes what the loop produces. A record is a new object per period: keep it.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from collections.abc import Callable
@@ -45,6 +50,7 @@ import numpy as np
 from snake_model import StateError
 
 from .core import SimConfigError, SimReport, Simulator
+from .period import PeriodLayout, PeriodRecord, layout_for
 from .timing import tick_lateness_s
 
 __all__ = [
@@ -54,6 +60,7 @@ __all__ = [
     "ControlLoop",
     "InProcessController",
     "LOOP_COUNTERS",
+    "LoopSettings",
 ]
 
 LOCKSTEP = "lockstep"
@@ -69,6 +76,28 @@ LOOP_COUNTERS = (
 
 #: What :meth:`ControlLoop.submit` says of a command.
 ACCEPTED, REJECTED, FUTURE, STALE, PENDING = "accepted", "rejected", "future", "stale", "pending"
+
+
+@dataclasses.dataclass(frozen=True)
+class LoopSettings:
+    """The stepping settings of a loop, with the one set of defaults every host uses (the
+    simulator node's parameters, the real-time mode's spec, :class:`ControlLoop`'s keywords).
+
+    ``ControlLoop(sim, **settings.as_kwargs())``; the fields are those keywords.
+    """
+
+    mode: str = LOCKSTEP
+    real_time_factor: float = 1.0
+    command_timeout_s: float = 0.05
+    lockstep_timeout_s: float = 1.0
+    max_lag_s: float = 0.05
+
+    def as_kwargs(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+
+#: The defaults of every loop setting.
+DEFAULTS = LoopSettings()
 
 
 class InProcessController(Protocol):
@@ -105,20 +134,23 @@ class ControlLoop:
             too (default: one period).
         strict: raise on a non-finite integration or a failing controller (offline runs)
             instead of falling back to zero torque.
-        on_state, on_command: hooks (module docstring).
+        on_state, on_command, on_period: hooks (module docstring).
 
     Raises:
         SimConfigError: a bad mode or setting (names it).
     """
 
-    def __init__(self, sim: Simulator, *, mode: str = LOCKSTEP,
+    def __init__(self, sim: Simulator, *, mode: str = DEFAULTS.mode,
                  controller: InProcessController | None = None,
                  clock: Callable[[], float] = time.monotonic,
-                 real_time_factor: float = 1.0, command_timeout_s: float = 0.05,
-                 lockstep_timeout_s: float = 1.0, max_lag_s: float = 0.05,
+                 real_time_factor: float = DEFAULTS.real_time_factor,
+                 command_timeout_s: float = DEFAULTS.command_timeout_s,
+                 lockstep_timeout_s: float = DEFAULTS.lockstep_timeout_s,
+                 max_lag_s: float = DEFAULTS.max_lag_s,
                  tick_s: float | None = None, strict: bool = False,
                  on_state: Callable[[ControlLoop], None] | None = None,
-                 on_command: Callable[[int, np.ndarray, Any], None] | None = None) -> None:
+                 on_command: Callable[[int, np.ndarray, Any], None] | None = None,
+                 on_period: Callable[[PeriodRecord], None] | None = None) -> None:
         if not isinstance(sim, Simulator):
             raise TypeError(f"sim must be a Simulator, got {type(sim).__name__}")
         if mode not in LOOP_MODES:
@@ -145,7 +177,10 @@ class ControlLoop:
         self._strict = strict
         self.on_state = on_state
         self.on_command = on_command
+        self.on_period = on_period
         n = sim.n_links
+        self._blank = PeriodRecord.blank(n).values
+        self._tick: tuple[float, float] | None = None  # mark_tick: (wall_s, lateness_s)
         self._zero = np.zeros(n - 1)
         self._zero.flags.writeable = False
         self.counters: dict[str, int] = dict.fromkeys(LOOP_COUNTERS, 0)
@@ -395,6 +430,12 @@ class ControlLoop:
             tau = self._zero
         if self.on_command is not None:
             self.on_command(stamp_ns, tau, output)
+        before = self._report
+        if self.on_period is not None and self._tick is not None:
+            wall_s, lateness_s = self._tick
+            timing = (wall_s, lateness_s, self._clock() - wall_s)
+        else:
+            timing = None
         try:
             rep = self._sim.step(tau)
         except StateError:
@@ -413,7 +454,40 @@ class ControlLoop:
         self.counters["slip_steps"] += int(rep.slip_steps_in_period)
         self.counters["sliding_steps"] += int(rep.sliding_steps_in_period)
         self._report = rep
-        self._new_state()
+        if self.on_period is not None:
+            record = self.period_record(tau, output, state=before, stamp_ns=stamp_ns,
+                                        slip_steps=int(rep.slip_steps_in_period),
+                                        timing=timing)
+            self._new_state()
+            self.on_period(record)
+        else:
+            self._new_state()
+
+    def mark_tick(self, wall_s: float, lateness_s: float) -> None:
+        """A paced host: the periods stepped from now on started their work at ``wall_s``
+        [s, the loop's clock], ``lateness_s`` after their deadline; their records carry it,
+        and the work before the physics (``work_s``)."""
+        self._tick = (wall_s, lateness_s)
+
+    def period_record(self, tau_Nm: np.ndarray, output: Any = None, *,
+                      state: SimReport | None = None, stamp_ns: int | None = None,
+                      slip_steps: int = 0,
+                      timing: tuple[float, float, float] | None = None) -> PeriodRecord:
+        """The record of a period from the current state (or ``state`` at ``stamp_ns``) with
+        ``tau_Nm`` and ``output``: what :attr:`on_period` gets after a step, and what an
+        offline run records for its last state, whose command is computed but not applied."""
+        rec = PeriodRecord(self.record_layout, self._blank.copy())
+        if state is None:
+            state, stamp_ns = self._report, self.stamp_ns
+        periods = stamp_ns // self.period_ns
+        rec.fill(stamp_ns, (periods * self._k) * self._dt, state, tau_Nm,
+                 output, slip_steps=slip_steps, timing=timing)
+        return rec
+
+    @property
+    def record_layout(self) -> PeriodLayout:
+        """The :class:`snake_sim.period.PeriodLayout` of this loop's records."""
+        return layout_for(self._sim.n_links)
 
     def _new_state(self) -> None:
         self._periods += 1

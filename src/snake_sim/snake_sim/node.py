@@ -97,10 +97,11 @@ from __future__ import annotations
 import os
 import time
 from collections import OrderedDict, deque
+from collections.abc import Callable
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
-from geometry_msgs.msg import Point, PoseStamped, TwistStamped, Vector3Stamped
+from geometry_msgs.msg import PoseStamped, TwistStamped, Vector3Stamped
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, Header
@@ -110,7 +111,7 @@ from visualization_msgs.msg import MarkerArray
 from snake_msgs_py import cdr, cdr_decode
 from snake_msgs_py import conventions as cv
 from snake_msgs_py import conversions as cx
-from snake_msgs_py.markers import robot_markers
+from snake_msgs_py.markers import RobotMarkers
 from snake_node_kit.configured import ConfiguredNode
 from snake_node_kit.cpu import CpuMeter
 from snake_node_kit.runner import run_node, steady_clock
@@ -118,6 +119,7 @@ from snake_node_kit.runner import run_node, steady_clock
 from .core import Simulator
 from .loop import FREE_RUNNING, LOCKSTEP, ControlLoop
 from .node_config import SimulatorNodeConfig
+from .streams import Every, StateMessages
 from .timing import (
     ProgressWindow,
     deadline_missed,
@@ -126,7 +128,7 @@ from .timing import (
     window_stats_ms,
 )
 
-__all__ = ["SimulatorNode", "simulator_schema", "main"]
+__all__ = ["SimulatorNode", "add_loop_services", "simulator_schema", "main"]
 
 
 #: Published states remembered for matching their commands (latency, any mode).
@@ -181,24 +183,22 @@ class SimulatorNode(ConfiguredNode):
                         * self._loop.period_ns if cfg.stop_at_s > 0.0 else -1)
         self._end_logged = False
         self._republish_s = cfg.republish_period_s
-        self._marker_period_ns = int(round(cfg.marker_period_s * 1e9))
         self._names = cv.joint_names(n)
         self._stepping = False  # the loop is in a period (CPU metering)
         self._seen = dict(unstable=0, diverged=0)  # loop counters already logged
-        # the state messages, /clock and side_forces / wheel_slip, serialized once and
-        # rewritten in place for every period (snake_msgs_py.cdr)
-        # the robot's frames from its namespace (snake_msgs_py.names.frames: odom is shared)
+        # the wheels' lateral velocities and stick/slide states: the coulomb contact mode only
+        # (in the exact mode no wheel ever slides)
+        self._coulomb = self._config.contact.model == "coulomb"
+        # the loop's streams (snake_sim.streams: the encoders and their sim-time schedule,
+        # shared with the real-time edge), in the robot's frames (names.frames: odom shared)
         self.frames = cv.frames(self.get_namespace())
-        self._js_encoder = cdr.JointStateEncoder(self._names)
-        self._pose_encoder = cdr.PoseEncoder(self.frames.world)
-        self._twist_encoder = cdr.TwistEncoder(self.frames.world)
-        self._clock_encoder = cdr.ClockEncoder()
-        self._f_encoder = cdr.LabelledArrayEncoder.labelled("wheel", n)
-        self._clock_period_ns = int(round(cfg.clock_period_s * 1e9))
-        self._f_period_ns = int(round(cfg.side_forces_period_s * 1e9))
-        self._next_clock_ns = 0
-        self._next_f_ns = 0
+        self._messages = StateMessages(n, self.frames, coulomb=self._coulomb)
+        self._clock_every = Every(cfg.clock_period_s)
+        self._f_every = Every(cfg.side_forces_period_s)
         self._last_f_ns = -1
+        self._markers = RobotMarkers(self._params, period_s=cfg.marker_period_s,
+                                     trail_length=cfg.trail_length, frame_id=self.frames.world,
+                                     coulomb=self._coulomb)
         self.cpu = CpuMeter()
 
         self._pub_clock = self.create_publisher(Clock, cv.TOPIC_CLOCK, cv.QOS_CLOCK)
@@ -208,10 +208,6 @@ class SimulatorNode(ConfiguredNode):
         self._pub_twist = self.create_publisher(TwistStamped, cv.TOPIC_HEAD_TWIST, stream)
         self._state_pubs = (self._pub_js, self._pub_pose, self._pub_twist)  # one state
         self._pub_f = self.create_publisher(Float64MultiArray, cv.TOPIC_SIDE_FORCES, stream)
-        # the wheels' lateral velocities and stick/slide states: the coulomb contact mode only
-        # (in the exact mode no wheel ever slides)
-        self._coulomb = self._config.contact.model == "coulomb"
-        self._slip_encoder = cdr.WheelSlipEncoder(n)
         self._pub_slip = (self.create_publisher(Float64MultiArray, cv.TOPIC_WHEEL_SLIP, stream)
                           if self._coulomb else None)
         self._pub_markers = self.create_publisher(MarkerArray, cv.TOPIC_MARKERS, cv.QOS_MARKERS)
@@ -219,8 +215,7 @@ class SimulatorNode(ConfiguredNode):
         self._sub_cmd = self.create_subscription(
             JointState, cv.TOPIC_JOINT_COMMANDS, self._on_command, cv.QOS_COMMAND, raw=True
         )
-        self.create_service(Trigger, cv.SERVICE_RESET, self._on_reset)
-        self.create_service(SetBool, cv.SERVICE_PAUSE, self._on_pause)
+        add_loop_services(self, self._reset, self._pause)
 
         self._own_counters = dict(republished=0, deadline_misses=0, record_waits=0,
                                   record_waits_expired=0, monitor_waits=0,
@@ -242,8 +237,6 @@ class SimulatorNode(ConfiguredNode):
             self._monitor_sub = self.create_subscription(
                 Vector3Stamped, cv.TOPIC_ALPHA_M, self._on_monitor_output, cv.QOS_STATE,
                 raw=True)
-        self._trail: deque = deque(maxlen=max(1, cfg.trail_length))
-        self._next_marker_ns = 0
         # latency: publish wall time of recent states by stamp; samples [s]
         self._published: OrderedDict[int, float] = OrderedDict()
         self._latency_s: deque = deque(maxlen=cfg.latency_window)
@@ -279,16 +272,9 @@ class SimulatorNode(ConfiguredNode):
         side_forces or markers message is due one new period after the last one (0: with
         every state; markers 0: none); the diagnostics timer is made anew. The physics, the
         mode and the stepping are read-only."""
-        def retime(next_ns: int, old_s: float, new_s: float) -> tuple[int, int]:
-            old_ns, new_ns = int(round(old_s * 1e9)), int(round(new_s * 1e9))
-            return next_ns + new_ns - old_ns, new_ns
-
-        self._next_clock_ns, self._clock_period_ns = retime(
-            self._next_clock_ns, old.clock_period_s, new.clock_period_s)
-        self._next_f_ns, self._f_period_ns = retime(
-            self._next_f_ns, old.side_forces_period_s, new.side_forces_period_s)
-        self._next_marker_ns, self._marker_period_ns = retime(
-            self._next_marker_ns, old.marker_period_s, new.marker_period_s)
+        self._clock_every.retime(new.clock_period_s)
+        self._f_every.retime(new.side_forces_period_s)
+        self._markers.retime(new.marker_period_s)
         if new.diagnostics_period_s != old.diagnostics_period_s:
             self.destroy_timer(self._diag_timer)
             self._diag_timer = self.create_timer(new.diagnostics_period_s,
@@ -422,25 +408,20 @@ class SimulatorNode(ConfiguredNode):
         self._published[t_ns] = time.perf_counter()  # latency is timed from here
         while len(self._published) > _PUBLISHED_KEEP:
             self._published.popitem(last=False)
-        self._pub_js.publish(self._js_encoder.encode(t_ns, rep.phi, rep.phi_dot, rep.tau_Nm))
-        r, r_dot = rep.r, rep.r_dot
-        self._pub_pose.publish(self._pose_encoder.encode(t_ns, r[0], r[1], rep.yaw_rad))
-        self._pub_twist.publish(self._twist_encoder.encode(t_ns, r_dot[0], r_dot[1],
-                                                           rep.yaw_rate_radps))
+        m = self._messages
+        self._pub_js.publish(m.joint_states(t_ns, rep))
+        self._pub_pose.publish(m.head_pose(t_ns, rep))
+        self._pub_twist.publish(m.head_twist(t_ns, rep))
         # /clock after the state: the controller's answer does not wait for its time source.
-        # A re-published state re-publishes the clock (a late subscriber gets its time).
-        if again or t_ns >= self._next_clock_ns or t_ns == self._end_ns:  # /clock ends there
-            if not again:
-                self._next_clock_ns = t_ns + self._clock_period_ns
-            self._pub_clock.publish(self._clock_encoder.encode(t_ns))
-        if t_ns >= self._next_f_ns or (again and t_ns == self._last_f_ns):
-            if not again:
-                self._next_f_ns = t_ns + self._f_period_ns
-                self._last_f_ns = t_ns
-            self._pub_f.publish(self._f_encoder.encode(rep.side_force_N))
+        # A re-published state re-publishes the clock (a late subscriber gets its time), and
+        # /clock ends at stop_at_s.
+        if again or self._clock_every.due(t_ns) or t_ns == self._end_ns:
+            self._pub_clock.publish(m.clock(t_ns))
+        if (again and t_ns == self._last_f_ns) or (not again and self._f_every.due(t_ns)):
+            self._last_f_ns = t_ns
+            self._pub_f.publish(m.side_forces(rep))
             if self._pub_slip is not None:
-                self._pub_slip.publish(self._slip_encoder.encode(rep.lateral_velocity_mps,
-                                                                 rep.sliding))
+                self._pub_slip.publish(m.wheel_slip(rep))
         now = time.monotonic()
         self._last_publish_wall = now
         if again:
@@ -449,17 +430,9 @@ class SimulatorNode(ConfiguredNode):
             self._end_logged = True
             self.get_logger().info(f"stop_at_s reached: the state at {t_ns * 1e-9:.3f} s is the "
                                    "last one; stepping stopped")
-        # on the loop's clock (stamps), which never restarts: markers go on after a reset
-        if self._marker_period_ns > 0 and t_ns >= self._next_marker_ns:
-            self._next_marker_ns = t_ns + self._marker_period_ns
-            # one trail point per marker: the trail spans trail_length x marker_period_s at any
-            # control rate, and each point is made once (a Point per state cost ~1 ms/period)
-            self._trail.append(Point(x=float(rep.r[0]), y=float(rep.r[1]), z=0.0))
-            self._pub_markers.publish(
-                robot_markers(self._params, rep.theta, rep.r, t_ns, list(self._trail),
-                              sliding=rep.sliding if self._coulomb else None,
-                              frame_id=self.frames.world)
-            )
+        markers = self._markers.due(t_ns, rep)
+        if markers is not None:
+            self._pub_markers.publish(markers)
 
     def _on_loop_command(self, stamp_ns: int, tau: np.ndarray, output) -> None:
         """Loop hook: a period with ``tau`` begins (its CPU time is the physics')."""
@@ -481,7 +454,7 @@ class SimulatorNode(ConfiguredNode):
             self.log.error(
                 "the state diverges even with zero torque: the robot is reset to its "
                 "initial condition (sim time goes on)", throttle_duration_sec=1.0)
-            self._trail.clear()
+            self._markers.clear()
         if loop.report.slip:
             self.log.warn(
                 f"side force above f_max = {self._params.f_max:g} N: the no-slip assumption "
@@ -617,7 +590,7 @@ class SimulatorNode(ConfiguredNode):
         now = time.monotonic()
         if now - self._last_publish_wall >= self._republish_s:
             self._last_publish_wall = now
-            self._pub_clock.publish(self._clock_encoder.encode(self._loop.stamp_ns))
+            self._pub_clock.publish(self._messages.clock(self._loop.stamp_ns))
 
     def _free_tick(self) -> None:
         loop = self._loop
@@ -638,20 +611,14 @@ class SimulatorNode(ConfiguredNode):
                 "(> command_timeout_s): zero torque", throttle_duration_sec=1.0,
             )
 
-    def _on_reset(self, request, response):
-        self._trail.clear()
+    def _reset(self) -> str:
+        self._markers.clear()
         self._loop.reset()  # publishes the reset state (on_state) once connected
-        response.success = True
-        response.message = (
-            f"reset to the initial condition at sim time {self._loop.stamp_ns * 1e-9:.3f} s"
-        )
-        return response
+        return f"reset to the initial condition at sim time {self._loop.stamp_ns * 1e-9:.3f} s"
 
-    def _on_pause(self, request, response):
-        self._loop.pause(bool(request.data))
-        response.success = True
-        response.message = "paused" if self._loop.paused else "running"
-        return response
+    def _pause(self, paused: bool) -> str:
+        self._loop.pause(paused)
+        return "paused" if self._loop.paused else "running"
 
     def _publish_diagnostics(self) -> None:
         now = time.monotonic()
@@ -683,6 +650,24 @@ class SimulatorNode(ConfiguredNode):
         self._pub_diag.publish(cdr.diagnostics_bytes(
             self._loop.stamp_ns, f"{self.get_name()}: simulator", "snake_sim", level,
             text, c | extra))
+
+
+def add_loop_services(node, reset: Callable[[], str], pause: Callable[[bool], str]) -> None:
+    """The services of a loop's host on ``node``: ``reset`` (std_srvs/Trigger) and ``pause``
+    (std_srvs/SetBool, data = pause). ``reset()`` and ``pause(paused)`` do it and return the
+    response's message; the response is a success (neither can fail)."""
+    def on_reset(request, response):
+        response.message = reset()
+        response.success = True
+        return response
+
+    def on_pause(request, response):
+        response.message = pause(bool(request.data))
+        response.success = True
+        return response
+
+    node.create_service(Trigger, cv.SERVICE_RESET, on_reset)
+    node.create_service(SetBool, cv.SERVICE_PAUSE, on_pause)
 
 
 #: Every parameter of the simulator node (the fields of SimulatorNodeConfig).

@@ -20,11 +20,12 @@ from snake_node_kit.node_fields import (
 )
 
 from .core import SimConfig, SimConfigError
+from .loop import DEFAULTS, LOOP_MODES, LoopSettings
 
 __all__ = ["MODES", "SimulatorNodeConfig"]
 
 #: Stepping modes of the simulator node.
-MODES = ("lockstep", "free_running")
+MODES = LOOP_MODES
 
 
 @sc.config(key="simulator", error=SimConfigError, title="simulator parameter")
@@ -34,14 +35,15 @@ class SimulatorNodeConfig:
 
     robot: SnakeParams = sc.section(SnakeParams, description="the robot")
     sim: SimConfig = sc.section(SimConfig, ros_prefix="", description="the simulator core")
-    mode: str = sc.field("lockstep", choices=MODES, description="stepping mode")
-    real_time_factor: float = sc.field(1.0, unit="-", low=0.0, low_open=True, high=1000.0,
+    mode: str = sc.field(DEFAULTS.mode, choices=MODES, description="stepping mode")
+    real_time_factor: float = sc.field(DEFAULTS.real_time_factor, unit="-", low=0.0,
+                                       low_open=True, high=1000.0,
                                        description="free_running: sim time per wall time")
     command_timeout_s: float = sc.field(
-        0.05, unit="s", low=0.0, low_open=True, high=3600.0,
+        DEFAULTS.command_timeout_s, unit="s", low=0.0, low_open=True, high=3600.0,
         description="free_running: a command older than this (sim time) gives zero torque")
     lockstep_timeout_s: float = sc.field(
-        1.0, unit="s", low=0.0, low_open=True, high=3600.0,
+        DEFAULTS.lockstep_timeout_s, unit="s", low=0.0, low_open=True, high=3600.0,
         description="lockstep: wall time to wait for the answer to a state before stepping "
                     "with zero torque")
     republish_period_s: float = sc.field(
@@ -64,7 +66,7 @@ class SimulatorNodeConfig:
                                              "marker_period_s of sim time")
     diagnostics_period_s: float = diagnostics_period_field()
     max_lag_s: float = sc.field(
-        0.05, unit="s", low=0.0, high=10.0,
+        DEFAULTS.max_lag_s, unit="s", low=0.0, high=10.0,
         description="free_running: most lag behind wall time that is caught up by stepping "
                     "several periods at once; a larger lag is dropped and counted")
     latency_window: int = sc.field(
@@ -107,3 +109,8 @@ class SimulatorNodeConfig:
 
     def __post_init__(self) -> None:
         sc.check_fields(self)
+
+    def loop_settings(self) -> LoopSettings:
+        """The stepping settings of these parameters (:class:`snake_sim.loop.LoopSettings`)."""
+        return LoopSettings(**{f.name: getattr(self, f.name)
+                               for f in dataclasses.fields(LoopSettings)})

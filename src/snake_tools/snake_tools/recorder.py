@@ -91,6 +91,7 @@ from snake_node_kit.params import (
     parameter_values,
 )
 from snake_node_kit.runner import run_node
+from snake_tools.bag_sink import BagSink, suite_metadata
 from snake_tools.recorder_config import COMPRESSIONS, RecorderError, RecorderNodeConfig
 
 __all__ = [
@@ -271,12 +272,8 @@ class RecorderNode(ConfiguredNode):
                 flush_period_s=cfg.flush_period_s or None,
                 split_size_bytes=int(split_mb * 1024 * 1024) if split_mb > 0 else None,
                 split_duration_s=split_s if split_s > 0 else None,
-                custom_data={
-                    "recorded_by": "snake_tools.recorder",
-                    "use_sim_time": "true" if use_sim_time else "false",
-                    **{k: repr(v) for k, v in parameter_values(cfg).items()
-                       if k.startswith("robot.")},
-                },
+                custom_data=suite_metadata("snake_tools.recorder", use_sim_time=use_sim_time,
+                                           robot_values=parameter_values(cfg)),
             )
         except BagError as err:
             raise RecorderError(f"parameter 'output' = {str(folder)!r}: {err}") from None
@@ -293,10 +290,11 @@ class RecorderNode(ConfiguredNode):
         self._stamped_topics.add(self.resolve_topic_name(cv.TOPIC_CLOCK))
         self._goal_topic = self.resolve_topic_name(cv.TOPIC_GOAL_PATH)
         self._head_topic = self.resolve_topic_name(cv.TOPIC_HEAD_POSE)
-        # the robot's /tf: odom -> head (odom -> snake1/head under /snake1: names.frames)
+        # the bag consumer: topic registration and the /tf rule, odom -> head (odom ->
+        # snake1/head under /snake1: names.frames)
         self.frames = cv.frames(self.get_namespace())
-        self._tf_encoder = cdr.head_transform_encoder(self.frames)
-        self._tf_added = False
+        self._sink = BagSink(self._writer, head_pose_topic=self._head_topic,
+                             tf_qos=[cv.QOS_STATE], frames=self.frames)
         self._pub_goal_ack = self.create_publisher(Header, cv.TOPIC_GOAL_ACCEPTED,
                                                    cv.QOS_GOAL_ACCEPTED)
         for wanted in self._wanted.values():
@@ -355,6 +353,7 @@ class RecorderNode(ConfiguredNode):
 
     def _callback(self, wanted: _Wanted) -> Callable[..., None]:
         writer = self._writer
+        sink = self._sink
         clock = self._clock
         name = wanted.name
         check = self._stop_check
@@ -365,7 +364,7 @@ class RecorderNode(ConfiguredNode):
             if not wanted.added:
                 self._add_topic(wanted)
             try:
-                writer.write(name, data, now_ns, publish_ns)
+                sink.write(name, data, now_ns, publish_ns)  # a head_pose brings its /tf
             except BagError as err:
                 if writer.closed:
                     return  # a callback racing with close(): the message is dropped
@@ -377,11 +376,8 @@ class RecorderNode(ConfiguredNode):
                     note(stamp)
             if goal:
                 self._acknowledge_goal(data)
-            if head:
-                self._write_tf(data, now_ns, publish_ns)
 
         goal = name == self._goal_topic
-        head = name == self._head_topic
 
         def on_message(data: bytes, info: dict) -> None:
             now_ns = clock.now().nanoseconds
@@ -391,23 +387,6 @@ class RecorderNode(ConfiguredNode):
             record(data, clock.now().nanoseconds, time.time_ns())
 
         return on_bytes if self._config.executor == "events" else on_message
-
-    def _write_tf(self, pose: bytes, now_ns: int, publish_ns: int) -> None:
-        """``/tf`` (odom -> the robot's head frame) of a head_pose just written, at the same
-        times, so a bag plays back with the frame a viewer's camera follows
-        (docs/foxglove.md)."""
-        try:
-            data = cdr.tf_from_head_pose(pose, self._tf_encoder)
-        except cx.MessageError:
-            return  # the pose is recorded as it came; it has no transform
-        if not self._tf_added:
-            self._writer.add_topic(cv.TOPIC_TF, cv.TF_TYPE, [cv.QOS_STATE])
-            self._tf_added = True
-        try:
-            self._writer.write(cv.TOPIC_TF, data, now_ns, publish_ns)
-        except BagError:
-            if not self._writer.closed:
-                raise
 
     def _report_progress(self) -> None:
         last = self._stop_check.last_state_ns
@@ -458,7 +437,7 @@ class RecorderNode(ConfiguredNode):
         offered = [i.qos_profile for i in self.get_publishers_info_by_topic(wanted.name)]
         if not offered:  # not in the graph cache yet: what the suite (or we) use
             offered = [wanted.suite_qos or wanted.qos]
-        self._writer.add_topic(wanted.name, wanted.type, offered)
+        self._sink.add_topic(wanted.name, wanted.type, offered)
         wanted.added = True
 
     def _ask_periods(self) -> None:
