@@ -163,3 +163,37 @@ def test_the_loop_as_a_thread_runs_and_says_what_it_shares(tmp_path):
         assert summary["sliding_fraction"] == 0.0 and summary["lock_in_s"] == 0.0
     finally:
         assert suite.close() == []
+
+
+def test_the_loop_process_ends_when_its_edge_is_killed(tmp_path):
+    """SIGKILL of the edge alone (not its process group): the loop process notices that its
+    parent is gone (checked every STATS_PERIOD_S) and ends instead of running on unseen."""
+    import os
+
+    from snake_sim.realtime import STATS_PERIOD_S
+
+    _require()
+    suite = rp.Suite(f"{__name__}.orphan", tmp_path)
+    try:
+        p = suite.start("snake_bringup", "snake-realtime", "--rt-priority", "0", "--ros-args",
+                        "-p", "simulator:mode:=free_running")
+        loop_pid = int(p.wait_for_output(r"loop process (\d+) started", timeout_s=60.0)[1])
+
+        def alive(pid: int) -> bool:
+            try:
+                os.kill(pid, 0)
+            except ProcessLookupError:
+                return False
+            # a zombie is gone but not yet reaped (its parent was killed: init reaps it)
+            try:
+                with open(f"/proc/{pid}/stat") as f:
+                    return f.read().split(") ", 1)[1][0] != "Z"
+            except FileNotFoundError:
+                return False
+
+        assert alive(loop_pid)
+        os.kill(p.pid, signal.SIGKILL)
+        rp.wait_for(lambda: not alive(loop_pid), 10 * STATS_PERIOD_S + 5.0,
+                    f"the end of the orphaned loop process {loop_pid}")
+    finally:
+        suite.close()

@@ -54,6 +54,7 @@ from snake_model import manipulability
 from snake_model import side_forces as model_side_forces
 from snake_sim.core import Simulator
 from snake_sim.loop import LOCKSTEP, ControlLoop
+from snake_sim.period import PeriodRecord
 from snake_sim.timing import PERIODS_RTOL as TIMING_RTOL
 from snake_sim.timing import periods_in
 
@@ -127,74 +128,103 @@ def run_experiment(kind: str, setup: ExperimentSetup | None = None,
         raise ExperimentError(
             f"duration_s = {duration_s!r} s is shorter than one control period ({period!r} s)"
         )
-    params = setup.params
-    n = params.n_links
-    rcond = setup.controller.pinv_rcond
-    rows = n_periods + 1
-    t = np.empty(rows)
-    theta = np.empty((rows, n))
-    r = np.empty((rows, 2))
-    r_dot = np.empty((rows, 2))
-    tau = np.empty((rows, n - 1))
-    f = np.empty((rows, n))
-    s2p = np.empty(rows)
-    s2o = np.empty(rows)
-    cte = np.empty(rows)
-    slip = np.zeros(rows, dtype=np.int64)
-    coulomb = setup.sim.contact.model == "coulomb"
-    sliding = np.zeros((rows, n), dtype=bool) if coulomb else None
-    v_lat = np.zeros((rows, n)) if coulomb else None
-    status: list[str] = []
-
-    sim = Simulator(params, setup.sim)
+    sim = Simulator(setup.params, setup.sim)
     rep = sim.reset()
     ke0 = rep.kinetic_energy_J
-    ctl = make_controller(kind, params, setup.controller)
+    ctl = make_controller(kind, setup.params, setup.controller)
     # Warm-up: load the compiled kernels before the clock starts (the output is discarded).
     ctl.compute(rep.t_s, rep.theta, rep.r, rep.r_dot)
-    manipulability(params, rep.theta, rep.r_dot, "proposed", rcond=rcond)
+    manipulability(setup.params, rep.theta, rep.r_dot, "proposed",
+                   rcond=setup.controller.pinv_rcond)
+    rows = RunRows(setup, n_periods + 1)
     # the suite's control loop, lockstep with the controller in the period; strict: a
-    # diverging state raises instead of falling back to zero torque
-    loop = ControlLoop(sim, mode=LOCKSTEP, controller=ctl, strict=True)
+    # diverging state raises instead of falling back to zero torque. Every period's record
+    # goes to the run's rows (on_period); the last state's command is computed, not applied.
+    loop = ControlLoop(sim, mode=LOCKSTEP, controller=ctl, strict=True, on_period=rows.add)
     every = max(1, round(progress_every_s / period))
     max_f_physics = 0.0
     wall0 = time.perf_counter()
-    for k in range(rows):
-        rep = loop.report
-        out = loop.compute()
-        t[k] = loop.t_s
-        theta[k] = rep.theta
-        r[k] = rep.r
-        r_dot[k] = rep.r_dot
-        tau[k] = out.tau_Nm
-        f[k] = model_side_forces(params, rep.theta, rep.r_dot, out.tau_Nm)
-        s2p[k] = manipulability(params, rep.theta, rep.r_dot, "proposed", rcond=rcond)[1]
-        s2o[k] = manipulability(params, rep.theta, rep.r_dot, "ordinary", rcond=rcond)[1]
-        cte[k] = out.cross_track_m
-        if coulomb:
-            sliding[k] = rep.sliding
-            v_lat[k] = rep.lateral_velocity_mps
-        status.append(out.status)
-        if k < n_periods:
-            rep = loop.advance(out.tau_Nm)
-            slip[k] = rep.slip_steps_in_period
-            max_f_physics = max(max_f_physics, rep.max_abs_side_force_N)
-            if progress is not None and (k + 1) % every == 0 and k + 1 < n_periods:
-                progress(kind, rep.t_s, t[0] + n_periods * period, time.perf_counter() - wall0)
+    for k in range(n_periods):
+        rep = loop.advance(loop.compute().tau_Nm)
+        max_f_physics = max(max_f_physics, rep.max_abs_side_force_N)
+        if progress is not None and (k + 1) % every == 0 and k + 1 < n_periods:
+            progress(kind, rep.t_s, rows.t0 + n_periods * period, time.perf_counter() - wall0)
+    out = loop.compute()
+    rows.add(loop.period_record(out.tau_Nm, out))
     wall = time.perf_counter() - wall0
     if progress is not None:
-        progress(kind, float(t[-1]), float(t[-1]), wall)
+        progress(kind, float(rows.t[-1]), float(rows.t[-1]), wall)
     end = sim.last_report
     return RunRecord(
-        kind=kind, params=params, path=setup.controller.path.build(), duration_s=d, t=t,
-        theta=theta, r=r, r_dot=r_dot, tau=tau, f=f, sigma2=s2p, sigma2_ordinary=s2o,
-        cross_track_m=cte,
-        max_abs_side_force_physics_N=max(max_f_physics, float(np.abs(f).max())),
+        kind=kind, params=setup.params, path=setup.controller.path.build(), duration_s=d,
+        **rows.arrays(),
+        max_abs_side_force_physics_N=max(max_f_physics, float(np.abs(rows.f).max())),
         kinetic_energy_J=(ke0, end.kinetic_energy_J), wall_s=wall,
-        parameters=setup.as_dict(), conventions=dict(CONVENTIONS), slip_steps=slip,
-        status=tuple(status), joint_work_J=end.joint_work_J, dissipated_J=end.dissipated_J,
-        setup=setup, sliding=sliding, lateral_velocity_mps=v_lat,
+        parameters=setup.as_dict(), conventions=dict(CONVENTIONS),
+        joint_work_J=end.joint_work_J, dissipated_J=end.dissipated_J, setup=setup,
     )
+
+
+class RunRows:
+    """The run record's consumer of period records: row k of the time series from the record
+    of period k (module docstring): the state, the torque held over the period, the
+    controller's cross-track error and status, the period's slip steps; and, computed here for
+    every kind, the side forces of eq. (16) under the row's torque and sigma2 of both
+    measures at the row's state."""
+
+    def __init__(self, setup: ExperimentSetup, rows: int) -> None:
+        n = setup.params.n_links
+        self._params = setup.params
+        self._rcond = setup.controller.pinv_rcond
+        self._k = 0
+        self.t = np.empty(rows)
+        self.theta = np.empty((rows, n))
+        self.r = np.empty((rows, 2))
+        self.r_dot = np.empty((rows, 2))
+        self.tau = np.empty((rows, n - 1))
+        self.f = np.empty((rows, n))
+        self.sigma2 = np.empty(rows)
+        self.sigma2_ordinary = np.empty(rows)
+        self.cross_track_m = np.empty(rows)
+        self.slip_steps = np.zeros(rows, dtype=np.int64)
+        coulomb = setup.sim.contact.model == "coulomb"
+        self.sliding = np.zeros((rows, n), dtype=bool) if coulomb else None
+        self.lateral_velocity_mps = np.zeros((rows, n)) if coulomb else None
+        self.status: list[str] = []
+
+    @property
+    def t0(self) -> float:
+        return float(self.t[0])
+
+    def add(self, rec: PeriodRecord) -> None:
+        """Row k from the record of period k."""
+        k = self._k
+        params, rcond = self._params, self._rcond
+        self.t[k] = rec.t_s
+        self.theta[k] = rec.theta
+        self.r[k] = rec.r
+        self.r_dot[k] = rec.r_dot
+        self.tau[k] = rec.tau_Nm
+        self.f[k] = model_side_forces(params, rec.theta, rec.r_dot, rec.tau_Nm)
+        self.sigma2[k] = manipulability(params, rec.theta, rec.r_dot, "proposed",
+                                        rcond=rcond)[1]
+        self.sigma2_ordinary[k] = manipulability(params, rec.theta, rec.r_dot, "ordinary",
+                                                 rcond=rcond)[1]
+        self.cross_track_m[k] = rec.cross_track_m
+        self.slip_steps[k] = rec.slip_steps
+        if self.sliding is not None:
+            self.sliding[k] = rec.sliding
+            self.lateral_velocity_mps[k] = rec.lateral_velocity_mps
+        self.status.append(rec.status)
+        self._k += 1
+
+    def arrays(self) -> dict[str, Any]:
+        """The rows as the RunRecord's fields."""
+        return dict(t=self.t, theta=self.theta, r=self.r, r_dot=self.r_dot, tau=self.tau,
+                    f=self.f, sigma2=self.sigma2, sigma2_ordinary=self.sigma2_ordinary,
+                    cross_track_m=self.cross_track_m, slip_steps=self.slip_steps,
+                    status=tuple(self.status), sliding=self.sliding,
+                    lateral_velocity_mps=self.lateral_velocity_mps)
 
 
 def check_duration(value: Any) -> float:

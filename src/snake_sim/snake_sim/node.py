@@ -174,10 +174,9 @@ class SimulatorNode(ConfiguredNode):
         period_wall_s = self._config.control_period_s / (
             self._rtf if self._mode == FREE_RUNNING else 1.0)
         self._loop = ControlLoop(
-            self._sim, mode=self._mode, clock=time.monotonic, real_time_factor=self._rtf,
-            command_timeout_s=cfg.command_timeout_s, lockstep_timeout_s=cfg.lockstep_timeout_s,
-            max_lag_s=cfg.max_lag_s, tick_s=max(period_wall_s, _MIN_TICK_S),
-            on_state=self._on_state, on_command=self._on_loop_command)
+            self._sim, clock=time.monotonic, **cfg.loop_settings().as_kwargs(),
+            tick_s=max(period_wall_s, _MIN_TICK_S), on_state=self._on_state,
+            on_command=self._on_loop_command)
         # stop_at_s: the stamp of the last state stepped to (-1: step until stopped)
         self._end_ns = (periods_in(cfg.stop_at_s, self._config.control_period_s)
                         * self._loop.period_ns if cfg.stop_at_s > 0.0 else -1)
@@ -200,7 +199,29 @@ class SimulatorNode(ConfiguredNode):
                                      trail_length=cfg.trail_length, frame_id=self.frames.world,
                                      coulomb=self._coulomb)
         self.cpu = CpuMeter()
+        self._make_topics()
+        self._make_flow_control(cfg)
+        # latency: publish wall time of recent states by stamp; samples [s]
+        self._published: OrderedDict[int, float] = OrderedDict()
+        self._latency_s: deque = deque(maxlen=cfg.latency_window)
+        self._jitter_s: deque = deque(maxlen=cfg.latency_window)
+        self._period_wall_s = period_wall_s
+        self._last_publish_wall = 0.0
+        self._wall_start = time.monotonic()
+        self._diag_mark = (self._wall_start, 0)  # (wall, state_ns) at the last diagnostics
+        self._rtf_achieved = float("nan")
+        self._make_start(cfg)
+        self._diag_timer = self.create_timer(cfg.diagnostics_period_s, self._publish_diagnostics,
+                                             clock=steady_clock())
+        self.get_logger().info(
+            f"simulator: {n} links, dt {self._config.dt_s * 1e3:g} ms, control period "
+            f"{self._config.control_period_s * 1e3:g} ms, mode {self._mode}"
+            + (f" x{self._rtf:g}" if self._mode == "free_running" else "")
+            + f", executor {cfg.executor}"
+        )
 
+    def _make_topics(self) -> None:
+        """The publishers, the joint_commands inbox and the services."""
         self._pub_clock = self.create_publisher(Clock, cv.TOPIC_CLOCK, cv.QOS_CLOCK)
         stream = cv.QOS_STREAM_PUBLISHER
         self._pub_js = self.create_publisher(JointState, cv.TOPIC_JOINT_STATES, stream)
@@ -217,11 +238,12 @@ class SimulatorNode(ConfiguredNode):
         )
         add_loop_services(self, self._reset, self._pause)
 
+    def _make_flow_control(self, cfg: SimulatorNodeConfig) -> None:
+        """Lockstep flow control on the readers' reported progress: the recorder's
+        record_progress, the manipulability monitor's alpha_m stamps."""
         self._own_counters = dict(republished=0, deadline_misses=0, record_waits=0,
                                   record_waits_expired=0, monitor_waits=0,
                                   monitor_waits_expired=0)
-        # lockstep flow control on the readers' reported progress: the recorder's
-        # record_progress, the manipulability monitor's alpha_m stamps
         lockstep = self._mode == LOCKSTEP
         self._lockstep_timeout_s = cfg.lockstep_timeout_s
         self._windows = {
@@ -237,17 +259,10 @@ class SimulatorNode(ConfiguredNode):
             self._monitor_sub = self.create_subscription(
                 Vector3Stamped, cv.TOPIC_ALPHA_M, self._on_monitor_output, cv.QOS_STATE,
                 raw=True)
-        # latency: publish wall time of recent states by stamp; samples [s]
-        self._published: OrderedDict[int, float] = OrderedDict()
-        self._latency_s: deque = deque(maxlen=cfg.latency_window)
-        self._jitter_s: deque = deque(maxlen=cfg.latency_window)
-        self._period_wall_s = period_wall_s
-        self._last_publish_wall = 0.0
-        self._wall_start = time.monotonic()
-        self._diag_mark = (self._wall_start, 0)  # (wall, state_ns) at the last diagnostics
-        self._rtf_achieved = float("nan")
-        # start only when connected: t = 0 is held until the peers are matched
-        # a state is three messages: a reader needs all three topics matched
+
+    def _make_start(self, cfg: SimulatorNodeConfig) -> None:
+        """Start only when connected: t = 0 is held until the peers are matched; a state is
+        three messages, so a reader needs all three topics matched."""
         self._wanted_peers = {
             f"{pub.topic_name} subscribers": cfg.start_joint_states_subscribers
             for pub in self._state_pubs}
@@ -258,14 +273,6 @@ class SimulatorNode(ConfiguredNode):
         self._stopping = False  # stop_stepping(): a stop was requested
         self._peer_timer = self.create_timer(_PEER_POLL_S, self._wait_for_peers,
                                              clock=steady_clock())
-        self._diag_timer = self.create_timer(cfg.diagnostics_period_s, self._publish_diagnostics,
-                                             clock=steady_clock())
-        self.get_logger().info(
-            f"simulator: {n} links, dt {self._config.dt_s * 1e3:g} ms, control period "
-            f"{self._config.control_period_s * 1e3:g} ms, mode {self._mode}"
-            + (f" x{self._rtf:g}" if self._mode == "free_running" else "")
-            + f", executor {cfg.executor}"
-        )
 
     def on_config_changed(self, old: SimulatorNodeConfig, new: SimulatorNodeConfig) -> None:
         """A run-time change (``ros2 param set``) of a publish period: the next /clock,
