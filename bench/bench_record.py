@@ -43,7 +43,8 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 SRC = [ROOT / "src" / p for p in ("snake_model", "snake_bag", "snake_msgs_py", "snake_node_kit",
-                                  "snake_sim", "snake_controller", "snake_tools", "snake_bringup")]
+                                  "snake_sim", "snake_controller", "snake_tools", "snake_study",
+                                  "snake_bringup")]
 CONFIG = ROOT / "config" / "snake.yaml"
 DOMAINS = {"suite": 137, "flood": 138, "replay": 139}
 #: Topics with one message per state (control period): the simulator's, the controller's

@@ -3,10 +3,10 @@
 
 Workload: ``--runs`` runs (default 12) of the proposed controller, ``--duration`` (default
 10 s) of simulated time each, the default setup with the look-ahead varied per run (so every
-task is a distinct run), submitted as :func:`snake_bringup.sweep_task.run_point` tasks.
+task is a distinct run), submitted as :func:`snake_study.sweep_task.run_point` tasks.
 
 For 1 and 2 workers (processes of a loopback LocalCluster, one thread each, started as
-``snake-sweep`` starts it: :func:`snake_bringup.sweep.connect`), after a warm-up task on
+``snake-sweep`` starts it: :func:`snake_study.sweep.connect`), after a warm-up task on
 every worker, it times from the first submit to the last result:
 
 * runs per minute and the speed-up of 2 workers over 1;
@@ -31,8 +31,8 @@ import os
 import statistics
 import time
 
-from snake_bringup.sweep import connect
-from snake_bringup.sweep_task import run_point, warm_up
+from snake_study.sweep import connect
+from snake_study.sweep_task import run_point, warm_up
 
 
 def _noop() -> None:

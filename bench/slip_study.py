@@ -10,7 +10,7 @@ The study of issue 16, item 5 (docs/slip.md). Grid:
 
 in the coulomb contact mode (``sim.contact.model: coulomb``, ``sim.contact.mu``), beside the exact
 mode (no sideslip at any force) of each point and controller as the reference, every run
-``--duration`` (60 s) long through :func:`snake_bringup.run.run_experiment` (the suite's
+``--duration`` (60 s) long through :func:`snake_study.run.run_experiment` (the suite's
 ControlLoop, lockstep, the same arithmetic as ``snake-experiment``). Every run of a grid has
 the same joint torque limit ``controller.tau_max_Nm`` (``--tau-max``, both controllers alike;
 "none" = no limit, the shipped default); ``--sensitivity`` repeats the grid for more limits
@@ -24,7 +24,7 @@ the RunRecord:
     sliding fraction   sum_k sum_i s_ki / (N n) over a window's rows  (s_ki: wheel i slides)
     slip distance      sum_i sum_k |u_ki| (t_{k+1} - t_k)  [m]        (u: lateral velocity)
     first / last slide the first / last row time with some s_ki        [s]
-    lock-in            snake_bringup.metrics.sliding_metrics           [s]
+    lock-in            snake_study.metrics.sliding_metrics           [s]
     winding            max c - min c over a window (c: cross-track)    [m]
     distance           x(D) - x(0)                                     [m]
     mean |f|           mean ||f||_2, eq. (16), over the window's rows where every wheel sticks
@@ -88,9 +88,9 @@ from slip_study_core import (  # noqa: E402
 )
 from slip_study_tables import fmt, mu_label, print_tables, write_csv, write_figure  # noqa: E402
 
-from snake_bringup.run import run_experiment  # noqa: E402
-from snake_bringup.scenario import setup_from_mapping  # noqa: E402
 from snake_model import StateError  # noqa: E402
+from snake_study.run import run_experiment  # noqa: E402
+from snake_study.scenario import setup_from_mapping  # noqa: E402
 
 
 def one_run(point: str, kind: str, mu: float | None, tau_max_Nm: float | None,

@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from snake_bringup.metrics import sliding_metrics
+from snake_study.metrics import sliding_metrics
 
 ROOT = Path(__file__).resolve().parents[1]
 #: The point of docs/robustness.md that reproduces all three claims.
@@ -126,7 +126,7 @@ def window_metrics(t, r, cross_track_m, tau, f, sliding, lateral_velocity_mps,
 
 
 def run_metrics(record, duration_s: float, tau_max_Nm: float | None) -> dict[str, Any]:
-    """The study's metrics of one :class:`snake_bringup.record.RunRecord` (module doc)."""
+    """The study's metrics of one :class:`snake_study.record.RunRecord` (module doc)."""
     t = record.t
     sliding, v_lat = record.sliding, record.lateral_velocity_mps
     whole = sliding_metrics(t, sliding, v_lat)

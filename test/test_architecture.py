@@ -4,7 +4,9 @@
   does not import), so ``rosdep`` and colcon see the real dependency graph.
 * The layers: ``snake_model`` is physics only (no ROS, no plotting, no command line);
   ``snake_sim`` and ``snake_controller`` are peers (neither imports the other); the
-  application layer sits above them and nothing below imports it.
+  application layer (the offline study ``snake_study`` beside the start-up
+  ``snake_bringup``) sits above them and nothing below imports it; the study imports neither
+  the start-up package nor ROS.
 * Public APIs: no module imports a leading-underscore module or name from another module.
 * No source file is over the size a reader can hold (about 900 lines).
 """
@@ -123,7 +125,7 @@ def test_simulator_and_controller_are_peers_and_the_application_is_on_top():
     assert "snake_controller" not in _suite_imports("snake_sim")
     lower = ("snake_model", "snake_bag", "snake_msgs_py", "snake_node_kit", "snake_sim",
              "snake_controller")
-    above = {"snake_tools", "snake_bringup"}
+    above = {"snake_tools", "snake_study", "snake_bringup"}
     assert above <= set(PACKAGES)
     for pkg in lower:
         imported = set(_suite_imports(pkg))
@@ -132,7 +134,19 @@ def test_simulator_and_controller_are_peers_and_the_application_is_on_top():
     for pkg in ("snake_bag", "snake_msgs_py", "snake_node_kit"):
         assert not {"snake_sim", "snake_controller"} & set(_suite_imports(pkg)), pkg
     # the tools do not import the application layer
-    assert "snake_bringup" not in _suite_imports("snake_tools")
+    assert not {"snake_study", "snake_bringup"} & set(_suite_imports("snake_tools"))
+
+
+def test_the_study_imports_neither_the_start_up_nor_ros():
+    """snake_study (experiment, report, figures, maps, sweeps) sits beside snake_bringup: it
+    imports no module of it, no rclpy and no ROS message package, not even through another
+    suite package (the tools, which are ROS nodes, are not reached either)."""
+    found = _suite_imports("snake_study")
+    assert not {"snake_bringup", "snake_tools"} & set(found), found
+    study = [_module_name(p) for p in _sources("snake_study")]
+    seen, ros = _ros_reached(study)
+    assert not ros, f"snake_study reaches ROS imports: {ros}"
+    assert {"snake_sim.loop", "snake_controller.factory", "snake_study.report"} <= seen
 
 
 def _module_name(path: Path) -> str:
@@ -203,7 +217,8 @@ def test_no_source_file_is_too_long():
 def test_the_checks_see_what_they_check():
     """The scanners find the imports they look for (so the tests above cannot pass vacuously)."""
     assert set(PACKAGES) >= {"snake_model", "snake_bag", "snake_msgs_py", "snake_node_kit",
-                             "snake_sim", "snake_controller", "snake_tools", "snake_bringup"}
+                             "snake_sim", "snake_controller", "snake_tools", "snake_study",
+                             "snake_bringup"}
     assert "numba" in _suite_imports("snake_model")
     assert "snake_model" in _suite_imports("snake_sim")
     core = SRC / "snake_controller" / "snake_controller" / "core.py"
@@ -276,15 +291,12 @@ def _ros_module(module: str) -> bool:
     return top in ROS_MODULES or top.endswith("_msgs") or top.startswith("rosidl")
 
 
-@pytest.mark.parametrize("start", ["snake_bringup.bag_record", "snake_bringup.report",
-                                   "snake_msgs_py.cdr", "snake_msgs_py.cdr_decode"])
-def test_the_bag_report_and_the_codec_import_no_ros(start):
-    """``snake-report`` reads a bag without rclpy or message packages: no module it reaches
-    (imports inside functions too, and the packages' ``__init__``) imports one. The bytes
-    codec is ROS-free too; test_report.py runs the report where ROS cannot be imported."""
+def _ros_reached(starts: list[str]) -> tuple[set[str], dict[str, str]]:
+    """The suite modules reached from ``starts`` (imports inside functions too, and the
+    packages' ``__init__``), and the ROS imports among them: {module: file:line}."""
     graph = _module_graph()
     modules = {_module_name(p): p for pkg in PACKAGES for p in _sources(pkg)}
-    seen, todo, ros = set(), [start], {}
+    seen, todo, ros = set(), list(starts), {}
     while todo:
         name = todo.pop()
         if name in seen or name not in modules:
@@ -296,6 +308,16 @@ def test_the_bag_report_and_the_codec_import_no_ros(start):
         for module, _, line in _imports(modules[name]):
             if _ros_module(module):
                 ros.setdefault(module, f"{modules[name].relative_to(ROOT)}:{line}")
+    return seen, ros
+
+
+@pytest.mark.parametrize("start", ["snake_study.bag_record", "snake_study.report",
+                                   "snake_msgs_py.cdr", "snake_msgs_py.cdr_decode"])
+def test_the_bag_report_and_the_codec_import_no_ros(start):
+    """``snake-report`` reads a bag without rclpy or message packages: no module it reaches
+    (imports inside functions too, and the packages' ``__init__``) imports one. The bytes
+    codec is ROS-free too; test_report.py runs the report where ROS cannot be imported."""
+    seen, ros = _ros_reached([start])
     assert not ros, f"{start} reaches ROS imports: {ros}"
     assert "snake_msgs_py.fields" in seen  # the walk reaches what it should
     assert start.startswith("snake_msgs_py") or "snake_model" in seen

@@ -27,10 +27,10 @@ from test_report import experiment, write_suite_bag  # noqa: E402, F401 - fixtur
 from snake_bag import BagWriter, bag_info, format_info, read_bag  # noqa: E402
 from snake_bag import stamps as st  # noqa: E402
 from snake_bag.msgdefs import full_definition  # noqa: E402
-from snake_bringup.report import ReportError, load_run, main  # noqa: E402
 from snake_msgs_py import conventions as cv  # noqa: E402
 from snake_msgs_py import conversions as cx  # noqa: E402
 from snake_msgs_py.cdr import JointStateEncoder, PoseEncoder, TwistEncoder  # noqa: E402
+from snake_study.report import ReportError, load_run, main  # noqa: E402
 from snake_tools.bag_cli import main as bag_main  # noqa: E402
 from snake_tools.recorder import RecorderNode, StopCheck  # noqa: E402
 
@@ -355,7 +355,7 @@ def test_cross_track_uses_the_goal_in_force(tmp_path, experiment):  # noqa: F811
     # the single-goal bag measures from the x axis, as the experiment does
     one = load_run(full)
     np.testing.assert_allclose(one.cross_track_m, one.r[:, 1], rtol=0, atol=1e-15)
-    from snake_bringup.figures import goal_pieces
+    from snake_study.figures import goal_pieces
 
     pieces = goal_pieces(run)
     assert len(pieces) == 2

@@ -6,8 +6,8 @@ depending on its load), then, from its ``install/`` after ``source install/setup
 
 * every package was built as ament_python (colcon falls back to plain ``python``, silently,
   when catkin_pkg rejects a package.xml; then no AMENT_PREFIX_PATH hook is installed);
-* the ament index lists the five packages under ``install/``;
-* ``lib/snake_bringup/snake-experiment`` (where setup.cfg installs the scripts) runs
+* the ament index lists the suite's packages under ``install/``;
+* ``lib/snake_study/snake-experiment`` (where setup.cfg installs the scripts) runs
   (``--help``: a real run would first compile the numba kernels of the new copy, minutes) from
   the workspace's copy of the code;
 * config/ and launch/ are installed into ``share/snake_bringup``, and the share lookup finds
@@ -33,7 +33,7 @@ import pytest
 import yaml
 
 PKGS = ["snake_model", "snake_bag", "snake_msgs_py", "snake_node_kit", "snake_sim",
-        "snake_controller", "snake_tools", "snake_bringup"]
+        "snake_controller", "snake_tools", "snake_study", "snake_bringup"]
 REPO = Path(__file__).resolve().parents[1]
 PREFIX = Path(sys.prefix)
 COLCON = PREFIX / "bin" / "colcon"
@@ -91,13 +91,13 @@ def test_the_ament_index_of_the_install_lists_the_five_packages(workspace: Path)
 
 
 def test_snake_experiment_runs_from_the_install(workspace: Path) -> None:
-    exe = workspace / "install" / "lib" / "snake_bringup" / "snake-experiment"
+    exe = workspace / "install" / "lib" / "snake_study" / "snake-experiment"
     assert exe.is_file() and os.access(exe, os.X_OK), f"{exe} missing"
     done = sourced(workspace, f"{exe} --help")
     assert done.returncode == 0, done.stderr
     assert done.stdout.startswith("usage: snake-experiment"), done.stdout
     # the workspace's copy of the code, not the venv's
-    where = sourced(workspace, f"{sys.executable} -c 'import snake_bringup.experiment as m; "
+    where = sourced(workspace, f"{sys.executable} -c 'import snake_study.experiment as m; "
                                "print(m.__file__)'")
     assert where.returncode == 0, where.stderr
     assert Path(where.stdout.strip()).is_relative_to(workspace / "install"), where.stdout

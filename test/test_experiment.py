@@ -1,4 +1,4 @@
-"""Tests of the snake-experiment command and the offline runner (snake_bringup: scenario, run,
+"""Tests of the snake-experiment command and the offline runner (snake_study: scenario, run,
 metrics, writers, experiment, figures)."""
 
 from __future__ import annotations
@@ -12,16 +12,16 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from snake_bringup.errors import ExperimentError
-from snake_bringup.experiment import main
-from snake_bringup.figures import body_points
-from snake_bringup.metrics import summarize
-from snake_bringup.run import run_experiment
-from snake_bringup.scenario import ExperimentSetup, load_experiment_setup
-from snake_bringup.writers import timeseries_columns
 from snake_controller.paths import CirclePath, LinePath
 from snake_model import SnakeParams, joint_positions, manipulability, side_forces
 from snake_sim.core import SimConfig, advance_state
+from snake_study.errors import ExperimentError
+from snake_study.experiment import main
+from snake_study.figures import body_points
+from snake_study.metrics import summarize
+from snake_study.run import run_experiment
+from snake_study.scenario import ExperimentSetup, load_experiment_setup
+from snake_study.writers import timeseries_columns
 
 SHORT_S = 3.0
 PERIOD_S = 0.01
@@ -344,7 +344,7 @@ def test_body_points_match_the_model():
 
 
 def test_sliding_metrics_by_hand():
-    from snake_bringup.metrics import LOCK_IN_HOLD_S, sliding_metrics
+    from snake_study.metrics import LOCK_IN_HOLD_S, sliding_metrics
 
     t = np.arange(6) * 0.5  # 0 .. 2.5 s
     sliding = np.zeros((6, 2), dtype=bool)
@@ -370,7 +370,7 @@ def test_sliding_metrics_by_hand():
 def test_a_coulomb_run_reports_its_sliding():
     import dataclasses
 
-    from snake_bringup.metrics import run_summary
+    from snake_study.metrics import run_summary
 
     def run(**contact):
         base = ExperimentSetup()

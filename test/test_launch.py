@@ -220,7 +220,7 @@ def test_ros2_launch_records_a_complete_bag_and_stops_on_ctrl_c(tmp_path, loop, 
     assert info.returncode == 0, info.stdout + info.stderr
     for topic in ("/joint_states", "/joint_commands", "/head_pose", "/head_twist"):
         assert "none missing" in _topic_line(info.stdout, topic), info.stdout
-    report = subprocess.run([executable("snake_bringup", "snake-report"), str(bag), "--out",
+    report = subprocess.run([executable("snake_study", "snake-report"), str(bag), "--out",
                              str(tmp_path / "report"), "--no-figures"],
                             capture_output=True, text=True, timeout=120)
     assert report.returncode == 0, report.stdout + report.stderr

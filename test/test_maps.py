@@ -1,5 +1,5 @@
 """The manipulability maps of Figs. 3-6 (snake_model.maps) and the snake-maps command
-(snake_bringup.maps_cli)."""
+(snake_study.maps_cli)."""
 
 from __future__ import annotations
 
@@ -9,7 +9,6 @@ import math
 import numpy as np
 import pytest
 
-from snake_bringup.maps_cli import main
 from snake_model import ParameterError, SnakeParams, joint_positions, manipulability
 from snake_model import serpenoid_theta as serpenoid_theta_ref
 from snake_model.maps import (
@@ -22,6 +21,7 @@ from snake_model.maps import (
     self_crossing,
     serpenoid_theta_grid,
 )
+from snake_study.maps_cli import main
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 

@@ -20,7 +20,7 @@ from pathlib import Path
 import pytest
 
 PKGS = ["snake_model", "snake_bag", "snake_msgs_py", "snake_node_kit", "snake_sim",
-        "snake_controller", "snake_tools", "snake_bringup"]
+        "snake_controller", "snake_tools", "snake_study", "snake_bringup"]
 REPO = Path(__file__).resolve().parents[1]
 PREFIX = Path(sys.prefix)
 REINSTALL_HINT = "the venv holds a stale install: run `make venv` (or `make test`)"
@@ -98,24 +98,35 @@ def test_snake_model_has_no_console_scripts() -> None:
 
 
 def test_snake_controller_does_not_depend_on_the_simulator() -> None:
-    """The controller and the simulator are peers; only snake_bringup depends on both."""
+    """The controller and the simulator are peers; only the packages on top (snake_study,
+    snake_bringup) depend on both."""
     for pkg, peer in (("snake_controller", "snake_sim"), ("snake_sim", "snake_controller")):
         root = ET.parse(PREFIX / "share" / pkg / "package.xml").getroot()
         deps = {e.text for e in root.iter() if e.tag.endswith("depend")}
-        assert peer not in deps and "snake_bringup" not in deps, (pkg, sorted(deps))
+        assert peer not in deps and not {"snake_study", "snake_bringup"} & deps, (pkg,
+                                                                          sorted(deps))
         src_dir = REPO / "src" / pkg / pkg
         importing = [p.name for p in src_dir.rglob("*.py")
                      if f"import {peer}" in p.read_text() or f"from {peer}" in p.read_text()]
         assert not importing, f"{pkg} imports {peer} in {importing}"
 
 
-def test_snake_bringup_declares_the_application_commands() -> None:
+def test_snake_bringup_declares_the_start_up_commands() -> None:
     assert console_scripts("snake_bringup") == [
-        "snake-bringup", "snake-composed", "snake-experiment", "snake-goal", "snake-maps",
-        "snake-realtime", "snake-report", "snake-sweep"]
+        "snake-bringup", "snake-composed", "snake-goal", "snake-realtime"]
     root = ET.parse(PREFIX / "share" / "snake_bringup" / "package.xml").getroot()
     deps = {e.text for e in root.iter() if e.tag == "exec_depend"}
     assert {"snake_model", "snake_sim", "snake_controller", "snake_msgs_py", "snake_tools"} <= deps
+    assert not {"snake_study", "python3-matplotlib", "python3-distributed"} & deps
+
+
+def test_snake_study_declares_the_offline_commands() -> None:
+    assert console_scripts("snake_study") == [
+        "snake-experiment", "snake-maps", "snake-report", "snake-sweep"]
+    root = ET.parse(PREFIX / "share" / "snake_study" / "package.xml").getroot()
+    deps = {e.text for e in root.iter() if e.tag == "exec_depend"}
+    assert {"snake_model", "snake_sim", "snake_controller", "snake_bag"} <= deps
+    assert not {"rclpy", "snake_bringup", "snake_tools"} & deps
 
 
 def test_bringup_finds_the_installed_snake_yaml(ament_prefix: Path) -> None:

@@ -11,10 +11,10 @@ import rosproc as rp
 from sensor_msgs.msg import JointState
 
 from snake_bag import bag_info
-from snake_bringup.bag_record import load_run
-from snake_bringup.run import run_experiment
-from snake_bringup.scenario import ExperimentSetup
 from snake_msgs_py import conventions as cv
+from snake_study.bag_record import load_run
+from snake_study.run import run_experiment
+from snake_study.scenario import ExperimentSetup
 
 
 def _require():
@@ -157,7 +157,7 @@ def test_the_loop_as_a_thread_runs_and_says_what_it_shares(tmp_path):
         assert "rclpy is loaded there" in out
         counts = _topic_counts(bag)
         assert counts["/joint_states"] == 50 and counts["/wheel_slip"] == 50
-        from snake_bringup.metrics import run_summary
+        from snake_study.metrics import run_summary
 
         summary = run_summary(load_run(bag))
         assert summary["sliding_fraction"] == 0.0 and summary["lock_in_s"] == 0.0

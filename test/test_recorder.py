@@ -231,10 +231,11 @@ def test_child_processes_import_the_installed_suite():
     import snake_msgs_py
     import snake_node_kit
     import snake_sim
+    import snake_study
     import snake_tools
 
     packages = (snake_model, snake_bag, snake_msgs_py, snake_node_kit, snake_sim,
-                snake_controller, snake_tools, snake_bringup)
+                snake_controller, snake_tools, snake_study, snake_bringup)
     mine = [m.__file__ for m in packages]
     names = ", ".join(m.__name__ for m in packages)
     code = f"import {names}; print('\\n'.join(m.__file__ for m in ({names})))"

@@ -415,11 +415,11 @@ def test_recorded_lockstep_bag_is_complete_and_readable(lockstep_bag):
 
 
 def test_report_on_the_recorded_bag(lockstep_bag, tmp_path):
-    report = pytest.importorskip("snake_bringup.report")
+    report = pytest.importorskip("snake_study.report")
     out = tmp_path / "report"
     assert report.main([str(lockstep_bag), "--out", str(out)]) == 0
     summary = json.loads((out / "summary.json").read_text())
-    from snake_bringup.metrics import run_summary, summarize
+    from snake_study.metrics import run_summary, summarize
 
     keys = set(summarize(np.arange(3.0), np.zeros((3, 2)), np.ones((3, 2)), np.ones((3, 9)),
                          np.ones((3, 10)), sigma2=np.ones(3), slip_steps=0, wall_s=1.0))
@@ -430,11 +430,11 @@ def test_report_on_the_recorded_bag(lockstep_bag, tmp_path):
     assert summary["bag"]["tau_source"] == "joint_commands"
     assert summary["bag"]["sigma2_source"].startswith("manipulability_detail")
     assert summary["bag"]["side_force_check_max_abs_N"] < 1e-9  # the bag's robot = the sim's
-    from snake_bringup.figures import RUN_FIGURES
+    from snake_study.figures import RUN_FIGURES
 
     assert sorted(p.name for p in out.glob("*.png")) == sorted(RUN_FIGURES)
     # Lockstep makes the ROS run the experiment's closed loop: same arithmetic, same numbers.
-    from snake_bringup.run import run_experiment
+    from snake_study.run import run_experiment
 
     assert summary["bag"]["rows"] == summary["n_samples"] and summary["second_half_start_s"] > 0
     expected = run_summary(run_experiment("proposed", duration_s=summary["simulated_s"]))

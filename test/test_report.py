@@ -1,4 +1,4 @@
-"""Tests of snake-report (snake_bringup.report): the experiment's metrics from a bag.
+"""Tests of snake-report (snake_study.report): the experiment's metrics from a bag.
 
 The bag here is written without DDS from a closed-loop run of snake-experiment's own code
 (run_experiment), with the messages the nodes publish for it (conversions of
@@ -29,12 +29,12 @@ from test_recorder import ros_env  # noqa: E402
 
 import snake_model as sm  # noqa: E402
 from snake_bag import BagWriter  # noqa: E402
-from snake_bringup.figures import RUN_FIGURES  # noqa: E402
-from snake_bringup.metrics import run_summary  # noqa: E402
-from snake_bringup.report import ReportError, load_run, main  # noqa: E402
-from snake_bringup.run import run_experiment  # noqa: E402
 from snake_msgs_py import conventions as cv  # noqa: E402
 from snake_msgs_py import conversions as cx  # noqa: E402
+from snake_study.figures import RUN_FIGURES  # noqa: E402
+from snake_study.metrics import run_summary  # noqa: E402
+from snake_study.report import ReportError, load_run, main  # noqa: E402
+from snake_study.run import run_experiment  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 WALL0 = 1_800_000_000_000_000_000  # [ns]
@@ -188,7 +188,7 @@ def test_without_commands_or_manipulability_the_torque_and_sigma2_come_from_else
 def test_garbage_missing_and_truncated_input(tmp_path, experiment, capsys, lease):
     garbage = tmp_path / "garbage.mcap"
     garbage.write_bytes(np.random.default_rng(5).bytes(4000))
-    res = subprocess.run([sys.executable, "-m", "snake_bringup.report", str(garbage)],
+    res = subprocess.run([sys.executable, "-m", "snake_study.report", str(garbage)],
                          capture_output=True, text=True, timeout=60, cwd=str(tmp_path),
                          env=ros_env(lease()))
     assert res.returncode == 2 and res.stdout == ""
@@ -220,7 +220,7 @@ def test_a_bag_cut_short_is_refused_with_exit_1_naming_the_repair(tmp_path, expe
     bag = _killed_bag(tmp_path, experiment)
     assert bag_main(["info", str(bag)]) == 1  # what snake-bag info says of it
     out = tmp_path / "cut-report"
-    res = subprocess.run([sys.executable, "-m", "snake_bringup.report", str(bag), "--out",
+    res = subprocess.run([sys.executable, "-m", "snake_study.report", str(bag), "--out",
                           str(out), "--no-figures"], capture_output=True, text=True,
                          timeout=120, cwd=str(tmp_path), env=ros_env(lease()))
     assert res.returncode == 1 and res.stdout == "", res
@@ -265,8 +265,8 @@ class NoRos(importlib.abc.MetaPathFinder):
         return None
 
 sys.meta_path.insert(0, NoRos())
-from snake_bringup.bag_record import load_run
-from snake_bringup.report import main
+from snake_study.bag_record import load_run
+from snake_study.report import main
 
 run = load_run(sys.argv[1])
 assert main([sys.argv[1], "--out", sys.argv[2], "--no-figures"]) == 0
@@ -335,7 +335,7 @@ def test_a_coulomb_bag_is_checked_only_where_the_wheels_stick(tmp_path):
     states where no wheel slides (there and at the state before), where the two agree."""
     import dataclasses
 
-    from snake_bringup.scenario import ExperimentSetup
+    from snake_study.scenario import ExperimentSetup
 
     base = ExperimentSetup()
     setup = dataclasses.replace(

@@ -6,7 +6,7 @@ Two isolated worlds (each its own leased ROS_DOMAIN_ID, loopback only):
   manipulability with the shipped ``config/snake.yaml`` (its node keys made ``/**/<node>`` so it
   applies under a namespace) as ``--params-file``, goal = the x axis
   from a latched test publisher; run for 20 s of sim time. Its head trace must equal the
-  offline closed loop of the same scenario (snake_bringup.run.run_experiment, or the
+  offline closed loop of the same scenario (snake_study.run.run_experiment, or the
   direct Simulator/controller loop) within 1 mm, and converge to the x axis.
 * free running, namespace ``/free``: simulator at real_time_factor 1 + controller, goal sent by
   the ``snake-goal`` CLI; the controller is then killed and the simulator must fall back to zero
@@ -85,8 +85,8 @@ def offline_head_trace(duration_s: float, head_xy_m: tuple[float, float]) -> np.
 
     initial = InitialCondition(head_xy_m=head_xy_m)
     try:
-        from snake_bringup.run import run_experiment
-        from snake_bringup.scenario import ExperimentSetup
+        from snake_study.run import run_experiment
+        from snake_study.scenario import ExperimentSetup
     except ImportError:  # the experiment module is not there: the same loop, directly
         import snake_model as sm
         from snake_controller.core import ControllerConfig, LinePath

@@ -8,11 +8,11 @@ import numpy as np
 import pytest
 
 from snake_bringup.rt_loop import STATUS_CODES, LoopSpec, RecordLayout, run_loop
-from snake_bringup.run import run_experiment
-from snake_bringup.scenario import ExperimentSetup
 from snake_model import SnakeParams
 from snake_sim.core import SimConfig
 from snake_sim.loop import FREE_RUNNING, LOCKSTEP
+from snake_study.run import run_experiment
+from snake_study.scenario import ExperimentSetup
 
 
 class Inbox:

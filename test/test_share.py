@@ -21,7 +21,7 @@ import pytest
 from snake_node_kit import share
 
 PKGS = ["snake_model", "snake_bag", "snake_msgs_py", "snake_node_kit", "snake_sim",
-        "snake_controller", "snake_tools", "snake_bringup"]
+        "snake_controller", "snake_tools", "snake_study", "snake_bringup"]
 REPO = Path(__file__).resolve().parents[1]
 PREFIX = Path(sys.prefix)
 
@@ -47,8 +47,8 @@ def test_without_ament_prefix_path_the_installed_venv_is_the_prefix(pkg: str) ->
 def test_without_ament_prefix_path_the_shipped_config_and_executables_are_found() -> None:
     path = share.share_file("snake_bringup", Path("config") / "snake.yaml", env={})
     assert filecmp.cmp(path, REPO / "config" / "snake.yaml", shallow=False)
-    exe = share.executable("snake_bringup", "snake-experiment", env={})
-    assert exe == share.package_prefix("snake_bringup", env={}) / "lib" / "snake_bringup" / \
+    exe = share.executable("snake_study", "snake-experiment", env={})
+    assert exe == share.package_prefix("snake_study", env={}) / "lib" / "snake_study" / \
         "snake-experiment"
     assert os.access(exe, os.X_OK)
 

@@ -19,10 +19,10 @@ import numpy as np
 import pytest
 import yaml
 
-from snake_bringup import experiment, report
-from snake_bringup.metrics import run_summary, slip_text, steps_over_f_max_text
-from snake_bringup.run import run_experiment
-from snake_bringup.scenario import ExperimentSetup, load_experiment_setup, setup_from_mapping
+from snake_study import experiment, report
+from snake_study.metrics import run_summary, slip_text, steps_over_f_max_text
+from snake_study.run import run_experiment
+from snake_study.scenario import ExperimentSetup, load_experiment_setup, setup_from_mapping
 
 ROOT = Path(__file__).resolve().parents[1]
 STUDY = ROOT / "bench" / "slip_study.py"

@@ -20,12 +20,12 @@ from pathlib import Path
 
 import pytest
 
-from snake_bringup import experiment, sweep
-from snake_bringup.run import run_experiment
-from snake_bringup.scenario import setup_from_mapping
-from snake_bringup.sweep_claims import evaluate_claims, write_claims
-from snake_bringup.sweep_spec import SweepSpecError, spec_from_mapping
-from snake_bringup.sweep_task import window_column, window_metrics
+from snake_study import experiment, sweep
+from snake_study.run import run_experiment
+from snake_study.scenario import setup_from_mapping
+from snake_study.sweep_claims import evaluate_claims, write_claims
+from snake_study.sweep_spec import SweepSpecError, spec_from_mapping
+from snake_study.sweep_task import window_column, window_metrics
 
 #: Timing keys of summary.json: measured, so not reproducible between two runs.
 TIMING_KEYS = ("wall_s", "real_time_factor")
@@ -201,7 +201,7 @@ grid:
     results = out / "results.csv"
     env = {**os.environ, "OPENBLAS_NUM_THREADS": "1"}
     proc = subprocess.Popen(
-        [sys.executable, "-m", "snake_bringup.sweep", str(spec), "--out", str(out),
+        [sys.executable, "-m", "snake_study.sweep", str(spec), "--out", str(out),
          "--scheduler", scheduler, "--quiet"],
         stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=env, start_new_session=True)
     try:
@@ -242,7 +242,7 @@ def test_window_of_a_longer_run_is_the_shorter_run():
     setup = setup_from_mapping({"controller": {"n_directions": 8}})
     long = run_experiment("proposed", setup, 0.6)
     short = run_experiment("proposed", setup, 0.3)
-    from snake_bringup.metrics import run_summary
+    from snake_study.metrics import run_summary
 
     s = run_summary(short)
     w = window_metrics(long, 0.3)

@@ -224,7 +224,7 @@ def test_two_robots_each_equal_a_single_robot_run_and_one_scene_shows_both(tmp_p
     # snake-report: one robot of a bag of several, by --namespace, or the namespaces named
     both = tmp_path / "both"
     _merge_bags([two / "snake1", two / "snake2"], both)
-    report = rp.executable("snake_bringup", "snake-report")
+    report = rp.executable("snake_study", "snake-report")
     done = subprocess.run([report, str(both), "--out", str(tmp_path / "r"), "--no-figures"],
                           capture_output=True, text=True, timeout=120)
     assert done.returncode == 2, done.stdout + done.stderr

@@ -3,7 +3,7 @@
 <package format="3">
   <name>snake_bringup</name>
   <version>0.1.0</version>
-  <description>Application layer of the wheeled snake suite: the offline experiment, the report from a bag, figures, bring-up of the nodes, the goal and maps commands, and the shipped config files.</description>
+  <description>Start-up of the wheeled snake suite: bring-up of the nodes (one process each or composed), the launch plan, the goal command, the real-time mode, and the shipped config and launch files.</description>
   <maintainer email="maintainers@example.org">Snake suite maintainers</maintainer>
   <license>Apache-2.0</license>
 
@@ -17,14 +17,11 @@
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>visualization_msgs</exec_depend>
   <exec_depend>std_srvs</exec_depend>
-  <exec_depend>std_msgs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
-  <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
-  <exec_depend>python3-distributed</exec_depend>
   <exec_depend>python3-faster-fifo</exec_depend>
 
   <exec_depend>snake_bag</exec_depend>

@@ -32,8 +32,8 @@ zigzag, phi_i alternating in sign) and the command looks for peaks in T <= n/2.
 
 This module holds the computation only (:func:`compute_map`, :func:`evaluate_map`,
 :func:`phase_aggregate`, :func:`peak_T`, :func:`self_crossing`); the plots
-(:mod:`snake_bringup.map_plots`) and the command ``snake-maps``
-(:mod:`snake_bringup.maps_cli`) live in the application layer.
+(:mod:`snake_study.map_plots`) and the command ``snake-maps``
+(:mod:`snake_study.maps_cli`) live in the offline study, snake_study.
 """
 
 from __future__ import annotations

@@ -6,7 +6,7 @@
 
 Computes the maps with :mod:`snake_model.maps`, writes maps.csv (columns
 :data:`snake_model.maps.CSV_COLUMNS`, every grid cell and phase), the PNG heat maps
-(:mod:`snake_bringup.map_plots`) and prints the peaks. Bad arguments exit 2 with argparse's
+(:mod:`snake_study.map_plots`) and prints the peaks. Bad arguments exit 2 with argparse's
 ``snake-maps: error: ...`` line naming the value.
 """
 

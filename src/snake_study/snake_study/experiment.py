@@ -3,10 +3,10 @@
     snake-experiment [--controller KIND | --compare] [--duration S] [--links N]
                      [--config FILE] [--out DIR] [--snapshots K] [--no-figures] [--quiet]
 
-Loads the setup (:mod:`snake_bringup.scenario`), runs the closed loop
-(:func:`snake_bringup.run.run_experiment`) for one controller kind or, with ``--compare``,
+Loads the setup (:mod:`snake_study.scenario`), runs the closed loop
+(:func:`snake_study.run.run_experiment`) for one controller kind or, with ``--compare``,
 for the proposed and the ordinary measure with the same inputs, and writes timeseries.csv,
-summary.json and the figures of each run (:mod:`snake_bringup.writers`); ``--compare`` also
+summary.json and the figures of each run (:mod:`snake_study.writers`); ``--compare`` also
 writes compare_summary.json and the compare_*.png figures. A progress line goes to stderr.
 
 Exit codes: 0 written; 1 the simulation failed (the state diverged); 2 bad arguments or a bad
@@ -71,7 +71,7 @@ def build_parser() -> argparse.ArgumentParser:
 class ProgressLine:
     """A progress line on stderr: rewritten in place on a terminal, every 10 % otherwise.
 
-    Called as ``progress(kind, t_s, total_s, wall_s)`` (:data:`snake_bringup.run.ProgressCallback`).
+    Called as ``progress(kind, t_s, total_s, wall_s)`` (:data:`snake_study.run.ProgressCallback`).
     """
 
     def __init__(self, stream=None) -> None:

@@ -1,13 +1,13 @@
 """The record of one run, simulated or recorded: :class:`RunRecord`.
 
-Two sources produce it: the offline closed loop (:func:`snake_bringup.run.run_experiment`) and
-a rosbag2 bag of the ROS suite (:func:`snake_bringup.bag_record.load_run`). The summary
-(:func:`snake_bringup.metrics.run_summary`), the time-series writer
-(:func:`snake_bringup.writers.write_timeseries_csv`), the figures
-(:mod:`snake_bringup.figures`) and the report all take a RunRecord, so the two sources give
+Two sources produce it: the offline closed loop (:func:`snake_study.run.run_experiment`) and
+a rosbag2 bag of the ROS suite (:func:`snake_study.bag_record.load_run`). The summary
+(:func:`snake_study.metrics.run_summary`), the time-series writer
+(:func:`snake_study.writers.write_timeseries_csv`), the figures
+(:mod:`snake_study.figures`) and the report all take a RunRecord, so the two sources give
 files of one format.
 
-Rows are control instants (the convention of :mod:`snake_bringup.run`): the state at t_k,
+Rows are control instants (the convention of :mod:`snake_study.run`): the state at t_k,
 the torque computed from it and held over [t_k, t_{k+1}), the side forces eq. (16) at the
 state under that torque, and sigma2 of both measures at the state.
 """
@@ -90,7 +90,7 @@ class RunRecord:
         status: (N,) the controller's status string of each row; simulated runs only.
         joint_work_J, dissipated_J: the simulator's energy bookkeeping at the end (work of
             the joint torques W, friction loss Q) [J]; simulated runs only.
-        setup: the :class:`snake_bringup.scenario.ExperimentSetup` of a simulated run.
+        setup: the :class:`snake_study.scenario.ExperimentSetup` of a simulated run.
         source: the bag (folder or .mcap file) of a recorded run; None for a simulated one.
         provenance: the ``bag`` entry of a report's summary.json (where each array came
             from, topic counts, damage); None for a simulated run.

@@ -1,4 +1,4 @@
-"""A recorded run as a :class:`snake_bringup.record.RunRecord`: :func:`load_run`.
+"""A recorded run as a :class:`snake_study.record.RunRecord`: :func:`load_run`.
 
 Reads a rosbag2 MCAP bag recorded from the ROS suite (``snake-record`` / ``snake-bringup``)
 with :func:`snake_bag.read_bag` (a killed recording is read up to the last flush),
@@ -7,7 +7,7 @@ classes: the report runs where ROS is not installed) and builds the same arrays 
 ``snake-experiment`` (one row per control instant), as a RunRecord. A topic whose type is
 not the suite's is not read (a problem line; for a state topic an error).
 
-Rows (the experiment's convention, :mod:`snake_bringup.run`):
+Rows (the experiment's convention, :mod:`snake_study.run`):
 
 * the state at t_k: ``joint_states`` (phi), ``head_pose`` (x, y, theta_1) and ``head_twist``
   (r_dot) with header stamp t_k (the first message of each stamp: the simulator re-publishes

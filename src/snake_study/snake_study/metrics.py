@@ -113,7 +113,7 @@ def summarize(t, r, r_dot, tau, f, *, sigma2=None, path: DesiredPath | None = No
         t: (N,) sample times [s], increasing.
         r: (N, 2) head position [m]; r_dot: (N, 2) head velocity [m/s].
         tau: (N, n-1) joint torques [N m]; f: (N, n) side forces [N] (sampled
-            together, see :mod:`snake_bringup.run` for the pairing).
+            together, see :mod:`snake_study.run` for the pairing).
         sigma2: optional (N,) manipulability sigma2 (its mean/min are reported).
         path: the desired path (default the x axis toward +x, the paper's line).
         f_max_N: optional side-force bound [N]; samples with some |f_i| > f_max
@@ -122,7 +122,7 @@ def summarize(t, r, r_dot, tau, f, *, sigma2=None, path: DesiredPath | None = No
             that are summed); ``None`` gives ``slip_steps = None``.
         wall_s: optional wall-clock time of the run [s].
         goals: optional ((t_s, path), ...), the goals and when each took effect [s]
-            (:func:`snake_bringup.record.goal_in_force`): the cross-track error of each
+            (:func:`snake_study.record.goal_in_force`): the cross-track error of each
             sample is then taken from the goal in force at its time, and ``path`` is ignored.
 
     "Second half" = the samples with t >= t_0 + (t_end - t_0)/2; "first half" the others.

@@ -1,10 +1,10 @@
 """One run of a sweep, as a Dask task: :func:`run_point` (runs on a worker).
 
-A task gets a --config document (:func:`snake_bringup.sweep_spec.point_document`), a
+A task gets a --config document (:func:`snake_study.sweep_spec.point_document`), a
 controller kind and a duration, builds the setup exactly as ``snake-experiment --config``
-does (:func:`snake_bringup.scenario.setup_from_mapping`), runs
-:func:`snake_bringup.run.run_experiment` and returns the numeric keys of the run's
-summary.json (:func:`snake_bringup.metrics.run_summary`), so that a row of results.csv holds
+does (:func:`snake_study.scenario.setup_from_mapping`), runs
+:func:`snake_study.run.run_experiment` and returns the numeric keys of the run's
+summary.json (:func:`snake_study.metrics.run_summary`), so that a row of results.csv holds
 the numbers ``snake-experiment --controller K --duration D --config <that point>`` writes.
 
 It adds the claims' windows: for each window length W [s] in ``windows_s`` that the run
@@ -61,7 +61,7 @@ def window_metrics(record: RunRecord, window_s: float) -> dict[str, float] | Non
     duration ``window_s`` reports them), or None when the run is shorter than the window.
 
     Uses rows k = 0 .. floor(window_s / P) (P = control period), like
-    :func:`snake_bringup.run.run_experiment` with that duration.
+    :func:`snake_study.run.run_experiment` with that duration.
     """
     setup = record.setup
     period = setup.sim.control_period_s

@@ -1,7 +1,7 @@
 """The results table of a sweep, ``DIR/results.csv``: its name and its reader.
 
-Both the sweep (:mod:`snake_bringup.sweep`, which appends a row per run) and the claims
-(:mod:`snake_bringup.sweep_claims`, which read them back) use it, so neither imports the other.
+Both the sweep (:mod:`snake_study.sweep`, which appends a row per run) and the claims
+(:mod:`snake_study.sweep_claims`, which read them back) use it, so neither imports the other.
 """
 
 from __future__ import annotations

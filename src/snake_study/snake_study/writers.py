@@ -2,7 +2,7 @@
 
 timeseries.csv has one row per record row and the columns of :func:`timeseries_columns`;
 floats are written round-trip exact (``%.17g``). The columns follow the convention of
-:mod:`snake_bringup.run`.
+:mod:`snake_study.run`.
 """
 
 from __future__ import annotations
@@ -26,7 +26,7 @@ __all__ = [
     "write_timeseries_csv",
 ]
 
-#: Columns written after the required ones (:mod:`snake_bringup.run`).
+#: Columns written after the required ones (:mod:`snake_study.run`).
 EXTRA_COLUMNS = ("sigma2_ordinary", "cross_track_m", "slip_steps")
 
 
@@ -70,7 +70,7 @@ def write_summary(summary: Mapping[str, Any], path: str | Path) -> Path:
 def write_run(record: RunRecord, out_dir: str | Path, *, figures: bool = True,
               n_snapshots: int = 2) -> dict[str, Any]:
     """Write timeseries.csv, summary.json and (optionally) the figures of one run into
-    ``out_dir`` (created). Returns the summary (:func:`snake_bringup.metrics.run_summary`)."""
+    ``out_dir`` (created). Returns the summary (:func:`snake_study.metrics.run_summary`)."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     write_timeseries_csv(record, out_dir / "timeseries.csv")

@@ -1,4 +1,4 @@
-"""Errors of the application layer (experiment runner, report)."""
+"""Errors of the offline study (experiment runner, sweeps, report)."""
 
 from __future__ import annotations
 

@@ -10,7 +10,7 @@ point, each over a window w of the run:
 
 Windows: the second half of a 30 s run (15-30 s, the paper's figures) and of a 60 s run
 (30-60 s), i.e. the ``run30s.*`` and ``run60s.*`` columns of results.csv
-(:mod:`snake_bringup.sweep_task`); a window longer than the sweep's runs is reported as not
+(:mod:`snake_study.sweep_task`); a window longer than the sweep's runs is reported as not
 available. A point counts when both its rows are in results.csv; a run whose simulation
 failed (its ``error`` cell) makes every claim fail there.
 """

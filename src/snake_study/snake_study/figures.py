@@ -3,7 +3,7 @@
 Used by ``snake-experiment`` and by a report from a recorded bag. The drawing functions take
 plain arrays (:class:`HeadTrace`, :class:`RunSeries`), never a simulator or a bag;
 :func:`write_record_figures` and :func:`write_compare_record_figures` take
-:class:`snake_bringup.record.RunRecord` objects:
+:class:`snake_study.record.RunRecord` objects:
 
 * :func:`head_trace_figure`: the head trace with body snapshots (Figs. 8, 9),
   one panel per run, one above the other, all panels with the same limits.

@@ -3,10 +3,10 @@
     snake-sweep SPEC.yaml --out DIR [--scheduler ADDRESS] [--workers N] [--resume]
                 [--connect-timeout S] [--no-figure] [--quiet]
 
-Reads and checks the SPEC (:mod:`snake_bringup.sweep_spec`; nothing runs when it is bad),
+Reads and checks the SPEC (:mod:`snake_study.sweep_spec`; nothing runs when it is bad),
 warms numba's on-disk cache once in this process (concurrent cold compiles in many processes
 can crash), then runs every controller at every point as one Dask task each
-(:func:`snake_bringup.sweep_task.run_point`):
+(:func:`snake_study.sweep_task.run_point`):
 
 * without ``--scheduler`` (and without ``DASK_SCHEDULER_ADDRESS``) on a LocalCluster of
   ``--workers`` processes (default: the CPU count), one thread each, on loopback only (its
@@ -16,11 +16,11 @@ can crash), then runs every controller at every point as one Dask task each
   worker joins, fails within ``--connect-timeout`` (20 s) + 30 s with a message naming it.
 
 Workers run with one BLAS thread (the variables of
-:data:`snake_bringup.sweep_task.BLAS_VARIABLES` set to 1). Each finished run is appended to
+:data:`snake_study.sweep_task.BLAS_VARIABLES` set to 1). Each finished run is appended to
 ``DIR/results.csv`` and flushed to disk at once, so a killed sweep loses only the runs that
 were in progress; ``--resume`` skips the runs already there. A progress line on stderr shows
 the runs done out of the total and an ETA. At the end ``DIR/claims.md`` and
-``DIR/claims.png`` (:mod:`snake_bringup.sweep_claims`) say where the paper's claims hold.
+``DIR/claims.png`` (:mod:`snake_study.sweep_claims`) say where the paper's claims hold.
 
 Also written: ``DIR/spec.yaml`` (the SPEC as read) and ``DIR/points/<point>.yaml``, the
 --config document of each point, so that ``snake-experiment --config DIR/points/<point>.yaml``

@@ -7,14 +7,14 @@ Reads a rosbag2 MCAP bag recorded from the ROS suite (``snake-record`` / ``snake
 with :func:`snake_bag.read_bag` (a killed recording is read up to the last flush),
 deserializes the messages with ``rclpy.serialization.deserialize_message``, builds the same
 arrays as ``snake-experiment`` (one row per control instant, a
-:class:`snake_bringup.record.RunRecord`: :func:`snake_bringup.bag_record.load_run`) and
+:class:`snake_study.record.RunRecord`: :func:`snake_study.bag_record.load_run`) and
 writes, into ``--out`` (default ``<BAG>-report``), what ``snake-experiment`` writes for one
-run: ``summary.json`` (:func:`snake_bringup.metrics.run_summary`), ``timeseries.csv``
-(same columns) and the figures of :mod:`snake_bringup.figures` (head trace with body
+run: ``summary.json`` (:func:`snake_study.metrics.run_summary`), ``timeseries.csv``
+(same columns) and the figures of :mod:`snake_study.figures` (head trace with body
 snapshots, ||tau||(t), ||f||(t), sigma2(t)).
 
 How the rows, the robot parameters, the path and the controller kind are taken from the
-bag: :mod:`snake_bringup.bag_record`.
+bag: :mod:`snake_study.bag_record`.
 
 Loss is never silent: a bag whose state or command topics (``joint_states``, ``head_pose``,
 ``head_twist``, ``joint_commands``) have gaps (their header stamps skip control periods, see
@@ -57,7 +57,7 @@ PROG = "snake-report"
 
 
 def report_summary(run: RunRecord) -> dict[str, Any]:
-    """summary.json of a bag: :func:`snake_bringup.metrics.run_summary` (the experiment's keys
+    """summary.json of a bag: :func:`snake_study.metrics.run_summary` (the experiment's keys
     plus ``bag``, where each array came from, and ``problems``)."""
     return run_summary(run)
 

@@ -4,7 +4,7 @@ Runs a controller of :mod:`snake_controller` against the simulator of
 :mod:`snake_sim.core` through the suite's control loop (:class:`snake_sim.loop.ControlLoop`,
 lockstep, the controller called inside the period: the loop the ROS nodes and the real-time
 mode run, in one process and without DDS) and writes a time series, a summary and the figures
-of the paper's Figs. 8-11 (:mod:`snake_bringup.figures`).
+of the paper's Figs. 8-11 (:mod:`snake_study.figures`).
 
 Default scenario (Section 4 of Date, Hoshi and Sampei): n = 10 links with the
 Section 4 parameters (``SnakeParams()``), v = 0.35 m/s, desired path the x axis
@@ -34,10 +34,10 @@ N = floor(duration / P), so N + 1 rows including t = 0 and t = duration):
   has some |f_i| > f_max; 0 in the last row, after which nothing is simulated).
 
 This module holds the computation (:func:`run_experiment` -> a
-:class:`snake_bringup.record.RunRecord`); the setup (:mod:`snake_bringup.scenario`), the
-metrics (:mod:`snake_bringup.metrics`, shared with a report from a recorded bag), the
-writers (:mod:`snake_bringup.writers`), the figures and the command line
-(:mod:`snake_bringup.experiment`) are separate.
+:class:`snake_study.record.RunRecord`); the setup (:mod:`snake_study.scenario`), the
+metrics (:mod:`snake_study.metrics`, shared with a report from a recorded bag), the
+writers (:mod:`snake_study.writers`), the figures and the command line
+(:mod:`snake_study.experiment`) are separate.
 """
 
 from __future__ import annotations
