@@ -311,7 +311,7 @@ def _ros_reached(starts: list[str]) -> tuple[set[str], dict[str, str]]:
     return seen, ros
 
 
-@pytest.mark.parametrize("start", ["snake_study.bag_record", "snake_study.report",
+@pytest.mark.parametrize("start", ["snake_study.load_bag", "snake_study.report",
                                    "snake_msgs_py.cdr", "snake_msgs_py.cdr_decode"])
 def test_the_bag_report_and_the_codec_import_no_ros(start):
     """``snake-report`` reads a bag without rclpy or message packages: no module it reaches

@@ -12,7 +12,7 @@ from sensor_msgs.msg import JointState
 
 from snake_bag import bag_info
 from snake_msgs_py import conventions as cv
-from snake_study.bag_record import load_run
+from snake_study.load_bag import load_run
 from snake_study.run import run_experiment
 from snake_study.scenario import ExperimentSetup
 

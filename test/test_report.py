@@ -265,7 +265,7 @@ class NoRos(importlib.abc.MetaPathFinder):
         return None
 
 sys.meta_path.insert(0, NoRos())
-from snake_study.bag_record import load_run
+from snake_study.load_bag import load_run
 from snake_study.report import main
 
 run = load_run(sys.argv[1])

@@ -151,13 +151,7 @@ def summarize(t, r, r_dot, tau, f, *, sigma2=None, path: DesiredPath | None = No
     r_dot = as_array("r_dot", r_dot, 2, rows=n_samples, cols=2)
     tau = as_array("tau", tau, 2, rows=n_samples)
     f = as_array("f", f, 2, rows=n_samples)
-    if goals:
-        paths = [g for _, g in goals]
-        which = goal_in_force(t, [t0 for t0, _ in goals])
-        c = np.array([paths[i].cross_track_error(p) for i, p in zip(which, r, strict=True)])
-    else:
-        path = LinePath((0.0, 0.0), (1.0, 0.0)) if path is None else path
-        c = np.array([path.cross_track_error(p) for p in r])
+    c = _cross_track(t, r, path, goals)
     tau_n = np.linalg.norm(tau, axis=1)
     f_n = np.linalg.norm(f, axis=1)
     speed = np.linalg.norm(r_dot, axis=1)
@@ -166,23 +160,14 @@ def summarize(t, r, r_dot, tau, f, *, sigma2=None, path: DesiredPath | None = No
     first = ~second
     span = float(t[-1] - t[0])
 
-    def half_metrics(mask: np.ndarray, suffix: str) -> dict[str, float]:
-        return {
-            f"winding_amplitude{suffix}_m": float(np.ptp(c[mask])),
-            f"mean_side_force{suffix}_N": float(f_n[mask].mean()),
-            f"mean_torque{suffix}_Nm": float(tau_n[mask].mean()),
-            f"rms_cross_track{suffix}_m": float(np.sqrt(np.mean(c[mask] ** 2))),
-            f"mean_speed{suffix}_mps": float(speed[mask].mean()),
-        }
-
     out: dict[str, Any] = {
-        **half_metrics(second, ""),
+        **_half_metrics(second, "", c, f_n, tau_n, speed),
         "max_abs_side_force_N": float(np.abs(f).max()),
         "max_side_force_norm_N": float(f_n.max()),
         "max_abs_torque_Nm": float(np.abs(tau).max()),
         "distance_x_m": float(r[-1, 0] - r[0, 0]),
         "final_head_xy_m": [float(r[-1, 0]), float(r[-1, 1])],
-        **half_metrics(first, "_first_half"),
+        **_half_metrics(first, "_first_half", c, f_n, tau_n, speed),
         "second_half_start_s": float(t[second][0]),
         "simulated_s": span,
         "n_samples": int(n_samples),
@@ -192,20 +177,48 @@ def summarize(t, r, r_dot, tau, f, *, sigma2=None, path: DesiredPath | None = No
         out["mean_sigma2"] = float(s2[second].mean())
         out["min_sigma2"] = float(s2[second].min())
         out["mean_sigma2_first_half"] = float(s2[first].mean())
-    if slip_steps is None:
-        out["slip_steps"] = None
-    else:
-        steps = np.asarray(slip_steps)
-        if steps.ndim not in (0, 1) or (steps.ndim == 1 and steps.shape[0] != n_samples):
-            raise ExperimentError(
-                f"slip_steps must be an int or ({n_samples},) counts, got shape {steps.shape}"
-            )
-        out["slip_steps"] = int(steps.sum())
+    out["slip_steps"] = _total_slip_steps(slip_steps, n_samples)
     out["slip_samples"] = (None if f_max_N is None
                            else int(np.count_nonzero(np.abs(f).max(axis=1) > f_max_N)))
     out["wall_s"] = None if wall_s is None else float(wall_s)
     out["real_time_factor"] = (None if not wall_s or wall_s <= 0.0 else span / float(wall_s))
     return out
+
+
+def _cross_track(t: np.ndarray, r: np.ndarray, path: DesiredPath | None,
+                 goals: Sequence[tuple[float, DesiredPath]] | None) -> np.ndarray:
+    """Signed cross-track error of each sample: from the goal in force at its time, or from
+    ``path`` (default the x axis toward +x) without goals."""
+    if goals:
+        paths = [g for _, g in goals]
+        which = goal_in_force(t, [t0 for t0, _ in goals])
+        return np.array([paths[i].cross_track_error(p) for i, p in zip(which, r, strict=True)])
+    path = LinePath((0.0, 0.0), (1.0, 0.0)) if path is None else path
+    return np.array([path.cross_track_error(p) for p in r])
+
+
+def _half_metrics(mask: np.ndarray, suffix: str, c: np.ndarray, f_n: np.ndarray,
+                  tau_n: np.ndarray, speed: np.ndarray) -> dict[str, float]:
+    """The metrics of :func:`summarize` taken over the samples of ``mask`` (one half)."""
+    return {
+        f"winding_amplitude{suffix}_m": float(np.ptp(c[mask])),
+        f"mean_side_force{suffix}_N": float(f_n[mask].mean()),
+        f"mean_torque{suffix}_Nm": float(tau_n[mask].mean()),
+        f"rms_cross_track{suffix}_m": float(np.sqrt(np.mean(c[mask] ** 2))),
+        f"mean_speed{suffix}_mps": float(speed[mask].mean()),
+    }
+
+
+def _total_slip_steps(slip_steps, n_samples: int) -> int | None:
+    """``slip_steps`` of :func:`summarize` as one count (None stays None)."""
+    if slip_steps is None:
+        return None
+    steps = np.asarray(slip_steps)
+    if steps.ndim not in (0, 1) or (steps.ndim == 1 and steps.shape[0] != n_samples):
+        raise ExperimentError(
+            f"slip_steps must be an int or ({n_samples},) counts, got shape {steps.shape}"
+        )
+    return int(steps.sum())
 
 
 def compare_summaries(summaries: Mapping[str, Mapping[str, Any]], numerator: str = "proposed",

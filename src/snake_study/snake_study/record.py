@@ -1,7 +1,7 @@
 """The record of one run, simulated or recorded: :class:`RunRecord`.
 
 Two sources produce it: the offline closed loop (:func:`snake_study.run.run_experiment`) and
-a rosbag2 bag of the ROS suite (:func:`snake_study.bag_record.load_run`). The summary
+a rosbag2 bag of the ROS suite (:func:`snake_study.load_bag.load_run`). The summary
 (:func:`snake_study.metrics.run_summary`), the time-series writer
 (:func:`snake_study.writers.write_timeseries_csv`), the figures
 (:mod:`snake_study.figures`) and the report all take a RunRecord, so the two sources give

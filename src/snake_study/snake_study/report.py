@@ -5,16 +5,16 @@
 
 Reads a rosbag2 MCAP bag recorded from the ROS suite (``snake-record`` / ``snake-bringup``)
 with :func:`snake_bag.read_bag` (a killed recording is read up to the last flush),
-deserializes the messages with ``rclpy.serialization.deserialize_message``, builds the same
+decodes the messages' CDR bytes with :mod:`snake_msgs_py.cdr_decode` (no rclpy), builds the same
 arrays as ``snake-experiment`` (one row per control instant, a
-:class:`snake_study.record.RunRecord`: :func:`snake_study.bag_record.load_run`) and
+:class:`snake_study.record.RunRecord`: :func:`snake_study.load_bag.load_run`) and
 writes, into ``--out`` (default ``<BAG>-report``), what ``snake-experiment`` writes for one
 run: ``summary.json`` (:func:`snake_study.metrics.run_summary`), ``timeseries.csv``
 (same columns) and the figures of :mod:`snake_study.figures` (head trace with body
 snapshots, ||tau||(t), ||f||(t), sigma2(t)).
 
 How the rows, the robot parameters, the path and the controller kind are taken from the
-bag: :mod:`snake_study.bag_record`.
+bag: :mod:`snake_study.load_bag`.
 
 Loss is never silent: a bag whose state or command topics (``joint_states``, ``head_pose``,
 ``head_twist``, ``joint_commands``) have gaps (their header stamps skip control periods, see
@@ -44,8 +44,8 @@ from typing import Any
 import snake_model as sm
 from snake_node_kit.cli import print_error, print_warning
 
-from .bag_record import load_run
 from .errors import BagCutShortError, ReportError
+from .load_bag import load_run
 from .metrics import run_summary, slip_text
 from .record import RunRecord
 from .writers import write_run
