@@ -356,3 +356,46 @@ def test_a_coulomb_bag_is_checked_only_where_the_wheels_stick(tmp_path):
     wrong.write_text("robot:\n  m: 0.9\n")
     bad = load_run(tmp_path / "coulomb", config=wrong)
     assert [p for p in bad.problems if "are not the simulator's" in p], bad.problems
+
+
+def _with_controller_diagnostics(src: Path, dst: Path, *arrays: DiagnosticArray) -> Path:
+    """A copy of the bag ``src`` in which each of the controller's ``/diagnostics`` messages
+    (hardware id snake_controller) is replaced by ``arrays`` (the simulator's are kept)."""
+    from snake_bag import read_bag
+    from snake_msgs_py import cdr_decode as cd
+
+    with BagWriter(dst, flush_period_s=None) as w:
+        for m in read_bag(src):
+            w.add_topic(m.topic, m.type)
+            ids = [st.hardware_id for st in cd.decode_diagnostics(m.data).status] if (
+                m.topic == "/diagnostics") else []
+            for data in ([serialize_message(a) for a in arrays] if "snake_controller" in ids
+                         else [m.data]):
+                w.write(m.topic, data, m.log_time_ns, m.publish_time_ns)
+    return dst
+
+
+@pytest.mark.parametrize("text", ["proposed: tracking", "tracking", ""])
+def test_the_controller_kind_is_its_diagnostics_kind_value_not_its_text(tmp_path, experiment,
+                                                                        text):
+    """The kind is the ``kind`` value of the controller's status, whatever its text says (one
+    naming another kind, one without ':', none); the manipulability node's status (the same
+    hardware id, no kind value, a text that looks like a kind) does not change it."""
+    bag = _with_controller_diagnostics(
+        write_suite_bag(tmp_path / "full", experiment), tmp_path / "keyed",
+        _diag("snake_controller", text, kind="ordinary", commands=3),
+        _diag("snake_controller", "proposed: 12 states", states=12))
+    assert load_run(bag).kind == "ordinary"
+    out = tmp_path / "out"
+    assert main([str(bag), "--out", str(out), "--no-figures"]) == 0
+    assert json.loads((out / "summary.json").read_text())["controller"] == "ordinary"
+
+
+@pytest.mark.parametrize("text, kind", [("proposed: tracking", "proposed"), ("tracking", None)])
+def test_a_bag_from_before_the_kind_value_takes_the_kind_from_the_status_text(
+        tmp_path, experiment, text, kind):
+    """Bags recorded before the controller published ``kind``: the text before ':'."""
+    bag = _with_controller_diagnostics(
+        write_suite_bag(tmp_path / "full", experiment), tmp_path / "old",
+        _diag("snake_controller", text, commands=3))
+    assert load_run(bag).kind == kind

@@ -216,6 +216,7 @@ def test_lockstep_rates_sim_time_and_counters(lockstep):
     assert int(sim["latency_samples"]) > 0 and float(sim["latency_median_ms"]) > 0.0
     ctl = obs.latest_diagnostics("controller")
     assert ctl["goals"] == "1" and ctl["rejected_goals"] == "0"
+    assert ctl["kind"] == "proposed"  # what snake-report reads the controller kind from
     assert int(ctl["commands"]) >= n
     man = obs.latest_diagnostics("manipulability")
     assert int(man["states"]) >= n and man["rejected_states"] == "0"

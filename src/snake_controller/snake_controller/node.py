@@ -196,7 +196,7 @@ class ControllerNode(ConfiguredNode):
             self.get_clock().now().nanoseconds, f"{self.get_name()}: controller",
             "snake_controller", "warn" if bad or self._controller is None else "ok",
             f"{self._kind}: {self._last_status}",
-            self.counters | {"pid": os.getpid()} | self.cpu.values()))
+            {"kind": self._kind} | self.counters | {"pid": os.getpid()} | self.cpu.values()))
 
 
 #: Every parameter of the controller node (the fields of ControllerNodeConfig).

@@ -35,11 +35,12 @@ with a ``robot:`` section), else the ``robot.*`` values the recorder stored in t
 its time; ``path`` is the last goal (default the x axis). Gaps in the state and command
 topics (``snake_bag.bag_info``) refuse the bag unless ``allow_gaps``, and so do files cut
 short (a killed recording: ``bag_info``'s ``damaged``) unless ``allow_damaged``; the controller
-kind comes from the
-controller's ``/diagnostics``; ``wall_s`` from the publish (DDS source) times of the first
-and last state (of a re-published state, its last publication); ``slip_steps`` from the
-simulator's last ``/diagnostics`` counters (published once per wall second, so it may miss
-the last steps). Keys the bag cannot give (``joint_work_J``, ``dissipated_J``) are null.
+kind is the ``kind`` value of the controller's ``/diagnostics`` (a bag recorded before that
+value existed: the text before ':' of its status message); ``wall_s`` from the publish (DDS
+source) times of the first and last state (of a re-published state, its last publication);
+``slip_steps`` from the simulator's last ``/diagnostics`` counters (published once per wall
+second, so it may miss the last steps). Keys the bag cannot give (``joint_work_J``,
+``dissipated_J``) are null.
 
 :func:`load_run` reads, then assembles; the checks that refuse a bad bag run where their data
 is ready. Reading (:func:`read_bag_messages`, a :class:`BagMessages`): the robot's topics and
@@ -603,17 +604,25 @@ def _goals(goal_msgs: list[tuple[Any, int]], goal_logs: list[int],
 
 def _diagnostics(diagnostics: list[tuple[Any, int]]) -> tuple[str | None, int | None]:
     """(controller kind, the simulator's slip_steps counter) from the last ``/diagnostics``
-    statuses that give them (None: none does)."""
-    kind = slip = None
+    statuses that give them (None: none does).
+
+    The kind is the ``kind`` value of the controller's status (hardware id
+    ``snake_controller``); the status text is not read. A bag recorded before the controller
+    published that value has none: then, and only then, the kind is the text before ':' of the
+    controller's status message (``proposed: tracking``), as the loader read it before.
+    """
+    kind = old_kind = slip = None
     for msg, _ in diagnostics:
         for st in msg.status:
-            if st.hardware_id == "snake_controller" and ":" in st.message:
-                kind = st.message.split(":", 1)[0].strip()
-            if st.hardware_id == "snake_sim":
-                values = cd.diagnostic_values_from_decoded(st)
-                if values.get("slip_steps", "").isdigit():
-                    slip = int(values["slip_steps"])
-    return kind, slip
+            values = cd.diagnostic_values_from_decoded(st)
+            if st.hardware_id == "snake_controller":
+                if "kind" in values:
+                    kind = values["kind"].strip() or None
+                elif ":" in st.message:
+                    old_kind = st.message.split(":", 1)[0].strip()
+            if st.hardware_id == "snake_sim" and values.get("slip_steps", "").isdigit():
+                slip = int(values["slip_steps"])
+    return (kind if kind is not None else old_kind), slip
 
 
 def _sliding_arrays(slip_by_stamp: dict[int, tuple[np.ndarray, np.ndarray]], rows: list[int]
