@@ -134,62 +134,34 @@ def scan_records(f: IO[bytes], index: FileIndex, start: int) -> None:
     Raises:
         BagError: a channel is not CDR.
     """
+    # One loop over every record: message records outside chunks (one per message) are read
+    # here without a further call; the rarer records are read by the helpers below.
     index.deep = True
     size = index.size
     pos = start
     loose: Block | None = None
     in_summary = False
     while True:
-        if pos == size:
-            index.problem(
-                f"file ends at byte {pos} without a footer: the writer did not close it "
-                "(killed?); the records before are readable"
-            )
-            break
         if pos + 9 > size:
-            index.problem(f"file is cut off at byte {size} inside a record header at byte {pos}")
+            _note_cut_prefix(index, pos)
             break
         prefix = _read_at(f, pos, 9, size)
         opcode = prefix[0]
         (length,) = struct.unpack_from("<Q", prefix, 1)
         end = pos + 9 + length
-        if end > size:
-            index.problem(
-                f"file is cut off at byte {size} inside a {opcode_name(opcode)} record that "
-                f"starts at byte {pos} and needs {length} bytes (writer killed or file truncated)"
-            )
-            break
-        if opcode == 0 or (opcode > 0x0F and opcode < 0x80):
-            index.problem(f"invalid record opcode 0x{opcode:02x} at byte {pos} (damaged file)")
+        if end > size or opcode == 0 or (opcode > 0x0F and opcode < 0x80):
+            _note_bad_record(index, pos, opcode, length)
             break
         if opcode != Opcode.MESSAGE and loose is not None:
             index.blocks.append(loose)
             loose = None
         if opcode == Opcode.FOOTER:
-            magic = _read_at(f, end, len(MAGIC), size) if end + len(MAGIC) <= size else b""
-            if magic == MAGIC:
-                index.complete = True
-                index.good_bytes = end + len(MAGIC)
-            else:
-                index.problem(f"footer at byte {pos} is not followed by the closing magic")
+            _check_closing_magic(f, index, pos, end)
             break
-        if in_summary:
-            pos = end
-            index.good_bytes = pos
-            continue
-        try:
-            if opcode in (Opcode.SCHEMA, Opcode.CHANNEL, Opcode.METADATA, Opcode.MESSAGE):
-                body = _read_at(f, pos + 9, length, size)
-                if opcode == Opcode.SCHEMA:
-                    schema = _parse(Schema, body)
-                    index.schemas.setdefault(schema.id, schema)
-                elif opcode == Opcode.CHANNEL:
-                    channel = _parse(Channel, body)
-                    check_channel(index, channel)
-                    index.channels.setdefault(channel.id, channel)
-                elif opcode == Opcode.METADATA:
-                    index.metadata.append(_parse(Metadata, body))
-                else:
+        if not in_summary:
+            try:
+                if opcode == Opcode.MESSAGE:
+                    body = _read_at(f, pos + 9, length, size)
                     if length < _MESSAGE_PREFIX.size:
                         raise ValueError(f"message record of {length} bytes")
                     channel_id, _, log_time, _ = _MESSAGE_PREFIX.unpack_from(body)
@@ -199,36 +171,96 @@ def scan_records(f: IO[bytes], index: FileIndex, start: int) -> None:
                     loose.length = end - loose.offset
                     loose.start_ns = min(loose.start_ns, log_time)
                     loose.end_ns = max(loose.end_ns, log_time)
-            elif opcode == Opcode.CHUNK:
-                chunk = read_chunk(_read_at(f, pos, 9 + length, size), pos)
-                index.compressions.add(chunk.compression)
-                try:
-                    times = [(m.channel_id, m.log_time) for m in chunk_messages(index, chunk)]
-                except ValueError as err:
-                    index.bad_chunks += 1
-                    index.problem(f"chunk at byte {pos} is damaged ({err}); its messages are lost")
-                else:
-                    for channel_id, log_time in times:
-                        index.note_message(channel_id, log_time)
-                    if times:
-                        index.blocks.append(
-                            Block(
-                                pos,
-                                9 + length,
-                                min(t for _, t in times),
-                                max(t for _, t in times),
-                                True,
-                            )
-                        )
-            elif opcode == Opcode.DATA_END:
-                in_summary = True
-        except ValueError as err:
-            index.problem(f"unreadable {opcode_name(opcode)} record at byte {pos} ({err})")
-            break
+                elif opcode == Opcode.CHUNK:
+                    _scan_chunk(f, index, pos, length)
+                elif opcode == Opcode.DATA_END:
+                    in_summary = True
+                elif opcode in (Opcode.SCHEMA, Opcode.CHANNEL, Opcode.METADATA):
+                    _scan_definition(index, opcode, _read_at(f, pos + 9, length, size))
+            except ValueError as err:
+                index.problem(f"unreadable {opcode_name(opcode)} record at byte {pos} ({err})")
+                break
         pos = end
         index.good_bytes = pos
     if loose is not None:
         index.blocks.append(loose)
+
+
+def _note_cut_prefix(index: FileIndex, pos: int) -> None:
+    """Note why the walk ends at ``pos``: no room left for a record's opcode and length."""
+    if pos == index.size:
+        index.problem(
+            f"file ends at byte {pos} without a footer: the writer did not close it "
+            "(killed?); the records before are readable"
+        )
+    else:
+        index.problem(
+            f"file is cut off at byte {index.size} inside a record header at byte {pos}"
+        )
+
+
+def _note_bad_record(index: FileIndex, pos: int, opcode: int, length: int) -> None:
+    """Note why the record at ``pos`` ends the walk: it is cut off, or its opcode is invalid."""
+    if pos + 9 + length > index.size:
+        index.problem(
+            f"file is cut off at byte {index.size} inside a {opcode_name(opcode)} record that "
+            f"starts at byte {pos} and needs {length} bytes (writer killed or file truncated)"
+        )
+    else:
+        index.problem(f"invalid record opcode 0x{opcode:02x} at byte {pos} (damaged file)")
+
+
+def _check_closing_magic(f: IO[bytes], index: FileIndex, pos: int, end: int) -> None:
+    """After the footer at ``pos`` (ending at ``end``): complete if the closing magic follows."""
+    size = index.size
+    magic = _read_at(f, end, len(MAGIC), size) if end + len(MAGIC) <= size else b""
+    if magic == MAGIC:
+        index.complete = True
+        index.good_bytes = end + len(MAGIC)
+    else:
+        index.problem(f"footer at byte {pos} is not followed by the closing magic")
+
+
+def _scan_definition(index: FileIndex, opcode: int, body: bytes) -> None:
+    """Add a schema, channel or metadata record (its body) to ``index``.
+
+    Raises:
+        ValueError: the record is malformed (BagError: a channel is not CDR).
+    """
+    if opcode == Opcode.SCHEMA:
+        schema = _parse(Schema, body)
+        index.schemas.setdefault(schema.id, schema)
+    elif opcode == Opcode.CHANNEL:
+        channel = _parse(Channel, body)
+        check_channel(index, channel)
+        index.channels.setdefault(channel.id, channel)
+    else:
+        index.metadata.append(_parse(Metadata, body))
+
+
+def _scan_chunk(f: IO[bytes], index: FileIndex, pos: int, length: int) -> None:
+    """Count the messages of the chunk record at ``pos`` and add its block to ``index``.
+
+    A chunk whose content is damaged is counted in ``bad_chunks`` and noted; its messages are
+    lost.
+
+    Raises:
+        ValueError: the chunk record itself is malformed.
+    """
+    chunk = read_chunk(_read_at(f, pos, 9 + length, index.size), pos)
+    index.compressions.add(chunk.compression)
+    try:
+        times = [(m.channel_id, m.log_time) for m in chunk_messages(index, chunk)]
+    except ValueError as err:
+        index.bad_chunks += 1
+        index.problem(f"chunk at byte {pos} is damaged ({err}); its messages are lost")
+        return
+    for channel_id, log_time in times:
+        index.note_message(channel_id, log_time)
+    if times:
+        index.blocks.append(
+            Block(pos, 9 + length, min(t for _, t in times), max(t for _, t in times), True)
+        )
 
 
 def loose_messages(run: bytes, offset: int) -> list[Message]:
