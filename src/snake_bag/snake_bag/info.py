@@ -154,6 +154,38 @@ def bag_info(path: os.PathLike | str, *, stamps: bool = True) -> dict[str, Any]:
     """
     bag = open_bag(path)
     problems = list(bag.problems)
+    files, compressions = _file_entries(bag)
+    starts = [f["start_ns"] for f in files if f["start_ns"] is not None]
+    ends = [f["end_ns"] for f in files if f["end_ns"] is not None]
+    source = _bag_metadata(bag)
+    custom = source.get("custom_data") or {}
+    topics = _topic_entries(bag, custom, problems, stamps=stamps)
+    with_expectation = [t["missing_count"] for t in topics if t["missing_count"] is not None]
+    return {
+        "path": str(bag.path),
+        "files": files,
+        "topics": topics,
+        "namespaces": topic_namespaces(t["name"] for t in topics),
+        "message_count": sum(f["message_count"] for f in files),
+        "start_ns": min(starts) if starts else None,
+        "end_ns": max(ends) if ends else None,
+        "duration_ns": (max(ends) - min(starts)) if starts else None,
+        **_data_span(topics, custom),
+        "missing_count": sum(with_expectation) if with_expectation else None,
+        "size_bytes": sum(f["size_bytes"] for f in files),
+        "compression": "+".join(sorted(c or "none" for c in compressions)) or "none",
+        "storage_identifier": "mcap",
+        "ros_distro": source.get("ros_distro", ""),
+        "custom_data": custom,
+        "has_metadata_yaml": bag.metadata_yaml is not None,
+        "damaged": bag.damaged or len(problems) > len(bag.problems),
+        "recovered": any(s.recovery_record() is not None for _, s in bag.readable),
+        "problems": problems,
+    }
+
+
+def _file_entries(bag: Bag) -> tuple[list[dict[str, Any]], set[str]]:
+    """The ``files`` entries of :func:`bag_info`, and the chunk compressions of all files."""
     files = []
     compressions: set[str] = set()
     for file, scan in zip(bag.files, bag.indexes, strict=True):
@@ -185,14 +217,26 @@ def bag_info(path: os.PathLike | str, *, stamps: bool = True) -> dict[str, Any]:
                 "compression": "+".join(sorted(c or "none" for c in scan.compressions)),
             }
         )
-    count = sum(f["message_count"] for f in files)
-    starts = [f["start_ns"] for f in files if f["start_ns"] is not None]
-    ends = [f["end_ns"] for f in files if f["end_ns"] is not None]
+    return files, compressions
+
+
+def _bag_metadata(bag: Bag) -> dict[str, Any]:
+    """The bag's rosbag2 metadata: metadata.yaml if there is one, else the last readable file's
+    ``rosbag2`` record (an empty dict if neither)."""
     rosbag2_meta: dict[str, Any] = {}
     for _, scan in bag.readable:
         rosbag2_meta = scan.rosbag2_metadata() or rosbag2_meta
-    source = bag.metadata_yaml or rosbag2_meta
-    custom = source.get("custom_data") or {}
+    return bag.metadata_yaml or rosbag2_meta
+
+
+def _topic_entries(
+    bag: Bag, custom: Mapping[str, Any], problems: list[str], *, stamps: bool
+) -> list[dict[str, Any]]:
+    """The ``topics`` entries of :func:`bag_info`, by name.
+
+    ``stamps``: read the header stamps (damaged blocks are noted in ``problems``); False reads
+    no message and leaves the stamp keys None.
+    """
     if stamps:
         by_topic, stamped = _topic_stamps(bag, problems)
     topics = []
@@ -212,29 +256,7 @@ def bag_info(path: os.PathLike | str, *, stamps: bool = True) -> dict[str, Any]:
             entry.update(stream_summary(t.name, [], stamped=False, custom_data=custom))
             entry["stamped"] = entry["no_expectation"] = None
         topics.append(entry)
-    span = _data_span(topics, custom)
-    with_expectation = [t["missing_count"] for t in topics if t["missing_count"] is not None]
-    return {
-        "path": str(bag.path),
-        "files": files,
-        "topics": topics,
-        "namespaces": topic_namespaces(t["name"] for t in topics),
-        "message_count": count,
-        "start_ns": min(starts) if starts else None,
-        "end_ns": max(ends) if ends else None,
-        "duration_ns": (max(ends) - min(starts)) if starts else None,
-        **span,
-        "missing_count": sum(with_expectation) if with_expectation else None,
-        "size_bytes": sum(f["size_bytes"] for f in files),
-        "compression": "+".join(sorted(c or "none" for c in compressions)) or "none",
-        "storage_identifier": "mcap",
-        "ros_distro": source.get("ros_distro", ""),
-        "custom_data": custom,
-        "has_metadata_yaml": bag.metadata_yaml is not None,
-        "damaged": bag.damaged or len(problems) > len(bag.problems),
-        "recovered": any(s.recovery_record() is not None for _, s in bag.readable),
-        "problems": problems,
-    }
+    return topics
 
 
 def _time_text(ns: int | None) -> str:
