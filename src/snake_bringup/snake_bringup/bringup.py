@@ -235,45 +235,59 @@ def recorder_available() -> bool:
     return True
 
 
+class _Refused(Exception):
+    """Bad input found before anything starts: ``main`` prints it (one line) and exits 2."""
+
+
+@dataclass
+class _Plan:
+    """What ``main`` runs: the checked arguments turned into paths and node processes."""
+
+    config: Path
+    record_dir: Path | None
+    log_dir: Path
+    end_ns: int  # the stamp of the last state of --duration [ns]; -1 without --duration
+    sim_extra: list[str]  # the simulator's -p arguments, but stop_at_s
+    stop_extra: list[str]  # its stop_at_s (none without --duration)
+    nodes: list[NodeProcess]
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of ``snake-bringup``: 0 stopped cleanly, 1 a node failed, 2 bad input."""
     args = _parser().parse_args(argv)
-    if args.config is not None:
-        config = args.config
-    else:
-        try:
-            config = default_config_path()
-        except share.ShareNotFoundError as exc:
-            print_error(PROG, f"no --config FILE given, and the shipped parameter file is "
-                              f"not found: {exc}")
-            return 2
-    if args.foxglove is not None and not 0 <= args.foxglove <= 65535:
-        print_error(PROG, f"--foxglove PORT must be in 0..65535, got {args.foxglove}")
+    try:
+        plan = _plan(args)
+    except _Refused as exc:
+        print_error(PROG, exc.args[0])
         return 2
-    if not config.is_file():
-        print_error(PROG, f"parameter file {str(config)!r} not found")
-        return 2
+    if args.print_config:
+        from .config_check import config_report
+
+        shown = [n for n in plan.nodes if args.loop != "in-process" or n.name != "recorder"]
+        print(config_report({n.name: n.argv for n in shown}), end="")
+        return 0
+    if args.loop == "in-process" or args.composed:
+        plan.nodes = _suite_processes(args, plan)
+    return _run(args, plan)
+
+
+def _plan(args: argparse.Namespace) -> _Plan:
+    """Check the arguments and the parameter file and plan the node processes.
+
+    Raises:
+        _Refused: a missing or refused parameter file, a bad ``--foxglove`` port, a bag folder
+            that exists or a recorder that is not installed, or options that exclude each other.
+    """
+    config = _config_path(args)
     stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
-    record_dir: Path | None = None
-    if not args.no_record:
-        if args.record is not None:
-            record_dir = args.record
-        elif recorder_available():
-            record_dir = Path("runs") / f"run-{stamp}"
-        if record_dir is not None and not recorder_available():
-            print_error(PROG, "the recorder (snake_tools.recorder) is not installed")
-            return 2
-        if record_dir is not None and record_dir.exists():
-            print_error(PROG, f"{str(record_dir)!r} exists already")
-            return 2
+    record_dir = _record_dir(args, stamp)
     started = ["simulator", "manipulability", "controller"]
     started += ["recorder"] * (record_dir is not None) + ["foxglove"] * (args.foxglove is not None)
     try:  # every node gets the file: refuse it here, not in each node's log
         checked = check_config(config, started)
     except ValueError as exc:
-        print_error(PROG, exc)
-        return 2
-    end_ns = -1  # the stamp of the last state of --duration [ns]
+        raise _Refused(exc) from None
+    end_ns = -1
     if args.duration is not None:
         from snake_sim.core import SimConfig
         from snake_sim.timing import periods_in
@@ -286,7 +300,59 @@ def main(argv: list[str] | None = None) -> int:
         log_dir = record_dir.parent / f"{record_dir.name}-logs"
     else:
         log_dir = Path("runs") / f"logs-{stamp}"
+    sim_extra, stop_extra = _simulator_arguments(args, record_dir)
+    plan = _Plan(config, record_dir, log_dir, end_ns, sim_extra, stop_extra, [])
+    plan.nodes = _node_processes(args, plan)
+    if args.composed and args.loop == "in-process":
+        raise _Refused("--composed and --loop in-process exclude each other")
+    return plan
 
+
+def _config_path(args: argparse.Namespace) -> Path:
+    """The parameter file: ``--config`` or the shipped one (checked for ``--foxglove`` too).
+
+    Raises:
+        _Refused: no shipped file without ``--config``, a bad port, or no such file.
+    """
+    if args.config is not None:
+        config = args.config
+    else:
+        try:
+            config = default_config_path()
+        except share.ShareNotFoundError as exc:
+            raise _Refused(f"no --config FILE given, and the shipped parameter file is "
+                           f"not found: {exc}") from None
+    if args.foxglove is not None and not 0 <= args.foxglove <= 65535:
+        raise _Refused(f"--foxglove PORT must be in 0..65535, got {args.foxglove}")
+    if not config.is_file():
+        raise _Refused(f"parameter file {str(config)!r} not found")
+    return config
+
+
+def _record_dir(args: argparse.Namespace, stamp: str) -> Path | None:
+    """The bag folder: ``--record``, else ``runs/run-STAMP`` if the recorder is installed, None
+    with ``--no-record``.
+
+    Raises:
+        _Refused: the recorder is not installed for ``--record``, or the folder exists.
+    """
+    if args.no_record:
+        return None
+    record_dir: Path | None = None
+    if args.record is not None:
+        record_dir = args.record
+    elif recorder_available():
+        record_dir = Path("runs") / f"run-{stamp}"
+    if record_dir is not None and not recorder_available():
+        raise _Refused("the recorder (snake_tools.recorder) is not installed")
+    if record_dir is not None and record_dir.exists():
+        raise _Refused(f"{str(record_dir)!r} exists already")
+    return record_dir
+
+
+def _simulator_arguments(args: argparse.Namespace,
+                         record_dir: Path | None) -> tuple[list[str], list[str]]:
+    """The simulator's ``-p`` arguments from snake-bringup: (all but stop_at_s, stop_at_s)."""
     # node-qualified: a plain "-p mode:=..." loses against the file's "simulator:" entry
     sim_extra = [] if args.mode is None else ["-p", f"simulator:mode:={args.mode}"]
     # the simulator starts stepping once these are matched: controller + manipulability
@@ -305,9 +371,15 @@ def main(argv: list[str] | None = None) -> int:
     # here when /clock gets there would let it step on while the signal travels
     stop_extra = ([] if args.duration is None
                   else ["-p", f"simulator:stop_at_s:={float(args.duration)!r}"])
+    return sim_extra, stop_extra
+
+
+def _node_processes(args: argparse.Namespace, plan: _Plan) -> list[NodeProcess]:
+    """One process per node: the recorder first (if recording), the bridge last (if asked)."""
+    config, log_dir = plan.config, plan.log_dir
     nodes = [
         NodeProcess("simulator", _node_argv("snake_sim.node", config, sim_time=False,
-                                            extra=sim_extra + stop_extra),
+                                            extra=plan.sim_extra + plan.stop_extra),
                     log_dir / "simulator.log"),
         NodeProcess("manipulability", _node_argv("snake_controller.manipulability_node", config,
                                                  sim_time=True, extra=[]),
@@ -322,22 +394,20 @@ def main(argv: list[str] | None = None) -> int:
                        extra=["-p", f"foxglove:port:={args.foxglove}"]),
             log_dir / "foxglove.log",
         ))
-    if record_dir is not None:
+    if plan.record_dir is not None:
         nodes.insert(0, NodeProcess(
             "recorder",
             _node_argv("snake_tools.recorder", config, sim_time=True,
-                       extra=["-p", f"output:={record_dir}"]),
+                       extra=["-p", f"output:={plan.record_dir}"]),
             log_dir / "recorder.log",
         ))
-    if args.composed and args.loop == "in-process":
-        print_error(PROG, "--composed and --loop in-process exclude each other")
-        return 2
-    if args.print_config:
-        from .config_check import config_report
+    return nodes
 
-        shown = [n for n in nodes if args.loop != "in-process" or n.name != "recorder"]
-        print(config_report({n.name: n.argv for n in shown}), end="")
-        return 0
+
+def _suite_processes(args: argparse.Namespace, plan: _Plan) -> list[NodeProcess]:
+    """With ``--loop in-process`` or ``--composed``: the Foxglove bridge (if planned) and the
+    one process that holds the suite (name ``suite``)."""
+    config, record_dir = plan.config, plan.record_dir
     if args.loop == "in-process":
         argv = [sys.executable, "-m", "snake_bringup.rt_edge"]
         if record_dir is not None:
@@ -346,161 +416,210 @@ def main(argv: list[str] | None = None) -> int:
             argv += ["--duration", f"{args.duration!r}"]
         if not args.no_goal:  # period 0 runs with the goal, as in the other modes
             argv += ["--wait-for-goal", f"{STARTUP_TIMEOUT_S:g}"]
-        argv += ["--ros-args", "--params-file", str(config), *sim_extra]
-        nodes = [n for n in nodes if n.name == "foxglove"]
-        nodes.append(NodeProcess("suite", argv, log_dir / "realtime.log"))
-    if args.composed:
+        argv += ["--ros-args", "--params-file", str(config), *plan.sim_extra]
+        log = plan.log_dir / "realtime.log"
+    else:
         argv = [sys.executable, "-m", "snake_bringup.composed"]
         if record_dir is not None:
             argv += ["--record", str(record_dir)]
         if not args.no_goal:
             argv += ["--wait-for-goal", f"{STARTUP_TIMEOUT_S:g}"]
-        argv += ["--ros-args", "--params-file", str(config), *sim_extra, *stop_extra]
-        nodes = [n for n in nodes if n.name == "foxglove"]
-        nodes.append(NodeProcess("suite", argv, log_dir / "suite.log"))
+        argv += ["--ros-args", "--params-file", str(config), *plan.sim_extra, *plan.stop_extra]
+        log = plan.log_dir / "suite.log"
+    return [n for n in plan.nodes if n.name == "foxglove"] + [NodeProcess("suite", argv, log)]
 
-    # the children find the suite's share through the ament index even without an export
-    env = share.ros_environment(SUITE_PACKAGES)
-    env.setdefault("PYTHONUNBUFFERED", "1")
 
-    import rclpy
-    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
-    from rclpy.signals import SignalHandlerOptions
+class _Watch:
+    """What snake-bringup's own node sees while the suite runs: the sim time from ``/clock``,
+    the goal's acknowledgements, and whether SIGINT or SIGTERM came."""
 
-    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
-    node = None
-    simulator: NodeProcess | None = None  # the process that holds the simulator
-    stop_reason = "done"
-    failed: list[str] = []
-    interrupted = False
-    previous = signal.getsignal(signal.SIGINT)
+    def __init__(self) -> None:
+        self.sim_ns = -1  # the newest /clock [ns]; -1 before the first
+        self.acked: set[str] = set()  # the nodes that acknowledged the goal
+        self.interrupted = False
+        self.node = None
+        self.executor = None
 
-    def on_signal(signum, frame):  # noqa: ARG001 - signal handler signature
-        nonlocal interrupted
-        interrupted = True
+    def on_signal(self, signum, frame) -> None:  # noqa: ARG002 - signal handler signature
+        self.interrupted = True
 
-    signal.signal(signal.SIGINT, on_signal)
-    signal.signal(signal.SIGTERM, on_signal)
-    try:
+    def open(self, *, goal: bool) -> None:
+        """Create the node ``snake_bringup``: read ``/clock`` and, with ``goal``, publish the
+        default goal (latched) and read its acknowledgements."""
+        import rclpy
         from nav_msgs.msg import Path as PathMsg
+        from rclpy.executors import SingleThreadedExecutor
         from rosgraph_msgs.msg import Clock
 
         from snake_msgs_py import conventions as cv
         from snake_msgs_py.cdr import path_bytes
         from snake_msgs_py.conversions import time_ns
 
-        node = rclpy.create_node("snake_bringup")
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        sim_time = {"ns": -1}
+        self.node = rclpy.create_node("snake_bringup")
+        self.executor = SingleThreadedExecutor()
+        self.executor.add_node(self.node)
 
         def on_clock(msg):
-            sim_time["ns"] = time_ns(msg.clock)
+            self.sim_ns = time_ns(msg.clock)
 
-        node.create_subscription(Clock, cv.TOPIC_CLOCK, on_clock, cv.QOS_CLOCK)
-        acked: set[str] = set()
-        if not args.no_goal:
+        self.node.create_subscription(Clock, cv.TOPIC_CLOCK, on_clock, cv.QOS_CLOCK)
+        if goal:
             from std_msgs.msg import Header
 
             def on_ack(msg: Header) -> None:
                 if time_ns(msg.stamp) == 0:  # the stamp of this goal
-                    acked.add(msg.frame_id)
+                    self.acked.add(msg.frame_id)
 
-            node.create_subscription(Header, cv.TOPIC_GOAL_ACCEPTED, on_ack,
-                                     cv.QOS_GOAL_ACCEPTED)
-            goal_pub = node.create_publisher(PathMsg, cv.TOPIC_GOAL_PATH, cv.QOS_LATCHED)
+            self.node.create_subscription(Header, cv.TOPIC_GOAL_ACCEPTED, on_ack,
+                                          cv.QOS_GOAL_ACCEPTED)
+            goal_pub = self.node.create_publisher(PathMsg, cv.TOPIC_GOAL_PATH, cv.QOS_LATCHED)
             goal_pub.publish(path_bytes(0, [[0.0, 0.0], [1.0, 0.0]]))
 
-        def first_dead() -> list[str]:
-            return [f"{n.name} (exit code {n.poll()})" for n in nodes if n.poll() is not None]
+    def spin_once(self, timeout_s: float) -> None:
+        self.executor.spin_once(timeout_sec=timeout_s)
 
-        # the process that holds the simulator starts last
-        simulator = next(n for n in nodes if n.name in ("simulator", "suite"))
-        for n in nodes:
-            if n is not simulator:
-                n.start(env)
-        if not args.no_goal and not args.composed and args.loop == "nodes":
-            # the simulator starts once the goal is in force: acknowledged by the nodes that
-            # take it (a match seen by this publisher may not be one seen by the reader yet,
-            # and a goal delivered later would leave the first states unanswered)
-            takers = {"/controller", "/manipulability"} | (
-                {"/recorder"} if record_dir is not None else set())
-            deadline = time.monotonic() + STARTUP_TIMEOUT_S
-            while (not takers <= acked and not interrupted and not first_dead()
-                   and time.monotonic() < deadline):
-                executor.spin_once(timeout_sec=0.01)
-            if not takers <= acked and not interrupted and not first_dead():
-                print(f"{PROG}: warning: the goal was not acknowledged by "
-                      f"{', '.join(sorted(takers - acked))} within {STARTUP_TIMEOUT_S:g} s; "
-                      "starting the simulator anyway", file=sys.stderr, flush=True)
-        simulator.start(env)
-        started = ", ".join(f"{n.name} (pid {n.proc.pid})" for n in nodes)
-        print(f"snake-bringup: started {started}; logs in {log_dir}", flush=True)
-        if record_dir is not None:
-            print(f"snake-bringup: recording into {record_dir}")
-        t0 = time.monotonic()
-        last_report = -10.0
-        while True:
-            executor.spin_once(timeout_sec=0.05)
-            if interrupted:
-                stop_reason = "interrupted"
-                break
-            if (args.loop == "in-process" and args.duration is not None
-                    and simulator.poll() == 0):
-                break  # the real-time loop ran its --duration and stopped cleanly
-            dead = first_dead()
-            if dead:
-                failed = dead
-                stop_reason = "failure"
-                break
-            t_sim = sim_time["ns"] * 1e-9
-            if sim_time["ns"] < 0 and time.monotonic() - t0 > STARTUP_TIMEOUT_S:
-                failed = [f"simulator (no /clock within {STARTUP_TIMEOUT_S:g} s)"]
-                stop_reason = "failure"
-                break
-            if end_ns >= 0 and sim_time["ns"] >= end_ns:
-                break  # the last state of --duration is out (the simulator stopped there)
-            if t_sim - last_report >= 5.0:
-                last_report = t_sim
-                wall = time.monotonic() - t0
-                print(f"snake-bringup: sim time {t_sim:6.1f} s, wall {wall:6.1f} s", flush=True)
+    def close(self) -> None:
+        if self.node is not None:
+            self.node.destroy_node()
+
+
+def _dead(nodes: list[NodeProcess]) -> list[str]:
+    """The nodes whose process has exited, with their exit codes."""
+    return [f"{n.name} (exit code {n.poll()})" for n in nodes if n.poll() is not None]
+
+
+def _run(args: argparse.Namespace, plan: _Plan) -> int:
+    """Start the planned processes, run until done, interrupted or failed, and stop them all:
+    the exit code of ``main`` (0 or 1)."""
+    # the children find the suite's share through the ament index even without an export
+    env = share.ros_environment(SUITE_PACKAGES)
+    env.setdefault("PYTHONUNBUFFERED", "1")
+
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+    from rclpy.signals import SignalHandlerOptions
+
+    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+    watch = _Watch()
+    # the process that holds the simulator: it starts last and stops first
+    simulator = next(n for n in plan.nodes if n.name in ("simulator", "suite"))
+    stop_reason = "done"
+    failed: list[str] = []
+    previous = signal.getsignal(signal.SIGINT)
+    signal.signal(signal.SIGINT, watch.on_signal)
+    signal.signal(signal.SIGTERM, watch.on_signal)
+    try:
+        watch.open(goal=not args.no_goal)
+        _start(args, plan, env, watch, simulator)
+        stop_reason, failed = _run_until_stop(args, plan, watch, simulator)
     except ExternalShutdownException:
         stop_reason = "interrupted"
     finally:
-        # the simulator first: it stops stepping and waits until its readers have the last
-        # states (a recorder still takes them in); then controller first, recorder last
-        if simulator is not None and simulator.proc is not None:
-            simulator.interrupt()
-            grace = time.monotonic() + STOP_GRACE_S
-            while simulator.poll() is None and time.monotonic() < grace:
-                time.sleep(0.02)
-        for n in reversed(nodes):
-            if n.poll() is None:
-                n.interrupt()
-        deadline = time.monotonic() + STOP_GRACE_S
-        for n in reversed(nodes):
-            while n.poll() is None and time.monotonic() < deadline:
-                time.sleep(0.02)
-            if n.poll() is None:
-                n.kill()
-                failed.append(f"{n.name} (did not stop within {STOP_GRACE_S:g} s)")
-        for n in nodes:
-            if n.proc is not None:
-                n.proc.wait()
-        if node is not None:
-            node.destroy_node()
+        failed += _stop(plan.nodes, simulator)
+        watch.close()
         rclpy.try_shutdown()
         signal.signal(signal.SIGINT, previous)
     if failed:
-        for n in nodes:
+        for n in plan.nodes:
             if any(f.startswith(n.name) for f in failed):
                 print(f"--- last lines of {n.log_path}:\n{n.tail()}", file=sys.stderr)
         print(f"{PROG}: FAILED: {'; '.join(failed)}", file=sys.stderr)
         return 1
-    print(f"snake-bringup: stopped ({stop_reason}); logs in {log_dir}")
-    if record_dir is not None:
-        print(f"snake-bringup: bag: {record_dir}")
+    print(f"snake-bringup: stopped ({stop_reason}); logs in {plan.log_dir}")
+    if plan.record_dir is not None:
+        print(f"snake-bringup: bag: {plan.record_dir}")
     return 0
+
+
+def _start(args: argparse.Namespace, plan: _Plan, env: dict[str, str], watch: _Watch,
+           simulator: NodeProcess) -> None:
+    """Start every process, the one that holds the simulator last: with a goal and one
+    process per node, once the nodes that take the goal have acknowledged it."""
+    for n in plan.nodes:
+        if n is not simulator:
+            n.start(env)
+    if not args.no_goal and not args.composed and args.loop == "nodes":
+        # the simulator starts once the goal is in force: acknowledged by the nodes that
+        # take it (a match seen by this publisher may not be one seen by the reader yet,
+        # and a goal delivered later would leave the first states unanswered)
+        takers = {"/controller", "/manipulability"} | (
+            {"/recorder"} if plan.record_dir is not None else set())
+        _wait_for_acks(watch, takers, plan.nodes)
+    simulator.start(env)
+    started = ", ".join(f"{n.name} (pid {n.proc.pid})" for n in plan.nodes)
+    print(f"snake-bringup: started {started}; logs in {plan.log_dir}", flush=True)
+    if plan.record_dir is not None:
+        print(f"snake-bringup: recording into {plan.record_dir}")
+
+
+def _wait_for_acks(watch: _Watch, takers: set[str], nodes: list[NodeProcess]) -> None:
+    """Spin until every node in ``takers`` acknowledged the goal, a node died, a signal came or
+    ``STARTUP_TIMEOUT_S`` passed (then warn and go on)."""
+    deadline = time.monotonic() + STARTUP_TIMEOUT_S
+    while (not takers <= watch.acked and not watch.interrupted and not _dead(nodes)
+           and time.monotonic() < deadline):
+        watch.spin_once(0.01)
+    if not takers <= watch.acked and not watch.interrupted and not _dead(nodes):
+        print(f"{PROG}: warning: the goal was not acknowledged by "
+              f"{', '.join(sorted(takers - watch.acked))} within {STARTUP_TIMEOUT_S:g} s; "
+              "starting the simulator anyway", file=sys.stderr, flush=True)
+
+
+def _run_until_stop(args: argparse.Namespace, plan: _Plan, watch: _Watch,
+                    simulator: NodeProcess) -> tuple[str, list[str]]:
+    """Spin, printing the sim time every 5 s of it, until the run ends: (why, failures).
+
+    Why: ``done`` (the last state of ``--duration`` is out, or the real-time loop ran its
+    ``--duration``), ``interrupted`` (a signal) or ``failure`` (a node died, or no ``/clock``
+    within ``STARTUP_TIMEOUT_S``; the failures name them).
+    """
+    t0 = time.monotonic()
+    last_report = -10.0
+    while True:
+        watch.spin_once(0.05)
+        if watch.interrupted:
+            return "interrupted", []
+        if (args.loop == "in-process" and args.duration is not None
+                and simulator.poll() == 0):
+            return "done", []  # the real-time loop ran its --duration and stopped cleanly
+        dead = _dead(plan.nodes)
+        if dead:
+            return "failure", dead
+        t_sim = watch.sim_ns * 1e-9
+        if watch.sim_ns < 0 and time.monotonic() - t0 > STARTUP_TIMEOUT_S:
+            return "failure", [f"simulator (no /clock within {STARTUP_TIMEOUT_S:g} s)"]
+        if plan.end_ns >= 0 and watch.sim_ns >= plan.end_ns:
+            return "done", []  # the last state of --duration is out (the simulator stopped there)
+        if t_sim - last_report >= 5.0:
+            last_report = t_sim
+            wall = time.monotonic() - t0
+            print(f"snake-bringup: sim time {t_sim:6.1f} s, wall {wall:6.1f} s", flush=True)
+
+
+def _stop(nodes: list[NodeProcess], simulator: NodeProcess) -> list[str]:
+    """Stop every process with SIGINT, SIGKILL after ``STOP_GRACE_S``: the ones killed."""
+    # the simulator first: it stops stepping and waits until its readers have the last
+    # states (a recorder still takes them in); then controller first, recorder last
+    if simulator.proc is not None:
+        simulator.interrupt()
+        grace = time.monotonic() + STOP_GRACE_S
+        while simulator.poll() is None and time.monotonic() < grace:
+            time.sleep(0.02)
+    for n in reversed(nodes):
+        if n.poll() is None:
+            n.interrupt()
+    killed = []
+    deadline = time.monotonic() + STOP_GRACE_S
+    for n in reversed(nodes):
+        while n.poll() is None and time.monotonic() < deadline:
+            time.sleep(0.02)
+        if n.poll() is None:
+            n.kill()
+            killed.append(f"{n.name} (did not stop within {STOP_GRACE_S:g} s)")
+    for n in nodes:
+        if n.proc is not None:
+            n.proc.wait()
+    return killed
 
 
 if __name__ == "__main__":
