@@ -437,6 +437,10 @@ def solve_box_lcp(W, u_free, b, lam):
     return sweeps, _pivot(W, u_free, b, lam)
 
 
+# Over 100 lines, kept whole (a numba kernel, the whole slide step of one physics step): split
+# into three @njit kernels (the impulse system, the static/kinetic rounds, the update) it was
+# 0-4 % slower per step (bench_slip's slide workload, n = 4..30, 2 s; noise about 4 %), and the
+# parts would pass the step's arrays (v, rhs, Z, W, u_free, the workspaces) between calls.
 @njit(cache=True)
 def _slide_step(z, thd, tau, h, m, l, J, D_xy, D_theta, D_phi, mu_s, mu_k, g, sliding, lam,
                 f_out, u_out, ws_A, ws_M, ws_c, ws_G, ws_L):
@@ -554,6 +558,10 @@ def _slide_step(z, thd, tau, h, m, l, J, D_xy, D_theta, D_phi, mu_s, mu_k, g, sl
     return q_fric, exact
 
 
+# Over 100 lines, kept whole (a numba kernel, the per-step loop of the coulomb mode): the
+# stick/slide choice reads and writes a dozen locals of the loop (forces, counters, k1, the
+# slide flag) that a split would pass to and return from each call; splitting off the
+# after-slide branch as its own @njit kernel measured no difference (slide workload, n = 4..30).
 @njit(cache=True)
 def coulomb_hold(z, thd, tau, n_steps, dt_s, m, l, J, D_xy, D_theta, D_phi, f_max, mu_s, mu_k,
                  g, force_slide_steps, sliding, lam, f_out, u_out, zd_out, stats):
