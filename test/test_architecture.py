@@ -6,7 +6,8 @@
   ``snake_sim`` and ``snake_controller`` are peers (neither imports the other); the
   application layer sits above them and nothing below imports it.
 * Public APIs: no module imports a leading-underscore module or name from another module.
-* No source file is over the size a reader can hold (about 900 lines).
+* No source file is over the size a reader can hold (about 900 lines), and no function over
+  100 lines except a numba kernel that says in a comment why it is kept whole.
 """
 
 from __future__ import annotations
@@ -43,6 +44,23 @@ ROS_MODULES = {"rclpy": "rclpy", "ament_index_python": "ament_index_python",
                "rcl_interfaces": "rcl_interfaces", "builtin_interfaces": "builtin_interfaces"}
 #: Longest source file [lines].
 MAX_LINES = 900
+#: Longest function [lines, from its ``def`` line to its last line; decorators not counted].
+MAX_FUNCTION_LINES = 100
+#: Functions allowed over MAX_FUNCTION_LINES for good, with the reason: ``"file.py:qualified
+#: name"`` -> reason. A numba kernel (@njit / @jit) needs no entry: the comment above its
+#: decorators gives the reason instead.
+LONG_FUNCTIONS_ALLOWED: dict[str, str] = {}
+#: Temporary: functions over MAX_FUNCTION_LINES that are being split now. An entry that is no
+#: longer over the limit fails the test, so that it is removed; the set is to become empty.
+#: Keyed by file name, not package, so that a module moved to another package keeps its entry.
+PENDING_SPLIT = {
+    "rt_loop.py:run_loop",
+    "rt_edge.py:RealtimeEdge.__init__",
+    "rt_edge.py:main",
+    "bag_record.py:load_run",
+    "metrics.py:summarize",
+    "node.py:SimulatorNode.__init__",
+}
 
 
 def _sources(pkg: str) -> list[Path]:
@@ -198,6 +216,100 @@ def test_no_source_file_is_too_long():
     long = {str(p.relative_to(ROOT)): n for pkg in PACKAGES for p in _sources(pkg)
             if (n := len(p.read_text().splitlines())) > MAX_LINES}
     assert not long, f"files over {MAX_LINES} lines: {long}"
+
+
+def _is_numba_kernel(func: ast.FunctionDef | ast.AsyncFunctionDef) -> bool:
+    """Decorated with numba's ``njit`` or ``jit`` (``@njit``, ``@njit(cache=True)``,
+    ``@numba.jit(...)``, ``@nb.njit``)."""
+    for deco in func.decorator_list:
+        target = deco.func if isinstance(deco, ast.Call) else deco
+        name = target.attr if isinstance(target, ast.Attribute) else getattr(target, "id", "")
+        if name in ("njit", "jit"):
+            return True
+    return False
+
+
+def _functions(path: Path):
+    """(qualified name, lines, numba kernel, comment above the decorators) of every function
+    and method in ``path``, nested ones too (``Outer.method.inner``)."""
+    text = path.read_text()
+    lines = text.splitlines()
+    out = []
+
+    def walk(node: ast.AST, prefix: str) -> None:
+        for child in ast.iter_child_nodes(node):
+            if isinstance(child, ast.FunctionDef | ast.AsyncFunctionDef):
+                first = min([d.lineno for d in child.decorator_list] + [child.lineno])
+                above = lines[first - 2].strip() if first >= 2 else ""
+                out.append((prefix + child.name, child.end_lineno - child.lineno + 1,
+                            _is_numba_kernel(child), above.startswith("#")))
+                walk(child, prefix + child.name + ".")
+            elif isinstance(child, ast.ClassDef):
+                walk(child, prefix + child.name + ".")
+            else:
+                walk(child, prefix)
+
+    walk(ast.parse(text, filename=str(path)), "")
+    return out
+
+
+def _long_functions() -> dict[str, tuple[int, bool, bool, str]]:
+    """``"file.py:qualified name"`` -> (lines, numba kernel, commented, path) of every function
+    over MAX_FUNCTION_LINES under src/."""
+    found = {}
+    for pkg in PACKAGES:
+        for path in _sources(pkg):
+            for name, n, kernel, commented in _functions(path):
+                if n > MAX_FUNCTION_LINES:
+                    key = f"{path.name}:{name}"
+                    assert key not in found, f"two long functions {key}: name them apart"
+                    found[key] = (n, kernel, commented, str(path.relative_to(ROOT)))
+    return found
+
+
+def test_no_function_is_too_long():
+    """A function over 100 lines is split, unless it is a compiled (numba) kernel where a split
+    costs speed, and then a comment above it says so."""
+    long = _long_functions()
+    allowed = set(LONG_FUNCTIONS_ALLOWED) | PENDING_SPLIT
+    too_long = [f"{where} {key.partition(':')[2]} ({n} lines)"
+                for key, (n, kernel, _, where) in sorted(long.items())
+                if not kernel and key not in allowed]
+    assert not too_long, f"functions over {MAX_FUNCTION_LINES} lines: {too_long}"
+    silent = [f"{where} {key.partition(':')[2]} ({n} lines)"
+              for key, (n, kernel, commented, where) in sorted(long.items())
+              if kernel and not commented]
+    assert not silent, ("numba kernels over the limit with no comment above them saying why "
+                        f"they are kept whole: {silent}")
+    stale = sorted(allowed - {key for key, (_, kernel, _, _) in long.items() if not kernel})
+    assert not stale, (f"no longer over {MAX_FUNCTION_LINES} lines (or gone): remove from "
+                       f"PENDING_SPLIT / LONG_FUNCTIONS_ALLOWED: {stale}")
+
+
+def test_the_function_length_check_sees_what_it_checks(tmp_path):
+    def body(indent: int, n: int = 100) -> str:  # n lines
+        return "".join(" " * indent + f"x{i} = {i}\n" for i in range(n))
+
+    module = tmp_path / "m.py"
+    module.write_text(
+        "import numba\nfrom numba import njit\n\n\n"
+        f"def long():\n{body(4)}\n\n"
+        f"class C:\n    @staticmethod\n    def short():\n        pass\n\n"
+        f"    async def method(self):\n        def inner():\n{body(12)}{body(8, 2)}\n\n"
+        f"# kept whole: a kernel\n@njit(cache=True)\ndef kernel():\n{body(4)}\n\n"
+        f"@numba.jit(nopython=True)\n@staticmethod\ndef kernel2():\n    pass\n")
+    found = {name: (n, kernel, commented) for name, n, kernel, commented in _functions(module)}
+    assert found == {
+        "long": (101, False, False),
+        "C.short": (2, False, False),
+        "C.method": (104, False, False),
+        "C.method.inner": (101, False, False),
+        "kernel": (101, True, True),
+        "kernel2": (2, True, False),
+    }
+    contact = SRC / "snake_sim" / "snake_sim" / "contact.py"
+    assert {name for name, _, kernel, _ in _functions(contact) if kernel} >= {
+        "coulomb_hold", "solve_box_lcp"}
 
 
 def test_the_checks_see_what_they_check():
