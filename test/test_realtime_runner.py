@@ -8,14 +8,14 @@ import queue
 import numpy as np
 import pytest
 
-from snake_bringup.run import run_experiment
-from snake_bringup.scenario import ExperimentSetup
 from snake_controller.factory import ControllerFactory
 from snake_model import SnakeParams
 from snake_sim.core import SimConfig
 from snake_sim.loop import FREE_RUNNING, LOCKSTEP, LoopSettings
 from snake_sim.period import STATUS_CODES, PeriodLayout, layout_for
 from snake_sim.realtime import LoopSpec, run_loop
+from snake_study.run import run_experiment
+from snake_study.scenario import ExperimentSetup
 
 
 class Inbox:
