@@ -13,7 +13,16 @@ here, so the timing is deterministic). Also: 20000 messages of 196 bytes
 Median of ``--rounds`` rounds (default 5); the order of the compressions rotates per round.
 Reported: messages per second written, file size and its ratio to the payload bytes.
 
-    PYTHONPATH=src/snake_model:src/snake_bag .venv/bin/python bench/bench_bag.py
+Per-message cost at the real-time edge (``--period``, also part of the default run): one
+period's 9 messages of the suite traffic above (12-372 B, mean 131 B; no markers) per 1 ms of
+log time, 5000 periods, zstd, the bag flushed every 200 periods (0.2 s, as the flush thread
+does; not timed). Timed: the write calls of each 200-period block, as ``write()`` per message
+and as one ``write_many()`` per period, through BagWriter's chunk builder ("new") and through
+mcap's ``Writer.add_message`` ("old", ``_fast_path = False``), all in one process, variants
+interleaved per repeat; the median over ``--repeats`` repeats (default 7) of wall time and of
+thread CPU time per message.
+
+    OPENBLAS_NUM_THREADS=1 .venv/bin/python bench/bench_bag.py [--period]
 """
 
 from __future__ import annotations
@@ -130,13 +139,89 @@ def write_once(msgs, compression: str, flush_every_ns: int, root: Path) -> tuple
     return len(msgs) / elapsed, size
 
 
+class _OldPathBagWriter(BagWriter):
+    """Every message through mcap's Writer.add_message (BagWriter before its chunk builder)."""
+
+    _fast_path = False
+
+
+PERIOD_VARIANTS = {
+    "old write()": (_OldPathBagWriter, False),
+    "old write_many()": (_OldPathBagWriter, True),
+    "new write()": (BagWriter, False),
+    "new write_many()": (BagWriter, True),
+}
+
+
+def period_once(period, cls, many: bool, periods: int, root: Path) -> tuple[float, float]:
+    """Wall and thread CPU seconds per message of ``periods`` periods of ``period`` messages."""
+    folder = Path(tempfile.mkdtemp(dir=root)) / "b"
+    writer = cls(folder, flush_period_s=None)
+    for topic, _, _ in period:
+        writer.add_topic(topic, TYPES[topic])
+    per = [(topic, data, t - period[0][2]) for topic, data, t in period]
+    wall = cpu = 0.0
+    block = 200  # 0.2 s of 1 kHz periods between flushes
+    for start in range(0, periods, block):
+        stamps = [T0 + p * 1_000_000 for p in range(start, min(start + block, periods))]
+        w0, c0 = time.perf_counter(), time.thread_time()
+        if many:
+            for s in stamps:
+                writer.write_many([(topic, data, s + o, s + o + 7) for topic, data, o in per])
+        else:
+            write = writer.write
+            for s in stamps:
+                for topic, data, o in per:
+                    write(topic, data, s + o, s + o + 7)
+        wall += time.perf_counter() - w0
+        cpu += time.thread_time() - c0
+        writer.flush()
+    writer.close()
+    shutil.rmtree(folder.parent)
+    n = periods * len(period)
+    return wall / n, cpu / n
+
+
+def period_cost(rng: np.random.Generator, periods: int, repeats: int, root: Path) -> None:
+    period = [m for m in suite_traffic(rng, 0.01) if m[0] != "/markers"]
+    sizes = [len(d) for _, d, _ in period]
+    print(f"\nper-message cost, {len(period)} messages per period ({min(sizes)}-{max(sizes)} B, "
+          f"mean {sum(sizes) / len(sizes):.0f} B) x {periods} periods, zstd, median of "
+          f"{repeats} repeats")
+    results: dict[str, list[tuple[float, float]]] = {k: [] for k in PERIOD_VARIANTS}
+    names = list(PERIOD_VARIANTS)
+    for r in range(repeats):
+        for name in names[r % len(names):] + names[:r % len(names)]:
+            cls, many = PERIOD_VARIANTS[name]
+            results[name].append(period_once(period, cls, many, periods, root))
+    base = statistics.median(c for _, c in results["old write()"])
+    print("| path | wall [us/msg] (median) | min | CPU [us/msg] (median) | min | "
+          "CPU vs old write() |\n|---|---|---|---|---|---|")
+    for name, runs in results.items():
+        walls, cpus = [w * 1e6 for w, _ in runs], [c * 1e6 for _, c in runs]
+        print(f"| {name} | {statistics.median(walls):.2f} | {min(walls):.2f} | "
+              f"{statistics.median(cpus):.2f} | {min(cpus):.2f} | "
+              f"{base * 1e6 / statistics.median(cpus):.2f}x |")
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--seconds", type=float, default=10.0, help="suite traffic length [s]")
     ap.add_argument("--rounds", type=int, default=5)
     ap.add_argument("--seed", type=int, default=7)
+    ap.add_argument("--period", action="store_true",
+                    help="only the per-message cost at the real-time edge")
+    ap.add_argument("--periods", type=int, default=5000)
+    ap.add_argument("--repeats", type=int, default=7)
     args = ap.parse_args(argv)
     rng = np.random.default_rng(args.seed)
+    if args.period:
+        root = Path(tempfile.mkdtemp(prefix="bench_bag_"))
+        try:
+            period_cost(rng, args.periods, args.repeats, root)
+        finally:
+            shutil.rmtree(root)
+        return 0
     suite = suite_traffic(rng, args.seconds)
     small = small_traffic(rng, 20000)
     payload = sum(len(d) for _, d, _ in suite)
@@ -161,6 +246,7 @@ def main(argv: list[str] | None = None) -> int:
                 size = runs[0][1]
                 print(f"| {c} | {statistics.median(rates):.0f} | {min(rates):.0f} | "
                       f"{max(rates):.0f} | {size / 1024:.1f} | {size / total:.3f} |")
+        period_cost(rng, args.periods, args.repeats, root)
     finally:
         shutil.rmtree(root)
     return 0

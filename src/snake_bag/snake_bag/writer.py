@@ -2,7 +2,8 @@
 
 No rclpy here: the writer takes serialized messages (``bytes`` as a raw subscription delivers
 them); message definitions and type hashes come from the installed ``.msg`` files
-(:mod:`snake_bag.msgdefs`). The MCAP records are written by mcap's ``Writer``; the
+(:mod:`snake_bag.msgdefs`). The MCAP file is written by mcap's ``Writer``, with the open chunk
+built by :mod:`.chunk_builder` (the same bytes at a quarter of the cost per message); the
 metadata (``metadata.yaml`` and the ``rosbag2`` metadata records) by :mod:`.metadata`.
 
 Inside each MCAP file ``NAME_k.mcap`` (profile ``ros2``):
@@ -39,14 +40,16 @@ from __future__ import annotations
 import io
 import os
 import threading
-from collections.abc import Mapping
+import warnings
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from mcap.writer import CompressionType, IndexType, Writer
 
-from snake_bag.errors import BagError
+from snake_bag import chunk_builder
+from snake_bag.errors import BagError, BagWarning
 from snake_bag.mcap_file import LIBRARY, PROFILE
 from snake_bag.metadata import (
     INT64_MAX,
@@ -111,6 +114,57 @@ def compression_available(name: str) -> bool:
     return name in COMPRESSIONS
 
 
+_pack_message_header = chunk_builder.MESSAGE_HEADER.pack
+_FAST_PATH_PROBLEM: list[str] = []  # why the chunk builder cannot be used (warned once)
+
+
+def _fast_path_available() -> bool:
+    """True if :mod:`.chunk_builder` fits the installed mcap; warns once per process if not."""
+    if _FAST_PATH_PROBLEM:
+        return False
+    problem = chunk_builder.version_problem()
+    if problem is None:
+        return True
+    _FAST_PATH_PROBLEM.append(problem)
+    warnings.warn(
+        f"snake_bag writes messages through mcap's Writer.add_message (about 4x the cost "
+        f"per message): {problem}",
+        BagWarning,
+        stacklevel=3,
+    )
+    return False
+
+
+def _checked(
+    topic: str, cdr_bytes: Any, log_time_ns: Any, publish_time_ns: Any
+) -> tuple[bytes, int]:
+    """The message data and publish time of :meth:`BagWriter.write`'s arguments, checked."""
+    if not isinstance(cdr_bytes, bytes):
+        if not isinstance(cdr_bytes, bytearray | memoryview):
+            raise BagError(
+                f"topic {topic}: message data must be bytes, got {type(cdr_bytes).__name__}"
+            )
+        cdr_bytes = bytes(cdr_bytes)
+    if len(cdr_bytes) < 4:
+        raise BagError(
+            f"topic {topic}: {len(cdr_bytes)} bytes is too short for a CDR message "
+            "(the encapsulation header alone has 4)"
+        )
+    if isinstance(log_time_ns, bool) or not isinstance(log_time_ns, int):
+        raise BagError(f"topic {topic}: log_time_ns={log_time_ns!r} must be an int [ns]")
+    if publish_time_ns is None:
+        publish_time_ns = log_time_ns
+    elif isinstance(publish_time_ns, bool) or not isinstance(publish_time_ns, int):
+        raise BagError(
+            f"topic {topic}: publish_time_ns={publish_time_ns!r} must be an int [ns] or None"
+        )
+    if not 0 <= log_time_ns <= INT64_MAX or not 0 <= publish_time_ns <= INT64_MAX:
+        raise BagError(
+            f"topic {topic}: times ({log_time_ns}, {publish_time_ns}) must be in [0, 2^63-1] ns"
+        )
+    return cdr_bytes, publish_time_ns
+
+
 def _check_custom_data(values: Mapping[str, str]) -> None:
     bad = {k: v for k, v in values.items() if not isinstance(k, str) or not isinstance(v, str)}
     if bad:
@@ -125,7 +179,6 @@ class _Topic:
     qos_yaml: str
     type_hash: str
     definition: str
-    message_count: int = 0
 
 
 class BagWriter:
@@ -156,9 +209,19 @@ class BagWriter:
     Thread safety: every method takes one lock, so messages may be written from subscription
     callbacks while a timer (or the built-in flush thread) flushes.
 
+    Messages go into the open chunk through :mod:`.chunk_builder` (the same bytes as mcap's
+    ``Writer.add_message`` at about a quarter of the cost: 1.7 us instead of 7 us per message
+    of 12-372 B, bench/bench_bag.py ``--period``); with an mcap other than the one it is pinned
+    to, through ``Writer.add_message`` (a :class:`BagWarning` says so, once per process).
+    :meth:`write_many` takes the lock once for several messages.
+
     Raises:
         BagError: bad arguments, or the folder exists and is not empty.
     """
+
+    #: False: every message through mcap's ``Writer.add_message`` (the reference the
+    #: chunk builder's files are compared with, test_bag_fast.py).
+    _fast_path = True
 
     def __init__(
         self,
@@ -237,6 +300,12 @@ class BagWriter:
         self._ratio = 1.0  # compressed / uncompressed size of the last chunk written
         self._written = 0
         self._summary_bytes = 0  # estimated size of what finish() will add (summary, metadata)
+        self._may_split = split_size_bytes is not None or self._split_duration_ns is not None
+        self._fast = self._fast_path and _fast_path_available()
+        if not self._fast:
+            self._add = self._add_plain
+        self._chunk: chunk_builder.ChunkBuilder | None = None  # the open chunk (fast path)
+        self._finalize_chunk: Any = None  # the Writer's own: writes the open chunk
         self._open_file()
 
         self._stop = threading.Event()
@@ -327,51 +396,138 @@ class BagWriter:
             BagError: unknown topic, bad data or times, writer closed, or the flush thread
                 failed (the error it met).
         """
-        if not isinstance(cdr_bytes, bytes):
-            if not isinstance(cdr_bytes, bytearray | memoryview):
-                raise BagError(
-                    f"topic {topic}: message data must be bytes, got {type(cdr_bytes).__name__}"
-                )
-            cdr_bytes = bytes(cdr_bytes)
-        if len(cdr_bytes) < 4:
-            raise BagError(
-                f"topic {topic}: {len(cdr_bytes)} bytes is too short for a CDR message "
-                "(the encapsulation header alone has 4)"
+        # The common case in one test; anything else (bytearray, int subclasses, errors)
+        # through the full checks.
+        if (
+            type(cdr_bytes) is not bytes
+            or len(cdr_bytes) < 4
+            or type(log_time_ns) is not int
+            or not 0 <= log_time_ns <= INT64_MAX
+            or (
+                publish_time_ns is not None
+                and (type(publish_time_ns) is not int or not 0 <= publish_time_ns <= INT64_MAX)
             )
-        if isinstance(log_time_ns, bool) or not isinstance(log_time_ns, int):
-            raise BagError(f"topic {topic}: log_time_ns={log_time_ns!r} must be an int [ns]")
-        if publish_time_ns is None:
+        ):
+            cdr_bytes, publish_time_ns = _checked(topic, cdr_bytes, log_time_ns, publish_time_ns)
+        elif publish_time_ns is None:
             publish_time_ns = log_time_ns
-        elif isinstance(publish_time_ns, bool) or not isinstance(publish_time_ns, int):
-            raise BagError(
-                f"topic {topic}: publish_time_ns={publish_time_ns!r} must be an int [ns] or None"
-            )
-        if not 0 <= log_time_ns <= INT64_MAX or not 0 <= publish_time_ns <= INT64_MAX:
-            raise BagError(
-                f"topic {topic}: times ({log_time_ns}, {publish_time_ns}) must be in [0, 2^63-1] ns"
-            )
         with self._lock:
+            self._add(topic, cdr_bytes, log_time_ns, publish_time_ns)
+
+    def write_many(
+        self, items: Iterable[tuple[str, bytes | bytearray | memoryview, int, int | None]]
+    ) -> None:
+        """Append serialized messages: ``(topic, cdr_bytes, log_time_ns, publish_time_ns)`` each.
+
+        The same as :meth:`write` for each item in order (the same checks; a bad item raises
+        after the items before it are written), with the lock taken once: ``items`` is
+        iterated with the lock held, so it must not call this writer.
+
+        Raises:
+            BagError: as :meth:`write`, or an item is not a 4-tuple.
+        """
+        with self._lock:
+            add = self._add
+            for item in items:
+                try:
+                    topic, cdr_bytes, log_time_ns, publish_time_ns = item
+                except (TypeError, ValueError):
+                    raise BagError(
+                        f"write_many: item {item!r:.80} is not "
+                        "(topic, cdr_bytes, log_time_ns, publish_time_ns)"
+                    ) from None
+                if (
+                    type(cdr_bytes) is not bytes
+                    or len(cdr_bytes) < 4
+                    or type(log_time_ns) is not int
+                    or not 0 <= log_time_ns <= INT64_MAX
+                    or (
+                        publish_time_ns is not None
+                        and (
+                            type(publish_time_ns) is not int
+                            or not 0 <= publish_time_ns <= INT64_MAX
+                        )
+                    )
+                ):
+                    cdr_bytes, publish_time_ns = _checked(
+                        topic, cdr_bytes, log_time_ns, publish_time_ns
+                    )
+                elif publish_time_ns is None:
+                    publish_time_ns = log_time_ns
+                add(topic, cdr_bytes, log_time_ns, publish_time_ns)
+
+    def _add(self, topic: str, data: bytes, log_time_ns: int, publish_time_ns: int) -> None:
+        """Append a checked message to the open chunk (:mod:`.chunk_builder`); lock held.
+
+        Without the chunk builder the instance's ``_add`` is :meth:`_add_plain`.
+        """
+        if self._closed or self._thread_error is not None or self._chunk is None:
             self._check_open()
-            info = self._topics.get(topic)
-            if info is None:
-                raise BagError(f"topic {topic} was not added; call add_topic() first")
-            if self._should_split(log_time_ns):
-                self._split()
-            writer = self._writer
-            assert writer is not None and self._stream is not None
-            channel_id = self._channel_ids.get(topic)
-            if channel_id is None:
-                channel_id = self._register(info)
-            writer.add_message(channel_id, log_time_ns, cdr_bytes, publish_time_ns, 0)
-            info.message_count += 1
-            self._files[-1].add(log_time_ns, topic)
-            self._dirty = True
-            # Track what is still in the open chunk, for the split-by-size estimate.
-            written = self._stream.tell()
-            if written != self._written:  # the writer closed a chunk by size
-                self._note_growth(written)
-            else:
-                self._pending_bytes += len(cdr_bytes) + 31 + 16  # record + index entry
+            if self._chunk is None:  # a split failed to open the next file
+                raise BagError(f"bag {self._folder} has no open file", self._folder)
+        channel_id = self._channel_ids.get(topic)
+        if channel_id is None and topic not in self._topics:
+            raise BagError(f"topic {topic} was not added; call add_topic() first")
+        if self._may_split and self._should_split(log_time_ns):
+            self._split()
+            channel_id = None
+        grew = False
+        if channel_id is None:
+            channel_id = self._register(self._topics[topic])
+            # Registering can close a chunk that is over the size with the new records.
+            grew = self._stream.tell() != self._written  # type: ignore[union-attr]
+        chunk = self._chunk
+        buffer = chunk.buffer
+        entries = chunk.message_indices.get(channel_id)
+        if entries is None:
+            entries = chunk.index_of(channel_id)
+        entries.append(log_time_ns)
+        entries.append(len(buffer))
+        buffer += _pack_message_header(
+            0x05, 22 + len(data), channel_id, 0, log_time_ns, publish_time_ns
+        )
+        buffer += data
+        chunk.num_messages += 1
+        stats = self._file
+        if log_time_ns < stats.start_ns:
+            stats.start_ns = log_time_ns
+        if log_time_ns > stats.end_ns:
+            stats.end_ns = log_time_ns
+        stats.message_count += 1
+        counts = stats.topic_counts
+        counts[topic] = counts.get(topic, 0) + 1
+        self._dirty = True
+        # Track what is still in the open chunk, for the split-by-size estimate (as below).
+        if len(buffer) > self._chunk_size:  # mcap's rule for closing a chunk by size
+            self._finalize_chunk()
+            self._note_growth(self._stream.tell())  # type: ignore[union-attr]
+        elif grew:
+            self._note_growth(self._stream.tell())  # type: ignore[union-attr]
+        else:
+            self._pending_bytes += len(data) + 31 + 16  # record + index entry
+
+    def _add_plain(self, topic: str, data: bytes, log_time_ns: int, publish_time_ns: int) -> None:
+        """Append a checked message through mcap's ``Writer.add_message``; lock held."""
+        self._check_open()
+        info = self._topics.get(topic)
+        if info is None:
+            raise BagError(f"topic {topic} was not added; call add_topic() first")
+        if self._should_split(log_time_ns):
+            self._split()
+        writer = self._writer
+        assert writer is not None and self._stream is not None
+        channel_id = self._channel_ids.get(topic)
+        if channel_id is None:
+            channel_id = self._register(info)
+        writer.add_message(channel_id, log_time_ns, data, publish_time_ns, 0)
+        self._files[-1].add(log_time_ns, topic)
+        self._dirty = True
+        # Track what is still in the open chunk, for the split-by-size estimate.
+        written = self._stream.tell()
+        if written != self._written:  # the writer closed a chunk by size
+            self._note_growth(written)
+        else:
+            self._pending_bytes += len(data) + 31 + 16  # record + index entry
 
     def update_custom_data(self, values: Mapping[str, str]) -> None:
         """Add (or replace) ``custom_data`` pairs; they are written when the bag is closed.
@@ -446,7 +602,7 @@ class BagWriter:
                 t.type,
                 t.qos,
                 t.type_hash,
-                files[-1].topic_counts.get(t.name, 0) if this_file_only else t.message_count,
+                sum(f.topic_counts.get(t.name, 0) for f in files),
             )
             for t in self._topics.values()
         ]
@@ -473,8 +629,11 @@ class BagWriter:
             use_summary_offsets=True,
             enable_crcs=True,
         )
+        if self._fast:
+            self._chunk, self._finalize_chunk = chunk_builder.install(self._writer)
         self._writer.start(profile=PROFILE, library=LIBRARY)
-        self._files.append(FileStats(rel))
+        self._file = FileStats(rel)
+        self._files.append(self._file)
         self._schema_ids = {}
         self._channel_ids = {}
         # rosbag2 writes its metadata into every file when it opens it (and again on close).
@@ -502,6 +661,7 @@ class BagWriter:
             stream.close()
             self._writer = None
             self._stream = None
+            self._chunk = None
             self._dirty = False
 
     def _register(self, info: _Topic) -> int:
