@@ -311,20 +311,19 @@ class RealtimeEdge:
         stamp = rec.stamp_ns
         wall_ns = int((rec.wall_s + self._wall_offset_s) * 1e9)
         t = self._topic
+        items = [(t["joint_states"], out["joint_states"], stamp, wall_ns),
+                 (t["head_pose"], out["head_pose"], stamp, wall_ns),
+                 (t["head_twist"], out["head_twist"], stamp, wall_ns)]
+        for key in ("side_forces", "wheel_slip"):
+            if key in out:
+                items.append((t[key], out[key], stamp, wall_ns + 1))
+        if "clock" in out:
+            items.append((t["clock"], out["clock"], stamp, wall_ns))
+        items += [(t["manipulability"], out["manipulability"], stamp, wall_ns + 2),
+                  (t["alpha_m"], out["alpha_m"], stamp, wall_ns + 3),
+                  (t["joint_commands"], out["joint_commands"], stamp, wall_ns + 4)]
         with self._lock:
-            w = self.bag
-            w.write(t["joint_states"], out["joint_states"], stamp, wall_ns)
-            w.write(t["head_pose"], out["head_pose"], stamp, wall_ns,
-                    tf=self.messages.tf(stamp, rec))
-            w.write(t["head_twist"], out["head_twist"], stamp, wall_ns)
-            for key in ("side_forces", "wheel_slip"):
-                if key in out:
-                    w.write(t[key], out[key], stamp, wall_ns + 1)
-            if "clock" in out:
-                w.write(t["clock"], out["clock"], stamp, wall_ns)
-            w.write(t["manipulability"], out["manipulability"], stamp, wall_ns + 2)
-            w.write(t["alpha_m"], out["alpha_m"], stamp, wall_ns + 3)
-            w.write(t["joint_commands"], out["joint_commands"], stamp, wall_ns + 4)
+            self.bag.write_many(items, tf=self.messages.tf(stamp, rec))
 
     def _publish_period(self, rec, out: dict[str, bytes], f_due: bool, clock_due: bool) -> None:
         """The topics on their sim-time schedule (the same bytes as the bag's)."""

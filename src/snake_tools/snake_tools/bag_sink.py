@@ -80,14 +80,35 @@ class BagSink:
         if name == self.head_pose_topic:
             self._write_tf(data, log_ns, publish_ns, tf)
 
-    def _write_tf(self, pose: bytes, log_ns: int, publish_ns: int, tf: bytes | None) -> None:
+    def write_many(self, items: Sequence[tuple[str, bytes, int, int]], *,
+                   tf: bytes | None = None) -> None:
+        """Write ``(name, data, log_ns, publish_ns)`` items in order as :meth:`write` does
+        (a ``head_pose`` brings its ``/tf`` right after it; ``tf``: its bytes), the writer's
+        lock taken once (:meth:`snake_bag.BagWriter.write_many`)."""
+        out = []
+        for item in items:
+            out.append(item)
+            if item[0] == self.head_pose_topic:
+                t = self._tf_of(item[1], tf)
+                if t is not None:
+                    out.append((nm.TOPIC_TF, t, item[2], item[3]))
+        self.writer.write_many(out)
+
+    def _tf_of(self, pose: bytes, tf: bytes | None) -> bytes | None:
+        """The ``/tf`` of a pose (None: the pose has none), ``/tf`` declared at the first."""
         if tf is None:
             try:
                 tf = cdr.tf_from_head_pose(pose, self._tf_encoder)
             except MessageError:
-                return  # the pose is recorded as it came; it has no transform
+                return None  # the pose is recorded as it came; it has no transform
         if nm.TOPIC_TF not in self._topics:
             self.add_topic(nm.TOPIC_TF, nm.TF_TYPE, self._tf_qos)
+        return tf
+
+    def _write_tf(self, pose: bytes, log_ns: int, publish_ns: int, tf: bytes | None) -> None:
+        tf = self._tf_of(pose, tf)
+        if tf is None:
+            return
         try:
             self.writer.write(nm.TOPIC_TF, tf, log_ns, publish_ns)
         except BagError:
