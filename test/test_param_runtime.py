@@ -218,10 +218,11 @@ def test_help_and_descriptors_mark_what_is_writable():
 
 
 def test_ros2_param_describe_set_and_get_against_a_running_controller(tmp_path):
-    from ros2_command import run_ros2
+    from ros2_command import ros2, run_ros2
     from rosproc import Suite, require_executables, wait_for
 
     require_executables(("snake_controller", "controller"))
+    ros2()  # skips without the ROS 2 command line, before any process is started
     suite = Suite("test_param_runtime-ros2", tmp_path)
     try:
         ctl = suite.start("snake_controller", "controller")
@@ -263,5 +264,7 @@ def test_ros2_param_describe_set_and_get_against_a_running_controller(tmp_path):
         ctl.wait_for_output(r"parameters changed: lookahead_m: 2\.0 -> 1\.5", 10.0)
         assert ctl.running
     finally:
-        run_ros2(suite, "daemon", "stop")
-        assert suite.close() == []
+        try:
+            run_ros2(suite, "daemon", "stop")
+        finally:  # the controller goes whatever the daemon did
+            assert suite.close() == []
