@@ -551,7 +551,7 @@ def test_bench_sim_quick_run(tmp_path):
 
 def test_bench_mujoco_model_starts_in_the_same_state(tmp_path):
     """The MuJoCo comparison model starts where the simulator does (only with mujoco)."""
-    mujoco = pytest.importorskip("mujoco")
+    import mujoco  # requirements.txt: the outside reference runs under make test, never skipped
     import importlib.util
     import sys
 

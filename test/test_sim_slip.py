@@ -402,7 +402,7 @@ def test_from_rest_exact_stalls_and_coulomb_gets_into_the_gait(slip_runs):
 
 def test_from_rest_coulomb_matches_mujoco(slip_runs):
     """mu = 2: steady centre-of-mass speed within 5 %, distance in 20 s within 15 %."""
-    mujoco = pytest.importorskip("mujoco")
+    import mujoco  # requirements.txt: the outside reference runs under make test, never skipped
     bench, runs = slip_runs
     mj = bench.run_mujoco(mujoco, 2.0)
     ours = runs["coulomb"]
