@@ -550,10 +550,11 @@ def test_bench_sim_quick_run(tmp_path):
 
 
 def test_bench_mujoco_model_starts_in_the_same_state(tmp_path):
-    """The MuJoCo comparison model starts where the simulator does (only with mujoco)."""
-    import mujoco  # requirements.txt: the outside reference runs under make test, never skipped
+    """The MuJoCo comparison model starts where the simulator does."""
     import importlib.util
     import sys
+
+    import mujoco  # requirements.txt: the outside reference runs under make test, never skipped
 
     spec = importlib.util.spec_from_file_location("bench_sim", ROOT / "bench" / "bench_sim.py")
     bench = importlib.util.module_from_spec(spec)
