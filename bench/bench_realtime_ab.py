@@ -30,6 +30,7 @@ sys.path.insert(0, str(REPO / "bench"))
 sys.path.insert(0, str(REPO / "test"))
 
 import bench_realtime  # noqa: E402
+import bench_ros_ab  # noqa: E402
 
 KEYS = ("us_physics", "us_control", "us_handoff", "us_loop", "us_record", "us_publish",
         "us_edge", "late_pct", "rtf")
@@ -44,12 +45,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--rt-priority", type=int, default=50)
     p.add_argument("--qos", action="store_true", help="--cpu-latency-qos in every run")
     args = p.parse_args(argv)
-    prefixes = []
-    for item in args.prefix:
-        name, _, path = item.partition("=")
-        if not path or not (Path(path) / "lib" / "snake_bringup" / "snake-realtime").exists():
-            p.error(f"--prefix {item!r}: no lib/snake_bringup/snake-realtime under {path!r}")
-        prefixes.append((name, path))
+    prefixes = bench_ros_ab.parse_prefixes(p, args.prefix, "snake_bringup/snake-realtime")
     print(f"# bench_realtime_ab ({platform.node()}, {os.cpu_count()} cores, load "
           f"{os.getloadavg()[0]:.2f}, {time.strftime('%Y-%m-%d %H:%M')}, "
           f"OPENBLAS_NUM_THREADS={os.environ.get('OPENBLAS_NUM_THREADS', 'unset')})\n")

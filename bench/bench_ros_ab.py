@@ -33,6 +33,19 @@ KEYS = ("rtf", "latency_median_ms", "latency_p99_ms", "answered", "deadline_miss
         "jitter_p99_ms", "us_sim", "us_controller")
 
 
+def parse_prefixes(parser: argparse.ArgumentParser, items: list[str],
+                   executable: str) -> list[tuple[str, str]]:
+    """``NAME=PATH`` items as ``(name, path)``; an install without ``lib/<executable>`` is
+    a parser error naming it."""
+    prefixes = []
+    for item in items:
+        name, _, path = item.partition("=")
+        if not path or not (Path(path) / "lib" / executable).exists():
+            parser.error(f"--prefix {item!r}: no lib/{executable} under {path!r}")
+        prefixes.append((name, path))
+    return prefixes
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--prefix", action="append", required=True, metavar="NAME=PATH",
@@ -42,12 +55,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--window-s", type=float, default=15.0)
     p.add_argument("--no-record", action="store_true")
     args = p.parse_args(argv)
-    prefixes = []
-    for item in args.prefix:
-        name, _, path = item.partition("=")
-        if not path or not (Path(path) / "lib" / "snake_sim" / "simulator").exists():
-            p.error(f"--prefix {item!r}: no lib/snake_sim/simulator under {path!r}")
-        prefixes.append((name, path))
+    prefixes = parse_prefixes(p, args.prefix, "snake_sim/simulator")
     print(f"# bench_ros_ab ({os.cpu_count()} cores, load {os.getloadavg()[0]:.2f}, "
           f"{time.strftime('%Y-%m-%d %H:%M')}): separate processes, free running, "
           f"{args.control_hz:g} Hz, n = 10, recorder {'off' if args.no_record else 'on'}, "

@@ -135,6 +135,26 @@ def _fast_path_available() -> bool:
     return False
 
 
+def _message(
+    topic: str, cdr_bytes: Any, log_time_ns: Any, publish_time_ns: Any
+) -> tuple[bytes, int]:
+    """A message's ``(cdr_bytes, publish_time_ns)`` as written: the common case (bytes, int
+    times in range) in one test; anything else (bytearray, int subclasses, errors) through
+    :func:`_checked`'s full checks and messages."""
+    if (
+        type(cdr_bytes) is not bytes
+        or len(cdr_bytes) < 4
+        or type(log_time_ns) is not int
+        or not 0 <= log_time_ns <= INT64_MAX
+        or (
+            publish_time_ns is not None
+            and (type(publish_time_ns) is not int or not 0 <= publish_time_ns <= INT64_MAX)
+        )
+    ):
+        return _checked(topic, cdr_bytes, log_time_ns, publish_time_ns)
+    return cdr_bytes, log_time_ns if publish_time_ns is None else publish_time_ns
+
+
 def _checked(
     topic: str, cdr_bytes: Any, log_time_ns: Any, publish_time_ns: Any
 ) -> tuple[bytes, int]:
@@ -396,21 +416,7 @@ class BagWriter:
             BagError: unknown topic, bad data or times, writer closed, or the flush thread
                 failed (the error it met).
         """
-        # The common case in one test; anything else (bytearray, int subclasses, errors)
-        # through the full checks.
-        if (
-            type(cdr_bytes) is not bytes
-            or len(cdr_bytes) < 4
-            or type(log_time_ns) is not int
-            or not 0 <= log_time_ns <= INT64_MAX
-            or (
-                publish_time_ns is not None
-                and (type(publish_time_ns) is not int or not 0 <= publish_time_ns <= INT64_MAX)
-            )
-        ):
-            cdr_bytes, publish_time_ns = _checked(topic, cdr_bytes, log_time_ns, publish_time_ns)
-        elif publish_time_ns is None:
-            publish_time_ns = log_time_ns
+        cdr_bytes, publish_time_ns = _message(topic, cdr_bytes, log_time_ns, publish_time_ns)
         with self._lock:
             self._add(topic, cdr_bytes, log_time_ns, publish_time_ns)
 
@@ -436,24 +442,8 @@ class BagWriter:
                         f"write_many: item {item!r:.80} is not "
                         "(topic, cdr_bytes, log_time_ns, publish_time_ns)"
                     ) from None
-                if (
-                    type(cdr_bytes) is not bytes
-                    or len(cdr_bytes) < 4
-                    or type(log_time_ns) is not int
-                    or not 0 <= log_time_ns <= INT64_MAX
-                    or (
-                        publish_time_ns is not None
-                        and (
-                            type(publish_time_ns) is not int
-                            or not 0 <= publish_time_ns <= INT64_MAX
-                        )
-                    )
-                ):
-                    cdr_bytes, publish_time_ns = _checked(
-                        topic, cdr_bytes, log_time_ns, publish_time_ns
-                    )
-                elif publish_time_ns is None:
-                    publish_time_ns = log_time_ns
+                cdr_bytes, publish_time_ns = _message(topic, cdr_bytes, log_time_ns,
+                                                      publish_time_ns)
                 add(topic, cdr_bytes, log_time_ns, publish_time_ns)
 
     def _add(self, topic: str, data: bytes, log_time_ns: int, publish_time_ns: int) -> None:

@@ -90,6 +90,7 @@ class RealtimeEdge:
                  rt_priority: int = 50, manipulability: bool = True,
                  cpu_latency_qos: bool = False) -> None:
         from snake_controller.factory import ControllerFactory
+        from snake_msgs_py import cdr
         from snake_msgs_py import conventions as cv
         from snake_sim.realtime import LoopSpec
         from snake_sim.streams import PeriodMessages
@@ -97,6 +98,7 @@ class RealtimeEdge:
         # imported here, not at module level: the spawned loop process imports this module
         # (as its __main__ under ``python -m``) and must not load rclpy
         self._cv = cv
+        self._cdr = cdr
         sim_cfg, ctl_cfg = self._make_nodes(context, manipulability)
         self.config = sim_cfg
         self.params = sim_cfg.robot
@@ -111,7 +113,7 @@ class RealtimeEdge:
         # the robot's frames from the nodes' namespace (snake_msgs_py.names.frames)
         self.frames = cv.frames(self.sim_node.get_namespace())
         self._coulomb = sim_cfg.sim.contact.model == "coulomb"
-        self.messages = PeriodMessages(self.params.n_links, self.frames, coulomb=self._coulomb)
+        self.messages = PeriodMessages(self.params.n_links, self.frames)
         self._make_publishers()
         self._make_schedules(sim_cfg)
         self._lock = threading.Lock()  # the bag and the counters: drain thread and executor
@@ -368,9 +370,7 @@ class RealtimeEdge:
             self.counts["goals"] += 1
             clog.info(f"new goal in force in the loop: {text}")
             # the goal is in the bag (written on arrival) and in force: acknowledge it
-            from snake_msgs_py import cdr
-
-            self._pub_goal_ack.publish(cdr.goal_ack_bytes(
+            self._pub_goal_ack.publish(self._cdr.goal_ack_bytes(
                 stamp, self.ctl_node.get_fully_qualified_name()))
         else:
             self.counts["rejected_goals"] += 1
@@ -420,8 +420,7 @@ class RealtimeEdge:
         return self.loop_values | {f"edge_{k}": v for k, v in self.counts.items()}
 
     def _publish_diagnostics(self) -> None:
-        from snake_msgs_py import cdr
-
+        cdr = self._cdr
         v = self.diagnostics_values()
         bad = v.get("record_overflows", 0) or v.get("diverged", 0)
         text = (f"real-time loop, {v.get('mode', '?')}, t = {v.get('sim_time_s', 0.0):.2f} s, "

@@ -179,6 +179,7 @@ class ControlLoop:
         self.on_command = on_command
         self.on_period = on_period
         n = sim.n_links
+        self._layout = layout_for(n)
         self._blank = PeriodRecord.blank(n).values
         self._tick: tuple[float, float] | None = None  # mark_tick: (wall_s, lateness_s)
         self._zero = np.zeros(n - 1)
@@ -476,7 +477,7 @@ class ControlLoop:
         """The record of a period from the current state (or ``state`` at ``stamp_ns``) with
         ``tau_Nm`` and ``output``: what :attr:`on_period` gets after a step, and what an
         offline run records for its last state, whose command is computed but not applied."""
-        rec = PeriodRecord(self.record_layout, self._blank.copy())
+        rec = PeriodRecord(self._layout, self._blank.copy())
         if state is None:
             state, stamp_ns = self._report, self.stamp_ns
         periods = stamp_ns // self.period_ns
@@ -487,7 +488,7 @@ class ControlLoop:
     @property
     def record_layout(self) -> PeriodLayout:
         """The :class:`snake_sim.period.PeriodLayout` of this loop's records."""
-        return layout_for(self._sim.n_links)
+        return self._layout
 
     def _new_state(self) -> None:
         self._periods += 1

@@ -191,7 +191,7 @@ class SimulatorNode(ConfiguredNode):
         # the loop's streams (snake_sim.streams: the encoders and their sim-time schedule,
         # shared with the real-time edge), in the robot's frames (names.frames: odom shared)
         self.frames = cv.frames(self.get_namespace())
-        self._messages = StateMessages(n, self.frames, coulomb=self._coulomb)
+        self._messages = StateMessages(n, self.frames)
         self._clock_every = Every(cfg.clock_period_s)
         self._f_every = Every(cfg.side_forces_period_s)
         self._last_f_ns = -1

@@ -67,9 +67,8 @@ class StateMessages:
     """The state streams of one robot (module docstring), in its frames
     (:func:`snake_msgs_py.names.frames`)."""
 
-    def __init__(self, n_links: int, frames: cv.Frames, *, coulomb: bool = False) -> None:
+    def __init__(self, n_links: int, frames: cv.Frames) -> None:
         self.frames = frames
-        self.coulomb = bool(coulomb)
         self._js = cdr.JointStateEncoder(cv.joint_names(n_links))
         self._pose = cdr.PoseEncoder(frames.world)
         self._tf = cdr.head_transform_encoder(frames)
@@ -109,8 +108,8 @@ class PeriodMessages(StateMessages):
     """:class:`StateMessages` and the streams of a period record: the command applied over
     the period and the controller's sigma2 and alpha_m."""
 
-    def __init__(self, n_links: int, frames: cv.Frames, *, coulomb: bool = False) -> None:
-        super().__init__(n_links, frames, coulomb=coulomb)
+    def __init__(self, n_links: int, frames: cv.Frames) -> None:
+        super().__init__(n_links, frames)
         self._cmd = cdr.JointStateEncoder(cv.joint_names(n_links), command=True)
         self._s2 = cdr.Float64Encoder()
         self._am = cdr.VectorEncoder(frames.world)
