@@ -268,3 +268,39 @@ def test_ros2_param_describe_set_and_get_against_a_running_controller(tmp_path):
             run_ros2(suite, "daemon", "stop")
         finally:  # the controller goes whatever the daemon did
             assert suite.close() == []
+
+
+def test_ros2_param_set_of_a_publish_period_on_the_real_time_edge(tmp_path):
+    """In the real-time mode the simulator's publish periods are writable as on the separate
+    simulator node: set, refused by the field's rule, and the markers then come at the new
+    period."""
+    from ros2_command import ros2, run_ros2
+    from rosproc import Suite, require_executables, wait_for
+
+    require_executables(("snake_bringup", "snake-realtime"))
+    ros2()  # skips without the ROS 2 command line, before any process is started
+    suite = Suite("test_param_runtime-edge", tmp_path)
+    try:
+        edge = suite.start("snake_bringup", "snake-realtime", "--rt-priority", "0",
+                           "--ros-args", "-p", "simulator:mode:=free_running")
+        edge.wait_for_output(r"loop process \d+ started", 60.0)
+        rc, out = run_ros2(suite, "daemon", "start")  # one daemon of this domain, stopped below
+        assert rc == 0, out
+
+        def set_marker_period(value: str) -> str:
+            return run_ros2(suite, "param", "set", "/simulator", "marker_period_s", value)[1]
+
+        out = wait_for(lambda: (lambda o: o if "Set parameter" in o else "")(
+            set_marker_period("0.5")), 30.0, "ros2 param set on the edge")
+        assert "Set parameter successful" in out
+        edge.wait_for_output(r"publish periods: .*markers 0\.5 s", 10.0)
+        refused = set_marker_period("-1.0")
+        assert "Setting parameter failed" in refused and "-1.0" in refused
+        rc, got = run_ros2(suite, "param", "get", "/simulator", "marker_period_s")
+        assert rc == 0 and "Double value is: 0.5" in got
+        assert edge.running
+    finally:
+        try:
+            run_ros2(suite, "daemon", "stop")
+        finally:
+            assert suite.close() == []

@@ -152,7 +152,9 @@ class RealtimeEdge:
         self.nodes: list = []
         self.sim_node = Node("simulator", context=context)
         self.nodes.append(self.sim_node)
-        sim_cfg: SimulatorNodeConfig = declare(self.sim_node, SimulatorNodeConfig)
+        # its publish periods are writable as on the separate simulator node
+        sim_cfg: SimulatorNodeConfig = declare(self.sim_node, SimulatorNodeConfig,
+                                               on_change=self._sim_config_changed)
         self.ctl_node = Node("controller", context=context)
         self.nodes.append(self.ctl_node)
         ctl_cfg: ControllerNodeConfig = declare(self.ctl_node, ControllerNodeConfig)
@@ -210,8 +212,8 @@ class RealtimeEdge:
         self._pub_goal_ack = cn.create_publisher(Header, cv.TOPIC_GOAL_ACCEPTED,
                                                  cv.QOS_GOAL_ACCEPTED)
         add_loop_services(sn, self._reset, self._pause)
-        sn.create_timer(self.config.diagnostics_period_s, self._publish_diagnostics,
-                        clock=steady_clock())
+        self._diag_timer = sn.create_timer(self.config.diagnostics_period_s,
+                                           self._publish_diagnostics, clock=steady_clock())
 
     def _make_schedules(self, sim_cfg) -> None:
         """The sim-time schedules: into the bag every period, side_forces and /clock at their
@@ -228,6 +230,33 @@ class RealtimeEdge:
         self._markers = RobotMarkers(self.params, period_s=sim_cfg.marker_period_s,
                                      trail_length=sim_cfg.trail_length,
                                      frame_id=self.frames.world, coulomb=self._coulomb)
+        self._retime_to = None  # a run-time change of the periods, for the drain thread
+
+    def _sim_config_changed(self, old, new) -> None:
+        """``ros2 param set /simulator ...`` of a publish period (executor thread): the
+        diagnostics timer is made anew here; the streams are retimed by the drain thread at
+        its next record (the next message one new period after the last), as on the
+        simulator node."""
+        from snake_node_kit.runner import steady_clock
+
+        self.config = new
+        self._retime_to = new
+        if new.diagnostics_period_s != old.diagnostics_period_s:
+            self.sim_node.destroy_timer(self._diag_timer)
+            self._diag_timer = self.sim_node.create_timer(
+                new.diagnostics_period_s, self._publish_diagnostics, clock=steady_clock())
+        self.sim_node.get_logger().info(
+            f"publish periods: /clock {new.clock_period_s:g} s, side_forces "
+            f"{new.side_forces_period_s:g} s, markers {new.marker_period_s:g} s")
+
+    def _retime(self, cfg) -> None:
+        for every, period_s in ((self._record_f, cfg.side_forces_period_s),
+                                (self._publish_f, cfg.side_forces_period_s),
+                                (self._record_clock, cfg.clock_period_s),
+                                (self._publish_clock, cfg.clock_period_s),
+                                (self._markers, cfg.marker_period_s)):
+            if every.period_ns != int(round(period_s * 1e9)):
+                every.retime(period_s)
 
     def spec(self):
         """The :class:`snake_sim.realtime.LoopSpec` the loop process runs."""
@@ -280,6 +309,9 @@ class RealtimeEdge:
 
     def _on_record(self, data) -> None:
         c0 = time.thread_time()
+        if self._retime_to is not None:
+            cfg, self._retime_to = self._retime_to, None
+            self._retime(cfg)
         rec = self.layout.unpack(data)
         stamp = rec.stamp_ns
         self._latest_stamp = stamp
