@@ -117,6 +117,11 @@ def require_executables(*pairs: tuple[str, str]) -> None:
         pytest.skip(str(exc))
 
 
+#: How long Suite.close waits for processes of its token to end after its own have stopped,
+#: before it kills and reports them [s].
+LEFT_GRACE_S = 2.0
+
+
 def close_suite(suite: Suite) -> None:
     """Close ``suite`` and fail when it left a process behind."""
     left = suite.close()
@@ -360,7 +365,13 @@ class Suite:
         try:
             for p in reversed(self.procs):
                 p.stop()
+            # a helper that ends with its parent (multiprocessing's resource tracker ends when
+            # it reads the end of its pipe) may need a moment after the parent is reaped
+            deadline = time.monotonic() + LEFT_GRACE_S
             left = processes_with_token(self.token)
+            while left and time.monotonic() < deadline:
+                time.sleep(0.05)
+                left = processes_with_token(self.token)
             for pid in left:
                 try:
                     os.kill(pid, signal.SIGKILL)
