@@ -10,8 +10,12 @@
   <exec_depend>snake_model</exec_depend>
   <exec_depend>snake_sim</exec_depend>
   <exec_depend>snake_controller</exec_depend>
+  <exec_depend>snake_study</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-gymnasium</exec_depend>
+  <exec_depend>python3-cma</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 
