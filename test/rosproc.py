@@ -305,7 +305,13 @@ class RosProcess:
             try:
                 self.proc.wait(timeout=grace_s)
             except subprocess.TimeoutExpired:
-                self.kill()
+                # the suite's executables print their threads' stacks on SIGUSR1 (into the
+                # output a failing test shows): where it hung, before it is killed
+                self.signal(signal.SIGUSR1)
+                try:
+                    self.proc.wait(timeout=1.0)
+                except subprocess.TimeoutExpired:
+                    self.kill()
         return self.proc.returncode
 
 

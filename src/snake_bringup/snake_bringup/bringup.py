@@ -78,6 +78,8 @@ PROG = "snake-bringup"
 
 STARTUP_TIMEOUT_S = 60.0
 STOP_GRACE_S = 10.0
+#: How long a node that did not stop gets to write its stacks (SIGUSR1) before SIGKILL [s].
+STACK_DUMP_WAIT_S = 1.0
 #: Packages whose install prefixes the children get in AMENT_PREFIX_PATH.
 SUITE_PACKAGES = ("snake_model", "snake_bag", "snake_msgs_py", "snake_node_kit", "snake_sim",
                   "snake_controller", "snake_tools", "snake_bringup")
@@ -130,6 +132,19 @@ class NodeProcess:
                 os.killpg(self.proc.pid, signal.SIGINT)
             except ProcessLookupError:
                 pass
+
+    def dump_stack(self, wait_s: float = STACK_DUMP_WAIT_S) -> None:
+        """Ask the node for its threads' stacks (SIGUSR1: :mod:`snake_node_kit.runner`), into
+        its log, and give it up to ``wait_s`` [s] to write them."""
+        if self.proc is None or self.proc.poll() is not None:
+            return
+        try:
+            os.kill(self.proc.pid, signal.SIGUSR1)
+        except ProcessLookupError:
+            return
+        deadline = time.monotonic() + wait_s
+        while self.proc.poll() is None and time.monotonic() < deadline:
+            time.sleep(0.02)
 
     def kill(self) -> None:
         if self.proc is not None and self.proc.poll() is None:
@@ -499,6 +514,9 @@ def _run(args: argparse.Namespace, plan: _Plan) -> int:
     from rclpy.executors import ExternalShutdownException
     from rclpy.signals import SignalHandlerOptions
 
+    from snake_node_kit.runner import register_stack_dump
+
+    register_stack_dump()  # SIGUSR1: where this process is, as in every node of the suite
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     watch = _Watch()
     # the process that holds the simulator: it starts last and stops first
@@ -522,7 +540,7 @@ def _run(args: argparse.Namespace, plan: _Plan) -> int:
     if failed:
         for n in plan.nodes:
             if any(f.startswith(n.name) for f in failed):
-                print(f"--- last lines of {n.log_path}:\n{n.tail()}", file=sys.stderr)
+                print(f"--- last lines of {n.log_path}:\n{n.tail(60)}", file=sys.stderr)
         print(f"{PROG}: FAILED: {'; '.join(failed)}", file=sys.stderr)
         return 1
     print(f"snake-bringup: stopped ({stop_reason}); logs in {plan.log_dir}")
@@ -614,6 +632,7 @@ def _stop(nodes: list[NodeProcess], simulator: NodeProcess) -> list[str]:
         while n.poll() is None and time.monotonic() < deadline:
             time.sleep(0.02)
         if n.poll() is None:
+            n.dump_stack()  # where it hangs, into its log (printed with the failure)
             n.kill()
             killed.append(f"{n.name} (did not stop within {STOP_GRACE_S:g} s)")
     for n in nodes:

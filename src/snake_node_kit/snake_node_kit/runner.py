@@ -37,6 +37,10 @@ nodes, the recorder); the replay tool, which publishes from its own loop, uses
 * ``-h`` / ``--help`` (outside ``--ros-args``) prints :func:`node_help` (what the node does,
   how to set its parameters, each declared parameter with default, unit and range) and exits
   0 before rclpy is initialised: no DDS participant is made.
+* ``SIGUSR1`` prints the Python stack of every thread to stderr (:mod:`faulthandler`, from C:
+  it works while the main thread is stuck inside a compiled call too) and the process goes
+  on. snake-bringup and the tests send it to a node that did not stop within its grace
+  period, just before they kill it, so its log says where it hung.
 * Fast DDS profile: before rclpy is initialised, :func:`select_fastdds_profile` points
   ``FASTRTPS_DEFAULT_PROFILES_FILE`` (the name Fast DDS 2.14 reads) at the shipped
   ``share/snake_node_kit/config/fastdds.xml`` (heartbeats every 50 ms, 4 MiB socket buffers;
@@ -45,6 +49,7 @@ nodes, the recorder); the replay tool, which publishes from its own loop, uses
 
 from __future__ import annotations
 
+import faulthandler
 import signal
 import sys
 import threading
@@ -57,8 +62,8 @@ from snake_node_kit.cli import print_error
 from snake_node_kit.node_fields import DEFAULT_EXECUTOR, EXECUTORS
 
 __all__ = ["EXECUTORS", "DEFAULT_EXECUTOR", "bad_input_errors", "help_requested",
-           "make_executor", "node_help", "parameters_help", "ros_process", "run_node",
-           "select_fastdds_profile", "shutdown_quietly", "spin_until", "steady_clock",
+           "make_executor", "node_help", "parameters_help", "register_stack_dump", "ros_process",
+           "run_node", "select_fastdds_profile", "shutdown_quietly", "spin_until", "steady_clock",
            "stop_handler"]
 
 #: Environment variables through which Fast DDS reads an XML profile file.
@@ -177,6 +182,7 @@ def ros_process(args: list[str] | None = None, *,
 
     for sig in previous:
         signal.signal(sig, on_signal)
+    register_stack_dump()
     select_fastdds_profile()
     from snake_node_kit.overrides import set_process_arguments
 
@@ -192,6 +198,15 @@ def ros_process(args: list[str] | None = None, *,
             # its own handlers to the default while it exits, but leaves an ignored signal
             # ignored, so the repeat cannot kill it there either)
             signal.signal(sig, signal.SIG_IGN if stop.is_set() else handler)
+
+
+def register_stack_dump(signum: int = signal.SIGUSR1) -> None:
+    """Make ``signum`` (default SIGUSR1) print every thread's Python stack to stderr and let the
+    process go on (:func:`faulthandler.register`; a no-op where stderr has no file number)."""
+    try:
+        faulthandler.register(signum, file=sys.stderr, all_threads=True, chain=False)
+    except (AttributeError, ValueError, OSError, RuntimeError):
+        pass  # stderr replaced by an object without a file descriptor (an embedding host)
 
 
 def help_requested(args: Sequence[str] | None = None) -> bool:
