@@ -40,6 +40,7 @@ PYTHON_KEYS = {
     "foxglove_websocket": "python3-foxglove-websocket",
     "distributed": "python3-distributed",
     "faster_fifo": "python3-faster-fifo",
+    "gymnasium": "python3-gymnasium",
 }
 #: Imports that come with a ROS package under another name.
 ROS_MODULES = {"rclpy": "rclpy", "ament_index_python": "ament_index_python",

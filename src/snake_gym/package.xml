@@ -9,8 +9,8 @@
 
   <exec_depend>snake_model</exec_depend>
   <exec_depend>snake_sim</exec_depend>
-  <exec_depend>snake_controller</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-numba</exec_depend>
   <exec_depend>python3-gymnasium</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
