@@ -12,6 +12,7 @@
   <exec_depend>snake_controller</exec_depend>
   <exec_depend>snake_study</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-numba</exec_depend>
   <exec_depend>python3-gymnasium</exec_depend>
   <exec_depend>python3-cma</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
