@@ -21,8 +21,8 @@ search:
           kd_Nms_per_rad: 0.5, k_steer: 0.0}
   bounds:
     a_rad: [0.05, 1.0]
-    omega_radps: [-8.0, 0.0]
-    T_waves: [0.5, 2.0]
+    omega_radps: [-12.0, 0.0]
+    T_waves: [0.5, 3.0]
     kp_Nm_per_rad: [0.5, 20.0]
     kd_Nms_per_rad: [0.0, 2.0]
     k_steer: [-2.0, 2.0]
@@ -30,6 +30,7 @@ search:
 # Held-out episodes: one per seed and contact model (both modes get the same draws).
 compare:
   seeds: [101, 102, 103, 104, 105]
+  contact_models: [exact, coulomb]
   # KIND:TAU_MAX: the baseline clips its own torques at TAU_MAX [N m] (docs/slip.md chose
   # 1 N m for the coulomb mode; without it the paper's controller diverges at the start)
   controllers: [learned, serpenoid, proposed, "proposed:1.0"]

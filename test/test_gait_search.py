@@ -125,14 +125,15 @@ def test_policy_file_round_trip_and_errors(tmp_path, rng):
 
 # ------------------------------------------------------------------------------ config
 
-def test_shipped_config_loads():
-    cfg = search.load_search_config(CONFIG)
+@pytest.mark.parametrize("name", ["gait_search.yaml", "gait_search_exact.yaml"])
+def test_shipped_config_loads(name):
+    cfg = search.load_search_config(ROOT / "config" / name)
     assert np.all(cfg.low <= cfg.start) and np.all(cfg.start <= cfg.high)
     # the start is the serpenoid baseline of the suite
     s = SerpenoidConfig()
     assert cfg.start.tolist() == [s.a_rad, s.omega_radps, s.T_waves, s.kp_Nm_per_rad,
                                   s.kd_Nms_per_rad, 0.0]
-    assert set(cfg.env.contact_models) == {"exact", "coulomb"}
+    assert set(cfg.compare_models) == {"exact", "coulomb"}
 
 
 @pytest.mark.parametrize("change, match", [
@@ -310,3 +311,98 @@ def test_shipped_policy_loads_and_runs():
     ctl = LearnedGaitController(SnakeParams(n_links=pol.n_links), policy_file=SHIPPED_POLICY)
     out = ctl.compute(0.0, np.zeros(pol.n_links), np.zeros(2), np.array([0.05, 0.0]))
     assert out.tau_Nm.shape == (pol.n_links - 1,) and np.isfinite(out.tau_Nm).all()
+
+
+# ------------------------------------------------------------------------------ deployment
+
+def _plugin_config_or_skip(policy_file: Path) -> ControllerConfig:
+    """The controller config that chooses the learned gait by name, or a skip naming why the
+    plugin mechanism (controller kinds found by entry point) is not on this tree."""
+    from snake_controller.factory import make_controller
+    from snake_gym.plugin import PLUGIN_NAME
+
+    try:
+        cfg = ControllerConfig(plugin_config=str(policy_file))
+    except TypeError as exc:
+        pytest.skip(f"the controller plugin mechanism is not on this tree (ControllerConfig "
+                    f"has no plugin_config: {exc})")
+    try:
+        make_controller(PLUGIN_NAME, SnakeParams(), cfg)
+    except ControllerConfigError as exc:
+        pytest.skip(f"the controller plugin mechanism is not on this tree: make_controller"
+                    f"({PLUGIN_NAME!r}) says {exc}")
+    return cfg
+
+
+def _offline_torques(policy_file: Path, duration_s: float) -> np.ndarray:
+    """The torques of the offline rollout (the env, exact mode, the x axis as the goal)."""
+    pol = gait.load_policy(policy_file)
+    taus = []
+    search.episode_return(EnvConfig(n_links=pol.n_links, episode_s=duration_s),
+                          Episode("exact", 2.0, 0.0), search.gait_act(pol.params, 3.0),
+                          lambda rep, tau: taus.append(tau))
+    return np.array(taus)
+
+
+def test_lockstep_ros_node_gives_the_offline_rollouts_torques(tmp_path):
+    """snake-bringup (lockstep, separate nodes) with the learned gait chosen by name: the
+    recorded commands equal the offline rollout's torques for the same states."""
+    _plugin_config_or_skip(SHIPPED_POLICY)
+    import rosproc as rp
+    from test_ros_processes import namespaced_params
+
+    from snake_gym.plugin import PLUGIN_NAME
+    from snake_study.load_bag import load_run
+
+    rp.require_executables(("snake_bringup", "snake-bringup"))
+    params = namespaced_params(tmp_path / "snake.yaml", {"controller": {
+        "kind": PLUGIN_NAME, "plugin_config": str(SHIPPED_POLICY)}})
+    suite = rp.Suite(f"{__name__}.lockstep", tmp_path)
+    try:
+        bag = tmp_path / "bag"
+        rc, out = suite.run("snake_bringup", "snake-bringup", "--config", str(params),
+                            "--duration", "1.5", "--record", str(bag), "--mode", "lockstep",
+                            "--log-dir", str(tmp_path / "logs"), timeout_s=120.0)
+        assert rc == 0, out
+        run = load_run(bag)
+        ref = _offline_torques(SHIPPED_POLICY, 1.5)
+        assert run.tau.shape[0] >= 150
+        np.testing.assert_array_equal(run.tau[:150], ref[:150])
+    finally:
+        assert suite.close() == []
+
+
+def test_real_time_loop_at_1_khz_records_every_period(tmp_path):
+    """snake-realtime, free running at 1 kHz with the learned gait in the loop: every period
+    stepped is in the bag (states and commands), nothing dropped."""
+    _plugin_config_or_skip(SHIPPED_POLICY)
+    import json
+
+    import rosproc as rp
+
+    from snake_bag import bag_info
+    from snake_gym.plugin import PLUGIN_NAME
+
+    rp.require_executables(("snake_bringup", "snake-realtime"))
+    suite = rp.Suite(f"{__name__}.realtime", tmp_path)
+    try:
+        bag, stats = tmp_path / "bag", tmp_path / "stats.json"
+        rc, out = suite.run("snake_bringup", "snake-realtime", "--record", str(bag),
+                            "--duration", "1", "--stats-json", str(stats),
+                            "--rt-priority", "0", "--ros-args",
+                            "-p", "simulator:mode:=free_running",
+                            "-p", "simulator:control_period_s:=0.001",
+                            "-p", f"controller:kind:={PLUGIN_NAME}",
+                            "-p", f"controller:plugin_config:={SHIPPED_POLICY}",
+                            timeout_s=120.0)
+        assert rc == 0, out
+        numbers = json.loads(stats.read_text())
+        steps = numbers["steps"]
+        assert steps >= 1000 and numbers["edge_records"] == steps
+        assert numbers["record_overflows"] == 0
+        counts = {t["name"]: t["message_count"] for t in bag_info(bag)["topics"]}
+        assert counts["/joint_states"] == steps and counts["/joint_commands"] == steps
+        meta = bag_info(bag)["custom_data"]
+        assert meta["controller:kind"] == repr(PLUGIN_NAME)
+    finally:
+        assert suite.close() == []

@@ -50,21 +50,11 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from snake_model import StateError
-from snake_sim.core import ContactConfig, SimConfig, SimReport, Simulator
+from snake_sim.core import SimReport
 
+from .env import WheeledSnakeEnv
 from .gait import PARAM_NAMES, GaitError, GaitPolicy, gait_torques, params_from_mapping, save_policy
-from .layout import (
-    EnvConfig,
-    EnvConfigError,
-    Episode,
-    GoalLine,
-    divergence,
-    draw_episode,
-    friction_limit_N,
-    observe,
-    reward,
-)
+from .layout import EnvConfig, EnvConfigError, Episode, draw_episode
 
 __all__ = [
     "COMPARE_KINDS",
@@ -116,6 +106,7 @@ class SearchConfig:
         start: (6,) the first mean (inside the box).
         train_episodes: training episodes per contact model.
         compare_seeds: the comparison's episodes, one per seed and contact model.
+        compare_models: the comparison's contact models (default the env's).
         compare_kinds: the controllers compared (from :data:`COMPARE_KINDS`).
         document: the config as read (written into the policy file).
     """
@@ -130,6 +121,7 @@ class SearchConfig:
     start: np.ndarray
     train_episodes: int
     compare_seeds: tuple[int, ...]
+    compare_models: tuple[str, ...]
     compare_kinds: tuple[str, ...]
     document: Mapping[str, Any]
 
@@ -193,7 +185,7 @@ def search_config_from_mapping(doc: Mapping[str, Any]) -> SearchConfig:
         raise SearchConfigError(f"env: {exc}") from None
     search = _section(doc, "search", {"generations", "popsize", "sigma0", "bounds", "start",
                                       "train_episodes"})
-    compare = _section(doc, "compare", {"seeds", "controllers"})
+    compare = _section(doc, "compare", {"seeds", "controllers", "contact_models"})
     sigma0 = search.get("sigma0", 0.2)
     if isinstance(sigma0, bool) or not isinstance(sigma0, int | float) \
             or not 0.0 < sigma0 <= 1.0:
@@ -206,6 +198,11 @@ def search_config_from_mapping(doc: Mapping[str, Any]) -> SearchConfig:
         raise SearchConfigError("compare.controllers must be a non-empty list")
     for k in kinds:
         _compare_kind(k, env)
+    models = compare.get("contact_models", list(env.contact_models))
+    try:
+        models = env.replace(contact_models=tuple(models)).contact_models
+    except EnvConfigError as exc:
+        raise SearchConfigError(f"compare: {exc}") from None
     low, high, start = _box(search)
     return SearchConfig(
         seed=_int("seed", doc.get("seed", 1), 1), env=env,
@@ -214,7 +211,7 @@ def search_config_from_mapping(doc: Mapping[str, Any]) -> SearchConfig:
         low=low, high=high, start=start,
         train_episodes=_int("search.train_episodes", search.get("train_episodes", 2), 1),
         compare_seeds=tuple(_int("compare.seeds[]", s, 0) for s in seeds),
-        compare_kinds=kinds, document=doc)
+        compare_models=models, compare_kinds=kinds, document=doc)
 
 
 def _compare_kind(spec: Any, env: EnvConfig) -> tuple[str, float]:
@@ -268,54 +265,32 @@ class EpisodeResult(NamedTuple):
 Act = Callable[[float, SimReport, np.ndarray], np.ndarray]
 
 
-def _simulator(env: EnvConfig, episode: Episode) -> Simulator:
-    contact = ContactConfig(model=episode.contact_model, mu=episode.mu)
-    return Simulator(env.robot, SimConfig(dt_s=env.dt_s, control_period_s=env.control_period_s,
-                                          contact=contact))
-
-
-def episode_return(env: EnvConfig, episode: Episode, act: Act,
+def episode_return(env: EnvConfig | WheeledSnakeEnv, episode: Episode, act: Act,
                    on_step: Callable[[SimReport, np.ndarray], None] | None = None
                    ) -> EpisodeResult:
-    """Run one episode of ``env``: from the simulator's default start, the goal line through
-    the head at reset with the episode's heading; at each step tau = clip(act(t, report, obs))
-    held one control period; the reward of :func:`snake_gym.layout.reward`, summed. The
-    episode ends at divergence (a state the simulator refuses counts as "non-finite state")
-    or after ``env.max_episode_steps``. ``on_step(report, tau)`` sees each step's start.
+    """Run one episode of the env (:class:`snake_gym.env.WheeledSnakeEnv`, or a new one of
+    an :class:`EnvConfig`) with its draw fixed to ``episode``: at each step the action is
+    ``act(t_s, report, obs)`` (the env clips it to the box), the env's reward is summed, and
+    the episode runs until the env ends it (divergence, or truncation after ``episode_s``).
+    ``on_step(report, tau)`` sees each step's starting state and the torque held over it.
     """
-    sim = _simulator(env, episode)
-    rep = sim.last_report
-    goal = GoalLine((float(rep.r[0]), float(rep.r[1])), episode.heading_rad)
-    f_ref = friction_limit_N(env.robot, episode.mu)
-    obs = observe(rep.theta, rep.phi_dot, rep.r, rep.r_dot, goal, env.lookahead_m)
-    s = goal.progress_m(rep.r)
+    if not isinstance(env, WheeledSnakeEnv):
+        env = WheeledSnakeEnv(env)
+    obs, _ = env.reset(options=episode._asdict())
     total = prog = side = torque = 0.0
-    ended, steps = "truncated", 0
-    while steps < env.max_episode_steps:
-        steps += 1
-        tau = np.clip(act(rep.t_s, rep, obs), -env.tau_max_Nm, env.tau_max_Nm)
-        if not np.isfinite(tau).all():
-            raise GaitError(f"the policy gave non-finite torques at t = {rep.t_s!r} s: {tau}")
+    done, info = False, {"divergence": ""}
+    while not done:
+        rep = env.report
+        action = act(rep.t_s, rep, obs)
+        obs, r, terminated, truncated, info = env.step(action)
         if on_step is not None:
-            on_step(rep, tau)
-        try:
-            rep = sim.step(tau)
-        except StateError:
-            total -= env.divergence_penalty_m
-            ended = "non-finite state"
-            break
-        ended = divergence(rep.theta, rep.r, rep.r_dot, env)
-        s1 = goal.progress_m(rep.r)
-        terms = reward(s1 - s, rep.side_force_N, tau, f_ref, env, bool(ended))
-        s = s1
-        total += terms.total
-        prog += terms.progress_m
-        side += terms.side_force_cost_m
-        torque += terms.torque_cost_m
-        if ended:
-            break
-        obs = observe(rep.theta, rep.phi_dot, rep.r, rep.r_dot, goal, env.lookahead_m)
-    return EpisodeResult(total, prog, side, torque, steps, ended or "truncated")
+            on_step(rep, env.last_torque_Nm)
+        total += r
+        prog += info["progress_m"]
+        side += info["side_force_cost_m"]
+        torque += info["torque_cost_m"]
+        done = terminated or truncated
+    return EpisodeResult(total, prog, side, torque, env.steps, info["divergence"] or "truncated")
 
 
 def gait_act(params: np.ndarray, tau_max_Nm: float) -> Act:
@@ -335,10 +310,11 @@ def training_episodes(config: SearchConfig) -> list[Episode]:
     return out
 
 
-def evaluate_gait(params: np.ndarray, env: EnvConfig, episodes: Sequence[Episode]
+def evaluate_gait(params: np.ndarray, config: EnvConfig, episodes: Sequence[Episode]
                   ) -> tuple[float, ...]:
     """The returns [m] of the gait with ``params`` (6,) over ``episodes`` (a Dask task)."""
-    act = gait_act(params, env.tau_max_Nm)
+    act = gait_act(params, config.tau_max_Nm)
+    env = WheeledSnakeEnv(config)
     return tuple(episode_return(env, ep, act).return_m for ep in episodes)
 
 
@@ -430,10 +406,11 @@ def _curve_figure(result: SearchResult, config: SearchConfig, path: Path) -> Non
     ax.plot(rows[:, 1], rows[:, 3], "s-", ms=3, label="generation's median")
     ax.plot(rows[:, 1], rows[:, 4], "k--", label="best so far")
     ax.axhline(rows[0, 2], color="gray", lw=0.8, label="start (generation 0)")
-    ax.set_xlabel("episodes' evaluations (candidates)")
+    ax.set_xlabel("candidates evaluated")
     ax.set_ylabel("mean training return [m]")
     ax.set_title(f"CMA-ES gait search: popsize {config.popsize}, seed {config.seed}, "
-                 f"{config.env.episode_s:g} s episodes", fontsize=9)
+                 f"{len(training_episodes(config))} episodes of {config.env.episode_s:g} s "
+                 f"({', '.join(config.env.contact_models)})", fontsize=9)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     fig.tight_layout()
@@ -459,7 +436,7 @@ def compare_episodes(config: SearchConfig) -> list[tuple[int, Episode]]:
     from ``default_rng(seed)`` (both modes get the same draws)."""
     out = []
     for seed in config.compare_seeds:
-        for model in config.env.contact_models:
+        for model in config.compare_models:
             one = config.env.replace(contact_models=(model,))
             out.append((seed, draw_episode(one, np.random.default_rng(seed))))
     return out
