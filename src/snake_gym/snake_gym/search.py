@@ -12,7 +12,8 @@ config gives the same result files, bit for bit, whatever the cluster:
   normalized coordinates z in [0, 1]^6, x = low + z (high - low) (pycma's bound handling);
 * each generation's candidates are evaluated as one Dask task each, gathered in the order
   they were asked (a task's value does not depend on where or when it ran);
-* a candidate's fitness is its mean return (:func:`episode_return`, the reward of
+* a candidate's fitness is its mean return (:func:`episode_return`: the rewards of the
+  Gymnasium env :class:`snake_gym.env.WheeledSnakeEnv`, the layouts of
   :mod:`snake_gym.layout`) over fixed training episodes: episode i draws mu and the goal
   heading from ``numpy.random.default_rng([seed, i])`` once per contact model, so both
   contact modes are trained on the same draws.
@@ -25,11 +26,12 @@ Written to DIR (default ``runs/gait_search``):
 
 * ``policy.yaml``: the best candidate's parameters (a :func:`snake_gym.gait.load_policy`
   file), its training return, and the config document it came from;
-* ``curve.csv``: generation, evals, best, median, best_so_far, sigma;
+* ``curve.csv``: generation, evals, best, median, best_so_far, sigma (generation 0: the
+  start alone);
 * ``curve.png``: the learning curve;
 * ``compare.csv`` and ``compare.md`` (unless ``--no-compare``): the learned gait, the
   serpenoid baseline and the paper's controller on the same held-out episodes
-  (``compare.seeds`` x the contact models), scored by the same reward.
+  (``compare.seeds`` x ``compare.contact_models``), scored by the same reward.
 
 Exit codes: 0 done; 1 the cluster could not be reached or a task failed; 2 bad arguments or
 a bad config.
@@ -579,6 +581,10 @@ def main(argv: Sequence[str] | None = None) -> int:
                 + table)
     except SweepError as exc:
         print(f"snake-gait-search: {exc}", file=sys.stderr)
+        return 1
+    except Exception as exc:  # noqa: BLE001 - a rollout task failed on a worker: named, exit 1
+        print(f"snake-gait-search: a rollout failed: {type(exc).__name__}: {exc}",
+              file=sys.stderr)
         return 1
     finally:
         if client is not None:
