@@ -334,11 +334,14 @@ def _plugin_config_or_skip(policy_file: Path) -> ControllerConfig:
     return cfg
 
 
-def _offline_torques(policy_file: Path, duration_s: float) -> np.ndarray:
-    """The torques of the offline rollout (the env, exact mode, the x axis as the goal)."""
+def _offline_torques(policy_file: Path, duration_s: float, period_s: float = 0.01
+                     ) -> np.ndarray:
+    """The torques of the offline rollout (the env at control period ``period_s``, exact
+    mode, the x axis as the goal)."""
     pol = gait.load_policy(policy_file)
     taus = []
-    search.episode_return(EnvConfig(n_links=pol.n_links, episode_s=duration_s),
+    search.episode_return(EnvConfig(n_links=pol.n_links, episode_s=duration_s,
+                                    control_period_s=period_s),
                           Episode("exact", 2.0, 0.0), search.gait_act(pol.params, 3.0),
                           lambda rep, tau: taus.append(tau))
     return np.array(taus)
@@ -374,7 +377,8 @@ def test_lockstep_ros_node_gives_the_offline_rollouts_torques(tmp_path):
 
 def test_real_time_loop_at_1_khz_records_every_period(tmp_path):
     """snake-realtime, free running at 1 kHz with the learned gait in the loop: every period
-    stepped is in the bag (states and commands), nothing dropped."""
+    stepped is in the bag (states and commands), nothing dropped, and the torques are those
+    of the offline rollout at a 1 ms control period."""
     _plugin_config_or_skip(SHIPPED_POLICY)
     import json
 
@@ -382,6 +386,7 @@ def test_real_time_loop_at_1_khz_records_every_period(tmp_path):
 
     from snake_bag import bag_info
     from snake_gym.plugin import PLUGIN_NAME
+    from snake_study.load_bag import load_run
 
     rp.require_executables(("snake_bringup", "snake-realtime"))
     suite = rp.Suite(f"{__name__}.realtime", tmp_path)
@@ -398,11 +403,15 @@ def test_real_time_loop_at_1_khz_records_every_period(tmp_path):
         assert rc == 0, out
         numbers = json.loads(stats.read_text())
         steps = numbers["steps"]
-        assert steps >= 1000 and numbers["edge_records"] == steps
-        assert numbers["record_overflows"] == 0
+        assert steps == 1000 and numbers["edge_records"] == steps
+        assert numbers["record_overflows"] == 0 and numbers.get("control_errors", 0) == 0
         counts = {t["name"]: t["message_count"] for t in bag_info(bag)["topics"]}
         assert counts["/joint_states"] == steps and counts["/joint_commands"] == steps
         meta = bag_info(bag)["custom_data"]
         assert meta["controller:kind"] == repr(PLUGIN_NAME)
+        # the gait at a 1 ms period is the offline rollout at 1 ms (time k dt in both)
+        run = load_run(bag)
+        ref = _offline_torques(SHIPPED_POLICY, 1.0, 0.001)
+        np.testing.assert_allclose(run.tau, ref[:len(run.tau)], rtol=0, atol=1e-9)
     finally:
         assert suite.close() == []
