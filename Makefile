@@ -11,7 +11,7 @@ PY := $(VENV)/bin/python
 PIP := $(PY) -m pip --disable-pip-version-check
 PKGS := snake_model snake_bag snake_msgs_py snake_node_kit snake_sim snake_controller snake_tools snake_gym snake_study snake_bringup
 
-# Stamps: requirements installed; the nine packages installed from the current src/ tree.
+# Stamps: requirements installed; the ten packages installed from the current src/ tree.
 REQ_STAMP := $(VENV)/.requirements-installed
 INSTALL_STAMP := $(VENV)/.snake-installed
 

@@ -45,6 +45,12 @@ def main() -> None:
 
     for kind in ("proposed", "ordinary", "none", "serpenoid"):
         make_controller(kind, p).compute(0.0, theta, np.zeros(2), r_dot)
+
+    from snake_gym.env import WheeledSnakeEnv
+
+    env = WheeledSnakeEnv()  # the env's compiled per-step terms (snake_gym.fused)
+    env.reset(seed=0)
+    env.step(tau)
     print(f"numba kernels compiled and cached in {time.perf_counter() - t0:.1f} s")
 
 

@@ -133,7 +133,7 @@ def test_simulator_and_controller_are_peers_and_the_application_is_on_top():
     assert "snake_controller" not in _suite_imports("snake_sim")
     lower = ("snake_model", "snake_bag", "snake_msgs_py", "snake_node_kit", "snake_sim",
              "snake_controller")
-    above = {"snake_tools", "snake_study", "snake_bringup"}
+    above = {"snake_tools", "snake_gym", "snake_study", "snake_bringup"}
     assert above <= set(PACKAGES)
     for pkg in lower:
         imported = set(_suite_imports(pkg))
@@ -142,7 +142,17 @@ def test_simulator_and_controller_are_peers_and_the_application_is_on_top():
     for pkg in ("snake_bag", "snake_msgs_py", "snake_node_kit"):
         assert not {"snake_sim", "snake_controller"} & set(_suite_imports(pkg)), pkg
     # the tools do not import the application layer
-    assert not {"snake_study", "snake_bringup"} & set(_suite_imports("snake_tools"))
+    assert not {"snake_study", "snake_bringup", "snake_gym"} & set(_suite_imports("snake_tools"))
+
+
+def test_the_learning_environment_reaches_no_ros():
+    """snake_gym (the Gymnasium env, its bag recording and replay helpers) sits above the
+    simulator and the tools' bag consumer: no rclpy and no ROS message package, through no
+    module it reaches, so an env runs where ROS is not installed."""
+    gym = [_module_name(p) for p in _sources("snake_gym")]
+    seen, ros = _ros_reached(gym)
+    assert not ros, f"snake_gym reaches ROS imports: {ros}"
+    assert {"snake_sim.core", "snake_tools.bag_sink", "snake_gym.env"} <= seen
 
 
 def test_the_study_imports_neither_the_start_up_nor_ros():

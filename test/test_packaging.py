@@ -1,4 +1,4 @@
-"""The five packages are installed into the running venv the way ROS 2 tools expect.
+"""The packages are installed into the running venv the way ROS 2 tools expect.
 
 These tests run under the venv's python (``make test``). They check the installed copy, not
 the source tree: imports come from site-packages, the ament index finds each package under
@@ -20,7 +20,7 @@ from pathlib import Path
 import pytest
 
 PKGS = ["snake_model", "snake_bag", "snake_msgs_py", "snake_node_kit", "snake_sim",
-        "snake_controller", "snake_tools", "snake_study", "snake_bringup"]
+        "snake_controller", "snake_tools", "snake_gym", "snake_study", "snake_bringup"]
 REPO = Path(__file__).resolve().parents[1]
 PREFIX = Path(sys.prefix)
 REINSTALL_HINT = "the venv holds a stale install: run `make venv` (or `make test`)"

@@ -21,7 +21,7 @@ import pytest
 from snake_node_kit import share
 
 PKGS = ["snake_model", "snake_bag", "snake_msgs_py", "snake_node_kit", "snake_sim",
-        "snake_controller", "snake_tools", "snake_study", "snake_bringup"]
+        "snake_controller", "snake_tools", "snake_gym", "snake_study", "snake_bringup"]
 REPO = Path(__file__).resolve().parents[1]
 PREFIX = Path(sys.prefix)
 

@@ -9,6 +9,9 @@
 
   <exec_depend>snake_model</exec_depend>
   <exec_depend>snake_sim</exec_depend>
+  <exec_depend>snake_bag</exec_depend>
+  <exec_depend>snake_msgs_py</exec_depend>
+  <exec_depend>snake_tools</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-numba</exec_depend>
   <exec_depend>python3-gymnasium</exec_depend>

@@ -188,6 +188,11 @@ class WheeledSnakeEnv(gymnasium.Env):
         return self._report
 
     @property
+    def period_ns(self) -> int:
+        """The control period in the loop's stamps [ns] (state k is stamped k period_ns)."""
+        return self._period_ns
+
+    @property
     def steps(self) -> int:
         """Steps of the current episode."""
         return self._steps
