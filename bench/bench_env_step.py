@@ -2,9 +2,11 @@
 
     OPENBLAS_NUM_THREADS=1 python bench/bench_env_step.py [--steps 2000] [--repeats 5]
 
-All made with ``gymnasium.make`` in this one process; the same random actions (seeded) in
-the box; every ``--steps`` steps timed as one block, the median over ``--repeats`` blocks
-(interleaved: each block of each env in turn) in microseconds per ``env.step``; the
+All made with ``gymnasium.make`` in this one process; seeded random actions (a tenth of the
+box for the snake, whose episodes a random 3 N m gait ends within a second; the whole box for
+the swimmer); each call timed, the median of a block of ``--steps`` calls, then the median
+over ``--repeats`` blocks (interleaved: each block of each env in turn), in microseconds per
+``env.step`` (per-call medians: a shared machine's stalls would swamp block means); the
 simulator's own ``Simulator.step`` alone for reference; and the load average. The proper
 throughput table (the batched env too) is ``bench/bench_gym.py``.
 """
@@ -20,25 +22,32 @@ import gymnasium
 import numpy as np
 
 import snake_gym
+from snake_sim.core import Simulator
+from snake_sim.loop import ControlLoop
 
 
 def _block(env, actions: np.ndarray) -> float:
-    """Seconds per step over ``actions`` (resets on episode ends, not timed)."""
-    total = 0.0
-    for a in actions:
-        t0 = time.perf_counter()
+    """Median seconds per step over ``actions`` (resets on episode ends, not timed)."""
+    times = np.empty(len(actions))
+    clock = time.perf_counter
+    for k, a in enumerate(actions):
+        t0 = clock()
         _, _, term, trunc, _ = env.step(a)
-        total += time.perf_counter() - t0
+        times[k] = clock() - t0
         if term or trunc:
             env.reset()
-    return total / len(actions)
+    return float(np.median(times))
 
 
-def _sim_block(sim, actions: np.ndarray) -> float:
-    t0 = time.perf_counter()
-    for a in actions:
-        sim.step(a)
-    return (time.perf_counter() - t0) / len(actions)
+def _call_block(step, actions: np.ndarray) -> float:
+    """Median seconds per ``step(a)`` over ``actions``."""
+    times = np.empty(len(actions))
+    clock = time.perf_counter
+    for k, a in enumerate(actions):
+        t0 = clock()
+        step(a)
+        times[k] = clock() - t0
+    return float(np.median(times))
 
 
 def main() -> None:
@@ -63,14 +72,22 @@ def main() -> None:
         _block(env, actions[name][:100])  # warm-up
     sims = {name.replace("WheeledSnake-v0", "Simulator.step"): env.unwrapped.sim
             for name, env in envs.items() if name.startswith("Wheeled")}
-    times: dict[str, list[float]] = {name: [] for name in [*envs, *sims]}
+    # the loop's own period step (strict, inbox mode) over a simulator of the same episode
+    loop_sim = Simulator(envs["WheeledSnake-v0 exact"].unwrapped.config.robot,
+                         envs["WheeledSnake-v0 exact"].unwrapped.sim.config)
+    loop = ControlLoop(loop_sim, strict=True)
+    times: dict[str, list[float]] = {name: [] for name in [*envs, *sims,
+                                                           "ControlLoop.advance exact"]}
     for _ in range(args.repeats):
         for name, env in envs.items():
             times[name].append(_block(env, actions[name]))
         for name, sim in sims.items():
             sim.reset()
-            times[name].append(_sim_block(sim, actions[name.replace("Simulator.step",
-                                                                    "WheeledSnake-v0")]))
+            times[name].append(_call_block(sim.step, actions[name.replace("Simulator.step",
+                                                                          "WheeledSnake-v0")]))
+        loop_sim.reset()
+        times["ControlLoop.advance exact"].append(
+            _call_block(loop.advance, actions["WheeledSnake-v0 exact"]))
     swimmer = statistics.median(times["Swimmer-v5"])
     print(f"load average {os.getloadavg()}, OPENBLAS_NUM_THREADS="
           f"{os.environ.get('OPENBLAS_NUM_THREADS', 'unset')}, {args.repeats} x {args.steps}")

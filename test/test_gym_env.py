@@ -157,6 +157,8 @@ def test_reset_options_fix_the_draw_and_bad_ones_are_named():
         env.reset(options={"contact_model": "sticky"})
     with pytest.raises(L.EnvConfigError, match=r"unknown EnvConfig field.*'n_link'"):
         WheeledSnakeEnv(n_link=4)
+    with pytest.raises(L.EnvConfigError, match="n_links must be an integer >= 3, got 2"):
+        WheeledSnakeEnv(n_links=2)
     with pytest.raises(L.EnvConfigError, match="mu_range"):
         gymnasium.make(snake_gym.ENV_ID, mu_range=(2.0, 1.0))
 

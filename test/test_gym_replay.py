@@ -4,10 +4,10 @@
   env's states bit for bit, every command stamped with its state, and ``snake-report`` (the
   installed command) reads it: all states, one row per command, the robot from the bag, no
   problem (its check of the recorded side forces against eq. 16 holds to round-off).
-* The episode's torques, played by ``snake-torque-player`` to the lockstep simulator node
-  (both real executables, started with ``snake_gym.replay.simulator_arguments``), give the
-  env's states: joint angles, rates, efforts and head position bit-equal (float64 in CDR),
-  the head yaw as the same quaternion.
+* The episode's torques (coulomb mode, mu drawn, wheels sliding), played by
+  ``snake-torque-player`` to the lockstep simulator node (both real executables, started with
+  ``snake_gym.replay.simulator_arguments``), give the env's states: joint angles, rates,
+  efforts and head position bit-equal (float64 in CDR), the head yaw as the same quaternion.
 """
 
 from __future__ import annotations
@@ -92,8 +92,12 @@ def replayed(tmp_path_factory):
 
     rp.require_executables(("snake_sim", "simulator"), ("snake_tools", "snake-torque-player"))
     folder = tmp_path_factory.mktemp("gym_replay")
-    env = WheeledSnakeEnv()
-    ep = record_episode(env, _gait(120, np.random.default_rng(7)), folder / "episode", seed=0)
+    # the coulomb mode with a drawn mu, and torques that make wheels slide: the contact model
+    # and mu must reach the simulator node too
+    env = WheeledSnakeEnv(contact_models=("coulomb",), mu_range=(0.3, 0.5))
+    ep = record_episode(env, 3.0 * _gait(120, np.random.default_rng(7)), folder / "episode",
+                        seed=0)
+    assert sum(info["sliding_steps"] for info in ep.infos) > 0
     suite = rp.Suite(__name__, folder)
     try:
         obs = suite.observer

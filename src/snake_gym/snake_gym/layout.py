@@ -152,8 +152,9 @@ class EnvConfig:
 
     def __post_init__(self) -> None:
         if isinstance(self.n_links, bool) or not isinstance(self.n_links, int | np.integer) \
-                or self.n_links < 2:
-            raise EnvConfigError(f"n_links must be an integer >= 2, got {self.n_links!r}")
+                or self.n_links < 3:
+            # the robot model's own bound (SnakeParams.n_links >= 3)
+            raise EnvConfigError(f"n_links must be an integer >= 3, got {self.n_links!r}")
         robot = SnakeParams(n_links=int(self.n_links)) if self.params is None else self.params
         if not isinstance(robot, SnakeParams):
             raise EnvConfigError(f"params must be a SnakeParams or None, got {robot!r}")
@@ -321,6 +322,6 @@ def divergence(theta: np.ndarray, r: np.ndarray, r_dot: np.ndarray, config: EnvC
         return f"head speed {speed:.3g} m/s > max_head_speed_mps {config.max_head_speed_mps:g}"
     phi_max = float(np.max(np.abs(np.diff(theta)))) if theta.shape[0] > 1 else 0.0
     if phi_max > config.max_joint_angle_rad:
-        return (f"joint angle {phi_max:.3g} rad beyond max_joint_angle_rad "
+        return (f"joint angle {phi_max:.6g} rad beyond max_joint_angle_rad "
                 f"{config.max_joint_angle_rad:g}")
     return ""

@@ -66,7 +66,7 @@ def _ros_value(value: object) -> str:
     if isinstance(value, str):
         return value
     if isinstance(value, list):
-        return "[" + ", ".join(repr(float(v)) for v in value) + "]"
+        return "[" + ",".join(repr(float(v)) for v in value) + "]"  # no space: one shell word
     return repr(value)
 
 
