@@ -149,3 +149,16 @@ def test_the_episode_replayed_in_lockstep_gives_the_same_states(replayed):
     np.testing.assert_array_equal(yaw, recorded.yaw_rad)
     np.testing.assert_allclose(yaw, ep.theta[:, 0], rtol=0, atol=1e-12)
     assert np.linalg.norm(ep.r[-1] - ep.r[0]) > 0.05  # the gait moved the robot
+
+
+def test_the_player_refuses_a_bag_without_commands(tmp_path):
+    pytest.importorskip("rclpy", reason="rclpy (ROS 2 Jazzy wheels) is not installed")
+    player = Path(sys.prefix) / "bin" / "snake-torque-player"
+    missing = tmp_path / "nothing"
+    res = subprocess.run([str(player), str(missing)], capture_output=True, text=True,
+                         timeout=60)
+    assert res.returncode == 2 and res.stderr.startswith("snake-torque-player: error: ")
+    assert str(missing) in res.stderr
+    res = subprocess.run([str(player), str(missing), "--idle-timeout", "0"],
+                         capture_output=True, text=True, timeout=60)
+    assert res.returncode == 2 and "--idle-timeout must be > 0, got 0.0" in res.stderr
