@@ -162,3 +162,25 @@ def test_the_player_refuses_a_bag_without_commands(tmp_path):
     res = subprocess.run([str(player), str(missing), "--idle-timeout", "0"],
                          capture_output=True, text=True, timeout=60)
     assert res.returncode == 2 and "--idle-timeout must be > 0, got 0.0" in res.stderr
+
+
+def test_the_simulator_parameters_give_the_episodes_start(tmp_path):
+    from snake_gym.record import simulator_values
+    from snake_sim.core import InitialCondition
+
+    env = WheeledSnakeEnv(n_links=6, initial=InitialCondition(serpenoid_a_rad=0.4,
+                                                              heading_rad=0.2))
+    env.reset(seed=0)
+    values = simulator_values(env.config.robot, env.sim.config)
+    node_start = InitialCondition(phi_rad=tuple(values["initial.phi_rad"]),
+                                  heading_rad=values["initial.heading_rad"])
+    np.testing.assert_array_equal(node_start.state(6), env.sim.config.initial.state(6))
+    assert "initial.phi_rad" not in simulator_values(env.config.robot,
+                                                     WheeledSnakeEnv(n_links=6).sim_config(
+                                                         env.episode))
+    odd = WheeledSnakeEnv(n_links=6, initial=InitialCondition(theta_rad=(0.0,) * 6))
+    ep = record_episode(odd, np.zeros((3, 5)), tmp_path / "odd", seed=0)
+    from snake_bag import BagError
+
+    with pytest.raises(BagError, match="cannot be replayed.*initial.theta_rad"):
+        simulator_parameters(ep.bag)

@@ -26,6 +26,7 @@ must not go back. :func:`record_episode` runs and records one episode.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -38,7 +39,7 @@ from snake_bag import DEFAULT_QOS_PROFILE, BagWriter
 from snake_model import SnakeParams
 from snake_model import schema as sc
 from snake_msgs_py import names as nm
-from snake_sim.core import SimConfig, SimReport
+from snake_sim.core import InitialCondition, SimConfig, SimReport
 from snake_sim.period import PeriodRecord
 from snake_sim.streams import PeriodMessages
 from snake_tools.bag_sink import BagSink, suite_metadata
@@ -61,7 +62,23 @@ def simulator_values(params: SnakeParams, sim: SimConfig) -> dict[str, Any]:
     """The simulator node's parameters that give ``params`` and ``sim``: ``robot.*`` and the
     ``sim`` fields by their flat names (``dt_s``, ``initial.head_xy_m``, ``contact.mu``, ...;
     a None field, e.g. the default posture's ``initial.phi_rad``, is left out: the node's
-    default is the same)."""
+    default is the same). A serpenoid start other than the default is given as its joint
+    angles ``initial.phi_rad`` (the node builds the same link angles from them).
+
+    Raises:
+        ValueError: ``sim.initial.theta_rad`` is set (the node has no such parameter, and link
+            angles rebuilt from joint angles and a heading differ in the last bits).
+    """
+    init = sim.initial
+    if init.theta_rad is not None:
+        raise ValueError("the simulator node takes no initial.theta_rad (a start given by link "
+                         f"angles {init.theta_rad!r}); give phi_rad and heading_rad instead")
+    if init.phi_rad is None and init != dataclasses.replace(InitialCondition(),
+                                                            heading_rad=init.heading_rad,
+                                                            head_xy_m=init.head_xy_m,
+                                                            head_velocity_mps=init.head_velocity_mps):
+        sim = dataclasses.replace(sim, initial=dataclasses.replace(
+            init, phi_rad=tuple(float(v) for v in init.joint_angles(params.n_links))))
     out: dict[str, Any] = {}
     for prefix, obj in (("robot.", params), ("", sim)):
         for f in sc.flat_fields(type(obj)):
@@ -121,7 +138,11 @@ class EpisodeBag:
                 continue
             topic = self.topics[key]
             self.sink.add_topic(topic, _type_of(topic), STREAM_QOS)
-        values = simulator_values(env.config.robot, env.sim.config)
+        try:
+            values = simulator_values(env.config.robot, env.sim.config)
+        except ValueError as exc:  # recorded all the same; a replay is refused, saying why
+            self.sink.update_metadata({"replay_problem": str(exc)})
+            return
         self.sink.update_metadata({f"simulator:{k}": repr(v) for k, v in values.items()
                                    if not k.startswith("robot.")})
 

@@ -57,8 +57,12 @@ def simulator_parameters(bag: str | Path) -> dict[str, object]:
     values |= {k[len(SIMULATOR_PREFIX):]: v for k, v in custom.items()
                if k.startswith(SIMULATOR_PREFIX)}
     if not any(k.startswith(SIMULATOR_PREFIX) for k in custom):
-        raise BagError(f"{bag}: no simulator parameters in its custom_data (a bag of "
-                       "snake_gym.record has simulator:dt_s, simulator:contact.model, ...)")
+        why = custom.get("replay_problem")
+        raise BagError(f"{bag}: " + (f"the episode cannot be replayed by the simulator node: "
+                                     f"{why}" if why else
+                                     "no simulator parameters in its custom_data (a bag of "
+                                     "snake_gym.record has simulator:dt_s, "
+                                     "simulator:contact.model, ...)"))
     return {k: ast.literal_eval(v) for k, v in values.items()}
 
 
