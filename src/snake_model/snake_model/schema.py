@@ -86,6 +86,7 @@ class Spec:
     min_length: int = 0
     read_only: bool = True
     ros: bool = True
+    validator: Callable[[Any], str | None] | None = None
 
 
 @dataclasses.dataclass(frozen=True)
@@ -140,7 +141,8 @@ def field(default: Any = dataclasses.MISSING, *, kind: str | None = None, unit: 
           low_open: bool = False, high_open: bool = False, choices: tuple[str, ...] = (),
           nullable: bool = False, none_means: str = "", ros_none: Any = None,
           length: int | None = None, min_length: int = 0, read_only: bool = True,
-          ros: bool = True, default_factory: Callable[[], Any] | None = None) -> Any:
+          ros: bool = True, default_factory: Callable[[], Any] | None = None,
+          validator: Callable[[Any], str | None] | None = None) -> Any:
     """A declared value field of a configuration dataclass.
 
     Args:
@@ -155,6 +157,10 @@ def field(default: Any = dataclasses.MISSING, *, kind: str | None = None, unit: 
         length: fixed number of entries (``floats``); ``min_length``: least number.
         read_only: the ROS parameter is read-only.
         ros: declared as a ROS parameter of the nodes that hold this class.
+        validator: a further rule of a ``str`` value that a closed list of ``choices`` cannot
+            say (e.g. "a built-in kind or an installed plugin's"): ``validator(value)`` returns
+            None when the value is good, else the rule it breaks (``"must be one of ..."``),
+            which the check raises as ``<key> <rule>, got <value>``.
     """
     if kind is None:
         sample = default_factory() if default_factory is not None else default
@@ -166,7 +172,7 @@ def field(default: Any = dataclasses.MISSING, *, kind: str | None = None, unit: 
     spec = Spec(kind=kind, unit=unit, description=description, low=low, high=high,
                 low_open=low_open, high_open=high_open, choices=tuple(choices),
                 nullable=nullable, none_means=none_means, ros_none=ros_none, length=length,
-                min_length=min_length, read_only=read_only, ros=ros)
+                min_length=min_length, read_only=read_only, ros=ros, validator=validator)
     meta = {_METADATA_KEY: spec}
     if default_factory is not None:
         return dataclasses.field(default_factory=default_factory, metadata=meta)
@@ -292,6 +298,10 @@ def check_value(spec: Spec, value: Any, key: str, error: type[Exception]) -> Any
             raise error(f"{key} must be a string, got {value!r}")
         if spec.choices and value not in spec.choices:
             raise error(f"{key} must be one of {spec.choices}, got {value!r}")
+        if spec.validator is not None:
+            broken = spec.validator(value)
+            if broken:
+                raise error(f"{key} {broken}, got {value!r}")
         return value
     if kind == "floats":
         return _floats(spec, value, key, error)
