@@ -29,6 +29,8 @@ controller:
                                 #   (24)
   pinv_rcond: 1.0e-10           # [-] >= 0, < 1; relative cut-off of X^+ in eq. (19)
   control_rate_hz: 100.0        # [Hz] > 0; rate at which a node calls compute
+  plugin_config: ""             # a controller plugin's settings: path of a YAML or JSON file it
+                                #   reads (empty: none; the built-in kinds ignore it; docs/plugins.md)
   serpenoid:                    # baseline: joint PD to phi_ref_i = a sin(omega t + phase0 + 2 pi T
                                 #   (i-1)/n)
     a_rad: 0.3                  # [rad] >= 0, < 3.141592653589793; joint amplitude a

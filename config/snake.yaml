@@ -99,9 +99,10 @@
 
 /**/controller:
   ros__parameters:
-    kind: proposed                  # proposed | ordinary | none | serpenoid; controller: head
-                                    #   tracking with the proposed or ordinary manipulability term,
-                                    #   none (tracking only), or the serpenoid baseline
+    kind: proposed                  # controller: proposed | ordinary (head tracking with that
+                                    #   manipulability term), none (tracking only), serpenoid (the
+                                    #   baseline), or an installed plugin's PACKAGE/NAME
+                                    #   (docs/plugins.md)
     k_per_s: 1.0                    # [1/s] > 0; velocity gain k of eq. (22)
     v_mps: 0.35                     # [m/s] > 0; desired head speed v = |v_t|
     w_t: 1.0                        # [-] >= 0; weight of alpha_t in eq. (23)
@@ -118,6 +119,9 @@
     rcond: 1.0e-10                  # [-] >= 0, < 1; relative eigenvalue cut-off of (F^T E)^+ in eq.
                                     #   (24)
     pinv_rcond: 1.0e-10             # [-] >= 0, < 1; relative cut-off of X^+ in eq. (19)
+    plugin_config: ""               # a controller plugin's settings: path of a YAML or JSON file it
+                                    #   reads (empty: none; the built-in kinds ignore it;
+                                    #   docs/plugins.md)
     serpenoid:
       a_rad: 0.3                    # [rad] >= 0, < 3.141592653589793; joint amplitude a
       T_waves: 1.0                  # [-] > 0; body waves T along the n links

@@ -154,6 +154,9 @@ class ControllerConfig:
         pinv_rcond: relative cut-off of X^+ in eq. (19) (sigma of the proposed measure) [-].
         control_rate_hz: rate at which a node calls ``compute`` [Hz] (the core itself is
             memoryless; the rate is recorded here so the node and the simulator agree).
+        plugin_config: path of a YAML or JSON file with a controller plugin's own settings
+            ("" = none), handed to the plugin unchanged in every host; the built-in kinds
+            ignore it (:func:`snake_controller.plugins.load_plugin_settings`, docs/plugins.md).
         serpenoid: the serpenoid baseline (:class:`SerpenoidConfig`).
         path: the desired path (:class:`PathConfig`).
     """
@@ -194,6 +197,9 @@ class ControllerConfig:
                                  description="relative cut-off of X^+ in eq. (19)")
     control_rate_hz: float = sc.field(100.0, unit="Hz", low=0.0, low_open=True, ros=False,
                                       description="rate at which a node calls compute")
+    plugin_config: str = sc.field("", description="a controller plugin's settings: path of a "
+                                                  "YAML or JSON file it reads (empty: none; the "
+                                                  "built-in kinds ignore it; docs/plugins.md)")
     serpenoid: SerpenoidConfig = sc.section(
         SerpenoidConfig, description="baseline: joint PD to phi_ref_i = "
                                      "a sin(omega t + phase0 + 2 pi T (i-1)/n)")

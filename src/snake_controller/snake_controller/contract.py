@@ -19,7 +19,7 @@ import numpy as np
 from snake_model import SnakeParams, StateError
 
 from .config import ControllerConfig
-from .errors import ControllerConfigError
+from .errors import ControllerConfigError, ControllerContractError
 from .paths import DesiredPath
 
 __all__ = [
@@ -28,9 +28,12 @@ __all__ = [
     "STATUS_SINGULAR",
     "STATUS_SEARCH_FAILED",
     "STATUS_INVALID_TORQUE",
+    "STATUSES",
+    "SIGMA2_MEASURES",
     "ControlOutput",
     "ControllerBase",
     "check_controller_args",
+    "check_output",
     "check_state",
     "control_status",
     "take_goal",
@@ -46,6 +49,11 @@ STATUS_SINGULAR = "singular"
 STATUS_SEARCH_FAILED = "search_failed"
 #: The torque came out non-finite (never observed; guarded): zero torque was sent.
 STATUS_INVALID_TORQUE = "invalid_torque"
+#: Every status a ControlOutput may carry, least severe first.
+STATUSES = (STATUS_OK, STATUS_SATURATED, STATUS_SINGULAR, STATUS_SEARCH_FAILED,
+            STATUS_INVALID_TORQUE)
+#: The measures ``ControlOutput.sigma2_measure`` may name.
+SIGMA2_MEASURES = ("proposed", "ordinary")
 
 @dataclass(frozen=True)
 class ControlOutput:
@@ -117,6 +125,77 @@ def check_state(params: SnakeParams, t_s, theta, r, r_dot):
             raise StateError(f"{name} holds NaN or inf: {arr.tolist()}")
         out.append(arr)
     return tuple(out)
+
+
+_VECTORS_2 = ("alpha_t", "alpha_m", "alpha", "v_t")
+_FINITE_SCALARS = ("w_m", "sigma2", "cross_track_m")
+_INTS = ("best_index", "n_saturated", "rank")
+
+
+def _contract_error(who: str, what: str) -> ControllerContractError:
+    return ControllerContractError(f"controller {who!r}: {what}")
+
+
+def check_output(out, n_joints: int, who: str) -> None:
+    """Check one ``compute`` result against the contract; the checks of a plugin's every step.
+
+    The contract (:class:`ControlOutput`): ``tau_Nm`` a float64 ndarray of shape (n_joints,),
+    finite; ``alpha_t``, ``alpha_m``, ``alpha``, ``v_t`` ndarrays of shape (2,), finite;
+    ``w_m``, ``sigma2``, ``cross_track_m`` finite real numbers; ``candidate_sigma2`` a 1-D
+    ndarray (-inf allowed: a candidate without a finite score); ``best_index``, ``n_saturated``
+    and ``rank`` integers with -1 <= best_index < len(candidate_sigma2), 0 <= n_saturated <=
+    n_joints, rank in -1..2; ``sigma2_measure`` one of :data:`SIGMA2_MEASURES`; ``status`` one
+    of :data:`STATUSES`. A few microseconds per call at n = 10 (docs/plugins.md).
+
+    Raises:
+        ControllerContractError: the first rule broken, naming ``who`` (the controller's
+            kind), the field, what it holds and what was expected, e.g.
+            ``controller 'pkg/name': tau_Nm has shape (3,), expected (9,)``.
+    """
+    if type(out) is not ControlOutput:
+        raise _contract_error(who, f"compute returned {type(out).__name__}, expected a "
+                                   "snake_controller.contract.ControlOutput")
+    tau = out.tau_Nm
+    if type(tau) is not np.ndarray:
+        raise _contract_error(who, f"tau_Nm is a {type(tau).__name__}, expected a float64 "
+                                   f"numpy array of shape ({n_joints},)")
+    if tau.shape != (n_joints,):
+        raise _contract_error(who, f"tau_Nm has shape {tau.shape}, expected ({n_joints},)")
+    if tau.dtype != np.float64:
+        raise _contract_error(who, f"tau_Nm has dtype {tau.dtype}, expected float64")
+    if not np.isfinite(tau).all():
+        raise _contract_error(who, f"tau_Nm holds NaN or inf: {tau.tolist()}")
+    for name in _VECTORS_2:
+        v = getattr(out, name)
+        if type(v) is not np.ndarray or v.shape != (2,):
+            shape = v.shape if isinstance(v, np.ndarray) else type(v).__name__
+            raise _contract_error(who, f"{name} has shape {shape}, expected (2,)")
+        if not (math.isfinite(v[0]) and math.isfinite(v[1])):
+            raise _contract_error(who, f"{name} holds NaN or inf: {v.tolist()}")
+    for name in _FINITE_SCALARS:
+        x = getattr(out, name)
+        if isinstance(x, bool) or not isinstance(x, (float, int, np.floating, np.integer)) \
+                or not math.isfinite(x):
+            raise _contract_error(who, f"{name} must be a finite number, got {x!r}")
+    cand = out.candidate_sigma2
+    if type(cand) is not np.ndarray or cand.ndim != 1:
+        raise _contract_error(who, f"candidate_sigma2 must be a 1-D numpy array, got {cand!r}")
+    for name in _INTS:
+        i = getattr(out, name)
+        if isinstance(i, bool) or not isinstance(i, (int, np.integer)):
+            raise _contract_error(who, f"{name} must be an integer, got {i!r}")
+    if not (out.best_index == -1 or 0 <= out.best_index < cand.shape[0]):
+        raise _contract_error(who, f"best_index {out.best_index} is not -1 or an index of "
+                                   f"candidate_sigma2 ({cand.shape[0]} entries)")
+    if not 0 <= out.n_saturated <= n_joints:
+        raise _contract_error(who, f"n_saturated {out.n_saturated} is not in 0..{n_joints}")
+    if not -1 <= out.rank <= 2:
+        raise _contract_error(who, f"rank {out.rank} is not in -1..2")
+    if out.sigma2_measure not in SIGMA2_MEASURES:
+        raise _contract_error(who, f"sigma2_measure {out.sigma2_measure!r} is not one of "
+                                   f"{SIGMA2_MEASURES}")
+    if out.status not in STATUSES:
+        raise _contract_error(who, f"status {out.status!r} is not one of {STATUSES}")
 
 
 def control_status(invalid: bool, search_failed: bool, rank: int, n_sat: int) -> str:

@@ -11,7 +11,12 @@ as soon as the state is in: about 0.1-0.2 ms of compute at n = 10.
 
 * Without a goal the head-tracking controllers send nothing (the simulator
   then waits, or times out to zero torque) and warn, throttled; the serpenoid
-  baseline needs no goal.
+  baseline, and any controller whose ``follows_goals`` is false, needs no goal.
+* ``kind`` may be an installed plugin's ``<package>/<name>`` (docs/plugins.md): its every step
+  is checked against the contract. A step that breaks it (a wrong shape, a NaN, a bad status,
+  an exception of the plugin) is answered with zero torque, never NaN: the error, naming the
+  plugin and what was wrong, is logged (throttled), counted (``contract_errors``) and the
+  status is ``invalid_torque``; the node goes on with the next state.
 * A goal with < 2 poses, a frame other than ``odom`` or NaN is rejected and
   counted; the previous goal stays in force. An accepted goal is acknowledged on
   ``goal_accepted`` (its stamp and this node's name; ``snake-goal`` waits for it).
@@ -50,8 +55,8 @@ from snake_node_kit.configured import ConfiguredNode
 from snake_node_kit.cpu import CpuMeter
 from snake_node_kit.runner import run_node, steady_clock
 
-from .contract import take_goal
-from .errors import PathError
+from .contract import STATUS_INVALID_TORQUE, take_goal
+from .errors import ControllerContractError, PathError
 from .factory import make_controller
 from .node_config import ControllerNodeConfig
 from .paths import LinePath, path_from_points
@@ -74,7 +79,8 @@ class ControllerNode(ConfiguredNode):
         # the one controller object of the node: built (and its kernels loaded) here, handed
         # each new goal with set_path, so a goal change costs well under a control period
         self._law = self._warm_up()
-        self._controller = self._law if self._kind == "serpenoid" else None
+        # a controller that ignores goals (the serpenoid gait) runs from the first state
+        self._controller = None if getattr(self._law, "follows_goals", True) else self._law
         self._assembler = StateAssembler()
         self._last_stamp = -1
         self._last_command = None
@@ -84,7 +90,8 @@ class ControllerNode(ConfiguredNode):
         self._world_frame = cv.frames(self.get_namespace()).world
         self.cpu = CpuMeter()
         self.counters = dict(commands=0, rejected_states=0, rejected_goals=0, goals=0,
-                             no_goal=0, restarts=0, saturated=0, singular=0, resent=0)
+                             no_goal=0, restarts=0, saturated=0, singular=0, resent=0,
+                             contract_errors=0)
         self._last_status = "waiting for goal_path"
         self._pub_diag = self.create_publisher(DiagnosticArray, cv.TOPIC_DIAGNOSTICS, cv.QOS_STATE)
         subscribe_state(self, self._on_part, cv.QOS_STATE)
@@ -103,7 +110,8 @@ class ControllerNode(ConfiguredNode):
         """A run-time change (``ros2 param set``): the next state is answered with the new
         gains, on the goal in force (the controller core keeps no state between states)."""
         self._config = new.controller
-        self._law = make_controller(self._kind, self._params, self._config, self._law.path)
+        self._law = make_controller(self._kind, self._params, self._config,
+                                    getattr(self._law, "path", None))
         if self._controller is not None:
             self._controller = self._law
         if new.diagnostics_period_s != old.diagnostics_period_s:
@@ -112,18 +120,21 @@ class ControllerNode(ConfiguredNode):
                                                  self._publish_diagnostics, clock=steady_clock())
 
     def _warm_up(self):
-        """The node's controller, after one command computed on a generic posture (the
-        kernels load now, not at the first state). Not in force before a goal (head tracking).
+        """The node's controller, built after a throwaway one computed a command on a generic
+        posture (the kernels load now, not at the first state; a plugin that keeps state
+        starts from its first real state). Not in force before a goal (head tracking).
         """
         n = self._params.n_links
-        path = None if self._kind == "serpenoid" else LinePath((0.0, 0.0), (1.0, 0.0))
-        ctl = make_controller(self._kind, self._params, self._config, path)
+        path = LinePath((0.0, 0.0), (1.0, 0.0))  # the path of the default config
         theta = 0.3 * np.sin(np.arange(n, dtype=np.float64))
         try:
-            ctl.compute(0.0, theta, np.zeros(2), np.array([0.05, 0.0]))
+            make_controller(self._kind, self._params, self._config, path).compute(
+                0.0, theta, np.zeros(2), np.array([0.05, 0.0]))
+        except ControllerContractError as exc:
+            self.get_logger().warn(f"warm-up step: {exc}")
         except sm.StateError:
             pass  # the kernels are loaded all the same
-        return ctl
+        return make_controller(self._kind, self._params, self._config, path)
 
     def _on_goal(self, data: bytes) -> None:
         try:
@@ -171,6 +182,10 @@ class ControllerNode(ConfiguredNode):
         self.cpu.start()
         try:
             out = self._controller.compute(stamp * 1e-9, theta, r, r_dot)
+        except ControllerContractError as exc:
+            self.cpu.stop()
+            self._contract_broken(stamp, exc)
+            return
         except sm.StateError as exc:
             self.cpu.stop()
             self.counters["rejected_states"] += 1
@@ -184,15 +199,29 @@ class ControllerNode(ConfiguredNode):
             self.counters["singular"] += 1
         self._last_status = out.status
         tau = out.tau_Nm if np.isfinite(out.tau_Nm).all() else np.zeros(self._params.n_joints)
+        self._send(stamp, tau)
+
+    def _send(self, stamp: int, tau: np.ndarray) -> None:
         self._last_command = self._cmd_encoder.encode_command(stamp, tau)
         self._pub_cmd.publish(self._last_command)
         self.counters["commands"] += 1
 
+    def _contract_broken(self, stamp: int, exc: ControllerContractError) -> None:
+        """A plugin's step broke the contract: zero torque for this state, logged, counted."""
+        self.counters["contract_errors"] += 1
+        self._last_status = STATUS_INVALID_TORQUE
+        self.log.error(f"{exc}: zero torque sent ({self.counters['contract_errors']} such "
+                       "steps)", throttle_duration_sec=1.0)
+        self._last_stamp = stamp
+        self._send(stamp, np.zeros(self._params.n_joints))
+
     def _publish_diagnostics(self) -> None:
         bad = self.counters["rejected_states"] + self.counters["rejected_goals"]
+        level = "error" if self.counters["contract_errors"] else \
+            "warn" if bad or self._controller is None else "ok"
         self._pub_diag.publish(cdr.diagnostics_bytes(
             self.get_clock().now().nanoseconds, f"{self.get_name()}: controller",
-            "snake_controller", "warn" if bad or self._controller is None else "ok",
+            "snake_controller", level,
             f"{self._kind}: {self._last_status}",
             {"kind": self._kind} | self.counters | {"pid": os.getpid()} | self.cpu.values()))
 

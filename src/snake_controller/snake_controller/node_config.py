@@ -23,7 +23,7 @@ from snake_node_kit.node_fields import (
 
 from .config import MEASURES, ControllerConfig
 from .errors import ControllerConfigError
-from .factory import CONTROLLER_KINDS
+from .factory import kind_rule
 
 __all__ = ["ControllerNodeConfig", "ManipulabilityNodeConfig", "MONITOR_MEASURES"]
 
@@ -36,17 +36,21 @@ MONITOR_MEASURES = ("proposed", "ordinary")
 class ControllerNodeConfig:
     """Parameters of the controller node.
 
-    ``kind`` selects the controller; for the head-tracking kinds it is also the measure
-    (``controller.measure`` follows it), the serpenoid baseline keeps the default measure.
+    ``kind`` selects the controller (a built-in kind or an installed plugin's
+    ``<package>/<name>``: :func:`snake_controller.factory.check_kind`); for the head-tracking
+    kinds it is also the measure (``controller.measure`` follows it), the serpenoid baseline
+    and the plugins keep the default measure.
     The desired path comes from the ``goal_path`` topic and the rate from the simulator,
     so ``path`` and ``control_rate_hz`` are not parameters.
     """
 
     robot: SnakeParams = sc.section(SnakeParams, description="the robot")
-    kind: str = sc.field("proposed", choices=CONTROLLER_KINDS,
-                         description="controller: head tracking with the proposed or ordinary "
-                                     "manipulability term, none (tracking only), or the "
-                                     "serpenoid baseline")
+    # not a closed list of choices: a plugin installed beside the suite is a kind too
+    kind: str = sc.field("proposed", validator=kind_rule,
+                         description="controller: proposed | ordinary (head tracking with that "
+                                     "manipulability term), none (tracking only), serpenoid "
+                                     "(the baseline), or an installed plugin's "
+                                     "PACKAGE/NAME (docs/plugins.md)")
     controller: ControllerConfig = sc.section(ControllerConfig, ros_prefix="",
                                               ros_skip=("measure", "path"),
                                               description="the control law")
@@ -73,7 +77,7 @@ class ManipulabilityNodeConfig:
                             description="measure of sigma2 and of the alpha_m search")
     search: ControllerConfig = sc.section(
         ControllerConfig, ros_prefix="",
-        ros_skip=("measure", "tau_max_Nm", "rcond", "serpenoid", "path"),
+        ros_skip=("measure", "tau_max_Nm", "rcond", "plugin_config", "serpenoid", "path"),
         description="the alpha_m search")
     marker_period_s: float = marker_period_field()
     detail_period_s: float = stream_period_field("manipulability_detail (both measures)")
