@@ -57,8 +57,8 @@ ARGUMENTS: dict[str, tuple[str, str]] = {
                       "nodes) | in-process (snake-realtime: the loop in a process of its own)"),
     "mode": ("", "simulator stepping mode: lockstep | free_running (default: the file's)"),
     "contact": ("", "wheel contact model: exact | coulomb (default: the file's)"),
-    "controller": ("", "controller kind: proposed | ordinary | none | serpenoid (default: the "
-                       "file's)"),
+    "controller": ("", "controller kind: proposed | ordinary | none | serpenoid, or an installed "
+                       "plugin's <package>/<name> (default: the file's)"),
     "goal": ("true", "hold the default goal, the x axis toward +x (true | false)"),
     "record": ("false", "record a bag (true | false): the recorder node, or snake-realtime's "
                         "own bag with loop:=in-process"),
@@ -149,6 +149,23 @@ def _namespace(value: str) -> str:
     return ns
 
 
+def _controller_kind(value: str) -> str:
+    from snake_controller.errors import ControllerPluginError
+    from snake_controller.factory import CONTROLLER_KINDS, check_kind
+    from snake_controller.plugins import plugin_kinds
+
+    if value == "":
+        return value
+    try:
+        return check_kind(value)
+    except ControllerPluginError:
+        allowed = " | ".join(CONTROLLER_KINDS)
+        raise LaunchArgumentError(
+            f"launch argument controller:={value!r}: must be one of {allowed} or an installed "
+            f"plugin's <package>/<name> (installed: {', '.join(plugin_kinds()) or 'none'}), "
+            "or empty: the file's") from None
+
+
 def _choices(config: type, name: str) -> tuple[str, ...]:
     from snake_node_kit.params import parameter_specs
 
@@ -161,7 +178,6 @@ def launch_plan(values: Mapping[str, str], now: _dt.datetime | None = None) -> L
     Raises:
         LaunchArgumentError: an unknown argument or a value that is refused (one line).
     """
-    from snake_controller.node_config import ControllerNodeConfig
     from snake_sim.node_config import SimulatorNodeConfig
 
     unknown = sorted(set(values) - set(ARGUMENTS))
@@ -173,8 +189,7 @@ def launch_plan(values: Mapping[str, str], now: _dt.datetime | None = None) -> L
     mode = _choice("mode", v["mode"], _choices(SimulatorNodeConfig, "mode"), empty=True)
     contact = _choice("contact", v["contact"], _choices(SimulatorNodeConfig, "contact.model"),
                       empty=True)
-    kind = _choice("controller", v["controller"], _choices(ControllerNodeConfig, "kind"),
-                   empty=True)
+    kind = _controller_kind(v["controller"])
     record, goal = _bool("record", v["record"]), _bool("goal", v["goal"])
     foxglove = _bool("use_foxglove", v["use_foxglove"])
     try:

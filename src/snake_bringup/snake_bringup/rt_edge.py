@@ -34,8 +34,11 @@ What the edge does with every period's record:
 sigma2 and alpha_m come from the controller's output in the loop: the search runs once per
 period. Without a goal the loop follows the controller's configured path (``controller.path``,
 default the x axis), as ``snake-experiment`` does; with ``--wait-for-goal S`` the loop starts
-once a goal is in (at most S seconds), so that period 0 runs with it. For a controller of your
-own use the separate-process mode (``snake-bringup``), whose simulator takes ``joint_commands``.
+once a goal is in (at most S seconds), so that period 0 runs with it. A controller of your own
+runs in the loop as an installed plugin (``-p controller:kind:=<package>/<name>``, its settings
+file ``-p controller:plugin_config:=FILE``; docs/plugins.md): the loop process resolves it by
+name. A plugin step that breaks the contract is a zero-torque period, counted
+(``control_errors``) and logged here with the plugin's message.
 
 Stopping: SIGINT/SIGTERM stop the loop after its period; the edge writes every record still in
 the queue, then closes the bag (summary and ``metadata.yaml``). Exit 0; 2 for a bad parameter
@@ -410,7 +413,13 @@ class RealtimeEdge:
 
     def _take_values(self, values: dict) -> None:
         old = self.loop_values.get("record_overflows", 0)
+        old_errors = self.loop_values.get("control_errors", 0)
         self.loop_values = dict(values)
+        failed = values.get("control_errors", 0) - old_errors
+        if failed > 0:
+            self.ctl_node.get_logger().error(
+                f"{failed} periods ran with zero torque: the controller failed "
+                f"({values.get('controller_error') or 'a rejected state'})")
         lost = values.get("record_overflows", 0) - old
         if lost > 0:
             self.sim_node.get_logger().error(

@@ -6,7 +6,10 @@ handing every period record to another process (no rclpy).
 bounded queue; nothing here imports rclpy, so in the loop process of ``snake-realtime`` no DDS
 thread competes with the loop for the GIL. The controller comes from a picklable factory
 (:class:`ControllerFactory`: ``snake_controller.factory.ControllerFactory`` or your own), which
-also owns the goal rule.
+also owns the goal rule; a controller plugin's kind travels as a string and is resolved in the
+loop process. A controller step that raises a :class:`snake_model.StateError` (a controller
+plugin's broken contract is one) is a zero-torque period, counted (``control_errors``); the
+newest such message of a contract-checked controller is in the values (``controller_error``).
 
 Pacing (free running): the period k is due at ``anchor + k P`` (wall, P = control period /
 real-time factor). The runner sleeps until ``SPIN_S`` before the deadline, spins to it, then
@@ -44,7 +47,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from snake_model import SnakeParams
+from snake_model import SnakeParams, StateError
 
 from .core import SimConfig, Simulator
 from .loop import LOCKSTEP, ControlLoop, InProcessController, LoopSettings
@@ -213,14 +216,19 @@ class PacedRunner:
         """The loop's counters and clock, the runner's, the CPU split, the scheduling."""
         return self.loop.values() | self.stats | self.cpu | {
             "scheduling": self.scheduling, "pid": os.getpid(),
+            # a contract-checked controller's newest failure (snake_controller.plugins)
+            "controller_error": str(getattr(self.controller, "last_violation", "")),
             "wall_s": self._clock() - self._t0, "process_cpu_s": time.process_time() - self._p0}
 
     # ------------------------------------------------------------ the run
     def _warm_up(self) -> None:
         """Load the compiled kernels before the clock starts (a throwaway controller's output
-        is discarded)."""
+        is discarded; a failing one fails again in the loop, which counts it)."""
         rep = self.loop.report
-        self.spec.controller().compute(0.0, rep.theta, rep.r, rep.r_dot)
+        try:
+            self.spec.controller().compute(0.0, rep.theta, rep.r, rep.r_dot)
+        except StateError:
+            pass
 
     def _next_tick(self) -> float:
         """Wait for the next tick; its deadline [s] (lockstep and paused: now)."""

@@ -9,8 +9,13 @@ for the proposed and the ordinary measure with the same inputs, and writes times
 summary.json and the figures of each run (:mod:`snake_study.writers`); ``--compare`` also
 writes compare_summary.json and the compare_*.png figures. A progress line goes to stderr.
 
+``--controller`` takes a built-in kind or an installed controller plugin's ``<package>/<name>``
+(docs/plugins.md).
+
 Exit codes: 0 written; 1 the simulation failed (the state diverged); 2 bad arguments or a bad
-``--config`` (argparse's usage line and ``snake-experiment: error: ...``).
+``--config`` (argparse's usage line and ``snake-experiment: error: ...``), or a controller
+plugin that does not build or breaks the contract during the run (``snake-experiment: error:
+controller 'pkg/name': ...``, nothing written for that run).
 """
 
 from __future__ import annotations
@@ -22,7 +27,7 @@ from pathlib import Path
 from typing import Any
 
 from snake_controller.errors import ControllerError
-from snake_controller.factory import CONTROLLER_KINDS
+from snake_controller.factory import CONTROLLER_KINDS, check_kind
 from snake_model import ParameterError, StateError
 from snake_node_kit.cli import existing_file, int_at_least, positive_float
 from snake_sim.core import SimConfigError
@@ -34,7 +39,15 @@ from .run import COMPARE_KINDS, DEFAULT_DURATION_S, control_periods, run_experim
 from .scenario import load_experiment_setup
 from .writers import write_run, write_summary
 
-__all__ = ["ProgressLine", "build_parser", "main"]
+__all__ = ["ProgressLine", "build_parser", "controller_kind", "main"]
+
+
+def controller_kind(value: str) -> str:
+    """argparse type of ``--controller``: a built-in kind or an installed plugin's kind."""
+    try:
+        return check_kind(value)
+    except ControllerError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -45,8 +58,9 @@ def build_parser() -> argparse.ArgumentParser:
                     "without ROS and write timeseries.csv, summary.json and figures.",
     )
     mode = ap.add_mutually_exclusive_group()
-    mode.add_argument("--controller", choices=CONTROLLER_KINDS, default=None,
-                      help="controller kind (default: proposed)")
+    mode.add_argument("--controller", type=controller_kind, default=None, metavar="KIND",
+                      help=f"controller kind: {', '.join(CONTROLLER_KINDS)}, or an installed "
+                           "plugin's PACKAGE/NAME (docs/plugins.md) (default: proposed)")
     mode.add_argument("--compare", action="store_true",
                       help="run proposed and ordinary with the same inputs; write DIR/proposed/, "
                            "DIR/ordinary/, DIR/compare_*.png and DIR/compare_summary.json")
@@ -128,6 +142,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             summaries[kind] = write_run(res, out_dir, figures=not args.no_figures,
                                         n_snapshots=args.snapshots)
             results[kind] = res
+    except ControllerError as exc:  # a plugin that does not build, or breaks the contract
+        print(f"snake-experiment: error: {exc}", file=sys.stderr)
+        return 2
     except StateError as exc:
         hint = ""
         if setup.sim.contact.model == "coulomb" and setup.controller.tau_max_Nm is None:

@@ -49,7 +49,8 @@ from typing import Any
 
 import numpy as np
 
-from snake_controller.factory import CONTROLLER_KINDS, make_controller
+from snake_controller.errors import ControllerPluginError
+from snake_controller.factory import check_kind, make_controller
 from snake_model import manipulability
 from snake_model import side_forces as model_side_forces
 from snake_sim.core import Simulator
@@ -112,12 +113,19 @@ def run_experiment(kind: str, setup: ExperimentSetup | None = None,
     ``progress(kind, t_s, duration_s, wall_s)`` is called every
     ``progress_every_s`` of simulated time and at the end.
 
+    ``kind`` is a built-in kind or an installed controller plugin's ``<package>/<name>``
+    (docs/plugins.md).
+
     Raises :class:`ExperimentError` for an unknown kind or a duration shorter
     than one control period, :class:`snake_model.StateError` when the state
-    diverges.
+    diverges, :class:`snake_controller.errors.ControllerPluginError` for a plugin that does
+    not load or build and :class:`snake_controller.errors.ControllerContractError` (also a
+    StateError) for a plugin step that breaks the contract.
     """
-    if kind not in CONTROLLER_KINDS:
-        raise ExperimentError(f"controller kind must be one of {CONTROLLER_KINDS}, got {kind!r}")
+    try:
+        check_kind(kind)
+    except ControllerPluginError as exc:
+        raise ExperimentError(str(exc)) from None
     setup = ExperimentSetup() if setup is None else setup
     if not isinstance(setup, ExperimentSetup):
         raise ExperimentError(f"setup must be an ExperimentSetup, got {setup!r}")

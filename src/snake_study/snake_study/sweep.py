@@ -42,6 +42,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from snake_controller.errors import ControllerError
 from snake_node_kit.cli import int_at_least, positive_float
 
 from .sweep_claims import write_claims
@@ -313,7 +314,11 @@ def main(argv: Sequence[str] | None = None) -> int:
             return 1
         # before any task: compile once here, the workers then load the cached kernels
         t0 = time.perf_counter()
-        kinds = warm_up(spec.points[0].document, spec.controllers)
+        try:
+            kinds = warm_up(spec.points[0].document, spec.controllers)
+        except ControllerError as exc:  # a plugin that does not build or breaks the contract
+            print(f"snake-sweep: error: {exc}", file=sys.stderr)
+            return 2
         numeric: list[str] = []
         for keys in kinds.values():
             numeric += [k for k in keys if k not in numeric]

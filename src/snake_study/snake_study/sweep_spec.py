@@ -39,8 +39,8 @@ from pathlib import Path
 from typing import Any
 
 from snake_controller.config import ControllerConfig
-from snake_controller.errors import ControllerError
-from snake_controller.factory import CONTROLLER_KINDS
+from snake_controller.errors import ControllerError, ControllerPluginError
+from snake_controller.factory import CONTROLLER_KINDS, check_kind
 from snake_model import ParameterError, SnakeParams
 from snake_model import schema as sc
 from snake_sim.core import SimConfig, SimConfigError
@@ -240,11 +240,14 @@ def spec_from_mapping(data: Any, *, source: str = "mapping") -> SweepSpec:
     duration_s = float(d)
     kinds = data.get("controllers", ["proposed", "ordinary"])
     if not isinstance(kinds, list) or not kinds:
-        raise SweepSpecError(f"controllers must be a non-empty list of {list(CONTROLLER_KINDS)}, "
-                             f"got {kinds!r}")
+        raise SweepSpecError(f"controllers must be a non-empty list of controller kinds "
+                             f"({list(CONTROLLER_KINDS)} or installed plugins' "
+                             f"<package>/<name>), got {kinds!r}")
     for k in kinds:
-        if k not in CONTROLLER_KINDS:
-            raise SweepSpecError(f"controllers: {k!r} is not one of {list(CONTROLLER_KINDS)}")
+        try:
+            check_kind(k)
+        except ControllerPluginError as exc:
+            raise SweepSpecError(f"controllers: {k!r}: {exc}") from None
     if len(set(kinds)) != len(kinds):
         raise SweepSpecError(f"controllers lists a kind twice: {kinds!r}")
     base = data.get("base") or {}

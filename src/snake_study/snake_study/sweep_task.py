@@ -21,6 +21,7 @@ import time
 from collections.abc import Mapping, Sequence
 from typing import Any
 
+from snake_controller.errors import ControllerError
 from snake_model import StateError
 
 from .metrics import run_summary, summarize
@@ -79,7 +80,8 @@ def run_point(document: Mapping[str, Any], kind: str, duration_s: float,
     """Run controller ``kind`` for ``duration_s`` [s] at the point ``document``.
 
     Returns a dict with ``values`` (numeric summary keys, then the window columns that the
-    run covers), ``error`` ("" or why the simulation failed: the state diverged),
+    run covers), ``error`` ("" or why the run failed: the state diverged, or a controller plugin did
+    not build or broke the contract),
     ``task_s`` (wall time of the whole task [s]), ``run_s`` (the run's own ``wall_s``) and
     ``blas_threads`` (the BLAS variables as the worker sees them). A bad document raises the
     loaders' errors (the sweep checks every point before it submits any).
@@ -89,6 +91,9 @@ def run_point(document: Mapping[str, Any], kind: str, duration_s: float,
     blas = {v: os.environ.get(v) for v in BLAS_VARIABLES}
     try:
         record = run_experiment(kind, setup, duration_s)
+    except ControllerError as exc:  # a plugin that does not build or breaks the contract
+        return {"values": {}, "error": f"the controller failed: {exc}",
+                "task_s": time.perf_counter() - t0, "run_s": None, "blas_threads": blas}
     except StateError as exc:
         return {"values": {}, "error": f"the simulation failed: {exc}",
                 "task_s": time.perf_counter() - t0, "run_s": None, "blas_threads": blas}
