@@ -27,7 +27,7 @@ CONFIG_DEPS := $(wildcard config/*.yaml launch/*.py)
 # Environment for anything that runs ROS code from the venv: our prefix, loopback only.
 ROS_ENV := AMENT_PREFIX_PATH=$(CURDIR)/$(VENV) ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
 
-LINT_PATHS := $(wildcard src test bench launch)
+LINT_PATHS := $(wildcard src test bench launch examples)
 DEMO_CMD ?= bash scripts/demo.sh
 
 .PHONY: venv ros2cli test lint demo bench colcon clean distclean viewer-check

@@ -1,0 +1,1 @@
+"""An example controller plugin of the wheeled snake suite (docs/plugins.md)."""
