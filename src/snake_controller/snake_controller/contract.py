@@ -35,6 +35,7 @@ __all__ = [
     "check_controller_args",
     "check_output",
     "check_state",
+    "all_finite",
     "control_status",
     "take_goal",
 ]
@@ -95,6 +96,17 @@ class ControlOutput:
     status: str
 
 
+def all_finite(arr: np.ndarray) -> bool:
+    """Whether every entry of the float array ``arr`` is finite.
+
+    A sum of finite floats is finite or overflows, and a NaN or inf entry makes it NaN or
+    inf: so a finite sum proves every entry finite (the fast path, a fifth of
+    ``np.isfinite(arr).all()`` for the short arrays of a control step); only a sum that is
+    not finite is checked entry by entry.
+    """
+    return math.isfinite(sum(arr.tolist())) or bool(np.isfinite(arr).all())
+
+
 def check_state(params: SnakeParams, t_s, theta, r, r_dot):
     """Validate one controller input; returns float64 copies ``(t, theta, r, r_dot)``.
 
@@ -121,7 +133,7 @@ def check_state(params: SnakeParams, t_s, theta, r, r_dot):
             raise StateError(f"{name} must be a ({size},) array [{unit}], got {value!r}") from None
         if arr.shape != (size,):
             raise StateError(f"{name} must have shape ({size},) [{unit}], got {arr.shape}")
-        if not np.isfinite(arr).all():
+        if not all_finite(arr):
             raise StateError(f"{name} holds NaN or inf: {arr.tolist()}")
         out.append(arr)
     return tuple(out)
@@ -140,7 +152,7 @@ def check_output(out, n_joints: int, who: str) -> None:
     """Check one ``compute`` result against the contract; the checks of a plugin's every step.
 
     The contract (:class:`ControlOutput`): ``tau_Nm`` a float64 ndarray of shape (n_joints,),
-    finite; ``alpha_t``, ``alpha_m``, ``alpha``, ``v_t`` ndarrays of shape (2,), finite;
+    finite; ``alpha_t``, ``alpha_m``, ``alpha``, ``v_t`` real ndarrays of shape (2,), finite;
     ``w_m``, ``sigma2``, ``cross_track_m`` finite real numbers; ``candidate_sigma2`` a 1-D
     ndarray (-inf allowed: a candidate without a finite score); ``best_index``, ``n_saturated``
     and ``rank`` integers with -1 <= best_index < len(candidate_sigma2), 0 <= n_saturated <=
@@ -163,15 +175,18 @@ def check_output(out, n_joints: int, who: str) -> None:
         raise _contract_error(who, f"tau_Nm has shape {tau.shape}, expected ({n_joints},)")
     if tau.dtype != np.float64:
         raise _contract_error(who, f"tau_Nm has dtype {tau.dtype}, expected float64")
-    if not np.isfinite(tau).all():
+    if not all_finite(tau):
         raise _contract_error(who, f"tau_Nm holds NaN or inf: {tau.tolist()}")
     for name in _VECTORS_2:
         v = getattr(out, name)
         if type(v) is not np.ndarray or v.shape != (2,):
             shape = v.shape if isinstance(v, np.ndarray) else type(v).__name__
             raise _contract_error(who, f"{name} has shape {shape}, expected (2,)")
-        if not (math.isfinite(v[0]) and math.isfinite(v[1])):
-            raise _contract_error(who, f"{name} holds NaN or inf: {v.tolist()}")
+        if v.dtype.kind not in "fiu":
+            raise _contract_error(who, f"{name} has dtype {v.dtype}, expected float64")
+        a, b = v.tolist()
+        if not (math.isfinite(a) and math.isfinite(b)):
+            raise _contract_error(who, f"{name} holds NaN or inf: {[a, b]}")
     for name in _FINITE_SCALARS:
         x = getattr(out, name)
         if isinstance(x, bool) or not isinstance(x, (float, int, np.floating, np.integer)) \

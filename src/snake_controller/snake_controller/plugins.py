@@ -213,6 +213,10 @@ class CheckedController:
             check_output(out, self._n_joints, self.kind)
         except ControllerContractError as exc:
             raise self._violated(exc) from None
+        except Exception as exc:  # noqa: BLE001 - an output too odd to check is a violation
+            raise self._violated(ControllerContractError(
+                f"controller {self.kind!r}: its output cannot be checked: "
+                f"{type(exc).__name__}: {exc}")) from exc
         return out
 
 
