@@ -349,17 +349,19 @@ def _offline_torques(policy_file: Path, duration_s: float, period_s: float = 0.0
 
 def test_lockstep_ros_node_gives_the_offline_rollouts_torques(tmp_path):
     """snake-bringup (lockstep, separate nodes) with the learned gait chosen by name: the
-    recorded commands equal the offline rollout's torques for the same states."""
+    recorded commands are the gait's answers to the recorded states, and equal the offline
+    rollout's torques to rounding (the messages carry the yaw as a quaternion)."""
     _plugin_config_or_skip(SHIPPED_POLICY)
+    pytest.importorskip("rclpy", reason="rclpy (ROS 2 Jazzy wheels) is not installed")
     import rosproc as rp
-    from test_ros_processes import namespaced_params
 
     from snake_gym.plugin import PLUGIN_NAME
     from snake_study.load_bag import load_run
 
     rp.require_executables(("snake_bringup", "snake-bringup"))
-    params = namespaced_params(tmp_path / "snake.yaml", {"controller": {
-        "kind": PLUGIN_NAME, "plugin_config": str(SHIPPED_POLICY)}})
+    params = tmp_path / "plugin.yaml"
+    params.write_text(f"/**/controller:\n  ros__parameters:\n    kind: {PLUGIN_NAME}\n"
+                      f"    plugin_config: {SHIPPED_POLICY}\n")
     suite = rp.Suite(f"{__name__}.lockstep", tmp_path)
     try:
         bag = tmp_path / "bag"
@@ -368,9 +370,18 @@ def test_lockstep_ros_node_gives_the_offline_rollouts_torques(tmp_path):
                             "--log-dir", str(tmp_path / "logs"), timeout_s=120.0)
         assert rc == 0, out
         run = load_run(bag)
+        assert run.kind == PLUGIN_NAME and len(run.t) == 151  # t = 0 .. 1.5 s
+        # every command is the gait's answer to the recorded state (the state as the
+        # messages carry it: the head's yaw through a quaternion, time through the stamp)
+        ctl = LearnedGaitController(run.params, ControllerConfig(), LinePath(),
+                                    policy_file=SHIPPED_POLICY)
+        answers = np.array([ctl.compute(t, th, r, rd).tau_Nm for t, th, r, rd in
+                            zip(run.t, run.theta, run.r, run.r_dot, strict=True)])
+        np.testing.assert_allclose(run.tau, answers, rtol=0, atol=1e-12)
+        # and the closed loop is the offline rollout's, to rounding
         ref = _offline_torques(SHIPPED_POLICY, 1.5)
-        assert run.tau.shape[0] >= 150
-        np.testing.assert_array_equal(run.tau[:150], ref[:150])
+        np.testing.assert_allclose(run.tau[:150], ref, rtol=0, atol=1e-9)
+        assert np.abs(ref).max() > 0.1  # the gait acts
     finally:
         assert suite.close() == []
 
@@ -380,6 +391,7 @@ def test_real_time_loop_at_1_khz_records_every_period(tmp_path):
     stepped is in the bag (states and commands), nothing dropped, and the torques are those
     of the offline rollout at a 1 ms control period."""
     _plugin_config_or_skip(SHIPPED_POLICY)
+    pytest.importorskip("rclpy", reason="rclpy (ROS 2 Jazzy wheels) is not installed")
     import json
 
     import rosproc as rp
@@ -412,6 +424,6 @@ def test_real_time_loop_at_1_khz_records_every_period(tmp_path):
         # the gait at a 1 ms period is the offline rollout at 1 ms (time k dt in both)
         run = load_run(bag)
         ref = _offline_torques(SHIPPED_POLICY, 1.0, 0.001)
-        np.testing.assert_allclose(run.tau, ref[:len(run.tau)], rtol=0, atol=1e-9)
+        np.testing.assert_array_equal(run.tau, ref)
     finally:
         assert suite.close() == []
