@@ -30,6 +30,7 @@ ENV_ID = "snake_suite/WheeledSnake-v0"
 
 if ENV_ID not in gymnasium.registry:
     gymnasium.register(id=ENV_ID, entry_point="snake_gym.env:WheeledSnakeEnv",
+                       vector_entry_point="snake_gym.batched:WheeledSnakeVectorEnv",
                        max_episode_steps=EnvConfig().max_episode_steps)
 
 

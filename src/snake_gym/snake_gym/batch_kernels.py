@@ -507,7 +507,7 @@ def _reset_robot(b, z0, Z, ZD, F, THD, SL, LAM, U, robot, prm, setting, poly, st
 
 
 @njit(cache=True)
-def _score(b, Z, F, tau, robot, s_prev, setting, refused, f_before, work, terms):
+def _score(b, Z, F, tau, robot, s_prev, setting, refused, work, terms):
     """Robot b's episode-end code and reward terms after its period (the env's rules:
     :meth:`snake_gym.env.WheeledSnakeEnv.step`); updates ``s_prev`` while it runs."""
     z = Z[b]
@@ -525,8 +525,7 @@ def _score(b, Z, F, tau, robot, s_prev, setting, refused, f_before, work, terms)
     progress = 0.0
     if not refused and math.isfinite(z[n] + z[n + 1]):
         progress = _progress(z, robot[b]) - s_prev[b]
-    forces = F[b] if refused or _finite(F[b]) else f_before
-    reward_terms(progress, forces, tau, f_ref, period, w_f, w_tau, tau_max, pen, True, work,
+    reward_terms(progress, F[b], tau, f_ref, period, w_f, w_tau, tau_max, pen, True, work,
                  terms[b])
     return code
 
@@ -838,7 +837,7 @@ def _finish(b, Z, ZD, F, tau, robot, steps, s_prev, setting, max_steps, time_lim
         for i in range(n):
             F[b, i] = SAVE[b, 2 * nz + i]
     steps[b] += 1
-    c = _score(b, Z, F, tau[b], robot, s_prev, setting, refused, SAVE[b, 2 * nz:], work, terms)
+    c = _score(b, Z, F, tau[b], robot, s_prev, setting, refused, work, terms)
     code[b] = c
     term[b] = c != DIV_NONE
     trunc[b] = (c == DIV_NONE and steps[b] >= max_steps) or steps[b] >= time_limit
