@@ -531,231 +531,270 @@ def _score(b, Z, F, tau, robot, s_prev, setting, refused, work, terms):
 
 
 # ------------------------------------------------------------------ lanes
-# The batch's robots are stepped LANES at a time with the robot index innermost (arrays
-# (..., LANES)): each loop over the lanes holds LANES independent chains of the head-to-tail
-# recursion, which the core overlaps (one robot's derivative is one long dependency chain).
-# Every lane does the operations of derivative / sweep / rk4_step above, in the same order.
+# The batch's robots are stepped LANES at a time with the robot index innermost: each loop
+# over the lanes holds LANES independent chains of the head-to-tail recursion (one robot's
+# derivative is one long dependency chain), and the work arrays are flat with the lane count
+# a compile-time constant, so that the compiler sees every access of a loop as a constant
+# offset from one base and overlaps or vectorizes the lanes. Every lane does the operations
+# of derivative / sweep / rk4_step above, in the same order (bit-equal results).
 
 #: Robots per lane group.
 LANES = 16
-#: Rows of the recursion state (velocities of the two basis columns and the actual one,
-#: bias acceleration) per lane.
-_N_REC = 8
+#: Slots per link in the flat link array G ((n + 1) * _NS * LANES): the 10 columns of
+#: link_terms (K.C_COS ...), the recursion state entering the link (8; reused by the sweep
+#: for its running force and torque), the side force.
+_NS = 20
+_REC = 10
+_FS = 18
+#: Running sums of the reduced terms per lane (ACC, _NACC * LANES).
+_NACC = 9
 
 
 @njit(cache=True)
-def _sincos_lanes(x, W, poly, c_out, s_out):
-    """:func:`sincos` of W lanes: the same arithmetic with the quadrant chosen by selects, so
-    that the loop compiles to vector instructions (libm when ``poly`` is False)."""
-    if not poly:
-        for b in range(W):
-            c_out[b] = math.cos(x[b])
-            s_out[b] = math.sin(x[b])
-        return
-    for b in range(W):
-        xb = x[b]
-        k = np.floor(xb * TWO_OVER_PI + 0.5)
-        r = ((xb - k * PIO2_A) - k * PIO2_B) - k * PIO2_C
-        z = r * r
-        s = r + r * z * (S3 + z * (S5 + z * (S7 + z * (S9 + z * (S11 + z * (S13 + z * (
-            S15 + z * S17)))))))
-        hz = 0.5 * z
-        w = 1.0 - hz
-        c = w + (((1.0 - w) - hz) + z * z * (C4 + z * (C6 + z * (C8 + z * (C10 + z * (
-            C12 + z * (C14 + z * (C16 + z * C18))))))))
-        q = k - 4.0 * np.floor(0.25 * k)
-        odd = q == 1.0 or q == 3.0
-        sv = c if odd else s
-        cv = s if odd else c
-        s_out[b] = -sv if q >= 2.0 else sv
-        c_out[b] = -cv if (q == 1.0 or q == 2.0) else cv
-    for b in range(W):
-        if abs(x[b]) > POLY_MAX_RAD:
-            c_out[b] = math.cos(x[b])
-            s_out[b] = math.sin(x[b])
+def _trig_lanes(zs, n, poly, G):
+    """cos, sin of theta_i of every lane into G (:func:`sincos`'s arithmetic, branch-free)."""
+    LN = LANES
+    for i in range(n):
+        zi = i * LN
+        gi = i * _NS * LN
+        if not poly:
+            for b in range(LN):
+                G[gi + C_COS * LN + b] = math.cos(zs[zi + b])
+                G[gi + C_SIN * LN + b] = math.sin(zs[zi + b])
+            continue
+        for b in range(LN):
+            xb = zs[zi + b]
+            k = np.floor(xb * TWO_OVER_PI + 0.5)
+            r = ((xb - k * PIO2_A) - k * PIO2_B) - k * PIO2_C
+            z = r * r
+            s = r + r * z * (S3 + z * (S5 + z * (S7 + z * (S9 + z * (S11 + z * (S13 + z * (
+                S15 + z * S17)))))))
+            hz = 0.5 * z
+            w = 1.0 - hz
+            c = w + (((1.0 - w) - hz) + z * z * (C4 + z * (C6 + z * (C8 + z * (C10 + z * (
+                C12 + z * (C14 + z * (C16 + z * C18))))))))
+            q = k - 4.0 * np.floor(0.25 * k)
+            odd = q == 1.0 or q == 3.0
+            sv = c if odd else s
+            cv = s if odd else c
+            G[gi + C_SIN * LN + b] = -sv if q >= 2.0 else sv
+            G[gi + C_COS * LN + b] = -cv if (q == 1.0 or q == 2.0) else cv
+        for b in range(LN):
+            if abs(zs[zi + b]) > POLY_MAX_RAD:
+                G[gi + C_COS * LN + b] = math.cos(zs[zi + b])
+                G[gi + C_SIN * LN + b] = math.sin(zs[zi + b])
 
 
 @njit(cache=True)
-def _links_lanes(zs, l, poly, W, Tc, rec):
-    """link_terms of W lanes of states ``zs`` (n + 6, LANES) into ``Tc`` (10, n, LANES)."""
-    n = Tc.shape[1]
+def _links_lanes(zs, n, l, G):
+    """link_terms of every lane (state ``zs``, flat (n + 6) * LANES) into G."""
+    LN = LANES
     inv_l = 1.0 / l
+    R = _REC * LN
+    for b in range(LN):
+        G[R + b] = 1.0
+        G[R + LN + b] = 0.0
+        G[R + 2 * LN + b] = 0.0
+        G[R + 3 * LN + b] = 1.0
+        G[R + 4 * LN + b] = zs[(n + 2) * LN + b]
+        G[R + 5 * LN + b] = zs[(n + 3) * LN + b]
+        G[R + 6 * LN + b] = 0.0
+        G[R + 7 * LN + b] = 0.0
     for i in range(n):
-        _sincos_lanes(zs[i], W, poly, Tc[C_COS, i], Tc[C_SIN, i])
-    for b in range(W):
-        rec[0, b] = 1.0
-        rec[1, b] = 0.0
-        rec[2, b] = 0.0
-        rec[3, b] = 1.0
-        rec[4, b] = zs[n + 2, b]
-        rec[5, b] = zs[n + 3, b]
-        rec[6, b] = 0.0
-        rec[7, b] = 0.0
-    for i in range(n):
-        for b in range(W):
-            c = Tc[C_COS, i, b]
-            s = Tc[C_SIN, i, b]
-            v0x, v0y, v1x, v1y = rec[0, b], rec[1, b], rec[2, b], rec[3, b]
-            vx, vy, ax, ay = rec[4, b], rec[5, b], rec[6, b], rec[7, b]
+        g = i * _NS * LN
+        r = g + R
+        q = r + _NS * LN
+        for b in range(LN):
+            c = G[g + C_COS * LN + b]
+            s = G[g + C_SIN * LN + b]
+            v0x, v0y = G[r + b], G[r + LN + b]
+            v1x, v1y = G[r + 2 * LN + b], G[r + 3 * LN + b]
+            vx, vy = G[r + 4 * LN + b], G[r + 5 * LN + b]
+            ax, ay = G[r + 6 * LN + b], G[r + 7 * LN + b]
             s0 = c * v0x + s * v0y
             u0 = -s * v0x + c * v0y
             s1 = c * v1x + s * v1y
             u1 = -s * v1x + c * v1y
-            rec[0, b] = s0 * c + u0 * s
-            rec[1, b] = s0 * s - u0 * c
-            rec[2, b] = s1 * c + u1 * s
-            rec[3, b] = s1 * s - u1 * c
+            G[q + b] = s0 * c + u0 * s
+            G[q + LN + b] = s0 * s - u0 * c
+            G[q + 2 * LN + b] = s1 * c + u1 * s
+            G[q + 3 * LN + b] = s1 * s - u1 * c
             sp = c * vx + s * vy
             u = -s * vx + c * vy
             thd = u * inv_l
-            rec[4, b] = sp * c + u * s
-            rec[5, b] = sp * s - u * c
+            G[q + 4 * LN + b] = sp * c + u * s
+            G[q + 5 * LN + b] = sp * s - u * c
             sdb = c * ax + s * ay + thd * u
             udb = -s * ax + c * ay - thd * sp
             ae = sdb + u * thd
             an = sp * thd - udb
-            rec[6, b] = ae * c - an * s
-            rec[7, b] = ae * s + an * c
-            Tc[C_F0, i, b] = u0 * inv_l
-            Tc[C_F1, i, b] = u1 * inv_l
-            Tc[C_W0, i, b] = s0
-            Tc[C_W1, i, b] = s1
-            Tc[C_S, i, b] = sp
-            Tc[C_THD, i, b] = thd
-            Tc[C_BS, i, b] = sdb
-            Tc[C_BTH, i, b] = udb * inv_l
+            G[q + 6 * LN + b] = ae * c - an * s
+            G[q + 7 * LN + b] = ae * s + an * c
+            G[g + C_F0 * LN + b] = u0 * inv_l
+            G[g + C_F1 * LN + b] = u1 * inv_l
+            G[g + C_W0 * LN + b] = s0
+            G[g + C_W1 * LN + b] = s1
+            G[g + C_S * LN + b] = sp
+            G[g + C_THD * LN + b] = thd
+            G[g + C_BS * LN + b] = sdb
+            G[g + C_BTH * LN + b] = udb * inv_l
+
+
+@njit(cache=True, inline="always")
+def _reduce_link(i, joint, tau_c, m, J, D_xy, D_theta, D_phi, G, ACC):
+    """Link i's terms (and joint i-1's when ``joint``) of reduced_terms into the lanes' sums
+    (one loop over the lanes; ``joint`` is fixed per call, so the loop has no branch)."""
+    LN = LANES
+    g = i * _NS * LN
+    p = g - _NS * LN
+    t = (i - 1) * LN
+    for b in range(LN):
+        F0 = G[g + C_F0 * LN + b]
+        F1 = G[g + C_F1 * LN + b]
+        s0 = G[g + C_W0 * LN + b]
+        s1 = G[g + C_W1 * LN + b]
+        sp = G[g + C_S * LN + b]
+        thd = G[g + C_THD * LN + b]
+        p_diss = ACC[8 * LN + b] + (D_xy * sp * sp + D_theta * thd * thd)
+        h0, h1 = ACC[3 * LN + b], ACC[4 * LN + b]
+        if joint:
+            thd_prev = G[p + C_THD * LN + b]
+            dF0 = F0 - G[p + C_F0 * LN + b]
+            dF1 = F1 - G[p + C_F1 * LN + b]
+            fj = D_phi * (thd - thd_prev)
+            h0 += dF0 * fj
+            h1 += dF1 * fj
+            ta = tau_c[t + b]
+            ACC[5 * LN + b] += dF0 * ta
+            ACC[6 * LN + b] += dF1 * ta
+            phd = thd - thd_prev
+            ACC[7 * LN + b] += ta * phd
+            p_diss += D_phi * phd * phd
+        ACC[8 * LN + b] = p_diss
+        ACC[b] += m * s0 * s0 + J * F0 * F0
+        ACC[LN + b] += m * s0 * s1 + J * F0 * F1
+        ACC[2 * LN + b] += m * s1 * s1 + J * F1 * F1
+        gs = m * G[g + C_BS * LN + b] + D_xy * sp
+        gt = J * G[g + C_BTH * LN + b] + D_theta * thd
+        ACC[3 * LN + b] = h0 + (s0 * gs + F0 * gt)
+        ACC[4 * LN + b] = h1 + (s1 * gs + F1 * gt)
 
 
 @njit(cache=True)
-def _reduce_lanes(zs, tau_c, m, J, D_xy, D_theta, D_phi, W, Tc, out):
-    """reduced_terms, solve2 and the power terms of W lanes: dz/dt into ``out``."""
-    n = Tc.shape[1]
-    for b in range(W):
-        M00 = 0.0
-        M01 = 0.0
-        M11 = 0.0
-        h0 = 0.0
-        h1 = 0.0
-        b0 = 0.0
-        b1 = 0.0
-        p_joint = 0.0
-        p_diss = 0.0
-        for i in range(n):
-            F0 = Tc[C_F0, i, b]
-            F1 = Tc[C_F1, i, b]
-            s0 = Tc[C_W0, i, b]
-            s1 = Tc[C_W1, i, b]
-            sp = Tc[C_S, i, b]
-            thd = Tc[C_THD, i, b]
-            out[i, b] = thd
-            p_diss += D_xy * sp * sp + D_theta * thd * thd
-            if i > 0:
-                thd_prev = Tc[C_THD, i - 1, b]
-                dF0 = F0 - Tc[C_F0, i - 1, b]
-                dF1 = F1 - Tc[C_F1, i - 1, b]
-                fj = D_phi * (thd - thd_prev)
-                h0 += dF0 * fj
-                h1 += dF1 * fj
-                t = tau_c[i - 1, b]
-                b0 += dF0 * t
-                b1 += dF1 * t
-                phd = thd - thd_prev
-                p_joint += t * phd
-                p_diss += D_phi * phd * phd
-            M00 += m * s0 * s0 + J * F0 * F0
-            M01 += m * s0 * s1 + J * F0 * F1
-            M11 += m * s1 * s1 + J * F1 * F1
-            gs = m * Tc[C_BS, i, b] + D_xy * sp
-            gt = J * Tc[C_BTH, i, b] + D_theta * thd
-            h0 += s0 * gs + F0 * gt
-            h1 += s1 * gs + F1 * gt
-        r0 = b0 - h0
-        r1 = b1 - h1
+def _reduce_lanes(zs, tau_c, n, m, J, D_xy, D_theta, D_phi, G, ACC, out):
+    """reduced_terms, solve2 and the power terms of every lane: dz/dt into ``out``."""
+    LN = LANES
+    for k in range(_NACC * LN):
+        ACC[k] = 0.0
+    _reduce_link(0, False, tau_c, m, J, D_xy, D_theta, D_phi, G, ACC)
+    for i in range(1, n):
+        _reduce_link(i, True, tau_c, m, J, D_xy, D_theta, D_phi, G, ACC)
+    for i in range(n):
+        g = (i * _NS + C_THD) * LN
+        for b in range(LN):
+            out[i * LN + b] = G[g + b]
+    for b in range(LN):
+        M00, M01, M11 = ACC[b], ACC[LN + b], ACC[2 * LN + b]
+        r0 = ACC[5 * LN + b] - ACC[3 * LN + b]
+        r1 = ACC[6 * LN + b] - ACC[4 * LN + b]
         det = M00 * M11 - M01 * M01
-        out[n, b] = zs[n + 2, b]
-        out[n + 1, b] = zs[n + 3, b]
-        out[n + 2, b] = (M11 * r0 - M01 * r1) / det
-        out[n + 3, b] = (M00 * r1 - M01 * r0) / det
-        out[n + 4, b] = p_joint
-        out[n + 5, b] = p_diss
+        out[n * LN + b] = zs[(n + 2) * LN + b]
+        out[(n + 1) * LN + b] = zs[(n + 3) * LN + b]
+        out[(n + 2) * LN + b] = (M11 * r0 - M01 * r1) / det
+        out[(n + 3) * LN + b] = (M00 * r1 - M01 * r0) / det
+        out[(n + 4) * LN + b] = ACC[7 * LN + b]
+        out[(n + 5) * LN + b] = ACC[8 * LN + b]
 
 
 @njit(cache=True)
-def _derivative_lanes(zs, tau_c, prm, poly, W, Tc, rec, out):
-    """:func:`derivative` of W lanes (``out`` (n + 6, LANES); r_ddot in its rows n+2, n+3)."""
-    _links_lanes(zs, prm[1], poly, W, Tc, rec)
-    _reduce_lanes(zs, tau_c, prm[0], prm[2], prm[3], prm[4], prm[5], W, Tc, out)
+def _derivative_lanes(zs, tau_c, n, prm, poly, G, ACC, out):
+    """:func:`derivative` of every lane (flat (n + 6) * LANES in and out)."""
+    _trig_lanes(zs, n, poly, G)
+    _links_lanes(zs, n, prm[1], G)
+    _reduce_lanes(zs, tau_c, n, prm[0], prm[2], prm[3], prm[4], prm[5], G, ACC, out)
 
 
-@njit(cache=True)
-def _sweep_lanes(Tc, kd, tau_c, prm, W, acc, fw):
-    """:func:`sweep` of W lanes at the r_ddot in rows n+2, n+3 of ``kd``; f into ``fw``."""
-    m, l, J, D_xy, D_theta, D_phi = prm[0], prm[1], prm[2], prm[3], prm[4], prm[5]
-    n = Tc.shape[1]
-    inv_l = 1.0 / l
-    for b in range(W):
-        acc[0, b] = 0.0
-        acc[1, b] = 0.0
-        acc[2, b] = 0.0
-    for i in range(n - 1, -1, -1):
-        for b in range(W):
-            rdd0 = kd[n + 2, b]
-            rdd1 = kd[n + 3, b]
-            Lx, Ly, te_rear = acc[0, b], acc[1, b], acc[2, b]
-            c = Tc[C_COS, i, b]
-            s = Tc[C_SIN, i, b]
-            sp = Tc[C_S, i, b]
-            thd = Tc[C_THD, i, b]
-            thdd = Tc[C_F0, i, b] * rdd0 + Tc[C_F1, i, b] * rdd1 + Tc[C_BTH, i, b]
-            sd = Tc[C_W0, i, b] * rdd0 + Tc[C_W1, i, b] * rdd1 + Tc[C_BS, i, b]
-            if i > 0:
-                te_front = -D_phi * (thd - Tc[C_THD, i - 1, b])
-                te_front += tau_c[i - 1, b]
-            else:
-                te_front = 0.0
-            an = sp * thd
-            nuL = -s * Lx + c * Ly
-            fi = m * an - 2.0 * nuL - (J * thdd + D_theta * thd - te_front + te_rear) * inv_l
-            fw[i, b] = fi
+@njit(cache=True, inline="always")
+def _sweep_link(i, front, kd, tau_c, n, m, inv_l, J, D_xy, D_theta, D_phi, G):
+    """Link i of the tail-to-head sweep for every lane (``front``: i > 0, there is a joint
+    in front and a link to hand the running force to; fixed per call, no branch in the
+    loop)."""
+    LN = LANES
+    g = i * _NS * LN
+    r = g + _REC * LN  # running Lx, Ly, te_rear entering link i (from link i+1)
+    q = r - _NS * LN  # ... and for link i-1
+    p = g - _NS * LN
+    t = (i - 1) * LN
+    for b in range(LN):
+        rdd0 = kd[(n + 2) * LN + b]
+        rdd1 = kd[(n + 3) * LN + b]
+        Lx, Ly, te_rear = G[r + b], G[r + LN + b], G[r + 2 * LN + b]
+        c = G[g + C_COS * LN + b]
+        s = G[g + C_SIN * LN + b]
+        sp = G[g + C_S * LN + b]
+        thd = G[g + C_THD * LN + b]
+        thdd = G[g + C_F0 * LN + b] * rdd0 + G[g + C_F1 * LN + b] * rdd1 + G[g + C_BTH * LN + b]
+        sd = G[g + C_W0 * LN + b] * rdd0 + G[g + C_W1 * LN + b] * rdd1 + G[g + C_BS * LN + b]
+        te_front = 0.0
+        if front:
+            te_front = -D_phi * (thd - G[p + C_THD * LN + b])
+            te_front += tau_c[t + b]
+        an = sp * thd
+        nuL = -s * Lx + c * Ly
+        fi = m * an - 2.0 * nuL - (J * thdd + D_theta * thd - te_front + te_rear) * inv_l
+        G[g + _FS * LN + b] = fi
+        if front:
             ge = -D_xy * sp - m * sd
             gn = fi - m * an
-            acc[0, b] = Lx + (ge * c - gn * s)
-            acc[1, b] = Ly + (ge * s + gn * c)
-            acc[2, b] = te_front
+            G[q + b] = Lx + (ge * c - gn * s)
+            G[q + LN + b] = Ly + (ge * s + gn * c)
+            G[q + 2 * LN + b] = te_front
 
 
 @njit(cache=True)
-def _rk4_lanes(zc, tau_c, dt_s, prm, poly, W, Tc, rec, ws):
-    """:func:`rk4_step` of W lanes; ``ws`` (5, n + 6, LANES) holds k1..k4 and the stage."""
-    nz = zc.shape[0]
-    k1, k2, k3, k4, zt = ws[0], ws[1], ws[2], ws[3], ws[4]
+def _sweep_lanes(G, kd, tau_c, n, prm):
+    """:func:`sweep` of every lane at the r_ddot of ``kd``; f into G's force slots."""
+    m, l, J, D_xy, D_theta, D_phi = prm[0], prm[1], prm[2], prm[3], prm[4], prm[5]
+    inv_l = 1.0 / l
+    last = ((n - 1) * _NS + _REC) * LANES
+    for k in range(3 * LANES):
+        G[last + k] = 0.0
+    for i in range(n - 1, 0, -1):
+        _sweep_link(i, True, kd, tau_c, n, m, inv_l, J, D_xy, D_theta, D_phi, G)
+    _sweep_link(0, False, kd, tau_c, n, m, inv_l, J, D_xy, D_theta, D_phi, G)
+
+
+@njit(cache=True)
+def _rk4_lanes(Q, tau_c, n, dt_s, prm, poly, G, ACC):
+    """:func:`rk4_step` of every lane; Q (6, (n + 6) * LANES): the state, k1..k4, the stage."""
+    zc, k1, k2, k3, k4, zt = Q[0], Q[1], Q[2], Q[3], Q[4], Q[5]
+    size = zc.shape[0]
     half = 0.5 * dt_s
     sixth = dt_s / 6.0
-    for r in range(nz):
-        for b in range(W):
-            zt[r, b] = zc[r, b] + half * k1[r, b]
-    _derivative_lanes(zt, tau_c, prm, poly, W, Tc, rec, k2)
-    for r in range(nz):
-        for b in range(W):
-            zt[r, b] = zc[r, b] + half * k2[r, b]
-    _derivative_lanes(zt, tau_c, prm, poly, W, Tc, rec, k3)
-    for r in range(nz):
-        for b in range(W):
-            zt[r, b] = zc[r, b] + dt_s * k3[r, b]
-    _derivative_lanes(zt, tau_c, prm, poly, W, Tc, rec, k4)
-    for r in range(nz):
-        for b in range(W):
-            zc[r, b] += sixth * (k1[r, b] + 2.0 * k2[r, b] + 2.0 * k3[r, b] + k4[r, b])
-    _derivative_lanes(zc, tau_c, prm, poly, W, Tc, rec, k1)
+    for j in range(size):
+        zt[j] = zc[j] + half * k1[j]
+    _derivative_lanes(zt, tau_c, n, prm, poly, G, ACC, k2)
+    for j in range(size):
+        zt[j] = zc[j] + half * k2[j]
+    _derivative_lanes(zt, tau_c, n, prm, poly, G, ACC, k3)
+    for j in range(size):
+        zt[j] = zc[j] + dt_s * k3[j]
+    _derivative_lanes(zt, tau_c, n, prm, poly, G, ACC, k4)
+    for j in range(size):
+        zc[j] += sixth * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
+    _derivative_lanes(zc, tau_c, n, prm, poly, G, ACC, k1)
 
 
 @njit(cache=True)
-def _hand_over(lanes, W, live, coul, zc, fw, Z, THD, SL, LAM, F, U, ZD, tau, n_left, robot,
+def _hand_over(lanes, W, live, coul, Q, G, Z, THD, SL, LAM, F, U, ZD, tau, n_left, robot,
                prm, setting, stats):
     """Coulomb lanes whose exact side forces exceed mu m g go to ``coulomb_hold`` for the
     ``n_left`` physics steps left (module docstring); their lanes stop being used."""
-    nz, n = zc.shape[0], fw.shape[0]
+    LN = LANES
+    nz = Z.shape[1]
+    n = nz - 6
     g = setting[S_G]
+    zc = Q[0]
     for lane in range(W):
         if not (live[lane] and coul[lane]):
             continue
@@ -764,12 +803,12 @@ def _hand_over(lanes, W, live, coul, zc, fw, Z, THD, SL, LAM, F, U, ZD, tau, n_l
         limit = mu * prm[0] * g
         over = False
         for i in range(n):
-            if abs(fw[i, lane]) > limit:
+            if abs(G[(i * _NS + _FS) * LN + lane]) > limit:
                 over = True
         if not over:
             continue
         for r in range(nz):
-            Z[b, r] = zc[r, lane]
+            Z[b, r] = zc[r * LN + lane]
         coulomb_hold(Z[b], THD[b], tau[b], n_left, setting[S_DT], prm[0], prm[1], prm[2],
                      prm[3], prm[4], prm[5], prm[6], mu, mu, g, False, SL[b], LAM[b], F[b],
                      U[b], ZD[b], stats)
@@ -777,49 +816,61 @@ def _hand_over(lanes, W, live, coul, zc, fw, Z, THD, SL, LAM, F, U, ZD, tau, n_l
 
 
 @njit(cache=True)
-def _group_period(lanes, W, Z, ZD, F, THD, SL, LAM, U, tau, n_steps, robot, prm, setting,
-                  poly, stats, gw, Tc, rec, acc, fw, zc, tau_c, live, coul):
-    """One period of the W robots ``lanes[:W]`` (none sliding at its start), in lanes."""
-    nz, n = zc.shape[0], fw.shape[0]
+def _gather(lanes, W, Z, tau, robot, Q, tau_c, live, coul):
+    """The W robots ``lanes[:W]`` into the lanes (the unused ones copy lane 0)."""
+    LN = LANES
+    nz = Z.shape[1]
     any_coul = False
-    for lane in range(W):
-        b = lanes[lane]
+    for lane in range(LN):
+        b = lanes[lane if lane < W else 0]
         for r in range(nz):
-            zc[r, lane] = Z[b, r]
-        for j in range(n - 1):
-            tau_c[j, lane] = tau[b, j]
-        live[lane] = True
+            Q[0, r * LN + lane] = Z[b, r]
+        for j in range(nz - 7):
+            tau_c[j * LN + lane] = tau[b, j]
+        live[lane] = lane < W
         coul[lane] = robot[b, R_COULOMB] != 0.0
-        any_coul = any_coul or coul[lane]
-    k1 = gw[0]
-    _derivative_lanes(zc, tau_c, prm, poly, W, Tc, rec, k1)
+        any_coul = any_coul or (lane < W and coul[lane])
+    return any_coul
+
+
+@njit(cache=True)
+def _group_period(lanes, W, Z, ZD, F, THD, SL, LAM, U, tau, n_steps, robot, prm, setting,
+                  poly, stats, Q, G, ACC, tau_c, live, coul):
+    """One period of the W robots ``lanes[:W]`` (none sliding at its start), in lanes."""
+    LN = LANES
+    nz = Z.shape[1]
+    n = nz - 6
+    any_coul = _gather(lanes, W, Z, tau, robot, Q, tau_c, live, coul)
+    k1 = Q[1]
+    _derivative_lanes(Q[0], tau_c, n, prm, poly, G, ACC, k1)
     if any_coul:
-        _sweep_lanes(Tc, k1, tau_c, prm, W, acc, fw)
+        _sweep_lanes(G, k1, tau_c, n, prm)
     for j in range(n_steps):
         if any_coul:
-            _hand_over(lanes, W, live, coul, zc, fw, Z, THD, SL, LAM, F, U, ZD, tau,
+            _hand_over(lanes, W, live, coul, Q, G, Z, THD, SL, LAM, F, U, ZD, tau,
                        n_steps - j, robot, prm, setting, stats)
-        _rk4_lanes(zc, tau_c, setting[S_DT], prm, poly, W, Tc, rec, gw)
+        _rk4_lanes(Q, tau_c, n, setting[S_DT], prm, poly, G, ACC)
         if any_coul:
-            _sweep_lanes(Tc, k1, tau_c, prm, W, acc, fw)
+            _sweep_lanes(G, k1, tau_c, n, prm)
     if not any_coul:
-        _sweep_lanes(Tc, k1, tau_c, prm, W, acc, fw)
+        _sweep_lanes(G, k1, tau_c, n, prm)
+    zc = Q[0]
     for lane in range(W):
         if not live[lane]:
             continue
         b = lanes[lane]
         for r in range(nz):
-            Z[b, r] = zc[r, lane]
-            ZD[b, r] = k1[r, lane]
-        if coul[lane]:
-            limit = robot[b, R_MU] * prm[0] * setting[S_G]
-            for i in range(n):
-                THD[b, i] = k1[i, lane]
+            Z[b, r] = zc[r * LN + lane]
+            ZD[b, r] = k1[r * LN + lane]
+        limit = robot[b, R_MU] * prm[0] * setting[S_G]
+        for i in range(n):
+            f = G[(i * _NS + _FS) * LN + lane]
+            if coul[lane]:
+                THD[b, i] = k1[i * LN + lane]
                 U[b, i] = 0.0
-                F[b, i] = max(-limit, min(limit, fw[i, lane]))
-        else:
-            for i in range(n):
-                F[b, i] = fw[i, lane]
+                F[b, i] = max(-limit, min(limit, f))
+            else:
+                F[b, i] = f
 
 
 @njit(cache=True)
@@ -885,13 +936,10 @@ def step_batch(Z, ZD, F, THD, SL, LAM, U, SAVE, tau, reset, z0, robot, steps, s_
     stats = np.empty(N_STATS)
     zero_tau = np.zeros(n - 1)
     work = np.empty(n)
-    gw = np.empty((5, nz, LANES))
-    Tc = np.empty((K.N_COLS, n, LANES))
-    rec = np.empty((_N_REC, LANES))
-    acc = np.empty((3, LANES))
-    fwc = np.empty((n, LANES))
-    zc = np.empty((nz, LANES))
-    tau_c = np.empty((n - 1, LANES))
+    Q = np.empty((6, nz * LANES))
+    G = np.empty((n + 1) * _NS * LANES)
+    ACC = np.empty(_NACC * LANES)
+    tau_c = np.empty((n - 1) * LANES)
     live = np.empty(LANES, np.bool_)
     coul = np.empty(LANES, np.bool_)
     lanes = np.empty(LANES, np.int64)
@@ -916,11 +964,11 @@ def step_batch(Z, ZD, F, THD, SL, LAM, U, SAVE, tau, reset, z0, robot, steps, s_
         ng += 1
         if ng == LANES:
             _group_period(lanes, ng, Z, ZD, F, THD, SL, LAM, U, tau, n_steps, robot, prm,
-                          setting, poly, stats, gw, Tc, rec, acc, fwc, zc, tau_c, live, coul)
+                          setting, poly, stats, Q, G, ACC, tau_c, live, coul)
             ng = 0
     if ng > 0:
         _group_period(lanes, ng, Z, ZD, F, THD, SL, LAM, U, tau, n_steps, robot, prm,
-                      setting, poly, stats, gw, Tc, rec, acc, fwc, zc, tau_c, live, coul)
+                      setting, poly, stats, Q, G, ACC, tau_c, live, coul)
     for b in range(B):
         if not reset[b]:
             _finish(b, Z, ZD, F, tau, robot, steps, s_prev, setting, max_steps, time_limit,
