@@ -966,9 +966,14 @@ def step_batch(Z, ZD, F, THD, SL, LAM, U, SAVE, tau, reset, z0, robot, steps, s_
             _group_period(lanes, ng, Z, ZD, F, THD, SL, LAM, U, tau, n_steps, robot, prm,
                           setting, poly, stats, Q, G, ACC, tau_c, live, coul)
             ng = 0
-    if ng > 0:
+    if 2 * ng > LANES:
         _group_period(lanes, ng, Z, ZD, F, THD, SL, LAM, U, tau, n_steps, robot, prm,
                       setting, poly, stats, Q, G, ACC, tau_c, live, coul)
+    else:  # a group costs LANES robots: a few robots are cheaper one by one
+        for lane in range(ng):
+            b = lanes[lane]
+            _period(b, Z, ZD, F, THD, SL, LAM, U, tau[b], n_steps, robot, prm, setting, poly,
+                    stats, ws, T, fw)
     for b in range(B):
         if not reset[b]:
             _finish(b, Z, ZD, F, tau, robot, steps, s_prev, setting, max_steps, time_limit,

@@ -249,7 +249,7 @@ class WheeledSnakeVectorEnv(VectorEnv):
         """Draw the episodes of the robots being reset, then the compiled step."""
         reset = self._autoreset
         robot = self._robot
-        for b in np.flatnonzero(reset):
+        for b in np.flatnonzero(reset) if reset.any() else ():
             ep = draw_episode(self.config, self._rngs[b])
             self._episodes[b] = ep
             robot[b, bk.R_COULOMB] = 1.0 if ep.contact_model == "coulomb" else 0.0
