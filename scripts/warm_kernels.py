@@ -45,6 +45,13 @@ def main() -> None:
 
     for kind in ("proposed", "ordinary", "none", "serpenoid"):
         make_controller(kind, p).compute(0.0, theta, np.zeros(2), r_dot)
+    from snake_gym.batched import WheeledSnakeVectorEnv
+
+    for libm_trig in (False, True):  # one signature; both contact modes, lanes and one by one
+        venv = WheeledSnakeVectorEnv(17, contact_models=("exact", "coulomb"), mu_range=(0.1, 2.0),
+                                     libm_trig=libm_trig)
+        venv.reset(seed=0)
+        venv.step(np.full((17, p.n_joints), 3.0))
     print(f"numba kernels compiled and cached in {time.perf_counter() - t0:.1f} s")
 
 
