@@ -4,7 +4,7 @@
 robots with the layouts of :mod:`snake_gym.layout` and the episode rules of
 :class:`snake_gym.env.WheeledSnakeEnv` (made with ``gymnasium.make``: the TimeLimit of the
 registration included). One :meth:`~WheeledSnakeVectorEnv.step` is one call of
-:func:`snake_gym.batch_kernels.step_batch`: every robot's control period (the exact mode's
+:func:`snake_gym.batch_lanes.step_batch`: every robot's control period (the exact mode's
 RK4 of :func:`snake_sim.integrator.rk4_hold`, or the coulomb mode of
 :func:`snake_sim.contact.coulomb_hold`, chosen per robot), then its observation, reward and
 episode end, with no Python per robot. Registered as the vector entry point of
@@ -53,6 +53,7 @@ from gymnasium.vector.utils import batch_space
 from snake_sim.core import InitialCondition
 
 from . import batch_kernels as bk
+from .batch_lanes import step_batch
 from .env import env_config
 from .layout import (
     EnvConfig,
@@ -257,7 +258,7 @@ class WheeledSnakeVectorEnv(VectorEnv):
             robot[b, bk.R_FREF] = friction_limit_N(self.config.robot, ep.mu)
             robot[b, bk.R_UX] = math.cos(ep.heading_rad)
             robot[b, bk.R_UY] = math.sin(ep.heading_rad)
-        bk.step_batch(self._Z, self._ZD, self._F, self._THD, self._SL, self._LAM, self._U,
+        step_batch(self._Z, self._ZD, self._F, self._THD, self._SL, self._LAM, self._U,
                       self._SAVE, self._tau, reset, self._z0, robot, self._steps,
                       self._s_prev, self._prm, self._setting, self.config.steps_per_period,
                       self.config.max_episode_steps, self._time_limit, self._poly, self._obs,
