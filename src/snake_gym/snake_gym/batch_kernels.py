@@ -28,8 +28,9 @@ Sines and cosines (``poly``). ``poly=False`` calls libm (``math.cos``, ``math.si
 single-robot kernels do): the batch is then bit-equal to them. ``poly=True`` (the default of
 the env) uses :func:`sincos`: one Cody-Waite reduction by pi/2 (pi/2 split in three parts of
 33, 33 and 53 bits, so k pi/2 is exact for |k| < 2^20) and the Taylor series of sin and cos
-on |r| <= pi/4 to r^17 and r^18 (truncation below 1e-19), within about one ulp of libm; it
-holds 100 steps of the batch within 1e-12 of the libm kernels (test/test_gym_batched.py).
+on |r| <= pi/4 to r^17 and r^18 (truncation below 1e-19), within one ulp of libm; over 100
+steps the batch stays within 1e-12 of the libm kernels in the exact mode, 1e-11 in the
+coulomb mode (stick-slip transitions amplify the last bits; test/test_gym_batched.py).
 Beyond |theta| > ``POLY_MAX_RAD`` libm is used.
 
 Observation, reward and divergence: :func:`observe_into`, :func:`reward_terms`,

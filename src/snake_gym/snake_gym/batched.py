@@ -27,11 +27,13 @@ robot whose episode ended (terminated or truncated) in step t is reset in step t
 action there is ignored, it returns the first observation of its next episode with reward 0
 and ``terminated = truncated = False``.
 
-Sines and cosines: by default a vectorized polynomial (``libm_trig=False``), within 1e-12 of
-the single env over 100 steps; ``libm_trig=True`` uses libm as the single env does and is
-bit-equal to it (state and observation; the reward's costs are numpy's mean, as
-:func:`snake_gym.layout.reward` takes it: the single env's compiled sum is equal to rounding)
-(:mod:`snake_gym.batch_kernels`).
+Sines and cosines: by default a vectorized polynomial (``libm_trig=False``, within one ulp of
+libm): over 100 steps within 1e-12 of the single env in the exact mode and 1e-11 in the
+coulomb mode (a robot that slides on and off amplifies the last bits at its transitions);
+``libm_trig=True`` uses libm as the single env does and is bit-equal to it (state and
+observation; the reward's costs are numpy's mean, as :func:`snake_gym.layout.reward` takes
+it, which the single env's compiled sum equals to rounding), at about half the speed
+(:mod:`snake_gym.batch_kernels`, docs/learning_speed.md).
 
 ``info`` of reset and step: the reward terms per robot (``progress_m``,
 ``side_force_cost_m``, ``torque_cost_m``, ``divergence_penalty_m``, each with its ``_`` mask
