@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import asyncio
 import base64
+import re
 import signal
 import subprocess
 
@@ -156,6 +157,13 @@ def test_two_robots_each_equal_a_single_robot_run_and_one_scene_shows_both(tmp_p
         scene = asyncio.run(_scene_session(port))
         out = _stop(launch)
         assert "robots /snake1, /snake2" in out, out
+        # the stamp of each simulator's last state, which its robot's bag must end with
+        last_ns = {}
+        for ns in ("snake1", "snake2"):
+            m = re.search(rf"\[{ns}\.simulator\]: stopped: the last state is t = \S+ s "
+                          r"\(stamp (\d+) ns\)", out)
+            assert m, out
+            last_ns[ns] = int(m.group(1))
         # the single-robot runs of the same configurations, in the root namespace: robot 1's
         # (the launch's default goal) and robot 2's (its lane, held by snake-goal)
         _stop(_run_launch(suite, "snake.launch.py", "record:=true", f"bag:={tmp_path / 'one'}",
@@ -182,6 +190,9 @@ def test_two_robots_each_equal_a_single_robot_run_and_one_scene_shows_both(tmp_p
         other = "/snake2" if ns == "/snake1" else "/snake1"
         assert not any(t.startswith(other) for t in topics), topics
         assert {t for t in topics if not t.startswith(ns + "/")} == {"/tf"}, topics
+        # nothing lost on Ctrl-C: the recorder stopped with the launch, at the same signal as
+        # its simulator, and still holds the last state that simulator published
+        assert max(_by_stamp(bag, nm.robot_topic(ns, "joint_states"))) == last_ns[ns.strip("/")]
         for base in STREAMS:
             mine = _by_stamp(bag, nm.robot_topic(ns, base))
             theirs = _by_stamp(single, "/" + base)

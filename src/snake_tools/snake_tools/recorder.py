@@ -110,6 +110,14 @@ __all__ = [
 
 #: History depth of the recorder's subscriptions: room for bursts while a callback waits.
 SUBSCRIPTION_DEPTH = 1000
+#: A stop request: drain for at most this long [s, wall] (:meth:`RecorderNode.drain`)...
+DRAIN_MAX_S = 5.0
+#: ... until no message came for this long while some publisher is still there [s, wall]
+#: (five heartbeat periods of the suite's Fast DDS profile: time for a lost sample to come
+#: again) ...
+DRAIN_QUIET_S = 0.25
+#: ... or for this long once every publisher is gone [s, wall].
+DRAIN_GONE_QUIET_S = 0.05
 #: The recorder reports the newest state it wrote (record_progress) this often [s, wall].
 PROGRESS_PERIOD_S = 0.01
 
@@ -523,20 +531,30 @@ class RecorderNode(ConfiguredNode):
             if not wanted.added:
                 self._add_topic(wanted)
 
-    def drain(self, executor, max_s: float = 5.0, quiet_s: float = 0.05) -> int:
-        """Spin ``executor`` until no message was written for ``quiet_s`` (at most ``max_s``).
+    def drain(self, executor, max_s: float = DRAIN_MAX_S, quiet_s: float = DRAIN_QUIET_S,
+              gone_quiet_s: float = DRAIN_GONE_QUIET_S) -> int:
+        """Spin ``executor`` until no message was written for ``quiet_s``, or for
+        ``gone_quiet_s`` once no recorded topic has a publisher left (at most ``max_s``).
 
         Called before :meth:`close` on a stop request, so that messages DDS has already
         delivered (and acknowledged to reliable publishers) are written, not dropped with the
-        subscriptions. Quiet is measured in wall time, not in executor turns: other callbacks
-        of the executor (timers, other nodes of a composed process) take turns too. Returns the
-        number of messages written meanwhile.
+        subscriptions. A sample lost on the wire comes again only after the writer's next
+        heartbeat (50 ms in the suite's Fast DDS profile) and the reader's NACK: on a loaded
+        machine the last states of a run can arrive after a gap longer than one heartbeat, so
+        the quiet while a publisher is still there is several heartbeats. A simulator leaves only
+        after every reliable reader acknowledged its last states (``SimulatorNode.flush``), so
+        once every publisher is gone a short quiet suffices. Quiet is measured in wall time,
+        not in executor turns: other callbacks of the executor (timers, other nodes of a
+        composed process) take turns too. Returns the number of messages written meanwhile.
         """
         start = total = sum(self.counts.values())
         now = time.monotonic()
         deadline = now + max_s
         last_change = now
-        while now - last_change < quiet_s and now < deadline:
+        while now < deadline:
+            quiet = now - last_change
+            if quiet >= quiet_s or (quiet >= gone_quiet_s and not self._any_publisher()):
+                break
             executor.spin_once(timeout_sec=0.01)
             count = sum(self.counts.values())
             now = time.monotonic()
@@ -544,6 +562,11 @@ class RecorderNode(ConfiguredNode):
                 total = count
                 last_change = now
         return total - start
+
+    def _any_publisher(self) -> bool:
+        """Whether some recorded topic still has a matched publisher."""
+        return any(w.subscription is not None and w.subscription.get_publisher_count() > 0
+                   for w in self._wanted.values())
 
     def close(self) -> Path:
         """Destroy the subscriptions, then finish the bag (summary, metadata.yaml). Idempotent."""
