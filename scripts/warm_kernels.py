@@ -51,6 +51,14 @@ def main() -> None:
     env = WheeledSnakeEnv()  # the env's compiled per-step terms (snake_gym.fused)
     env.reset(seed=0)
     env.step(tau)
+
+    from snake_gym.batched import WheeledSnakeVectorEnv
+
+    for libm_trig in (False, True):  # one signature; both contact modes, lanes and one by one
+        venv = WheeledSnakeVectorEnv(17, contact_models=("exact", "coulomb"), mu_range=(0.1, 2.0),
+                                     libm_trig=libm_trig)
+        venv.reset(seed=0)
+        venv.step(np.full((17, p.n_joints), 3.0))
     print(f"numba kernels compiled and cached in {time.perf_counter() - t0:.1f} s")
 
 
