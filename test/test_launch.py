@@ -89,11 +89,20 @@ def test_the_real_time_loop_gets_node_sections_and_its_own_bag(tmp_path):
     ("foxglove_port", "70000", "foxglove_port:='70000': must be an integer in 0..65535"),
     ("namespace", "/snake 1", "namespace:='/snake 1': must be a ROS namespace"),
     ("namespace", "/1snake", "namespace:='/1snake': must be a ROS namespace"),
+    ("plugin_config", "no/such/file.yaml", "plugin_config:='no/such/file.yaml': no such file"),
 ])
 def test_a_refused_value_is_named_in_one_line(name, value, words):
     with pytest.raises(LaunchArgumentError) as err:
         launch_plan({name: value})
     assert words in str(err.value) and "\n" not in str(err.value)
+
+
+def test_a_plugin_settings_file_reaches_the_controller_as_an_absolute_path(tmp_path,
+                                                                          monkeypatch):
+    (tmp_path / "gait.yaml").write_text("a: 1\n")
+    monkeypatch.chdir(tmp_path)  # relative to where ros2 launch runs
+    plan = launch_plan({"plugin_config": "gait.yaml"})
+    assert plan.controller == {"plugin_config": str(tmp_path / "gait.yaml")}
 
 
 def test_an_existing_bag_folder_and_an_unknown_argument_are_refused(tmp_path):

@@ -59,6 +59,9 @@ ARGUMENTS: dict[str, tuple[str, str]] = {
     "contact": ("", "wheel contact model: exact | coulomb (default: the file's)"),
     "controller": ("", "controller kind: proposed | ordinary | none | serpenoid, or an installed "
                        "plugin's <package>/<name> (default: the file's)"),
+    "plugin_config": ("", "settings file (YAML/JSON) of a controller plugin, e.g. "
+                          "config/learned_gait.yaml for controller:=snake_gym/learned_gait "
+                          "(default: the file's)"),
     "goal": ("true", "hold the default goal, the x axis toward +x (true | false)"),
     "record": ("false", "record a bag (true | false): the recorder node, or snake-realtime's "
                         "own bag with loop:=in-process"),
@@ -149,6 +152,16 @@ def _namespace(value: str) -> str:
     return ns
 
 
+def _existing_file(name: str, value: str) -> str:
+    """``value`` as an absolute path (the nodes may run elsewhere); it must name a file."""
+    from pathlib import Path
+
+    path = Path(value).expanduser().resolve()
+    if not path.is_file():
+        raise LaunchArgumentError(f"launch argument {name}:={value!r}: no such file ({path})")
+    return str(path)
+
+
 def _controller_kind(value: str) -> str:
     from snake_controller.errors import ControllerPluginError
     from snake_controller.factory import CONTROLLER_KINDS, check_kind
@@ -213,6 +226,8 @@ def launch_plan(values: Mapping[str, str], now: _dt.datetime | None = None) -> L
     if contact:
         sim["contact.model"] = contact
     ctl: dict[str, Any] = {"kind": kind} if kind else {}
+    if v["plugin_config"]:
+        ctl["plugin_config"] = _existing_file("plugin_config", v["plugin_config"])
     rt_args: list[str] = []
     if loop == "nodes":
         # the simulator holds t = 0 until these are matched: controller and manipulability
