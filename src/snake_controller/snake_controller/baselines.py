@@ -20,10 +20,10 @@ import math
 
 import numpy as np
 
-from snake_model import SnakeParams, link_angle_rates, manipulability
+from snake_model import SnakeParams, link_angle_rates
 
 from .config import ControllerConfig
-from .contract import ControllerBase, ControlOutput, check_state, control_status
+from .contract import ControllerBase, ControlOutput, check_state, joint_torque_output
 from .paths import DesiredPath
 
 __all__ = ["SerpenoidController"]
@@ -63,30 +63,5 @@ class SerpenoidController(ControllerBase):
         phi = np.diff(theta)
         phi_dot = np.diff(link_angle_rates(self.params, theta, r_dot))
         tau = s.kp_Nm_per_rad * (phi_ref - phi) + s.kd_Nms_per_rad * (phi_ref_dot - phi_dot)
-        n_sat = 0
-        tau_max = self.config.tau_max_Nm
-        if tau_max is not None:
-            n_sat = int(np.count_nonzero(np.abs(tau) > tau_max))
-            tau = np.clip(tau, -tau_max, tau_max)
-        invalid = not np.isfinite(tau).all()
-        if invalid:
-            tau = np.zeros(self.params.n_joints)
-        s2 = manipulability(self.params, theta, r_dot, "proposed",
-                            rcond=self.config.pinv_rcond)[1]
-        zero = np.zeros(2)
-        return ControlOutput(
-            tau_Nm=tau,
-            alpha_t=zero,
-            alpha_m=zero.copy(),
-            alpha=zero.copy(),
-            v_t=zero.copy(),
-            w_m=0.0,
-            sigma2=float(s2) if math.isfinite(s2) else 0.0,
-            sigma2_measure="proposed",
-            candidate_sigma2=np.empty(0),
-            best_index=-1,
-            cross_track_m=self.path.cross_track_error(r),
-            n_saturated=n_sat,
-            rank=-1,
-            status=control_status(invalid, False, 2, n_sat),
-        )
+        return joint_torque_output(self.params, theta, r_dot, tau, self.config.tau_max_Nm,
+                                   self.path.cross_track_error(r), self.config.pinv_rcond)

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from snake_model import SnakeParams, StateError
+from snake_model import SnakeParams, StateError, manipulability
 
 from .config import ControllerConfig
 from .errors import ControllerConfigError, ControllerContractError
@@ -37,6 +37,7 @@ __all__ = [
     "check_state",
     "all_finite",
     "control_status",
+    "joint_torque_output",
     "take_goal",
 ]
 
@@ -228,6 +229,33 @@ def control_status(invalid: bool, search_failed: bool, rank: int, n_sat: int) ->
     if n_sat > 0:
         return STATUS_SATURATED
     return STATUS_OK
+
+
+def joint_torque_output(params: SnakeParams, theta: np.ndarray, r_dot: np.ndarray,
+                        tau_Nm: np.ndarray, tau_max_Nm: float | None, cross_track_m: float,
+                        pinv_rcond: float) -> ControlOutput:
+    """The output of a controller that commands joint torques directly (a gait: no head
+    acceleration, no alpha_m search), e.g. the serpenoid baseline and the learned gait.
+
+    ``tau_Nm`` is clipped at ``tau_max_Nm`` (None: no limit; the clipped joints are counted in
+    ``n_saturated``); a non-finite torque is replaced by zero torque with status
+    invalid_torque. sigma2 is the proposed measure's at (theta, r_dot), for monitoring only;
+    the alpha terms are zero and ``rank`` is -1.
+    """
+    n_sat = 0
+    if tau_max_Nm is not None:
+        n_sat = int(np.count_nonzero(np.abs(tau_Nm) > tau_max_Nm))
+        tau_Nm = np.clip(tau_Nm, -tau_max_Nm, tau_max_Nm)
+    invalid = not np.isfinite(tau_Nm).all()
+    if invalid:
+        tau_Nm = np.zeros(params.n_joints)
+    s2 = manipulability(params, theta, r_dot, "proposed", rcond=pinv_rcond)[1]
+    zero = np.zeros(2)
+    return ControlOutput(
+        tau_Nm=tau_Nm, alpha_t=zero, alpha_m=zero.copy(), alpha=zero.copy(), v_t=zero.copy(),
+        w_m=0.0, sigma2=float(s2) if math.isfinite(s2) else 0.0, sigma2_measure="proposed",
+        candidate_sigma2=np.empty(0), best_index=-1, cross_track_m=cross_track_m,
+        n_saturated=n_sat, rank=-1, status=control_status(invalid, False, 2, n_sat))
 
 
 def check_controller_args(params: SnakeParams, config: ControllerConfig | None,

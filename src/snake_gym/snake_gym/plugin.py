@@ -32,10 +32,15 @@ from pathlib import Path
 import numpy as np
 
 from snake_controller.config import ControllerConfig
-from snake_controller.contract import ControllerBase, ControlOutput, check_state, control_status
+from snake_controller.contract import (
+    ControllerBase,
+    ControlOutput,
+    check_state,
+    joint_torque_output,
+)
 from snake_controller.errors import ControllerConfigError
 from snake_controller.paths import DesiredPath, LinePath
-from snake_model import SnakeParams, link_angle_rates, manipulability
+from snake_model import SnakeParams, link_angle_rates
 
 from .gait import GaitError, GaitPolicy, gait_torques, load_policy
 from .layout import GoalLine, observe
@@ -108,17 +113,5 @@ class LearnedGaitController(ControllerBase):
         t, theta, r, r_dot = check_state(self.params, t_s, theta, r, r_dot)
         obs = self.observation(theta, r, r_dot)
         raw = gait_torques(self.policy.params, obs, t, math.inf)
-        n_sat = int(np.count_nonzero(np.abs(raw) > self.tau_max_Nm))
-        tau = np.clip(raw, -self.tau_max_Nm, self.tau_max_Nm)
-        invalid = not np.isfinite(tau).all()
-        if invalid:
-            tau = np.zeros(self.params.n_joints)
-        s2 = manipulability(self.params, theta, r_dot, "proposed",
-                            rcond=self.config.pinv_rcond)[1]
-        zero = np.zeros(2)
-        return ControlOutput(
-            tau_Nm=tau, alpha_t=zero, alpha_m=zero.copy(), alpha=zero.copy(),
-            v_t=zero.copy(), w_m=0.0, sigma2=float(s2) if math.isfinite(s2) else 0.0,
-            sigma2_measure="proposed", candidate_sigma2=np.empty(0), best_index=-1,
-            cross_track_m=self.path.cross_track_error(r), n_saturated=n_sat, rank=-1,
-            status=control_status(invalid, False, 2, n_sat))
+        return joint_torque_output(self.params, theta, r_dot, raw, self.tau_max_Nm,
+                                   self.path.cross_track_error(r), self.config.pinv_rcond)
